@@ -1,0 +1,190 @@
+// vorotrack — a cell's input, its normalised form shared by the engines, and its results.
+//
+// A cell is P = {x : R x <= f} (SPEC E1): n rows r_k (row-major, n x 3) and offsets f_k,
+// tied f_k = |r_k|^2 (SPEC E2) when f is null.  Engines work on a *normalised* copy
+// (unit normals, offsets in units of the cell length scale) so that every zero test in
+// tolerance.hpp is scale-free; `write_cell_outputs` maps their results back.
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <limits>
+
+#include "tolerance.hpp"
+
+namespace vorotrack {
+
+// Fixed capacity: rows per cell.  All scratch is sized by it, so no engine allocates.
+inline constexpr int max_rows = 128;
+
+enum class Status : int {
+    bounded = 0,        // finite volume
+    unbounded = 1,      // P contains a ray: volume = +inf (SPEC §3.5)
+    empty = 2,          // P has no interior (empty or flat): volume = 0 (SPEC §3.2)
+    too_many_rows = 3,  // n > max_rows: nothing computed
+    non_finite = 4,     // a row or offset is NaN/inf: nothing computed
+};
+
+inline const char* status_name(Status s) noexcept {
+    switch (s) {
+        case Status::bounded: return "bounded";
+        case Status::unbounded: return "unbounded";
+        case Status::empty: return "empty";
+        case Status::too_many_rows: return "too_many_rows";
+        case Status::non_finite: return "non_finite";
+    }
+    return "unknown";
+}
+
+// Per-row outputs, each optional (null = not wanted).  Shapes: n, n x 3, n x 3, n x 3, n.
+struct CellOutputs {
+    double* face_areas = nullptr;      // A_k
+    double* face_centroids = nullptr;  // c_k (zeros where A_k = 0)
+    double* gradient = nullptr;        // G = G^R + 2 diag(G^f) R, dV/dR for tied f (SPEC E20, E21)
+    double* gradient_R = nullptr;      // dV/dR at fixed f (SPEC E21)
+    double* gradient_f = nullptr;      // dV/df at fixed R (SPEC E21)
+
+    bool wants_faces() const noexcept {
+        return face_areas || face_centroids || gradient || gradient_R || gradient_f;
+    }
+    bool wants_moments() const noexcept { return face_centroids || gradient || gradient_R; }
+};
+
+struct CellSummary {
+    double volume = 0.0;
+    Status status = Status::empty;
+    int n_faces = 0;     // rows with a face of non-zero area (0 unless bounded)
+    int bad_row = -1;    // the offending row for non_finite / too_many_rows
+};
+
+// The cell after removing zero rows and normalising: row a (active) is input row index[a],
+// with unit normal normal[a] and offset offset[a] = f / (|r| * length_scale).
+struct NormalisedCell {
+    int n_input = 0;
+    int n_active = 0;
+    double length_scale = 1.0;
+    int index[max_rows];
+    double normal[max_rows][3];
+    double offset[max_rows];
+    double row_norm[max_rows];  // |r_k| of the input row
+};
+
+// What an engine produces, in the normalised frame, per active row.
+struct FaceSums {
+    double volume = 0.0;
+    double area[max_rows];        // A_a
+    double moment[max_rows][3];   // integral of x over face a
+};
+
+// Validate and normalise.  Returns Status::bounded when the cell is ready for an engine;
+// otherwise the final status (non_finite, too_many_rows, empty from an infeasible zero
+// row, unbounded when no row is left: P = R^3).  SPEC §3.1.
+inline Status normalise_cell(const double* R, const double* f, int n, NormalisedCell& cell,
+                             int& bad_row) noexcept {
+    bad_row = -1;
+    cell.n_input = n;
+    cell.n_active = 0;
+    if (n > max_rows || n < 0) {
+        bad_row = n > max_rows ? max_rows : 0;
+        return Status::too_many_rows;
+    }
+    double max_norm = 0.0, max_abs_f = 0.0;
+    for (int k = 0; k < n; ++k) {
+        const double* r = R + 3 * k;
+        if (!std::isfinite(r[0]) || !std::isfinite(r[1]) || !std::isfinite(r[2]) ||
+            (f && !std::isfinite(f[k]))) {
+            bad_row = k;
+            return Status::non_finite;
+        }
+        const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        cell.row_norm[k] = norm;
+        if (norm > max_norm) max_norm = norm;
+        if (f && std::fabs(f[k]) > max_abs_f) max_abs_f = std::fabs(f[k]);
+    }
+    double max_offset = 0.0;
+    for (int k = 0; k < n; ++k) {
+        const double norm = cell.row_norm[k];
+        const double fk = f ? f[k] : norm * norm;
+        // SPEC §3.1: a zero row reads 0 <= f_k.  Tied f: two coincident centres, ignored.
+        if (norm == 0.0 || is_zero(norm, max_norm)) {
+            if (f && fk < 0.0 && !is_zero(fk, max_abs_f)) return Status::empty;
+            continue;
+        }
+        const int a = cell.n_active++;
+        cell.index[a] = k;
+        const double* r = R + 3 * k;
+        for (int l = 0; l < 3; ++l) cell.normal[a][l] = r[l] / norm;
+        cell.offset[a] = fk / norm;
+        if (std::fabs(cell.offset[a]) > max_offset) max_offset = std::fabs(cell.offset[a]);
+    }
+    if (cell.n_active == 0) return Status::unbounded;  // no constraint left: P = R^3
+    // Cell length scale; a cone through the origin (all offsets 0) keeps scale 1.
+    cell.length_scale = max_offset > 0.0 ? max_offset : 1.0;
+    for (int a = 0; a < cell.n_active; ++a) cell.offset[a] /= cell.length_scale;
+    return Status::bounded;
+}
+
+// Map an engine's normalised face sums back to input units and fill the outputs.
+// SPEC (E5) for the volume, (E20)-(E21) for the gradients.
+inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cell,
+                                      const FaceSums& sums, Status status,
+                                      const CellOutputs& out) noexcept {
+    CellSummary summary;
+    summary.status = status;
+    const int n = cell.n_input;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (status != Status::bounded) {
+        // Unbounded: faces may be infinite, derivatives undefined.  Empty: all zero.
+        const double fill = status == Status::empty ? 0.0 : nan;
+        summary.volume = status == Status::unbounded ? std::numeric_limits<double>::infinity()
+                         : status == Status::empty   ? 0.0
+                                                     : nan;
+        for (int k = 0; k < n; ++k) {
+            if (out.face_areas) out.face_areas[k] = fill;
+            if (out.gradient_f) out.gradient_f[k] = fill;
+            for (int l = 0; l < 3; ++l) {
+                if (out.face_centroids) out.face_centroids[3 * k + l] = fill;
+                if (out.gradient) out.gradient[3 * k + l] = fill;
+                if (out.gradient_R) out.gradient_R[3 * k + l] = fill;
+            }
+        }
+        return summary;
+    }
+    const double L = cell.length_scale;
+    summary.volume = sums.volume * L * L * L;
+    if (!out.wants_faces()) {
+        for (int a = 0; a < cell.n_active; ++a)
+            if (sums.area[a] > tolerance * tolerance) ++summary.n_faces;
+        return summary;
+    }
+    for (int k = 0; k < n; ++k) {
+        if (out.face_areas) out.face_areas[k] = 0.0;
+        if (out.gradient_f) out.gradient_f[k] = 0.0;
+        for (int l = 0; l < 3; ++l) {
+            if (out.face_centroids) out.face_centroids[3 * k + l] = 0.0;
+            if (out.gradient) out.gradient[3 * k + l] = 0.0;
+            if (out.gradient_R) out.gradient_R[3 * k + l] = 0.0;
+        }
+    }
+    for (int a = 0; a < cell.n_active; ++a) {
+        // Areas at the level of rounding noise (vertex or edge contact) are zero faces.
+        if (!(sums.area[a] > tolerance * tolerance)) continue;
+        ++summary.n_faces;
+        const int k = cell.index[a];
+        const double area = sums.area[a] * L * L;
+        const double norm = cell.row_norm[k];
+        const double gf = area / norm;  // dV/df_k = A_k / |r_k|   SPEC (E21)
+        if (out.face_areas) out.face_areas[k] = area;
+        if (out.gradient_f) out.gradient_f[k] = gf;
+        for (int l = 0; l < 3; ++l) {
+            const double moment = sums.moment[a][l] * L * L * L;
+            const double gR = -moment / norm;  // SPEC (E21)
+            if (out.face_centroids) out.face_centroids[3 * k + l] = moment / area;
+            if (out.gradient_R) out.gradient_R[3 * k + l] = gR;
+            if (out.gradient) out.gradient[3 * k + l] = gR + 2.0 * gf * R[3 * k + l];
+        }
+    }
+    return summary;
+}
+
+}  // namespace vorotrack

@@ -1,0 +1,28 @@
+// vorotrack — every geometric tolerance of the core, in one place.  SPEC §3.8.
+//
+// All zero tests in the engines are *relative*: a quantity x formed by subtracting
+// terms of size s is taken as zero when |x| <= tau * s.  Before any test the cell is
+// normalised (unit row normals, offsets divided by the cell length scale
+// L = max_k |f_k| / |r_k|), so lengths are compared against tau * 1 and angles
+// (sines of angles between unit normals) against tau.
+//
+// Why 1e-9: exactly degenerate inputs (lattice cells) in a rotated frame carry
+// rounding noise of a few ulps times the condition number; tau must sit well above
+// that noise (~1e-15) to snap them, and well below the perturbations a DEM code
+// actually makes (>= 1e-7 of a diameter).  With tau ~ 1e-9 the worst volume error
+// near the snapping threshold is ~1e-8 relative (SPEC §3.8, §8).
+#pragma once
+
+#include <cmath>
+
+namespace vorotrack {
+
+// The one geometric tolerance of the core (SPEC §3.8).
+inline constexpr double tolerance = 1e-9;
+
+// |x| <= tolerance * scale: "x is zero" for a quantity built from terms of size `scale`.
+inline bool is_zero(double x, double scale = 1.0) noexcept {
+    return std::fabs(x) <= tolerance * scale;
+}
+
+}  // namespace vorotrack

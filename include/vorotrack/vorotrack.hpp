@@ -1,0 +1,8 @@
+// vorotrack — exact and tracked Voronoi-cell volumes.  Include this one header.
+#pragma once
+
+#include "tolerance.hpp"
+#include "cell.hpp"
+#include "lasserre.hpp"
+#include "engine.hpp"
+#include "batch.hpp"

@@ -1,0 +1,211 @@
+"""Exact volume, face areas, centroids and gradients of cells P = {x : R x <= f}.
+
+A cell is given by n rows r_k (an (n, 3) array R, in length units) and offsets f_k
+(area units; by default tied, f_k = |r_k|^2, which is the bisector of a neighbour at
+2 r_k).  SPEC (E1), (E2).  Many cells are passed stacked, with CSR offsets: cell c owns
+rows offsets[c] .. offsets[c+1] - 1.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from ._validate import MAX_ROWS, as_csr_offsets, as_offsets_f, as_rows
+
+#: Status names, indexed by the core's status code.
+STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite")
+#: The exact engines; "auto" picks the fastest one that is exact for the input.
+ENGINES = {"auto": 0, "lasserre": 1}
+#: The core's one geometric tolerance (relative zero tests, SPEC §3.8).
+TOLERANCE: float = float(_core.TOLERANCE)
+
+
+def _engine_code(engine: str) -> int:
+    try:
+        return ENGINES[engine]
+    except (KeyError, TypeError):
+        raise ValueError(f"engine must be one of {sorted(ENGINES)}, got {engine!r}") from None
+
+
+def _threads(threads) -> int:
+    if threads is None:
+        return 0
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+        raise ValueError(f"threads must be a positive integer or None (all cores), got {threads!r}")
+    return int(threads)
+
+
+@dataclass(frozen=True)
+class CellGeometry:
+    """Geometry of one cell.
+
+    Attributes
+    ----------
+    volume : float
+        Cell volume (length^3); ``inf`` if unbounded, 0 if empty.
+    face_areas : ndarray, shape (n,)
+        Area A_k of the face on row k (length^2); 0 for rows that are not faces.
+    face_centroids : ndarray, shape (n, 3)
+        Centroid c_k of face k (length); zeros for rows that are not faces.
+    gradient : ndarray, shape (n, 3)
+        G = dV/dR for tied f, G_k = (A_k/|r_k|)(2 r_k - c_k) (length^2), SPEC (E20);
+        for general f, G^R + 2 diag(G^f) R, SPEC (E21).
+    gradient_R : ndarray, shape (n, 3)
+        dV/dR at fixed f (length^2), SPEC (E21).
+    gradient_f : ndarray, shape (n,)
+        dV/df at fixed R (length), SPEC (E21).
+    status : str
+        "bounded", "unbounded" or "empty".
+    n_faces : int
+        Number of rows with a face of non-zero area (0 unless bounded).
+
+    For an unbounded cell every per-row array is NaN; for an empty cell, zeros.
+    """
+
+    volume: float
+    face_areas: np.ndarray
+    face_centroids: np.ndarray
+    gradient: np.ndarray
+    gradient_R: np.ndarray
+    gradient_f: np.ndarray
+    status: str
+    n_faces: int
+
+
+@dataclass(frozen=True)
+class CellGeometries:
+    """Geometry of m stacked cells (N rows in all); cell c owns rows offsets[c]:offsets[c+1].
+
+    Attributes
+    ----------
+    volumes : ndarray, shape (m,)
+    status : ndarray of str, shape (m,)
+    n_faces : ndarray of int, shape (m,)
+    offsets : ndarray of int64, shape (m + 1,)
+    face_areas : ndarray, shape (N,)
+    face_centroids, gradient, gradient_R : ndarray, shape (N, 3)
+    gradient_f : ndarray, shape (N,)
+
+    Units and conventions as in :class:`CellGeometry`.
+    """
+
+    volumes: np.ndarray
+    status: np.ndarray
+    n_faces: np.ndarray
+    offsets: np.ndarray
+    face_areas: np.ndarray
+    face_centroids: np.ndarray
+    gradient: np.ndarray
+    gradient_R: np.ndarray
+    gradient_f: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.volumes)
+
+    def cell(self, c: int) -> CellGeometry:
+        """The geometry of cell c alone."""
+        a, b = int(self.offsets[c]), int(self.offsets[c + 1])
+        return CellGeometry(float(self.volumes[c]), self.face_areas[a:b], self.face_centroids[a:b],
+                            self.gradient[a:b], self.gradient_R[a:b], self.gradient_f[a:b],
+                            str(self.status[c]), int(self.n_faces[c]))
+
+
+def _run(R, offsets, f, engine, threads, with_faces):
+    """Validate, allocate, call the core once; returns the raw arrays."""
+    offs = None if offsets is None else np.asarray(offsets)
+    R = as_rows(R, offsets=None if offs is None else _safe_offsets(offs))
+    offs = as_csr_offsets(np.array([0, len(R)]) if offsets is None else offsets, len(R))
+    if offsets is None and len(R) > MAX_ROWS:
+        raise ValueError(f"cell 0, row {MAX_ROWS}: the cell has {len(R)} rows; at most {MAX_ROWS} rows per cell are supported")
+    f = as_offsets_f(f, len(R), offs)
+    m, N = len(offs) - 1, len(R)
+    volumes = np.empty(m)
+    status = np.empty(m, dtype=np.int32)
+    n_faces = np.empty(m, dtype=np.int32)
+    bad_row = np.empty(m, dtype=np.int32)
+    faces = None
+    if with_faces:
+        faces = (np.empty(N), np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3)), np.empty(N))
+    _core.compute_cells(R, f, offs, _engine_code(engine), _threads(threads), volumes, status,
+                        n_faces, bad_row, *(faces if faces else (None,) * 5))
+    bad = np.flatnonzero(status >= 3)
+    if bad.size:  # validation above should make this unreachable; never return garbage
+        c = int(bad[0])
+        raise ValueError(f"cell {c}, row {int(bad_row[c])}: {STATUS_NAMES[status[c]]}")
+    return offs, volumes, status, n_faces, faces
+
+
+def _safe_offsets(offs: np.ndarray):
+    """Offsets usable for naming cells in row errors (before they are validated)."""
+    try:
+        o = np.asarray(offs, dtype=np.int64)
+        return o if o.ndim == 1 and o.size >= 1 and np.all(np.diff(o) >= 0) else None
+    except (TypeError, ValueError):
+        return None
+
+
+def cell_volume(R, f=None, *, engine: str = "auto") -> float:
+    """Exact volume of the cell {x : R x <= f}.
+
+    Parameters
+    ----------
+    R : array_like, shape (n, 3)
+        Rows r_k (length).  Zero rows are ignored with tied f (coincident centres).
+    f : array_like, shape (n,), optional
+        Offsets f_k (length^2).  Default: tied, f_k = |r_k|^2.
+    engine : {"auto", "lasserre"}
+        Exact engine.
+
+    Returns
+    -------
+    float
+        Volume (length^3); ``inf`` if the cell is unbounded, 0 if it is empty.
+    """
+    _, volumes, _, _, _ = _run(R, None, f, engine, 1, False)
+    return float(volumes[0])
+
+
+def cell_geometry(R, f=None, *, engine: str = "auto") -> CellGeometry:
+    """Volume, face areas, face centroids and gradients of the cell {x : R x <= f}.
+
+    Parameters as in :func:`cell_volume`.  Returns a :class:`CellGeometry`.
+    """
+    _, volumes, status, n_faces, faces = _run(R, None, f, engine, 1, True)
+    return CellGeometry(float(volumes[0]), *faces, STATUS_NAMES[status[0]], int(n_faces[0]))
+
+
+def cell_volumes(R, offsets, f=None, *, engine: str = "auto", threads=None) -> np.ndarray:
+    """Exact volumes of m cells given as stacked rows with CSR offsets.
+
+    Parameters
+    ----------
+    R : array_like, shape (N, 3)
+        All rows, cell by cell (length).
+    offsets : array_like of int, shape (m + 1,)
+        Cell c owns rows offsets[c] .. offsets[c+1] - 1; offsets[0] = 0, offsets[m] = N.
+    f : array_like, shape (N,), optional
+        Offsets f_k (length^2); default tied.
+    engine : {"auto", "lasserre"}
+    threads : int, optional
+        Worker threads (default: all cores).  Results do not depend on it.
+
+    Returns
+    -------
+    ndarray, shape (m,)
+        Volumes (length^3); ``inf`` for unbounded cells, 0 for empty ones.
+    """
+    _, volumes, _, _, _ = _run(R, offsets, f, engine, threads, False)
+    return volumes
+
+
+def cell_geometries(R, offsets, f=None, *, engine: str = "auto", threads=None) -> CellGeometries:
+    """Volumes, face areas, centroids and gradients of m stacked cells (CSR offsets).
+
+    Parameters as in :func:`cell_volumes`.  Returns a :class:`CellGeometries` whose per-row
+    arrays are stacked like R.
+    """
+    offs, volumes, status, n_faces, faces = _run(R, offsets, f, engine, threads, True)
+    names = np.array(STATUS_NAMES, dtype=object)[status].astype(str)
+    return CellGeometries(volumes, names, n_faces.astype(np.int64), offs, *faces)
