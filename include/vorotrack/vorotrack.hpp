@@ -6,3 +6,4 @@
 #include "lasserre.hpp"
 #include "engine.hpp"
 #include "batch.hpp"
+#include "tracker.hpp"

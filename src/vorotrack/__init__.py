@@ -14,6 +14,7 @@ from ._cells import (
     cell_volume,
     cell_volumes,
 )
+from ._tracker import EVALUATIONS, UpdateErrors, VolumeTracker
 from ._validate import MAX_ROWS
 
 __version__ = "0.1.0"
@@ -29,4 +30,7 @@ __all__ = [
     "cell_geometry",
     "cell_volume",
     "cell_volumes",
+    "EVALUATIONS",
+    "UpdateErrors",
+    "VolumeTracker",
 ]

@@ -4,6 +4,7 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/vector.h>
 
 #include <cstdint>
 #include <optional>
@@ -46,6 +47,57 @@ static void compute_cells_py(InRows R, std::optional<InVec> f, InOffsets offsets
     compute_cells(static_cast<Engine>(engine), R.data(), fp, offsets.data(), m, out, threads);
 }
 
+using InKeys = nb::ndarray<const int64_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+using Array1 = nb::ndarray<nb::numpy, double, nb::shape<-1>>;
+
+template <class T>
+static nb::ndarray<nb::numpy, T, nb::shape<-1>> to_numpy(std::vector<T>&& v) {
+    auto* heap = new std::vector<T>(std::move(v));
+    nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
+    return nb::ndarray<nb::numpy, T, nb::shape<-1>>(heap->data(), {heap->size()}, owner);
+}
+
+static void tracker_step(VolumeTracker& t, InRows R, InKeys keys, InOffsets offsets,
+                         std::optional<InKeys> cell_ids, std::optional<InVec> r0, OutVec volumes,
+                         OutInt evaluations, int threads, int64_t step_number) {
+    const int64_t m = static_cast<int64_t>(offsets.shape(0)) - 1;
+    const int64_t* ids = cell_ids ? cell_ids->data() : nullptr;
+    const double* r0p = r0 ? r0->data() : nullptr;
+    nb::gil_scoped_release release;
+    t.step(R.data(), keys.data(), offsets.data(), m, ids, r0p, volumes.data(), evaluations.data(),
+           threads, step_number);
+}
+
+static nb::dict tracker_counters(const VolumeTracker& t) {
+    const TrackerCounters& c = t.counters();
+    nb::dict d;
+    d["new_cell"] = c.new_cell;
+    d["contact_change"] = c.contact_change;
+    d["threshold"] = c.threshold;
+    d["unbounded_reference"] = c.unbounded_reference;
+    d["every_step"] = c.every_step;
+    d["exact"] = c.exact();
+    d["approximate"] = c.approximate;
+    d["unbounded"] = c.unbounded;
+    d["steps"] = c.steps;
+    return d;
+}
+
+static nb::tuple tracker_records(const VolumeTracker& t) {
+    const auto& r = t.records();
+    std::vector<int64_t> step(r.size()), cell(r.size());
+    std::vector<double> V0(r.size()), Ve(r.size()), Va(r.size());
+    for (size_t i = 0; i < r.size(); ++i) {
+        step[i] = r[i].step;
+        cell[i] = r[i].cell_id;
+        V0[i] = r[i].V0;
+        Ve[i] = r[i].V_exact;
+        Va[i] = r[i].V_approx;
+    }
+    return nb::make_tuple(to_numpy(std::move(step)), to_numpy(std::move(cell)), to_numpy(std::move(V0)),
+                          to_numpy(std::move(Ve)), to_numpy(std::move(Va)));
+}
+
 NB_MODULE(_core, m) {
     m.doc() = "vorotrack C++ core (internal; use the vorotrack package)";
     m.attr("MAX_ROWS") = max_rows;
@@ -55,4 +107,29 @@ NB_MODULE(_core, m) {
           nb::arg("n_faces"), nb::arg("bad_row"), nb::arg("face_areas").none(),
           nb::arg("face_centroids").none(), nb::arg("gradient").none(),
           nb::arg("gradient_R").none(), nb::arg("gradient_f").none());
+
+    nb::class_<VolumeTracker>(m, "Tracker")
+        .def("__init__",
+             [](VolumeTracker* t, double epsilon, double r0, int mode, int engine) {
+                 new (t) VolumeTracker(epsilon, r0, static_cast<TrackMode>(mode), static_cast<Engine>(engine));
+             },
+             nb::arg("epsilon"), nb::arg("r0"), nb::arg("mode"), nb::arg("engine"))
+        .def("step", &tracker_step, nb::arg("R"), nb::arg("keys"), nb::arg("offsets"),
+             nb::arg("cell_ids").none(), nb::arg("r0").none(), nb::arg("volumes"),
+             nb::arg("evaluations"), nb::arg("threads"), nb::arg("step_number"))
+        .def("counters", &tracker_counters)
+        .def("records", &tracker_records)
+        .def("clear_records", &VolumeTracker::clear_records)
+        .def("size", &VolumeTracker::size)
+        .def("contains", &VolumeTracker::contains)
+        .def("cell_ids", [](const VolumeTracker& t) { return to_numpy(t.cell_ids()); })
+        .def("remove", [](VolumeTracker& t, InKeys ids) { return t.remove(ids.data(), static_cast<int64_t>(ids.shape(0))); })
+        .def("export_cell", [](const VolumeTracker& t, int64_t id) { return to_numpy(t.export_cell(id)); })
+        .def("import_cell", [](VolumeTracker& t, int64_t id, InVec state) {
+            return t.import_cell(id, state.data(), static_cast<int64_t>(state.shape(0)));
+        })
+        .def("save", [](const VolumeTracker& t) { return to_numpy(t.save()); })
+        .def("restore", [](VolumeTracker& t, InVec data) {
+            return t.restore(data.data(), static_cast<int64_t>(data.shape(0)));
+        });
 }

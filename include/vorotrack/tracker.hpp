@@ -1,0 +1,460 @@
+// vorotrack — linearised volume tracking (SPEC §5).
+//
+// Per cell the tracker keeps the reference state of its last exact update: contact keys,
+// R0, G0 = dV/dR at R0 (tied f) and V0.  At each step a cell gets
+//   an exact update when it is new, when its set of contact keys changed (rows are
+//   matched by key, so a reordering is not a change), or when max |R - R0| > eps * r0
+//   (SPEC E34); otherwise V0 + G0 : (R - R0) (SPEC E33).
+// Reference states live in one arena, row-interleaved [R0_k, G0_k], in the order cells
+// first appeared, so the approximate step streams through memory.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <unordered_map>
+#include <vector>
+
+#include "batch.hpp"
+#include "cell.hpp"
+#include "engine.hpp"
+
+namespace vorotrack {
+
+enum class TrackMode : int { approx = 0, exact = 1 };
+
+// What a cell got at a step.
+enum class Evaluation : int32_t {
+    approximate = 0,     // V0 + G0 : dR
+    new_cell = 1,        // exact: first time seen
+    contact_change = 2,  // exact: keys added, removed or replaced
+    threshold = 3,       // exact: max |dR| > eps r0
+    unbounded = 4,       // exact: the reference cell was unbounded, so no linearisation
+    every_step = 5,      // exact: mode exact
+    invalid = -1,        // non-finite row or duplicate key: nothing stored, volume NaN
+};
+
+struct TrackerCounters {
+    int64_t new_cell = 0, contact_change = 0, threshold = 0, unbounded_reference = 0, every_step = 0;
+    int64_t approximate = 0;
+    int64_t unbounded = 0;  // cell-steps whose volume was unbounded (inf)
+    int64_t steps = 0;
+    int64_t exact() const { return new_cell + contact_change + threshold + unbounded_reference + every_step; }
+};
+
+// The exact and approximate volume just before a threshold update (SPEC E35).
+struct UpdateRecord {
+    int64_t step, cell_id;
+    double V0, V_exact, V_approx;
+};
+
+class VolumeTracker {
+public:
+    explicit VolumeTracker(double epsilon = 1e-3, double r0 = 1.0, TrackMode mode = TrackMode::approx,
+                           Engine engine = Engine::automatic)
+        : epsilon_(epsilon), r0_(r0), mode_(mode), engine_(engine) {}
+
+    double epsilon() const { return epsilon_; }
+    double r0() const { return r0_; }
+    TrackMode mode() const { return mode_; }
+    Engine engine() const { return engine_; }
+    const TrackerCounters& counters() const { return counters_; }
+    const std::vector<UpdateRecord>& records() const { return records_; }
+    void clear_records() { records_.clear(); }
+    int64_t size() const { return live_; }
+    bool contains(int64_t id) const { return find_slot(id) >= 0; }
+
+    // One step over m cells: rows R (offsets[m] x 3), keys (offsets[m]), CSR offsets
+    // (m + 1, validated by the caller), cell ids (m; null = 0..m-1), per-cell r0 (m; null =
+    // the tracker's r0).  Writes volumes (m) and, if non-null, evaluations (m).
+    // step_number labels update records (negative: the tracker's own step count).
+    void step(const double* R, const int64_t* keys, const int64_t* offsets, int64_t m,
+              const int64_t* cell_ids, const double* r0, double* volumes, int32_t* evaluations,
+              int threads = 1, int64_t step_number = -1) {
+        const int64_t label = step_number >= 0 ? step_number : counters_.steps;
+        // Serial pass: find or make each cell's slot and room for its rows.
+        std::vector<int32_t>& slot_of_cell = scratch_slots_;
+        slot_of_cell.resize(static_cast<size_t>(m));
+        for (int64_t c = 0; c < m; ++c) {
+            const int64_t id = cell_ids ? cell_ids[c] : c;
+            const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
+            slot_of_cell[c] = ensure_slot(id, n);
+        }
+        maybe_compact();
+        const int blocks = std::max(1, std::min<int>(threads <= 0 ? hardware_threads() : threads,
+                                                     static_cast<int>(std::min<int64_t>(m, 1 << 20))));
+        std::vector<TrackerCounters> part(static_cast<size_t>(blocks));
+        std::vector<std::vector<UpdateRecord>> part_records(static_cast<size_t>(blocks));
+        const int64_t per = (m + blocks - 1) / std::max(1, blocks);
+        parallel_blocks(blocks, blocks, [&](int64_t b0, int64_t b1) {
+            for (int64_t b = b0; b < b1; ++b) {
+                const int64_t begin = std::min(m, b * per), end = std::min(m, begin + per);
+                for (int64_t c = begin; c < end; ++c) {
+                    const Evaluation e = step_cell(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c],
+                                                   static_cast<int>(offsets[c + 1] - offsets[c]),
+                                                   r0 ? r0[c] : r0_, volumes[c], part[b], part_records[b], label);
+                    if (evaluations) evaluations[c] = static_cast<int32_t>(e);
+                }
+            }
+        });
+        for (int b = 0; b < blocks; ++b) {
+            add(counters_, part[b]);
+            records_.insert(records_.end(), part_records[b].begin(), part_records[b].end());
+        }
+        ++counters_.steps;
+    }
+
+    // Forget cells (e.g. particles that left).  Unknown ids are ignored; returns how many went.
+    int64_t remove(const int64_t* ids, int64_t count) {
+        int64_t removed = 0;
+        for (int64_t i = 0; i < count; ++i) {
+            const int32_t slot = find_slot(ids[i]);
+            if (slot < 0) continue;
+            wasted_ += slots_[slot].capacity;
+            slots_[slot] = Slot{};
+            free_slots_.push_back(slot);
+            set_slot(ids[i], -1);
+            --live_;
+            ++removed;
+        }
+        return removed;
+    }
+
+    // One cell's state as doubles: [n, V0, status, keys (bit copies) x n, (R0, G0) x n]
+    // = 3 + 7 n values, or an empty vector for an unknown id.
+    static constexpr int state_size(int n) { return 3 + 7 * n; }
+    std::vector<double> export_cell(int64_t id) const {
+        std::vector<double> out;
+        const int32_t slot = find_slot(id);
+        if (slot < 0) return out;
+        const Slot& s = slots_[slot];
+        out.resize(static_cast<size_t>(state_size(s.n)));
+        out[0] = s.n;
+        out[1] = s.V0;
+        out[2] = s.status;
+        std::memcpy(out.data() + 3, keys_.data() + s.row, sizeof(int64_t) * s.n);
+        std::memcpy(out.data() + 3 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
+        return out;
+    }
+    // Install a state made by export_cell (replacing any state of that id).  Returns false
+    // (and changes nothing) when the buffer is malformed.
+    bool import_cell(int64_t id, const double* state, int64_t size) {
+        if (size < 3) return false;
+        const double nd = state[0];
+        if (!(nd >= 0 && nd <= max_rows && nd == std::floor(nd))) return false;
+        const int n = static_cast<int>(nd);
+        if (size != state_size(n)) return false;
+        const int32_t slot = ensure_slot(id, n);
+        Slot& s = slots_[slot];
+        s.n = n;
+        s.V0 = state[1];
+        s.status = static_cast<int32_t>(state[2]);
+        s.has_reference = true;
+        std::memcpy(keys_.data() + s.row, state + 3, sizeof(int64_t) * n);
+        std::memcpy(ref_.data() + 6 * s.row, state + 3 + n, sizeof(double) * 6 * n);
+        return true;
+    }
+    // Ids of every tracked cell, in slot order.
+    std::vector<int64_t> cell_ids() const {
+        std::vector<int64_t> ids;
+        ids.reserve(static_cast<size_t>(live_));
+        for (const Slot& s : slots_)
+            if (s.capacity > 0) ids.push_back(s.id);
+        return ids;
+    }
+    void set_counters(const TrackerCounters& c) { counters_ = c; }
+
+    // The whole tracker (parameters, counters, every cell's state) as doubles; update
+    // records are a log, not state, and are not included.
+    std::vector<double> save() const {
+        std::vector<double> out = {save_magic, 1.0, epsilon_, r0_, static_cast<double>(mode_),
+                                   static_cast<double>(engine_)};
+        const TrackerCounters& c = counters_;
+        for (int64_t v : {c.new_cell, c.contact_change, c.threshold, c.unbounded_reference, c.every_step,
+                          c.approximate, c.unbounded, c.steps})
+            out.push_back(static_cast<double>(v));
+        const std::vector<int64_t> ids = cell_ids();
+        out.push_back(static_cast<double>(ids.size()));
+        for (int64_t id : ids) {
+            double bits;
+            std::memcpy(&bits, &id, sizeof bits);
+            out.push_back(bits);
+            const std::vector<double> state = export_cell(id);
+            out.insert(out.end(), state.begin(), state.end());
+        }
+        return out;
+    }
+    // Replace everything by a saved tracker.  Returns false (tracker unchanged) when the
+    // buffer is not a valid save.
+    bool restore(const double* data, int64_t size) {
+        constexpr int64_t header = 6 + 8 + 1;
+        if (size < header || data[0] != save_magic || data[1] != 1.0) return false;
+        VolumeTracker t(data[2], data[3], static_cast<TrackMode>(static_cast<int>(data[4])),
+                        static_cast<Engine>(static_cast<int>(data[5])));
+        TrackerCounters& c = t.counters_;
+        int64_t* fields[] = {&c.new_cell, &c.contact_change, &c.threshold, &c.unbounded_reference,
+                             &c.every_step, &c.approximate, &c.unbounded, &c.steps};
+        for (int i = 0; i < 8; ++i) *fields[i] = static_cast<int64_t>(data[6 + i]);
+        const int64_t cells = static_cast<int64_t>(data[14]);
+        int64_t pos = header;
+        for (int64_t i = 0; i < cells; ++i) {
+            if (pos + 4 > size) return false;
+            int64_t id;
+            std::memcpy(&id, data + pos, sizeof id);
+            const double nd = data[pos + 1];
+            if (!(nd >= 0 && nd <= max_rows)) return false;
+            const int64_t len = state_size(static_cast<int>(nd));
+            if (pos + 1 + len > size || !t.import_cell(id, data + pos + 1, len)) return false;
+            pos += 1 + len;
+        }
+        if (pos != size) return false;
+        *this = std::move(t);
+        return true;
+    }
+
+private:
+    static constexpr double save_magic = 5653298.0;  // "VT" + format tag
+
+    struct Slot {
+        int64_t id = 0;
+        int64_t row = 0;       // first row of the block in keys_ / ref_ (x6)
+        int32_t n = 0;         // rows of the reference state
+        int32_t capacity = 0;  // rows the block can hold
+        double V0 = 0.0;
+        int32_t status = 0;
+        bool has_reference = false;
+    };
+
+    static int hardware_threads() { return static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
+
+    static void add(TrackerCounters& a, const TrackerCounters& b) {
+        a.new_cell += b.new_cell;
+        a.contact_change += b.contact_change;
+        a.threshold += b.threshold;
+        a.unbounded_reference += b.unbounded_reference;
+        a.every_step += b.every_step;
+        a.approximate += b.approximate;
+        a.unbounded += b.unbounded;
+    }
+
+    // Slot lookup: a flat table for small non-negative ids (cell indices, atom tags), a
+    // hash map for the rest.
+    int32_t find_slot(int64_t id) const {
+        if (id >= 0 && id < static_cast<int64_t>(dense_.size())) return dense_[static_cast<size_t>(id)];
+        auto it = sparse_.find(id);
+        return it == sparse_.end() ? -1 : it->second;
+    }
+    void set_slot(int64_t id, int32_t slot) {
+        if (id >= 0 && id < static_cast<int64_t>(dense_.size())) {
+            dense_[static_cast<size_t>(id)] = slot;
+            return;
+        }
+        if (id >= 0 && slot >= 0 && id < 4 * (live_ + 1024)) {
+            const int64_t old_size = static_cast<int64_t>(dense_.size());
+            dense_.resize(static_cast<size_t>(id) + 1 + dense_.size() / 2, -1);
+            // Ids that now fall into the flat table move there from the hash map.
+            for (auto it = sparse_.begin(); it != sparse_.end();) {
+                if (it->first >= old_size && it->first < static_cast<int64_t>(dense_.size())) {
+                    dense_[static_cast<size_t>(it->first)] = it->second;
+                    it = sparse_.erase(it);
+                } else {
+                    ++it;
+                }
+            }
+            dense_[static_cast<size_t>(id)] = slot;
+            return;
+        }
+        if (slot < 0) sparse_.erase(id);
+        else sparse_[id] = slot;
+    }
+
+    int32_t ensure_slot(int64_t id, int n) {
+        int32_t slot = find_slot(id);
+        if (slot < 0) {
+            if (!free_slots_.empty()) {
+                slot = free_slots_.back();
+                free_slots_.pop_back();
+            } else {
+                slot = static_cast<int32_t>(slots_.size());
+                slots_.emplace_back();
+            }
+            slots_[slot] = Slot{};
+            slots_[slot].id = id;
+            set_slot(id, slot);
+            ++live_;
+        }
+        Slot& s = slots_[slot];
+        if (s.capacity < n) {
+            // Move to a bigger block at the end, with a little slack so that a contact more
+            // or less does not move it again; the reference comes along.
+            const int64_t old_row = s.row, old_capacity = s.capacity;
+            wasted_ += old_capacity;
+            s.capacity = std::max(n, std::min(max_rows, n + 2 + n / 4));
+            s.row = static_cast<int64_t>(keys_.size());
+            keys_.resize(keys_.size() + static_cast<size_t>(s.capacity));
+            ref_.resize(ref_.size() + 6 * static_cast<size_t>(s.capacity));
+            std::copy(keys_.begin() + old_row, keys_.begin() + old_row + old_capacity, keys_.begin() + s.row);
+            std::copy(ref_.begin() + 6 * old_row, ref_.begin() + 6 * (old_row + old_capacity), ref_.begin() + 6 * s.row);
+        }
+        return slot;
+    }
+
+    // Rebuild the arena in slot order when more than half of it is dead blocks.
+    void maybe_compact() {
+        const int64_t total = static_cast<int64_t>(keys_.size());
+        if (wasted_ * 2 <= total || total < 4096) return;
+        std::vector<int64_t> keys;
+        std::vector<double> ref;
+        keys.reserve(static_cast<size_t>(total - wasted_));
+        ref.reserve(6 * static_cast<size_t>(total - wasted_));
+        for (Slot& s : slots_) {
+            if (s.capacity == 0) continue;
+            const int64_t row = static_cast<int64_t>(keys.size());
+            keys.insert(keys.end(), keys_.begin() + s.row, keys_.begin() + s.row + s.capacity);
+            ref.insert(ref.end(), ref_.begin() + 6 * s.row, ref_.begin() + 6 * (s.row + s.capacity));
+            s.row = row;
+        }
+        keys_.swap(keys);
+        ref_.swap(ref);
+        wasted_ = 0;
+    }
+
+    // Same keys as the reference, possibly in another order?  On a reorder the stored rows
+    // are permuted into the new order, so the next steps take the fast path again.
+    bool same_contacts(Slot& s, const int64_t* keys, int n) {
+        if (s.n != n) return false;
+        const int64_t* k0 = keys_.data() + s.row;
+        int first_diff = 0;
+        while (first_diff < n && k0[first_diff] == keys[first_diff]) ++first_diff;
+        if (first_diff == n) return true;
+        // Slow path: match by key.  n <= max_rows, so a quadratic match is cheap enough
+        // and needs no allocation.
+        // Stored keys are unique, so the match is a bijection or the contacts changed.
+        int perm[max_rows];
+        bool used[max_rows] = {};
+        for (int i = 0; i < n; ++i) {
+            int found = -1;
+            for (int j = 0; j < n; ++j)
+                if (k0[j] == keys[i]) { found = j; break; }
+            if (found < 0 || used[found]) return false;
+            used[found] = true;
+            perm[i] = found;
+        }
+        double block[6 * max_rows];
+        int64_t kblock[max_rows];
+        double* ref = ref_.data() + 6 * s.row;
+        for (int i = 0; i < n; ++i) {
+            kblock[i] = k0[perm[i]];
+            for (int l = 0; l < 6; ++l) block[6 * i + l] = ref[6 * perm[i] + l];
+        }
+        std::memcpy(keys_.data() + s.row, kblock, sizeof(int64_t) * n);
+        std::memcpy(ref, block, sizeof(double) * 6 * n);
+        return true;
+    }
+
+    static bool has_duplicate_key(const int64_t* keys, int n) {
+        int64_t sorted[max_rows];
+        std::copy(keys, keys + n, sorted);
+        std::sort(sorted, sorted + n);
+        return std::adjacent_find(sorted, sorted + n) != sorted + n;
+    }
+
+    Evaluation step_cell(int32_t slot, const double* R, const int64_t* keys, int n, double r0,
+                         double& volume, TrackerCounters& count, std::vector<UpdateRecord>& records,
+                         int64_t label) {
+        Slot& s = slots_[slot];
+        Evaluation why;
+        double V_approx = 0.0;
+        if (!s.has_reference) {
+            why = Evaluation::new_cell;
+        } else if (mode_ == TrackMode::exact) {
+            why = Evaluation::every_step;
+        } else if (!same_contacts(s, keys, n)) {
+            why = Evaluation::contact_change;
+        } else if (s.status != static_cast<int32_t>(Status::bounded)) {
+            why = Evaluation::unbounded;
+        } else {
+            // The streaming kernel: SPEC (E33) and the test (E34) in one pass.
+            const double* ref = ref_.data() + 6 * s.row;
+            double dot = 0.0, max_delta = 0.0;
+            bool finite = true;
+            for (int i = 0; i < 3 * n; i += 3) {
+                for (int l = 0; l < 3; ++l) {
+                    const double d = R[i + l] - ref[2 * i + l];
+                    dot += ref[2 * i + 3 + l] * d;
+                    max_delta = std::max(max_delta, std::fabs(d));
+                    finite &= std::isfinite(R[i + l]);
+                }
+            }
+            if (!finite) {
+                volume = std::numeric_limits<double>::quiet_NaN();
+                return Evaluation::invalid;
+            }
+            V_approx = s.V0 + dot;
+            if (!(max_delta > epsilon_ * r0)) {
+                volume = V_approx;
+                ++count.approximate;
+                return Evaluation::approximate;
+            }
+            why = Evaluation::threshold;
+        }
+        // Keys are checked for duplicates whenever they are (or may be) new.
+        if ((why == Evaluation::new_cell || why == Evaluation::contact_change || why == Evaluation::every_step) &&
+            has_duplicate_key(keys, n)) {
+            s.has_reference = false;
+            volume = std::numeric_limits<double>::quiet_NaN();
+            return Evaluation::invalid;
+        }
+        // Exact update: SPEC §5 step 1.
+        double G[3 * max_rows];
+        CellOutputs out;
+        out.gradient = G;
+        const CellSummary cs = compute_cell(engine_, R, nullptr, n, out);
+        if (cs.status == Status::non_finite || cs.status == Status::too_many_rows) {
+            s.has_reference = false;
+            volume = std::numeric_limits<double>::quiet_NaN();
+            return Evaluation::invalid;
+        }
+        volume = cs.volume;
+        if (cs.status == Status::unbounded) ++count.unbounded;
+        if (why == Evaluation::threshold) records.push_back({label, s.id, s.V0, cs.volume, V_approx});
+        switch (why) {
+            case Evaluation::new_cell: ++count.new_cell; break;
+            case Evaluation::contact_change: ++count.contact_change; break;
+            case Evaluation::threshold: ++count.threshold; break;
+            case Evaluation::unbounded: ++count.unbounded_reference; break;
+            default: ++count.every_step; break;
+        }
+        s.n = n;
+        s.V0 = cs.volume;
+        s.status = static_cast<int32_t>(cs.status);
+        s.has_reference = true;
+        std::memcpy(keys_.data() + s.row, keys, sizeof(int64_t) * n);
+        double* ref = ref_.data() + 6 * s.row;
+        for (int i = 0; i < n; ++i)
+            for (int l = 0; l < 3; ++l) {
+                ref[6 * i + l] = R[3 * i + l];
+                ref[6 * i + 3 + l] = G[3 * i + l];
+            }
+        return why;
+    }
+
+    double epsilon_, r0_;
+    TrackMode mode_;
+    Engine engine_;
+    TrackerCounters counters_;
+    std::vector<UpdateRecord> records_;
+    std::vector<Slot> slots_;
+    std::vector<int32_t> dense_;
+    std::unordered_map<int64_t, int32_t> sparse_;
+    int64_t live_ = 0;
+    std::vector<int32_t> free_slots_;
+    std::vector<int64_t> keys_;
+    std::vector<double> ref_;
+    int64_t wasted_ = 0;
+    std::vector<int32_t> scratch_slots_;
+};
+
+}  // namespace vorotrack

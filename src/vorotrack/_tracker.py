@@ -1,0 +1,217 @@
+"""Linearised volume tracking: V ~ V0 + G0 : (R - R0) between exact updates (SPEC §5)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from ._cells import _engine_code, _threads
+from ._validate import MAX_ROWS, as_csr_offsets
+
+#: Names of the per-cell evaluation codes returned by :meth:`VolumeTracker.step`.
+EVALUATIONS = {0: "approximate", 1: "new_cell", 2: "contact_change", 3: "threshold",
+               4: "unbounded", 5: "every_step", -1: "invalid"}
+MODES = {"approx": 0, "exact": 1}
+
+
+@dataclass(frozen=True)
+class UpdateErrors:
+    """The exact and approximate volume just before each threshold update (SPEC E35).
+
+    Attributes (all shape (u,)): ``step`` (step label), ``cell_id``, ``V0`` (volume at the
+    previous exact update), ``V_exact``, ``V_approx``; and derived ``epsilon`` = relative
+    volume error (V_approx - V)/V and ``epsilon_delta`` = (dV_approx - dV)/dV.
+    """
+
+    step: np.ndarray
+    cell_id: np.ndarray
+    V0: np.ndarray
+    V_exact: np.ndarray
+    V_approx: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.step)
+
+    @property
+    def epsilon(self) -> np.ndarray:
+        return (self.V_approx - self.V_exact) / self.V_exact
+
+    @property
+    def epsilon_delta(self) -> np.ndarray:
+        dV = self.V_exact - self.V0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return ((self.V_approx - self.V0) - dV) / dV
+
+
+def _r0_value(r0) -> float:
+    r = float(r0)
+    if not np.isfinite(r) or r <= 0:
+        raise ValueError(f"r0 must be a positive finite length, got {r0!r}")
+    return r
+
+
+class VolumeTracker:
+    """Tracked cell volumes: exact at updates, V0 + G0 : (R - R0) in between.
+
+    A cell is updated exactly (SPEC §5) when it is new, when its set of contact keys
+    changed (rows are matched by key: a reordering is not a change), or when
+    max_kl |R - R0|_kl > epsilon * r0 (SPEC E34); otherwise the step returns
+    V0 + G0 : (R - R0) (SPEC E33).  f is tied (f_k = |r_k|^2).
+
+    Parameters
+    ----------
+    epsilon : float
+        Update threshold (dimensionless), default 1e-3.
+    r0 : float
+        Length scale of the threshold (e.g. the particle radius); per-cell values can be
+        passed to :meth:`step`.
+    mode : {"approx", "exact"}
+        "approx" is the paper's rule; "exact" computes every cell exactly at every step.
+    engine : {"auto", "lasserre"}
+        Exact engine used at updates.
+    """
+
+    def __init__(self, epsilon: float = 1e-3, r0: float = 1.0, mode: str = "approx", engine: str = "auto"):
+        eps = float(epsilon)
+        if not np.isfinite(eps) or eps <= 0:
+            raise ValueError(f"epsilon must be a positive finite number, got {epsilon!r}")
+        if mode not in MODES:
+            raise ValueError(f"mode must be 'approx' or 'exact', got {mode!r}")
+        self._t = _core.Tracker(eps, _r0_value(r0), MODES[mode], _engine_code(engine))
+        self.epsilon, self.r0, self.mode, self.engine = eps, float(r0), mode, engine
+        self.last_evaluations = np.empty(0, dtype=np.int32)
+
+    def step(self, keys, R, offsets, cell_ids=None, *, r0=None, threads=1, step_number=None) -> np.ndarray:
+        """Volumes of m cells at this step.
+
+        Parameters
+        ----------
+        keys : array_like of int, shape (N,)
+            Contact key of each row (a neighbour id, a wall id, ...), unique within a cell.
+        R : array_like, shape (N, 3)
+            Current rows r_k (length), cell by cell.
+        offsets : array_like of int, shape (m + 1,)
+            CSR offsets: cell c owns rows offsets[c] .. offsets[c+1] - 1.
+        cell_ids : array_like of int, shape (m,), optional
+            Ids of the cells (default 0 .. m-1); unseen ids are new cells.
+        r0 : array_like, shape (m,), optional
+            Per-cell length scale of the threshold (default: the tracker's r0).
+        threads : int, optional
+            Worker threads (default 1; None = all cores).  Results do not depend on it.
+        step_number : int, optional
+            Label for the update records (default: the number of steps so far).
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            Volumes (length^3); ``inf`` for unbounded cells.  How each cell was evaluated
+            is in :attr:`last_evaluations` (codes in :data:`EVALUATIONS`).
+
+        Raises
+        ------
+        ValueError
+            Naming the cell and row, for bad offsets, keys of the wrong length, non-finite
+            rows or a key repeated within a cell.  Valid cells of the step are still
+            updated; invalid ones keep their previous state.
+        """
+        R = np.ascontiguousarray(R, dtype=np.float64)
+        if R.ndim != 2 or R.shape[1] != 3:
+            raise ValueError(f"R must have shape (N, 3), got {R.shape}")
+        offs = as_csr_offsets(offsets, len(R))
+        keys = np.asarray(keys)
+        if keys.shape != (len(R),):
+            raise ValueError(f"keys must have shape ({len(R)},) (one per row of R), got {keys.shape}")
+        if keys.size and not np.issubdtype(keys.dtype, np.integer):
+            raise ValueError(f"keys must be integers, got dtype {keys.dtype}")
+        keys = np.ascontiguousarray(keys, dtype=np.int64)
+        m = len(offs) - 1
+        ids = None
+        if cell_ids is not None:
+            ids = np.asarray(cell_ids)
+            if ids.shape != (m,) or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
+                raise ValueError(f"cell_ids must be {m} integers (one per cell), got shape {ids.shape}")
+            ids = np.ascontiguousarray(ids, dtype=np.int64)
+            if len(np.unique(ids)) != m:
+                raise ValueError("cell_ids must be unique within a step")
+        r0s = None
+        if r0 is not None:
+            r0s = np.ascontiguousarray(np.broadcast_to(np.asarray(r0, dtype=np.float64), (m,)))
+            bad = np.flatnonzero(~(np.isfinite(r0s) & (r0s > 0)))
+            if bad.size:
+                raise ValueError(f"cell {bad[0]}: r0 must be positive and finite, got {r0s[bad[0]]}")
+        volumes = np.empty(m)
+        evaluations = np.empty(m, dtype=np.int32)
+        self._t.step(R, keys, offs, ids, r0s, volumes, evaluations, _threads(threads),
+                     -1 if step_number is None else int(step_number))
+        self.last_evaluations = evaluations
+        bad = np.flatnonzero(evaluations < 0)
+        if bad.size:
+            raise ValueError(self._explain(int(bad[0]), R, keys, offs))
+        return volumes
+
+    @staticmethod
+    def _explain(c: int, R, keys, offs) -> str:
+        a, b = int(offs[c]), int(offs[c + 1])
+        rows = np.flatnonzero(~np.isfinite(R[a:b]).all(axis=1))
+        if rows.size:
+            return f"cell {c}, row {rows[0]}: non-finite value in R: {R[a + rows[0]].tolist()}"
+        if b - a > MAX_ROWS:
+            return f"cell {c}, row {MAX_ROWS}: the cell has {b - a} rows; at most {MAX_ROWS} are supported"
+        k = keys[a:b]
+        for i in range(len(k)):
+            j = np.flatnonzero(k[:i] == k[i])
+            if j.size:
+                return f"cell {c}, row {i}: contact key {k[i]} repeats row {j[0]}"
+        return f"cell {c}: invalid input"
+
+    @property
+    def counters(self) -> dict:
+        """Exact updates by cause (new_cell, contact_change, threshold, unbounded_reference,
+        every_step; exact = their sum), approximate evaluations, unbounded cell-steps, steps."""
+        return dict(self._t.counters())
+
+    @property
+    def update_errors(self) -> UpdateErrors:
+        """Exact vs approximate volume at every threshold update so far."""
+        return UpdateErrors(*self._t.records())
+
+    def clear_update_errors(self) -> None:
+        """Forget the update records (the tracked state is kept)."""
+        self._t.clear_records()
+
+    def __len__(self) -> int:
+        return int(self._t.size())
+
+    def __contains__(self, cell_id) -> bool:
+        return bool(self._t.contains(int(cell_id)))
+
+    @property
+    def cell_ids(self) -> np.ndarray:
+        """Ids of the tracked cells."""
+        return np.asarray(self._t.cell_ids())
+
+    def remove(self, cell_ids) -> int:
+        """Forget cells by id (unknown ids are ignored); returns the number removed."""
+        ids = np.ascontiguousarray(np.atleast_1d(cell_ids), dtype=np.int64)
+        return int(self._t.remove(ids))
+
+    def export_cell(self, cell_id) -> np.ndarray:
+        """One cell's reference state as a float64 array (empty if the id is unknown)."""
+        return np.asarray(self._t.export_cell(int(cell_id)))
+
+    def import_cell(self, cell_id, state) -> None:
+        """Install a state made by :meth:`export_cell` for cell ``cell_id``."""
+        state = np.ascontiguousarray(state, dtype=np.float64)
+        if state.ndim != 1 or not self._t.import_cell(int(cell_id), state):
+            raise ValueError(f"cell {cell_id}: not a valid exported cell state")
+
+    def save(self) -> np.ndarray:
+        """The whole tracker (parameters, counters, every cell's state) as a float64 array."""
+        return np.asarray(self._t.save())
+
+    def restore(self, saved) -> None:
+        """Replace everything by a :meth:`save` result."""
+        saved = np.ascontiguousarray(saved, dtype=np.float64)
+        if saved.ndim != 1 or not self._t.restore(saved):
+            raise ValueError("not a valid saved tracker")
