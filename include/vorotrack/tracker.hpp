@@ -376,19 +376,29 @@ private:
         } else if (s.status != static_cast<int32_t>(Status::bounded)) {
             why = Evaluation::unbounded;
         } else {
-            // The streaming kernel: SPEC (E33) and the test (E34) in one pass.
+            // The streaming kernel: SPEC (E33) and the test (E34) in one pass.  Six partial
+            // sums break the add-latency chain; a non-finite row makes the dot product
+            // non-finite (G0 is finite for a bounded reference), so one test catches it.
             const double* ref = ref_.data() + 6 * s.row;
-            double dot = 0.0, max_delta = 0.0;
-            bool finite = true;
-            for (int i = 0; i < 3 * n; i += 3) {
-                for (int l = 0; l < 3; ++l) {
-                    const double d = R[i + l] - ref[2 * i + l];
-                    dot += ref[2 * i + 3 + l] * d;
-                    max_delta = std::max(max_delta, std::fabs(d));
-                    finite &= std::isfinite(R[i + l]);
+            double ax = 0.0, ay = 0.0, az = 0.0, bx = 0.0, by = 0.0, bz = 0.0;  // partial sums
+            double mx = 0.0, my = 0.0, mz = 0.0;                                   // max |dR|
+            for (int i = 0; i < n; ++i) {
+                const double* r = R + 3 * i;
+                const double* q = ref + 6 * i;  // R0_i, G0_i
+                const double dx = r[0] - q[0], dy = r[1] - q[1], dz = r[2] - q[2];
+                if (i & 1) {
+                    bx += q[3] * dx; by += q[4] * dy; bz += q[5] * dz;
+                } else {
+                    ax += q[3] * dx; ay += q[4] * dy; az += q[5] * dz;
                 }
+                mx = std::max(mx, std::fabs(dx));
+                my = std::max(my, std::fabs(dy));
+                mz = std::max(mz, std::fabs(dz));
             }
-            if (!finite) {
+            const double dot = ((ax + bx) + (ay + by)) + (az + bz);
+            const double max_delta = std::max(mx, std::max(my, mz));
+            if (!std::isfinite(dot)) {
+                s.has_reference = false;
                 volume = std::numeric_limits<double>::quiet_NaN();
                 return Evaluation::invalid;
             }

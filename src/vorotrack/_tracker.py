@@ -112,8 +112,9 @@ class VolumeTracker:
         ------
         ValueError
             Naming the cell and row, for bad offsets, keys of the wrong length, non-finite
-            rows or a key repeated within a cell.  Valid cells of the step are still
-            updated; invalid ones keep their previous state.
+            rows or a key repeated within a cell.  The valid cells of the step are still
+            updated; an invalid cell loses its reference state, so its next valid step is
+            an exact update (counted as ``new_cell``).
         """
         R = np.ascontiguousarray(R, dtype=np.float64)
         if R.ndim != 2 or R.shape[1] != 3:
