@@ -7,3 +7,4 @@
 #include "engine.hpp"
 #include "batch.hpp"
 #include "tracker.hpp"
+#include "particles.hpp"
