@@ -55,6 +55,10 @@ struct CellSummary {
     Status status = Status::empty;
     int n_faces = 0;     // rows with a face of non-zero area (0 unless bounded)
     int bad_row = -1;    // the offending row for non_finite / too_many_rows
+    // Largest |v| over the cell's vertices (inf if unbounded, 0 if empty); computed with the
+    // moments (only when `out` asks for centroids or gradients), else 0.  A cell built from
+    // the neighbours closer than D is the true Voronoi cell when this is <= D/2.
+    double max_vertex_distance = 0.0;
 };
 
 // The cell after removing zero rows and normalising: row a (active) is input row index[a],
@@ -72,6 +76,7 @@ struct NormalisedCell {
 // What an engine produces, in the normalised frame, per active row.
 struct FaceSums {
     double volume = 0.0;
+    double max_vertex_norm2 = 0.0;  // max |v|^2 over vertices (filled with the moments)
     double area[max_rows];        // A_a
     double moment[max_rows][3];   // integral of x over face a
 };
@@ -136,6 +141,7 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
     if (status != Status::bounded) {
         // Unbounded: faces may be infinite, derivatives undefined.  Empty: all zero.
         const double fill = status == Status::empty ? 0.0 : nan;
+        summary.max_vertex_distance = status == Status::unbounded ? std::numeric_limits<double>::infinity() : 0.0;
         summary.volume = status == Status::unbounded ? std::numeric_limits<double>::infinity()
                          : status == Status::empty   ? 0.0
                                                      : nan;
@@ -152,6 +158,7 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
     }
     const double L = cell.length_scale;
     summary.volume = sums.volume * L * L * L;
+    summary.max_vertex_distance = std::sqrt(sums.max_vertex_norm2) * L;
     if (!out.wants_faces()) {
         for (int a = 0; a < cell.n_active; ++a)
             if (sums.area[a] > tolerance * tolerance) ++summary.n_faces;

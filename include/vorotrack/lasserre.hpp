@@ -75,6 +75,7 @@ template <bool WithMoments>
 Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
     detail::ProjectedFace face;
     sums.volume = 0.0;
+    sums.max_vertex_norm2 = 0.0;
     bool any_face = false;
     for (int k = 0; k < cell.n_active; ++k) {
         sums.area[k] = 0.0;
@@ -145,6 +146,16 @@ Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
                 const double U = 0.5 * (u_plus * u_plus - u_minus * u_minus);  // SPEC (E26)
                 I[M[a]] += weight * U / 3.0;                                     // SPEC (E25)
                 I[M[b]] += weight * ((gj * length - sja * U) / sjb) / 3.0;       // SPEC (E27)
+                // The edge's end points in 3-D: x_alpha = z, x_beta from line j (E14),
+                // x_gamma from plane k (E9b).
+                for (const double z : {u_plus, u_minus}) {
+                    double v[3];
+                    v[M[a]] = z;
+                    v[M[b]] = (gj - sja * z) / sjb;
+                    v[gamma] = (cell.offset[k] - nk[M[0]] * v[M[0]] - nk[M[1]] * v[M[1]]) / nk[gamma];
+                    const double r2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+                    if (r2 > sums.max_vertex_norm2) sums.max_vertex_norm2 = r2;
+                }
             }
         }
         if (collapsed) continue;  // SPEC §3.3: zero-area face

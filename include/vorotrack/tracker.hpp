@@ -50,6 +50,13 @@ struct UpdateRecord {
     double V0, V_exact, V_approx;
 };
 
+// Per-cell outputs of a step (each of length m; volumes required, the rest optional).
+struct StepOutputs {
+    double* volumes = nullptr;
+    int32_t* evaluations = nullptr;   // Evaluation codes
+    double* vertex_radius = nullptr;  // max |v| over the cell's vertices at its last exact update
+};
+
 class VolumeTracker {
 public:
     explicit VolumeTracker(double epsilon = 1e-3, double r0 = 1.0, TrackMode mode = TrackMode::approx,
@@ -68,11 +75,11 @@ public:
 
     // One step over m cells: rows R (offsets[m] x 3), keys (offsets[m]), CSR offsets
     // (m + 1, validated by the caller), cell ids (m; null = 0..m-1), per-cell r0 (m; null =
-    // the tracker's r0).  Writes volumes (m) and, if non-null, evaluations (m).
-    // step_number labels update records (negative: the tracker's own step count).
+    // the tracker's r0).  Fills `out`.  step_number labels update records (negative: the
+    // tracker's own step count).
     void step(const double* R, const int64_t* keys, const int64_t* offsets, int64_t m,
-              const int64_t* cell_ids, const double* r0, double* volumes, int32_t* evaluations,
-              int threads = 1, int64_t step_number = -1) {
+              const int64_t* cell_ids, const double* r0, const StepOutputs& out, int threads = 1,
+              int64_t step_number = -1) {
         const int64_t label = step_number >= 0 ? step_number : counters_.steps;
         // Serial pass: find or make each cell's slot and room for its rows.
         std::vector<int32_t>& slot_of_cell = scratch_slots_;
@@ -94,8 +101,11 @@ public:
                 for (int64_t c = begin; c < end; ++c) {
                     const Evaluation e = step_cell(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c],
                                                    static_cast<int>(offsets[c + 1] - offsets[c]),
-                                                   r0 ? r0[c] : r0_, volumes[c], part[b], part_records[b], label);
-                    if (evaluations) evaluations[c] = static_cast<int32_t>(e);
+                                                   r0 ? r0[c] : r0_, out.volumes[c], part[b], part_records[b], label);
+                    if (out.evaluations) out.evaluations[c] = static_cast<int32_t>(e);
+                    if (out.vertex_radius)
+                        out.vertex_radius[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
+                                                                        : slots_[slot_of_cell[c]].vertex_radius;
                 }
             }
         });
@@ -122,9 +132,9 @@ public:
         return removed;
     }
 
-    // One cell's state as doubles: [n, V0, status, keys (bit copies) x n, (R0, G0) x n]
-    // = 3 + 7 n values, or an empty vector for an unknown id.
-    static constexpr int state_size(int n) { return 3 + 7 * n; }
+    // One cell's state as doubles: [n, V0, status, vertex radius, keys (bit copies) x n,
+    // (R0, G0) x n] = 4 + 7 n values, or an empty vector for an unknown id.
+    static constexpr int state_size(int n) { return 4 + 7 * n; }
     std::vector<double> export_cell(int64_t id) const {
         std::vector<double> out;
         const int32_t slot = find_slot(id);
@@ -134,14 +144,15 @@ public:
         out[0] = s.n;
         out[1] = s.V0;
         out[2] = s.status;
-        std::memcpy(out.data() + 3, keys_.data() + s.row, sizeof(int64_t) * s.n);
-        std::memcpy(out.data() + 3 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
+        out[3] = s.vertex_radius;
+        std::memcpy(out.data() + 4, keys_.data() + s.row, sizeof(int64_t) * s.n);
+        std::memcpy(out.data() + 4 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
         return out;
     }
     // Install a state made by export_cell (replacing any state of that id).  Returns false
     // (and changes nothing) when the buffer is malformed.
     bool import_cell(int64_t id, const double* state, int64_t size) {
-        if (size < 3) return false;
+        if (size < 4) return false;
         const double nd = state[0];
         if (!(nd >= 0 && nd <= max_rows && nd == std::floor(nd))) return false;
         const int n = static_cast<int>(nd);
@@ -151,9 +162,10 @@ public:
         s.n = n;
         s.V0 = state[1];
         s.status = static_cast<int32_t>(state[2]);
+        s.vertex_radius = state[3];
         s.has_reference = true;
-        std::memcpy(keys_.data() + s.row, state + 3, sizeof(int64_t) * n);
-        std::memcpy(ref_.data() + 6 * s.row, state + 3 + n, sizeof(double) * 6 * n);
+        std::memcpy(keys_.data() + s.row, state + 4, sizeof(int64_t) * n);
+        std::memcpy(ref_.data() + 6 * s.row, state + 4 + n, sizeof(double) * 6 * n);
         return true;
     }
     // Ids of every tracked cell, in slot order.
@@ -169,7 +181,7 @@ public:
     // The whole tracker (parameters, counters, every cell's state) as doubles; update
     // records are a log, not state, and are not included.
     std::vector<double> save() const {
-        std::vector<double> out = {save_magic, 1.0, epsilon_, r0_, static_cast<double>(mode_),
+        std::vector<double> out = {save_magic, 2.0, epsilon_, r0_, static_cast<double>(mode_),
                                    static_cast<double>(engine_)};
         const TrackerCounters& c = counters_;
         for (int64_t v : {c.new_cell, c.contact_change, c.threshold, c.unbounded_reference, c.every_step,
@@ -190,7 +202,7 @@ public:
     // buffer is not a valid save.
     bool restore(const double* data, int64_t size) {
         constexpr int64_t header = 6 + 8 + 1;
-        if (size < header || data[0] != save_magic || data[1] != 1.0) return false;
+        if (size < header || data[0] != save_magic || data[1] != 2.0) return false;
         VolumeTracker t(data[2], data[3], static_cast<TrackMode>(static_cast<int>(data[4])),
                         static_cast<Engine>(static_cast<int>(data[5])));
         TrackerCounters& c = t.counters_;
@@ -225,6 +237,7 @@ private:
         double V0 = 0.0;
         int32_t status = 0;
         bool has_reference = false;
+        double vertex_radius = 0.0;
     };
 
     static int hardware_threads() { return static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
@@ -440,6 +453,7 @@ private:
         s.n = n;
         s.V0 = cs.volume;
         s.status = static_cast<int32_t>(cs.status);
+        s.vertex_radius = cs.max_vertex_distance;
         s.has_reference = true;
         std::memcpy(keys_.data() + s.row, keys, sizeof(int64_t) * n);
         double* ref = ref_.data() + 6 * s.row;

@@ -59,13 +59,16 @@ static nb::ndarray<nb::numpy, T, nb::shape<-1>> to_numpy(std::vector<T>&& v) {
 
 static void tracker_step(VolumeTracker& t, InRows R, InKeys keys, InOffsets offsets,
                          std::optional<InKeys> cell_ids, std::optional<InVec> r0, OutVec volumes,
-                         OutInt evaluations, int threads, int64_t step_number) {
+                         OutInt evaluations, OutVec vertex_radius, int threads, int64_t step_number) {
     const int64_t m = static_cast<int64_t>(offsets.shape(0)) - 1;
     const int64_t* ids = cell_ids ? cell_ids->data() : nullptr;
     const double* r0p = r0 ? r0->data() : nullptr;
     nb::gil_scoped_release release;
-    t.step(R.data(), keys.data(), offsets.data(), m, ids, r0p, volumes.data(), evaluations.data(),
-           threads, step_number);
+    StepOutputs out;
+    out.volumes = volumes.data();
+    out.evaluations = evaluations.data();
+    out.vertex_radius = vertex_radius.data();
+    t.step(R.data(), keys.data(), offsets.data(), m, ids, r0p, out, threads, step_number);
 }
 
 static nb::dict tracker_counters(const VolumeTracker& t) {
@@ -116,7 +119,7 @@ NB_MODULE(_core, m) {
              nb::arg("epsilon"), nb::arg("r0"), nb::arg("mode"), nb::arg("engine"))
         .def("step", &tracker_step, nb::arg("R"), nb::arg("keys"), nb::arg("offsets"),
              nb::arg("cell_ids").none(), nb::arg("r0").none(), nb::arg("volumes"),
-             nb::arg("evaluations"), nb::arg("threads"), nb::arg("step_number"))
+             nb::arg("evaluations"), nb::arg("vertex_radius"), nb::arg("threads"), nb::arg("step_number"))
         .def("counters", &tracker_counters)
         .def("records", &tracker_records)
         .def("clear_records", &VolumeTracker::clear_records)

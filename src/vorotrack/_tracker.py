@@ -81,6 +81,7 @@ class VolumeTracker:
         self._t = _core.Tracker(eps, _r0_value(r0), MODES[mode], _engine_code(engine))
         self.epsilon, self.r0, self.mode, self.engine = eps, float(r0), mode, engine
         self.last_evaluations = np.empty(0, dtype=np.int32)
+        self.last_vertex_radius = np.empty(0)
 
     def step(self, keys, R, offsets, cell_ids=None, *, r0=None, threads=1, step_number=None) -> np.ndarray:
         """Volumes of m cells at this step.
@@ -106,7 +107,9 @@ class VolumeTracker:
         -------
         ndarray, shape (m,)
             Volumes (length^3); ``inf`` for unbounded cells.  How each cell was evaluated
-            is in :attr:`last_evaluations` (codes in :data:`EVALUATIONS`).
+            is in :attr:`last_evaluations` (codes in :data:`EVALUATIONS`); the largest
+            vertex distance |v| of each cell at its last exact update (length; inf if
+            unbounded) in :attr:`last_vertex_radius`.
 
         Raises
         ------
@@ -143,9 +146,11 @@ class VolumeTracker:
                 raise ValueError(f"cell {bad[0]}: r0 must be positive and finite, got {r0s[bad[0]]}")
         volumes = np.empty(m)
         evaluations = np.empty(m, dtype=np.int32)
-        self._t.step(R, keys, offs, ids, r0s, volumes, evaluations, _threads(threads),
+        vertex_radius = np.empty(m)
+        self._t.step(R, keys, offs, ids, r0s, volumes, evaluations, vertex_radius, _threads(threads),
                      -1 if step_number is None else int(step_number))
         self.last_evaluations = evaluations
+        self.last_vertex_radius = vertex_radius
         bad = np.flatnonzero(evaluations < 0)
         if bad.size:
             raise ValueError(self._explain(int(bad[0]), R, keys, offs))
