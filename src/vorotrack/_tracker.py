@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core
+from . import _cells, _core
 from ._cells import _engine_code, _threads
 from ._validate import MAX_ROWS, as_csr_offsets
 
@@ -221,3 +221,7 @@ class VolumeTracker:
         saved = np.ascontiguousarray(saved, dtype=np.float64)
         if saved.ndim != 1 or not self._t.restore(saved):
             raise ValueError("not a valid saved tracker")
+        # The save carries the parameters (layout of VolumeTracker::save in tracker.hpp).
+        self.epsilon, self.r0 = float(saved[2]), float(saved[3])
+        self.mode = {v: k for k, v in MODES.items()}[int(saved[4])]
+        self.engine = {v: k for k, v in _cells.ENGINES.items()}[int(saved[5])]

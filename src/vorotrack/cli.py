@@ -71,12 +71,13 @@ def _random_study(args) -> int:
     if args.quick:
         args.polyhedra, args.perturbations = min(args.polyhedra, 100), min(args.perturbations, 100)
         args.timing_cells = min(args.timing_cells, 4000)
-    for name in ("polyhedra", "perturbations", "timing_cells"):
+    for name in ("polyhedra", "perturbations", "timing_cells", "timing_repeats"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
     n_values = _int_list(args.n)
-    if min(n_values) < 4 or max(n_values) > 26:
-        raise ValueError("--n must lie in 4..26 (the angle rule jams beyond about 14)")
+    if min(n_values) < 4 or max(n_values) > 16:
+        raise ValueError("--n must lie in 4..16: the angle rule (phi_min = 47.16 deg) jams beyond about 14 "
+                         "and admits no more than 20 directions at all")
     rhos = tuple(r / 100 for r in _float_list(args.rho))
     if any(not 0 < r < 0.5 for r in rhos):
         raise ValueError("--rho values are percentages of r0 in (0, 50)")
@@ -94,6 +95,8 @@ def _random_study(args) -> int:
     advance, close = progress_bar(len(n_values) * len(rhos), "random study")
     try:
         result = run_study(cfg, progress=advance)
+    except RuntimeError as exc:  # a jammed generator
+        raise ValueError(str(exc)) from None
     finally:
         close()
     write_tables(result, out)

@@ -40,6 +40,7 @@ class Generator:
     delta_ratio: float = 0.2
     uniform_directions: bool = False
     max_tries: int = 2000
+    max_restarts: int = 100000
     candidates: int = 0      # complete direction sets tried (bounded or not)
     restarts: int = 0        # jammed sets thrown away
     accepted: int = 0        # candidates that passed the filter (E40)
@@ -82,6 +83,10 @@ class Generator:
             if count == self.n:
                 return accepted
             self.restarts += 1
+            if self.restarts > self.max_restarts:
+                raise RuntimeError(f"n = {self.n}: random sequential addition jammed {self.restarts} times; "
+                                   f"{self.n} directions at least {math.degrees(math.acos(self.cos_min)):.2f} deg apart "
+                                   "are (nearly) impossible")
 
     def polyhedra(self, count: int, batch: int = 256) -> np.ndarray:
         """``count`` accepted polyhedra as an array (count, n, 3), SPEC (E39), (E40)."""
@@ -181,7 +186,10 @@ def fit_results(rows: list, rho_ratios) -> dict:
         n = np.array([r["n"] for r in sel], float)
         mean = np.array([r["mean_abs_eps"] for r in sel])
         logC = float(np.mean(np.log(mean) + 1.5 * np.log(n)))
-        slope, intercept = np.polyfit(np.log(n), np.log(mean), 1)
+        if len(set(n)) > 1:
+            slope, intercept = np.polyfit(np.log(n), np.log(mean), 1)
+        else:  # one n: no exponent can be fitted
+            slope, intercept = float("nan"), float("nan")
         fits["per_rho"][str(rr)] = {"C": math.exp(logC), "free_exponent": float(-slope),
                                     "free_C": float(math.exp(intercept))}
         Cs.append(math.exp(logC))
@@ -219,9 +227,12 @@ def run_study(config: StudyConfig, progress=None) -> StudyResult:
             rho = rr * R0
             eps = _errors(R, rho, config.perturbations, pert_rng, config.threads, config.engines[0])
             flat = eps.ravel()
+            # Perturbations of one polyhedron are correlated: the standard error of the mean
+            # comes from the per-polyhedron means (clustered by polyhedron).
+            per_polyhedron = eps.mean(axis=1)
+            sem = per_polyhedron.std(ddof=1) / math.sqrt(len(per_polyhedron)) if len(per_polyhedron) > 1 else float("nan")
             result.rows.append({"n": n, "rho_ratio": rr, "samples": flat.size,
-                                "mean_abs_eps": float(flat.mean()),
-                                "sem_abs_eps": float(flat.std(ddof=1) / math.sqrt(flat.size)) if flat.size > 1 else float("nan"),
+                                "mean_abs_eps": float(flat.mean()), "sem_abs_eps": float(sem),
                                 "max_abs_eps": float(flat.max())})
             if progress:
                 progress(1)

@@ -1,0 +1,862 @@
+"""The volume tracker (SPEC §5): exact updates, the linear approximation (E33), the update
+triggers (contact change, threshold E34), the bookkeeping (counters, update records,
+cell ids), persistence (save/restore, export/import), input validation and threads.
+
+Expected values come from an independent model of the SPEC §5 rule written here in
+numpy: the exact volume and the gradient G0 of vorotrack.cell_geometry at the last
+update, and V0 + G0:(R - R0) evaluated with numpy.  At exact updates the tracker calls
+the same engine as cell_geometry, so its volume must be bitwise equal; approximate
+volumes differ only by the summation order (relative tolerance APPROX_RTOL).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import vorotrack as vt
+from _reference import cube, qhull_vertices, random_cell
+
+APPROX_RTOL = 1e-14
+CODE = {name: code for code, name in vt.EVALUATIONS.items()}
+EXACT_CAUSES = ("new_cell", "contact_change", "threshold", "unbounded_reference", "every_step")
+# evaluation name -> counter name
+COUNTER_OF = {"new_cell": "new_cell", "contact_change": "contact_change", "threshold": "threshold",
+              "unbounded": "unbounded_reference", "every_step": "every_step", "approximate": "approximate"}
+
+
+# --------------------------------------------------------------------------- helpers
+
+def stack(cells):
+    """[(keys, R), ...] -> keys (N,), R (N, 3), offsets (m + 1,)."""
+    if not cells:
+        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(1, np.int64)
+    keys = np.concatenate([np.asarray(k, np.int64) for k, _ in cells])
+    R = np.vstack([np.asarray(r, float) for _, r in cells])
+    offsets = np.concatenate([[0], np.cumsum([len(k) for k, _ in cells])]).astype(np.int64)
+    return keys, R, offsets
+
+
+def one(tracker, keys, R, cell_id=0, **kw):
+    """Step a single cell; returns (volume, evaluation name)."""
+    v = tracker.step(np.asarray(keys, np.int64), R, [0, len(R)], cell_ids=[cell_id], **kw)
+    return float(v[0]), vt.EVALUATIONS[int(tracker.last_evaluations[0])]
+
+
+def unbounded_cell():
+    """The unit cube without its -z face: every normal has n_z >= 0, so -z is a ray."""
+    return cube()[:5].copy()
+
+
+def same(a, b) -> bool:
+    """Bitwise-equal float arrays (NaN == NaN, inf == inf)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return a.shape == b.shape and bool(np.all(a.view(np.int64) == b.view(np.int64)))
+
+
+class Model:
+    """SPEC §5 bookkeeping written independently: the reference of each cell is a map
+    key -> (R0 row, G0 row) with V0 and the status, from cell_geometry at the update."""
+
+    def __init__(self, epsilon, r0, mode="approx"):
+        self.eps, self.r0, self.mode = epsilon, r0, mode
+        self.ref = {}
+        self.records = []  # (step, cell_id, V0, V_exact, V_approx)
+        self.counts = {name: 0 for name in COUNTER_OF.values()}
+        self.counts["unbounded"] = 0
+        self.steps = 0
+
+    def remove(self, cell_id):
+        self.ref.pop(cell_id, None)
+
+    def step(self, cells, ids, r0=None):
+        """Returns the expected volumes and evaluation names of one tracker step."""
+        vols, whys = [], []
+        for c, (keys, R) in enumerate(cells):
+            cid = int(ids[c])
+            rr = self.r0 if r0 is None else float(np.broadcast_to(r0, (len(cells),))[c])
+            ref = self.ref.get(cid)
+            V_approx = None
+            if ref is None:
+                why = "new_cell"
+            elif self.mode == "exact":
+                why = "every_step"
+            elif len(keys) != len(ref["pos"]) or set(int(k) for k in keys) != set(ref["pos"]):
+                why = "contact_change"
+            elif ref["status"] != "bounded":
+                why = "unbounded"
+            else:
+                idx = [ref["pos"][int(k)] for k in keys]
+                dR = R - ref["R0"][idx]
+                V_approx = ref["V0"] + float(np.sum(ref["G0"][idx] * dR))  # SPEC (E33)
+                why = "threshold" if np.max(np.abs(dR)) > self.eps * rr else "approximate"  # (E34)
+            if why == "approximate":
+                vols.append(V_approx)
+            else:
+                geo = vt.cell_geometry(R)
+                if why == "threshold":
+                    self.records.append((self.steps, cid, ref["V0"], geo.volume, V_approx))
+                self.ref[cid] = {"pos": {int(k): i for i, k in enumerate(keys)}, "R0": R.copy(),
+                                 "G0": geo.gradient.copy(), "V0": geo.volume, "status": geo.status}
+                if not math.isfinite(geo.volume):
+                    self.counts["unbounded"] += 1
+                vols.append(geo.volume)
+            whys.append(why)
+            self.counts[COUNTER_OF[why]] += 1
+        self.steps += 1
+        return np.array(vols), whys
+
+
+def check_step(tracker, model, cells, ids, r0=None, **kw):
+    """Step tracker and model on the same cells and compare volume by volume."""
+    keys, R, offsets = stack(cells)
+    got = tracker.step(keys, R, offsets, cell_ids=ids, r0=r0, **kw)
+    want, whys = model.step(cells, ids, r0)
+    names = [vt.EVALUATIONS[int(e)] for e in tracker.last_evaluations]
+    assert names == whys
+    for c, why in enumerate(whys):
+        if why == "approximate":
+            assert abs(got[c] - want[c]) <= APPROX_RTOL * abs(want[c]), \
+                f"cell {ids[c]}: approximate volume {got[c]!r}, numpy V0 + G0:dR = {want[c]!r}"
+        else:
+            assert same(got[c], want[c]), \
+                f"cell {ids[c]} ({why}): tracker {got[c]!r} != cell_geometry {want[c]!r}"
+    return got, whys
+
+
+def check_records(tracker, model):
+    rec = tracker.update_errors
+    assert len(rec) == len(model.records)
+    if not model.records:
+        return
+    step, cid, V0, Ve, Va = (np.array(col) for col in zip(*model.records))
+    np.testing.assert_array_equal(rec.step, step)
+    np.testing.assert_array_equal(rec.cell_id, cid)
+    assert same(rec.V0, V0) and same(rec.V_exact, Ve)
+    np.testing.assert_allclose(rec.V_approx, Va, rtol=APPROX_RTOL, atol=0)
+
+
+def check_counters(tracker, model):
+    c = tracker.counters
+    for name, value in model.counts.items():
+        assert c[name] == value, f"counter {name}: {c[name]} != {value}"
+    assert c["exact"] == sum(c[k] for k in EXACT_CAUSES)
+    assert c["steps"] == model.steps
+
+
+def _cell_id(cid):
+    """Mix small ids (flat table), negative and huge ids (hash map)."""
+    return (cid, -1 - cid, 2**40 + cid)[cid % 3]
+
+
+def trajectory(seed, m, steps, unbounded_fraction=0.04, jitter=(1e-4, 3e-4, 7e-4), new_per_step=3,
+               skip_fraction=0.1):
+    """A DEM-like sequence of steps: random walks of the rows, contacts added, removed and
+    replaced, rows reordered, cells skipped for a step, new cells appearing; the cells of a
+    step come in random order.  Returns a list of (cells [(keys, R)], ids)."""
+    rng = np.random.default_rng(seed)
+    state = {}
+    fresh = iter(range(10**6, 10**7))
+
+    def new_cell(cid):
+        n = int(rng.integers(6, 17))
+        R = random_cell(rng, n)
+        if rng.random() < unbounded_fraction:
+            R[:, 2] = np.abs(R[:, 2])
+        state[cid] = (rng.permutation(10 * n)[:n].astype(np.int64), R)
+
+    for cid in range(m):
+        new_cell(cid)
+    out = []
+    for s in range(steps):
+        if s:
+            for cid in list(state):
+                keys, R = state[cid]
+                u = rng.random()
+                if u < 0.72:
+                    R = R + rng.uniform(-1, 1, R.shape) * jitter[rng.integers(len(jitter))]
+                elif u < 0.78:
+                    d = rng.normal(size=3)
+                    keys = np.append(keys, next(fresh))
+                    R = np.vstack([R, d / np.linalg.norm(d) * rng.uniform(0.5, 1.5)])
+                elif u < 0.84 and len(keys) > 5:
+                    j = rng.integers(len(keys))
+                    keys, R = np.delete(keys, j), np.delete(R, j, axis=0)
+                elif u < 0.90:
+                    keys = keys.copy()
+                    keys[rng.integers(len(keys))] = next(fresh)
+                else:
+                    p = rng.permutation(len(keys))
+                    keys, R = keys[p], R[p] + rng.uniform(-1e-4, 1e-4, R.shape)
+                state[cid] = (keys, R)
+            for _ in range(new_per_step):
+                new_cell(max(state) + 1)
+        cids = [c for c in rng.permutation(sorted(state)) if s == 0 or rng.random() >= skip_fraction]
+        out.append(([state[c] for c in cids], np.array([_cell_id(int(c)) for c in cids], np.int64)))
+    return out
+
+
+# --------------------------------------------------------------------------- exact vs approximate
+
+def test_model_trajectory_volumes_codes_records_counters():
+    """Every step of a mixed trajectory: exact updates bitwise equal to cell_geometry, the
+    rest equal to numpy V0 + G0:(R - R0) with G0 from cell_geometry at the last update."""
+    tracker = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    model = Model(1e-3, 1.0)
+    seen = set()
+    for cells, ids in trajectory(11, 120, 14):
+        _, whys = check_step(tracker, model, cells, ids)
+        seen.update(whys)
+    check_records(tracker, model)
+    check_counters(tracker, model)
+    # the trajectory exercised every path
+    assert seen >= {"new_cell", "contact_change", "threshold", "unbounded", "approximate"}
+    c = tracker.counters
+    assert c["approximate"] > 200 and c["threshold"] > 50 and c["unbounded"] > 0
+
+
+def test_exact_update_is_bitwise_cell_geometry_and_approx_matches_numpy():
+    rng = np.random.default_rng(5)
+    R0 = random_cell(rng, 12)
+    keys = np.arange(100, 112)
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    v, why = one(t, keys, R0)
+    geo = vt.cell_geometry(R0)
+    assert why == "new_cell" and same(v, geo.volume)
+    for _ in range(5):
+        R = R0 + rng.uniform(-9e-4, 9e-4, R0.shape)
+        v, why = one(t, keys, R)
+        want = geo.volume + float(np.sum(geo.gradient * (R - R0)))
+        assert why == "approximate"
+        assert abs(v - want) <= APPROX_RTOL * want
+        assert v != vt.cell_geometry(R).volume  # really the linearisation
+    # no perturbation at all: exactly V0
+    v, why = one(t, keys, R0)
+    assert why == "approximate" and v == geo.volume
+
+
+def test_mode_exact_every_step():
+    tracker = vt.VolumeTracker(epsilon=1e-3, r0=1.0, mode="exact")
+    model = Model(1e-3, 1.0, mode="exact")
+    traj = trajectory(3, 40, 6)
+    total = 0
+    for s, (cells, ids) in enumerate(traj):
+        _, whys = check_step(tracker, model, cells, ids)
+        total += len(cells)
+        assert "approximate" not in whys and "threshold" not in whys
+    c = tracker.counters
+    assert c["approximate"] == 0 and c["threshold"] == 0 and c["contact_change"] == 0
+    assert c["every_step"] == total - c["new_cell"] > 0
+    assert c["new_cell"] == len({int(i) for _, ids in traj for i in ids})
+    assert len(tracker.update_errors) == 0
+    check_counters(tracker, model)
+
+
+# --------------------------------------------------------------------------- the triggers
+
+@pytest.fixture
+def cell():
+    rng = np.random.default_rng(42)
+    R0 = random_cell(rng, 10)
+    keys = np.arange(50, 60, dtype=np.int64)
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    v, why = one(t, keys, R0)
+    assert why == "new_cell"
+    return t, keys, R0, vt.cell_geometry(R0), rng
+
+
+def test_contact_added(cell):
+    t, keys, R0, _, rng = cell
+    R = np.vstack([R0, [0.0, 0.0, 0.6]])
+    v, why = one(t, np.append(keys, 99), R)
+    assert why == "contact_change" and same(v, vt.cell_geometry(R).volume)
+    assert t.counters["contact_change"] == 1
+
+
+def test_contact_removed(cell):
+    t, keys, R0, _, _ = cell
+    R = R0[1:]
+    v, why = one(t, keys[1:], R)
+    assert why == "contact_change" and same(v, vt.cell_geometry(R).volume)
+    assert t.counters["contact_change"] == 1
+
+
+def test_contact_replaced_same_rows(cell):
+    """Same count and identical rows, one key replaced: still a contact change."""
+    t, keys, R0, _, _ = cell
+    k = keys.copy()
+    k[3] = 1234
+    v, why = one(t, k, R0)
+    assert why == "contact_change" and same(v, vt.cell_geometry(R0).volume)
+    # the new key set is now the reference: the same rows again are approximate
+    v, why = one(t, k, R0 + 1e-5)
+    assert why == "approximate"
+
+
+def test_contact_added_and_removed_same_count(cell):
+    t, keys, R0, _, _ = cell
+    R = np.vstack([R0[1:], [0.0, 0.0, 0.55]])
+    v, why = one(t, np.append(keys[1:], 77), R)
+    assert why == "contact_change" and same(v, vt.cell_geometry(R).volume)
+
+
+def test_reorder_does_not_fire(cell):
+    t, keys, R0, geo, rng = cell
+    twin = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    one(twin, keys, R0)
+    for _ in range(4):
+        R = R0 + rng.uniform(-8e-4, 8e-4, R0.shape)
+        p = rng.permutation(len(keys))
+        v, why = one(t, keys[p], R[p])
+        v_plain, why_plain = one(twin, keys, R)
+        want = geo.volume + float(np.sum(geo.gradient * (R - R0)))
+        assert why == why_plain == "approximate"
+        assert abs(v - want) <= APPROX_RTOL * want and abs(v - v_plain) <= APPROX_RTOL * want
+    assert t.counters["contact_change"] == 0 and t.counters["approximate"] == 4
+
+
+def test_reorder_with_large_motion_is_threshold_not_contact_change(cell):
+    t, keys, R0, geo, rng = cell
+    R = R0.copy()
+    R[2, 1] += 5e-3
+    p = rng.permutation(len(keys))
+    v, why = one(t, keys[p], R[p])
+    assert why == "threshold" and same(v, vt.cell_geometry(R[p]).volume)
+    rec = t.update_errors
+    assert len(rec) == 1 and same(rec.V0, [geo.volume])
+    want = geo.volume + geo.gradient[2, 1] * 5e-3
+    assert abs(rec.V_approx[0] - want) <= APPROX_RTOL * want
+
+
+def test_swapped_keys_are_matched_by_key(cell):
+    """Rows stay, two keys swap: rows are matched by key, so two rows moved far."""
+    t, keys, R0, _, _ = cell
+    k = keys.copy()
+    k[[0, 1]] = k[[1, 0]]
+    v, why = one(t, k, R0)
+    assert why == "threshold" and same(v, vt.cell_geometry(R0).volume)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_threshold_just_below_and_just_above(cell, sign):
+    t, keys, R0, geo, _ = cell
+    bound = 1e-3 * 1.0
+    below = R0.copy()
+    below[4, 2] += sign * bound * (1 - 1e-9)
+    v, why = one(t, keys, below)
+    want = geo.volume + float(np.sum(geo.gradient * (below - R0)))
+    assert why == "approximate" and abs(v - want) <= APPROX_RTOL * want
+    assert len(t.update_errors) == 0
+
+    above = R0.copy()
+    above[4, 2] += sign * bound * (1 + 1e-9)
+    above[7, 0] -= 0.5 * bound  # a second, smaller component
+    v, why = one(t, keys, above, step_number=17)
+    exact = vt.cell_geometry(above).volume
+    assert why == "threshold" and same(v, exact)
+    rec = t.update_errors
+    assert len(rec) == 1
+    V_approx = geo.volume + float(np.sum(geo.gradient * (above - R0)))
+    assert rec.step[0] == 17 and rec.cell_id[0] == 0
+    assert same(rec.V0, [geo.volume]) and same(rec.V_exact, [exact])
+    assert abs(rec.V_approx[0] - V_approx) <= APPROX_RTOL * V_approx
+    eps = (V_approx - exact) / exact
+    eps_delta = ((V_approx - geo.volume) - (exact - geo.volume)) / (exact - geo.volume)
+    assert rec.epsilon[0] == pytest.approx(eps, rel=1e-6, abs=1e-15)
+    assert rec.epsilon_delta[0] == pytest.approx(eps_delta, rel=1e-6)
+    assert t.counters["threshold"] == 1
+
+    # the threshold update reset the reference to `above`
+    again = above.copy()
+    again[4, 2] += sign * 0.9 * bound
+    v, why = one(t, keys, again)
+    geo2 = vt.cell_geometry(above)
+    want = geo2.volume + float(np.sum(geo2.gradient * (again - above)))
+    assert why == "approximate" and abs(v - want) <= APPROX_RTOL * want
+
+
+def test_threshold_is_strict():
+    """max |dR| == eps r0 exactly (dyadic numbers, no rounding) is not an update (E34: >)."""
+    eps = 2.0**-10
+    R0 = cube()
+    t = vt.VolumeTracker(epsilon=eps, r0=1.0)
+    one(t, np.arange(6), R0)
+    R = R0.copy()
+    R[0, 0] += eps  # 0.5 + 2^-10, exact
+    assert R[0, 0] - R0[0, 0] == eps * 1.0
+    v, why = one(t, np.arange(6), R)
+    assert why == "approximate"
+    assert v == pytest.approx(1.0 + eps, rel=1e-15)  # cube: G_k = unit normal, V = 1
+    R[0, 0] = np.nextafter(R[0, 0], 1.0)
+    v, why = one(t, np.arange(6), R)
+    assert why == "threshold"
+
+
+def test_per_cell_r0():
+    rng = np.random.default_rng(8)
+    cells0 = [(np.arange(9), random_cell(rng, 9)) for _ in range(3)]
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    keys, R, offs = stack(cells0)
+    t.step(keys, R, offs, r0=[1.0, 2.0, 1.6])
+    R1 = R.copy()
+    R1[offs[:-1] + 1, 0] += 1.5e-3  # the same motion in each cell
+    t.step(keys, R1, offs, r0=[1.0, 2.0, 1.6])
+    assert [vt.EVALUATIONS[int(e)] for e in t.last_evaluations] == ["threshold", "approximate", "approximate"]
+    # a scalar r0 applies to every cell; the tracker's own r0 when none is given
+    t2 = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    t2.step(keys, R, offs)
+    t2.step(keys, R1, offs, r0=1.6)
+    assert list(t2.last_evaluations) == [CODE["approximate"]] * 3
+    t2.step(keys, R1 + np.array([0, 1.2e-3, 0]), offs)
+    assert list(t2.last_evaluations) == [CODE["threshold"]] * 3
+    t3 = vt.VolumeTracker(epsilon=1e-3, r0=2.0)
+    t3.step(keys, R, offs)
+    t3.step(keys, R1, offs)
+    assert list(t3.last_evaluations) == [CODE["approximate"]] * 3
+
+
+def test_new_cells_by_id_and_remove():
+    rng = np.random.default_rng(9)
+    A, B, C = (random_cell(rng, 8) for _ in range(3))
+    k = np.arange(8)
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    t.step(*stack([(k, A), (k, B)]), cell_ids=[10, 20])
+    assert len(t) == 2 and 10 in t and 20 in t and 30 not in t
+    v = t.step(*stack([(k, B + 1e-5), (k, C)]), cell_ids=[20, 30])
+    assert [vt.EVALUATIONS[int(e)] for e in t.last_evaluations] == ["approximate", "new_cell"]
+    assert same(v[1], vt.cell_geometry(C).volume)
+    assert sorted(t.cell_ids.tolist()) == [10, 20, 30]
+
+    assert t.remove(20) == 1 and 20 not in t and len(t) == 2
+    assert t.remove([20, 12345]) == 0
+    # the same id again is a new cell, whose reference is the new rows (C), not B
+    v, why = one(t, k, C, cell_id=20)
+    assert why == "new_cell" and same(v, vt.cell_geometry(C).volume)
+    gC = vt.cell_geometry(C)
+    R = C + rng.uniform(-5e-4, 5e-4, C.shape)
+    v, why = one(t, k, R, cell_id=20)
+    want = gC.volume + float(np.sum(gC.gradient * (R - C)))
+    assert why == "approximate" and abs(v - want) <= APPROX_RTOL * want
+    assert t.counters["new_cell"] == 4
+
+
+def test_remove_many_then_reuse_slots():
+    """Removing and adding many cells (slot reuse, arena compaction) keeps every other cell's
+    reference intact."""
+    rng = np.random.default_rng(12)
+    cells = {i: (np.arange(10) + i, random_cell(rng, 10)) for i in range(600)}
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    model = Model(1e-3, 1.0)
+    ids = np.array(sorted(cells))
+    check_step(t, model, [cells[i] for i in ids], ids)
+    for rnd in range(3):
+        gone = rng.choice(sorted(cells), size=250, replace=False)
+        assert t.remove(gone) == 250
+        for g in gone:
+            model.remove(int(g))
+            del cells[int(g)]
+        for j in range(250):  # new ids, some with more rows (bigger blocks)
+            i = 1000 * (rnd + 1) + j
+            n = int(rng.integers(8, 20))
+            cells[i] = (np.arange(n), random_cell(rng, n))
+        ids = np.array(sorted(cells))
+        moved = [(k, R + rng.uniform(-4e-4, 4e-4, R.shape)) for k, R in (cells[i] for i in ids)]
+        check_step(t, model, moved, ids)
+        assert len(t) == 600
+    check_counters(t, model)
+
+
+def test_unbounded_cells_are_inf_and_counted():
+    R = unbounded_cell()
+    k = np.arange(5)
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    v, why = one(t, k, R)
+    assert why == "new_cell" and v == math.inf
+    v, why = one(t, k, R + 1e-6)  # same contacts, but no linearisation of an unbounded cell
+    assert why == "unbounded" and v == math.inf
+    assert t.counters["unbounded"] == 2 and t.counters["unbounded_reference"] == 1
+    # capping it (a contact more) makes it bounded: V = 1 for the unit cube
+    v, why = one(t, np.arange(6), cube())
+    assert why == "contact_change" and v == pytest.approx(1.0, rel=1e-14)
+    assert t.counters["unbounded"] == 2
+    v, why = one(t, np.arange(6), cube() + 1e-6)
+    assert why == "approximate"
+
+
+def test_counters_add_up_and_match_evaluations():
+    tracker = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    tally = {name: 0 for name in vt.EVALUATIONS.values()}
+    cell_steps = unbounded = 0
+    for cells, ids in trajectory(21, 80, 10):
+        v = tracker.step(*stack(cells), cell_ids=ids)
+        for e in tracker.last_evaluations:
+            tally[vt.EVALUATIONS[int(e)]] += 1
+        cell_steps += len(cells)
+        unbounded += int(np.sum(np.isinf(v)))
+    c = tracker.counters
+    assert c["exact"] + c["approximate"] == cell_steps
+    assert c["exact"] == sum(c[k] for k in EXACT_CAUSES)
+    for name, counter in COUNTER_OF.items():
+        assert c[counter] == tally[name]
+    assert c["unbounded"] == unbounded > 0
+    assert c["steps"] == 10
+    assert c["threshold"] == len(tracker.update_errors)
+
+
+def test_update_records_step_labels_and_clear():
+    rng = np.random.default_rng(4)
+    R0 = random_cell(rng, 9)
+    k = np.arange(9)
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    one(t, k, R0)                    # step 0
+    one(t, k, R0 + 2e-3)             # step 1: threshold
+    one(t, k, R0 + 2e-3)             # step 2: approximate
+    one(t, k, R0, step_number=500)   # threshold, labelled 500
+    rec = t.update_errors
+    assert rec.step.tolist() == [1, 500] and rec.cell_id.tolist() == [0, 0]
+    t.clear_update_errors()
+    assert len(t.update_errors) == 0 and len(t) == 1
+    v, why = one(t, k, R0 + 1e-5)
+    assert why == "approximate"  # the state survived the clearing
+
+
+def test_vertex_radius_at_last_update():
+    rng = np.random.default_rng(6)
+    R0 = random_cell(rng, 11)
+    k = np.arange(11)
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    want = float(np.max(np.linalg.norm(qhull_vertices(R0), axis=1)))
+    one(t, k, R0)
+    assert t.last_vertex_radius[0] == pytest.approx(want, rel=1e-10)
+    one(t, k, R0 + 5e-4)  # approximate: still the update's value
+    assert t.last_vertex_radius[0] == pytest.approx(want, rel=1e-10)
+    R1 = R0 * 1.01        # threshold: the new reference
+    one(t, k, R1)
+    assert t.last_vertex_radius[0] == pytest.approx(1.01 * want, rel=1e-10)
+    one(t, np.arange(5), unbounded_cell())
+    assert t.last_vertex_radius[0] == math.inf
+
+
+def test_empty_step():
+    t = vt.VolumeTracker()
+    v = t.step(np.zeros(0, np.int64), np.zeros((0, 3)), [0])
+    assert v.shape == (0,) and t.counters["steps"] == 1 and len(t) == 0
+
+
+def test_keys_shared_between_cells_are_fine():
+    """Keys are unique within a cell, not across cells (two cells share a neighbour)."""
+    rng = np.random.default_rng(10)
+    A, B = random_cell(rng, 7), random_cell(rng, 7)
+    k = np.arange(7)
+    t = vt.VolumeTracker()
+    v = t.step(*stack([(k, A), (k, B)]))
+    assert same(v, [vt.cell_geometry(A).volume, vt.cell_geometry(B).volume])
+
+
+# --------------------------------------------------------------------------- persistence
+
+def _run(tracker, steps, threads=1):
+    vols, evals = [], []
+    for cells, ids in steps:
+        vols.append(tracker.step(*stack(cells), cell_ids=ids, threads=threads))
+        evals.append(tracker.last_evaluations.copy())
+    return vols, evals
+
+
+def _records(tracker, since=None):
+    r = tracker.update_errors
+    sel = slice(None) if since is None else r.step >= since
+    return [np.asarray(a)[sel] for a in (r.step, r.cell_id, r.V0, r.V_exact, r.V_approx)]
+
+
+def ref_tracker_cells(steps):
+    """Ids of every cell seen in `steps`."""
+    return {int(i) for _, ids in steps for i in ids}
+
+
+def test_save_restore_equals_never_saving():
+    traj = trajectory(31, 150, 16)
+    k = 8
+    params = dict(epsilon=2e-3, r0=0.7)
+    ref = vt.VolumeTracker(**params)
+    ref_vols, ref_evals = _run(ref, traj)
+
+    t = vt.VolumeTracker(**params)
+    _run(t, traj[:k])
+    saved = t.save()
+    assert saved.dtype == np.float64 and saved.ndim == 1
+
+    # 1) restore into a fresh tracker built with other parameters
+    fresh = vt.VolumeTracker()
+    fresh.restore(saved.copy())
+    # 2) carry on in the saved tracker, then rewind it
+    _run(t, traj[k:])
+    t.restore(saved)
+    for tr in (fresh, t):
+        assert len(tr) == len(ref_tracker_cells(traj[:k]))
+        vols, evals = _run(tr, traj[k:])
+        for s in range(len(traj) - k):
+            assert same(vols[s], ref_vols[k + s]), f"step {k + s}"
+            np.testing.assert_array_equal(evals[s], ref_evals[k + s])
+        assert tr.counters == ref.counters
+        for a, b in zip(_records(tr, since=k), _records(ref, since=k)):
+            assert same(a, b) if a.dtype.kind == "f" else np.array_equal(a, b)
+    assert fresh.save().tobytes() == ref.save().tobytes()
+
+
+def test_restore_updates_reported_parameters():
+    t = vt.VolumeTracker(epsilon=2e-3, r0=0.7, mode="exact")
+    fresh = vt.VolumeTracker()
+    fresh.restore(t.save())
+    assert (fresh.epsilon, fresh.r0, fresh.mode) == (2e-3, 0.7, "exact")
+
+
+def test_restored_parameters_are_used():
+    """A fresh default tracker (eps 1e-3, r0 1) restored from one with eps 1e-2 uses 1e-2."""
+    rng = np.random.default_rng(2)
+    R0 = random_cell(rng, 9)
+    k = np.arange(9)
+    t = vt.VolumeTracker(epsilon=1e-2, r0=1.0)
+    one(t, k, R0)
+    fresh = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    fresh.restore(t.save())
+    v, why = one(fresh, k, R0 + 5e-3)
+    assert why == "approximate"
+
+
+def test_export_import_cell():
+    traj = trajectory(41, 60, 6)
+    a = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    _run(a, traj[:5])
+    cells, ids = traj[5]
+    pick = [c for c in range(len(ids)) if int(ids[c]) in a][:5]
+    assert len(pick) == 5
+    b = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    # b already has another state under one of the ids: import replaces it
+    one(b, np.arange(5), unbounded_cell(), cell_id=int(ids[pick[1]]))
+    for c in pick:
+        state = a.export_cell(int(ids[c]))
+        assert state.ndim == 1 and state.dtype == np.float64 and len(state) > 0
+        b.import_cell(int(ids[c]), state)
+        assert int(ids[c]) in b
+    before = b.counters
+    va = a.step(*stack(cells), cell_ids=ids)
+    ea = a.last_evaluations.copy()
+    vb = b.step(*stack([cells[c] for c in pick]), cell_ids=ids[pick])
+    assert same(vb, va[pick])
+    np.testing.assert_array_equal(b.last_evaluations, ea[pick])
+    assert b.counters["new_cell"] == before["new_cell"]
+    # a moved cell may also get another id
+    state = a.export_cell(int(ids[pick[2]]))
+    b.import_cell(-77, state)
+    k2, R2 = cells[pick[2]]
+    c = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    c.import_cell(-77, state)
+    v1 = b.step(*stack([(k2, R2 + 1e-6)]), cell_ids=[-77])
+    v2 = c.step(*stack([(k2, R2 + 1e-6)]), cell_ids=[-77])
+    assert same(v1, v2) and c.counters["new_cell"] == 0
+
+
+def test_export_unknown_id_is_empty():
+    t = vt.VolumeTracker()
+    assert len(t.export_cell(5)) == 0
+
+
+def test_import_reordered_rows_after_export():
+    """An imported state keeps its keys: a reordered next step is still approximate."""
+    rng = np.random.default_rng(13)
+    R0 = random_cell(rng, 10)
+    k = np.arange(30, 40)
+    a = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    one(a, k, R0)
+    b = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    b.import_cell(0, a.export_cell(0))
+    p = rng.permutation(10)
+    R = R0 + rng.uniform(-5e-4, 5e-4, R0.shape)
+    v, why = one(b, k[p], R[p])
+    g = vt.cell_geometry(R0)
+    want = g.volume + float(np.sum(g.gradient * (R - R0)))
+    assert why == "approximate" and abs(v - want) <= APPROX_RTOL * want
+
+
+def _bad_buffers(good):
+    bad = {
+        "empty": np.zeros(0),
+        "truncated": good[:-1],
+        "one longer": np.append(good, 0.0),
+        "2-D": np.vstack([good, good]),
+        "all NaN": np.full(len(good), np.nan),
+        "half": good[: len(good) // 2],
+    }
+    return bad
+
+
+def test_restore_malformed_raises_and_changes_nothing():
+    traj = trajectory(51, 30, 3)
+    t = vt.VolumeTracker()
+    _run(t, traj)
+    good = t.save()
+    other = vt.VolumeTracker(epsilon=5e-3)
+    _run(other, traj[:1])
+    before = other.save()
+    bad = _bad_buffers(good)
+    wrong_magic = good.copy()
+    wrong_magic[0] += 1
+    bad["wrong magic"] = wrong_magic
+    bad["zeros"] = np.zeros(len(good))
+    for name, buf in bad.items():
+        with pytest.raises(ValueError):
+            other.restore(buf)
+        assert other.save().tobytes() == before.tobytes(), name
+    other.restore(good)  # the good one still works afterwards
+    assert other.save().tobytes() == good.tobytes()
+
+
+def test_import_malformed_raises_and_changes_nothing():
+    rng = np.random.default_rng(14)
+    t = vt.VolumeTracker()
+    one(t, np.arange(9), random_cell(rng, 9))
+    good = t.export_cell(0)
+    b = vt.VolumeTracker()
+    one(b, np.arange(7), random_cell(rng, 7), cell_id=3)
+    before = b.save()
+    for name, buf in _bad_buffers(good).items():
+        for cid in (3, 8):
+            with pytest.raises(ValueError):
+                b.import_cell(cid, buf)
+            assert b.save().tobytes() == before.tobytes(), name
+    assert 8 not in b
+
+
+# --------------------------------------------------------------------------- bad input
+
+@pytest.fixture
+def three():
+    rng = np.random.default_rng(15)
+    cells = [(np.arange(8) + 10 * c, random_cell(rng, 8)) for c in range(3)]
+    return stack(cells)
+
+
+def test_bad_offsets(three):
+    keys, R, offs = three
+    t = vt.VolumeTracker()
+    with pytest.raises(ValueError, match="start at 0"):
+        t.step(keys, R, np.r_[1, offs[1:]])
+    with pytest.raises(ValueError, match=r"cell 1\b"):
+        t.step(keys, R, [0, 8, 5, 24])
+    with pytest.raises(ValueError, match="end at len"):
+        t.step(keys, R, [0, 8, 16, 23])
+    with pytest.raises(ValueError):
+        t.step(keys, R, [0, 8.5, 16, 24])
+    with pytest.raises(ValueError):
+        t.step(keys, R, [])
+    assert len(t) == 0 and t.counters["steps"] == 0
+
+
+def test_bad_keys_length_and_type(three):
+    keys, R, offs = three
+    t = vt.VolumeTracker()
+    with pytest.raises(ValueError, match="keys"):
+        t.step(keys[:-1], R, offs)
+    with pytest.raises(ValueError, match="keys"):
+        t.step(np.append(keys, 1), R, offs)
+    with pytest.raises(ValueError, match="keys"):
+        t.step(keys.astype(float) + 0.5, R, offs)
+    with pytest.raises(ValueError):
+        t.step(keys, R[:, :2], offs)
+    assert len(t) == 0
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("existing", [False, True])
+def test_non_finite_row_names_cell_and_row(three, bad, existing):
+    keys, R, offs = three
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    if existing:  # the cells have a reference: the non-finite row hits the approximate path
+        t.step(keys, R, offs)
+    R2 = R.copy()
+    R2[offs[2] + 5, 1] = bad
+    with pytest.raises(ValueError, match=r"cell 2, row 5"):
+        t.step(keys, R2, offs)
+    ev = [vt.EVALUATIONS[int(e)] for e in t.last_evaluations]
+    assert ev[2] == "invalid" and ev[:2] == (["approximate"] * 2 if existing else ["new_cell"] * 2)
+    # the invalid cell lost its reference: its next valid step is a new cell
+    v = t.step(keys, R, offs)
+    ev = [vt.EVALUATIONS[int(e)] for e in t.last_evaluations]
+    assert ev == ["approximate", "approximate", "new_cell"]
+    assert same(v[2], vt.cell_geometry(R[offs[2]:]).volume)
+
+
+@pytest.mark.parametrize("existing", [False, True])
+def test_repeated_key_names_cell_and_row(three, existing):
+    keys, R, offs = three
+    t = vt.VolumeTracker()
+    if existing:
+        t.step(keys, R, offs)
+    k2 = keys.copy()
+    k2[offs[1] + 6] = k2[offs[1] + 2]
+    with pytest.raises(ValueError, match=r"cell 1, row 6"):
+        t.step(k2, R, offs)
+    assert vt.EVALUATIONS[int(t.last_evaluations[1])] == "invalid"
+
+
+def test_repeated_key_mode_exact(three):
+    keys, R, offs = three
+    t = vt.VolumeTracker(mode="exact")
+    t.step(keys, R, offs)
+    k2 = keys.copy()
+    k2[offs[2] + 7] = k2[offs[2]]
+    with pytest.raises(ValueError, match=r"cell 2, row 7"):
+        t.step(k2, R, offs)
+
+
+@pytest.mark.parametrize("kw", [dict(epsilon=0), dict(epsilon=-1e-3), dict(epsilon=np.nan),
+                                dict(epsilon=np.inf), dict(r0=0), dict(r0=-1), dict(r0=np.nan),
+                                dict(r0=np.inf), dict(mode="fast"), dict(mode="Exact"),
+                                dict(engine="nope")])
+def test_bad_parameters(kw):
+    with pytest.raises(ValueError):
+        vt.VolumeTracker(**kw)
+
+
+def test_bad_step_arguments(three):
+    keys, R, offs = three
+    t = vt.VolumeTracker()
+    with pytest.raises(ValueError, match=r"cell 1"):
+        t.step(keys, R, offs, r0=[1.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match=r"cell 2"):
+        t.step(keys, R, offs, r0=[1.0, 1.0, np.nan])
+    with pytest.raises(ValueError):
+        t.step(keys, R, offs, r0=-1.0)
+    with pytest.raises(ValueError):
+        t.step(keys, R, offs, r0=[1.0, 1.0])
+    with pytest.raises(ValueError):
+        t.step(keys, R, offs, cell_ids=[1, 2])
+    with pytest.raises(ValueError):
+        t.step(keys, R, offs, cell_ids=[1, 2, 1])
+    with pytest.raises(ValueError):
+        t.step(keys, R, offs, threads=0)
+    assert len(t) == 0 and t.counters["steps"] == 0
+
+
+# --------------------------------------------------------------------------- threads
+
+def test_threads_give_identical_results():
+    traj = trajectory(61, 3000, 5, new_per_step=40)
+    results = []
+    for threads in (1, 2, None):
+        t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+        vols, evals = _run(t, traj, threads=threads)
+        results.append((vols, evals, t.counters, _records(t), t.save()))
+    v1, e1, c1, r1, s1 = results[0]
+    kinds = set(np.concatenate(e1).tolist())
+    assert {CODE[k] for k in ("approximate", "new_cell", "contact_change", "threshold", "unbounded")} <= kinds
+    for vols, evals, counters, records, saved in results[1:]:
+        assert all(same(a, b) for a, b in zip(vols, v1))
+        assert all(np.array_equal(a, b) for a, b in zip(evals, e1))
+        assert counters == c1
+        for a, b in zip(records, r1):
+            assert same(a, b) if a.dtype.kind == "f" else np.array_equal(a, b)
+        assert saved.tobytes() == s1.tobytes()
+    assert c1["threshold"] > 100 and c1["approximate"] > 1000
