@@ -11,7 +11,7 @@ from _reference import random_cell
 
 # Modest, reproducible property tests that write nothing into the tree.
 settings.register_profile(
-    "vorotrack", max_examples=25, deadline=None, database=None, derandomize=True,
+    "vorotrack", max_examples=60, deadline=None, database=None, derandomize=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("vorotrack")

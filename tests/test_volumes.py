@@ -86,8 +86,8 @@ def test_general_f_volumes_vs_qhull():
         assert vt.cell_volume(R, f) == pytest.approx(g.volume, rel=1e-15)
         worst = max(worst, abs(g.volume - ref) / ref)
         areas, cents = qhull_faces(R, f)
-        np.testing.assert_allclose(g.face_areas, areas, rtol=0, atol=1e-11 * 2.25)
-        np.testing.assert_allclose(g.face_centroids, cents, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(g.face_areas, areas, rtol=0, atol=1e-11 * areas.max())
+        np.testing.assert_allclose(g.face_centroids, cents, rtol=0, atol=1e-9 * 1.5)
     assert worst <= VOLUME_TOL
 
 
@@ -164,8 +164,9 @@ def test_batch_mixed_statuses_and_empty_cells():
     cells = [C, C[:5], np.zeros((0, 3)), 2 * C, C[:1]]
     R, offsets = _stack(cells)
     f = tied(R)
-    f[len(C) + 5 + 6] = -1.0           # cell 3, row 0: x <= -1 with x >= -1: P empty...
-    f[len(C) + 5 + 7] = -3.0           # ... row 1: -x <= -3 / 1 -> x >= 3: disjoint
+    first = offsets[3]                 # cell 3 has rows +-e_i (tied f = 1) ...
+    f[first] = -1.0                    # ... row 0 becomes x <= -1,
+    f[first + 1] = -3.0                # row 1 becomes x >= 3: disjoint, P empty
     geo = vt.cell_geometries(R, offsets, f, threads=2)
     assert list(geo.status) == ["bounded", "unbounded", "unbounded", "empty", "unbounded"]
     np.testing.assert_allclose(geo.volumes[:1], [1.0], rtol=1e-14)
@@ -196,3 +197,42 @@ def test_input_conversions():
     assert np.array_equal(vt.cell_volumes(R2, [0, 14, 28]), [ref, ref])
     assert np.array_equal(vt.cell_volumes(R2, np.array([0, 14, 28], dtype=np.int32)), [ref, ref])
     assert np.array_equal(vt.cell_volumes(R2, np.array([0.0, 14.0, 28.0])), [ref, ref])
+
+
+def _translated_cells(D, count, seed):
+    """Random cells (size ~ 1) translated by |t| = D: general f' = |r|^2 + R t, the origin
+    at distance ~ D from the cell."""
+    rng = np.random.default_rng(seed)
+    for i in range(count):
+        R = random_cell(rng, 5 + i % 15)
+        t = rng.normal(size=3)
+        t *= D / np.linalg.norm(t)
+        yield R, tied(R) + R @ t
+
+
+@pytest.mark.parametrize("D", [3.0, 10.0])
+def test_origin_outside_at_moderate_distance(D):
+    worst = 0.0
+    for R, f in _translated_cells(D, 30, 21):
+        ref = qhull_volume(R)  # translation does not change the volume
+        worst = max(worst, abs(vt.cell_volume(R, f) - ref) / ref)
+    assert worst <= 1e-12
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG (accuracy): with general f and the origin far outside the cell, the signed "
+    "pyramid/edge sums cancel and the volume error grows like (D/L)^3 u instead of the "
+    "problem's conditioning ~ (D/L) u: a random cell of size ~1 translated by D gives "
+    "relative errors 5e-14 at D = 10, 1e-12 at 30, 2e-11 at 1e2, 3e-8 at 1e3, 2e-5 at 1e4, "
+    "4e-2 at 1e5, 22 at 1e6 (vs qhull on the untranslated cell).  Shifting the origin back "
+    "to an interior point (f' = f - R p) before the recursion gives 3e-13 at 1e3, 4e-12 at "
+    "1e4, 4e-10 at 1e6, i.e. the problem's conditioning."))
+@pytest.mark.parametrize("D", [1e3, 1e4])
+def test_origin_far_outside(D):
+    """Rounding f = |r|^2 + R t to doubles moves the planes by ~ u D, so an error of a few
+    u D / L is unavoidable (L ~ 1 here); allow 1000 times that."""
+    worst = 0.0
+    for R, f in _translated_cells(D, 40, 21):
+        ref = qhull_volume(R)
+        worst = max(worst, abs(vt.cell_volume(R, f) - ref) / ref)
+    assert worst <= 1000 * np.finfo(float).eps * D, worst

@@ -1,0 +1,70 @@
+# C++ tests of the header-only core, a standalone project:
+#
+#   cmake -S tests/cpp -B build/cpp                            # plain, -O2
+#   cmake -S tests/cpp -B build/cpp-san -DVOROTRACK_SANITIZE=ON  # ASan + UBSan
+#   cmake --build build/cpp -j && ctest --test-dir build/cpp --output-on-failure
+#
+# Every target is compiled with -Wall -Wextra -Werror.  tests/test_cpp.py runs both
+# configurations from pytest.
+cmake_minimum_required(VERSION 3.18)
+project(vorotrack_cpp_tests LANGUAGES CXX)
+
+option(VOROTRACK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+get_filename_component(VOROTRACK_INCLUDE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/../../include" ABSOLUTE)
+find_package(Threads REQUIRED)
+
+if(NOT CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  message(FATAL_ERROR "the vorotrack C++ tests need GCC or Clang (got ${CMAKE_CXX_COMPILER_ID})")
+endif()
+
+set(VOROTRACK_TEST_FLAGS -Wall -Wextra -Werror)
+set(VOROTRACK_TEST_LINK_FLAGS "")
+if(VOROTRACK_SANITIZE)
+  # -fno-sanitize-recover=all: any undefined behaviour aborts, so the test fails.
+  list(APPEND VOROTRACK_TEST_FLAGS -O1 -g -fsanitize=address,undefined
+       -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  list(APPEND VOROTRACK_TEST_LINK_FLAGS -fsanitize=address,undefined)
+else()
+  list(APPEND VOROTRACK_TEST_FLAGS -O2)
+endif()
+
+function(vorotrack_test_executable name source)
+  add_executable(${name} ${source})
+  target_include_directories(${name} PRIVATE ${VOROTRACK_INCLUDE_DIR})
+  target_compile_options(${name} PRIVATE ${VOROTRACK_TEST_FLAGS})
+  target_link_options(${name} PRIVATE ${VOROTRACK_TEST_LINK_FLAGS})
+  target_link_libraries(${name} PRIVATE Threads::Threads)
+endfunction()
+
+enable_testing()
+set(VOROTRACK_TEST_ENV
+    "ASAN_OPTIONS=detect_leaks=1:abort_on_error=0:halt_on_error=1"
+    "UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1")
+
+# The core's tests, one ctest test per group (test_core runs every group without argument).
+vorotrack_test_executable(test_core test_core.cpp)
+foreach(group known_cells degenerate gradient batch limits no_allocation)
+  add_test(NAME core.${group} COMMAND test_core ${group})
+  set_tests_properties(core.${group} PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 300)
+endforeach()
+
+# A DEM code's view: only the public header, the FCC cell's volume and gradient.
+vorotrack_test_executable(fcc_example fcc_example.cpp)
+add_test(NAME fcc_example COMMAND fcc_example)
+set_tests_properties(fcc_example PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 60)
+
+# The clipping engine's cross-check (written separately; optional here).
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_clip.cpp)
+  vorotrack_test_executable(test_clip test_clip.cpp)
+  if(VOROTRACK_SANITIZE)
+    add_test(NAME clip COMMAND test_clip quick)  # fewer random cells under the sanitizers
+  else()
+    add_test(NAME clip COMMAND test_clip)
+  endif()
+  set_tests_properties(clip PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 600)
+endif()

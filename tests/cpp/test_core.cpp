@@ -1,0 +1,758 @@
+// Tests of the exact core (include/vorotrack): known lattice cells (also rotated), the
+// degenerate cases of SPEC §3 and §8, a finite-difference gradient check, the batch API,
+// the capacity and non-finite statuses, and the no-allocation guarantee.
+//
+//   test_core            # every group
+//   test_core GROUP      # one group: known_cells degenerate gradient batch limits no_allocation
+//
+// Exit status 0 iff every check passed.  Expected values come from geometry.
+#include <vorotrack/vorotrack.hpp>
+
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <limits>
+#include <new>
+#include <utility>
+#include <vector>
+
+namespace vt = vorotrack;
+
+// ---------------------------------------------------------------- allocation counter
+// Replaces the global operator new so that the no_allocation group can count heap
+// allocations made inside the core.
+static std::atomic<long> g_allocations{0};
+
+__attribute__((noinline)) void* operator new(std::size_t size) {
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+    if (void* p = std::malloc(size ? size : 1)) return p;
+    throw std::bad_alloc();
+}
+__attribute__((noinline)) void* operator new[](std::size_t size) { return operator new(size); }
+// All out of line: inlined, GCC pairs the malloc'd block with `new` and warns
+// (-Wmismatched-new-delete) about the free.
+__attribute__((noinline)) void operator delete(void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete[](void* p) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+__attribute__((noinline)) void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+// ---------------------------------------------------------------- checks
+int g_failures = 0;
+int g_checks = 0;
+
+#define CHECK(cond)                                                                   \
+    do {                                                                              \
+        ++g_checks;                                                                   \
+        if (!(cond)) {                                                                \
+            ++g_failures;                                                             \
+            std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
+        }                                                                             \
+    } while (0)
+
+#define CHECK_NEAR(a, b, tol)                                                             \
+    do {                                                                                  \
+        ++g_checks;                                                                       \
+        const double a_ = (a), b_ = (b), t_ = (tol);                                      \
+        if (!(std::fabs(a_ - b_) <= t_)) {                                                \
+            ++g_failures;                                                                 \
+            std::fprintf(stderr, "%s:%d: CHECK_NEAR failed: %s = %.17g, %s = %.17g, tol %.3g\n", \
+                         __FILE__, __LINE__, #a, a_, #b, b_, t_);                         \
+        }                                                                                 \
+    } while (0)
+
+// ---------------------------------------------------------------- cells
+struct Cell {
+    std::vector<double> R;  // n x 3
+    int n() const { return static_cast<int>(R.size() / 3); }
+    void add(double x, double y, double z) { R.push_back(x), R.push_back(y), R.push_back(z); }
+    void append(const Cell& other) { R.insert(R.end(), other.R.begin(), other.R.end()); }
+    const double* row(int k) const { return R.data() + 3 * k; }
+};
+
+Cell cube() {
+    Cell c;
+    for (int a = 0; a < 3; ++a)
+        for (int s = 1; s >= -1; s -= 2) {
+            double r[3] = {0, 0, 0};
+            r[a] = 0.5 * s;
+            c.add(r[0], r[1], r[2]);
+        }
+    return c;
+}
+
+Cell fcc() {  // 12 x (+-1, +-1, 0)/2 and permutations: V = 2, A = sqrt(2)/2, G = r
+    Cell c;
+    for (int a = 0; a < 3; ++a)
+        for (int sa = -1; sa <= 1; sa += 2)
+            for (int sb = -1; sb <= 1; sb += 2) {
+                double r[3] = {0, 0, 0};
+                r[a] = 0.5 * sa;
+                r[(a + 1) % 3] = 0.5 * sb;
+                c.add(r[0], r[1], r[2]);
+            }
+    return c;
+}
+
+Cell second_shell() {  // +-e_i
+    Cell c;
+    for (int a = 0; a < 3; ++a)
+        for (int s = 1; s >= -1; s -= 2) {
+            double r[3] = {0, 0, 0};
+            r[a] = s;
+            c.add(r[0], r[1], r[2]);
+        }
+    return c;
+}
+
+Cell bcc() {  // 8 hexagons (3 sqrt(3)/4) then 6 squares (1/2): V = 4
+    Cell c;
+    for (int sx = -1; sx <= 1; sx += 2)
+        for (int sy = -1; sy <= 1; sy += 2)
+            for (int sz = -1; sz <= 1; sz += 2) c.add(0.5 * sx, 0.5 * sy, 0.5 * sz);
+    c.append(second_shell());
+    return c;
+}
+
+Cell sc26(std::vector<int>* kind = nullptr) {  // all 26 neighbours of a simple cubic lattice
+    Cell c;
+    for (int i = -1; i <= 1; ++i)
+        for (int j = -1; j <= 1; ++j)
+            for (int k = -1; k <= 1; ++k) {
+                const int nz = (i != 0) + (j != 0) + (k != 0);
+                if (nz == 0) continue;
+                c.add(0.5 * i, 0.5 * j, 0.5 * k);
+                if (kind) kind->push_back(nz);
+            }
+    return c;
+}
+
+// ---------------------------------------------------------------- random numbers, rotations
+struct Rng {
+    std::uint64_t s;
+    explicit Rng(std::uint64_t seed) : s(seed * 0x9E3779B97F4A7C15ull + 1) {}
+    std::uint64_t next() {  // splitmix64
+        std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
+        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+        return z ^ (z >> 31);
+    }
+    double uniform() { return static_cast<double>(next() >> 11) * (1.0 / 9007199254740992.0); }
+    double uniform(double a, double b) { return a + (b - a) * uniform(); }
+    double normal() {
+        const double u1 = std::fmax(uniform(), 1e-300), u2 = uniform();
+        return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
+    }
+};
+
+struct Rot {
+    double m[3][3];
+};
+
+Rot random_rotation(Rng& rng) {  // from a uniformly random unit quaternion
+    double q[4], s = 0;
+    for (double& x : q) x = rng.normal(), s += x * x;
+    s = std::sqrt(s);
+    const double w = q[0] / s, x = q[1] / s, y = q[2] / s, z = q[3] / s;
+    return Rot{{{1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)},
+                {2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)},
+                {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}}};
+}
+
+Cell rotated(const Cell& c, const Rot& q) {
+    Cell out;
+    for (int k = 0; k < c.n(); ++k) {
+        const double* r = c.row(k);
+        out.add(q.m[0][0] * r[0] + q.m[0][1] * r[1] + q.m[0][2] * r[2],
+                q.m[1][0] * r[0] + q.m[1][1] * r[1] + q.m[1][2] * r[2],
+                q.m[2][0] * r[0] + q.m[2][1] * r[1] + q.m[2][2] * r[2]);
+    }
+    return out;
+}
+
+// n >= 4 directions with |r| in [0.5, 1.5], bounded by construction: the first four are a
+// randomly rotated regular tetrahedron's vertices, each moved by less than 0.15 (their
+// convex hull contains the ball of radius 1/3 about the origin, so it still contains the
+// origin), the others uniformly random.  Rows in random order.
+Cell random_bounded_cell(Rng& rng, int n) {
+    const double tet[4][3] = {{1, 1, 1}, {1, -1, -1}, {-1, 1, -1}, {-1, -1, 1}};
+    const Rot q = random_rotation(rng);
+    std::vector<double> dirs;
+    for (int k = 0; k < n; ++k) {
+        double v[3], s = 0;
+        if (k < 4) {
+            for (int l = 0; l < 3; ++l)
+                v[l] = (q.m[l][0] * tet[k][0] + q.m[l][1] * tet[k][1] + q.m[l][2] * tet[k][2]) / std::sqrt(3.0) +
+                       0.085 * rng.uniform(-1, 1);
+        } else {
+            for (double& x : v) x = rng.normal();
+        }
+        for (double x : v) s += x * x;
+        const double len = rng.uniform(0.5, 1.5) / std::sqrt(s);
+        for (double x : v) dirs.push_back(x * len);
+    }
+    for (int k = n - 1; k > 0; --k) {  // shuffle the rows
+        const int j = static_cast<int>(rng.next() % static_cast<std::uint64_t>(k + 1));
+        for (int l = 0; l < 3; ++l) std::swap(dirs[3 * k + l], dirs[3 * j + l]);
+    }
+    Cell c;
+    c.R = dirs;
+    return c;
+}
+
+// ---------------------------------------------------------------- running the core
+struct Result {
+    vt::CellSummary s;
+    std::vector<double> A, C, G, GR, Gf;
+};
+
+Result run(const Cell& c, const double* f = nullptr, vt::Engine engine = vt::Engine::automatic) {
+    Result r;
+    const int n = c.n();
+    r.A.assign(n, -1.0), r.Gf.assign(n, -1.0);
+    r.C.assign(3 * n, -1.0), r.G.assign(3 * n, -1.0), r.GR.assign(3 * n, -1.0);
+    vt::CellOutputs o;
+    o.face_areas = r.A.data(), o.face_centroids = r.C.data(), o.gradient = r.G.data();
+    o.gradient_R = r.GR.data(), o.gradient_f = r.Gf.data();
+    r.s = vt::compute_cell(engine, c.R.data(), f, n, o);
+    return r;
+}
+
+double volume(const Cell& c, const double* f = nullptr) {
+    return vt::compute_cell(vt::Engine::automatic, c.R.data(), f, c.n()).volume;
+}
+
+bool all_nan(const std::vector<double>& v) {
+    for (double x : v)
+        if (!std::isnan(x)) return false;
+    return true;
+}
+
+bool all_finite(const Result& r) {
+    for (const std::vector<double>* v : {&r.A, &r.C, &r.G, &r.GR, &r.Gf})
+        for (double x : *v)
+            if (!std::isfinite(x)) return false;
+    return true;
+}
+
+// ---------------------------------------------------------------- known cells
+void test_known_cells() {
+    Rng rng(1);
+    const double s2 = std::sqrt(2.0) / 2.0, hex = 3.0 * std::sqrt(3.0) / 4.0;
+    for (int rep = 0; rep < 25; ++rep) {
+        const Rot q = random_rotation(rng);
+        auto frame = [&](const Cell& c) { return rep == 0 ? c : rotated(c, q); };
+        for (vt::Engine e : {vt::Engine::automatic, vt::Engine::lasserre}) {
+            {   // unit cube: V = 1, A = 1, c = r, G = r_hat = 2 r
+                const Cell c = frame(cube());
+                const Result r = run(c, nullptr, e);
+                CHECK(r.s.status == vt::Status::bounded);
+                CHECK(r.s.n_faces == 6);
+                CHECK_NEAR(r.s.volume, 1.0, 1e-14);
+                for (int k = 0; k < 6; ++k) {
+                    CHECK_NEAR(r.A[k], 1.0, 1e-14);
+                    CHECK_NEAR(r.Gf[k], 2.0, 1e-14);
+                    for (int l = 0; l < 3; ++l) {
+                        CHECK_NEAR(r.G[3 * k + l], 2.0 * c.R[3 * k + l], 1e-14);
+                        CHECK_NEAR(r.C[3 * k + l], c.R[3 * k + l], 1e-14);
+                    }
+                }
+            }
+            {   // FCC rhombic dodecahedron: V = 2, A = sqrt(2)/2, G = r
+                const Cell c = frame(fcc());
+                const Result r = run(c, nullptr, e);
+                CHECK(r.s.status == vt::Status::bounded);
+                CHECK(r.s.n_faces == 12);
+                CHECK_NEAR(r.s.volume, 2.0, 2e-14);
+                for (int k = 0; k < 12; ++k) {
+                    CHECK_NEAR(r.A[k], s2, 1e-14);
+                    for (int l = 0; l < 3; ++l) CHECK_NEAR(r.G[3 * k + l], c.R[3 * k + l], 1e-14);
+                }
+            }
+            {   // BCC truncated octahedron: V = 4, hexagons 3 sqrt(3)/4, squares 1/2
+                const Cell c = frame(bcc());
+                const Result r = run(c, nullptr, e);
+                CHECK(r.s.status == vt::Status::bounded);
+                CHECK(r.s.n_faces == 14);
+                CHECK_NEAR(r.s.volume, 4.0, 4e-14);
+                for (int k = 0; k < 14; ++k) {
+                    const bool hexagon = k < 8;
+                    CHECK_NEAR(r.A[k], hexagon ? hex : 0.5, 1e-14);
+                    const double g = hexagon ? 1.5 : 0.5;  // A / |r|
+                    for (int l = 0; l < 3; ++l) CHECK_NEAR(r.G[3 * k + l], g * c.R[3 * k + l], 1e-14);
+                }
+            }
+            {   // simple cubic with 26 neighbours: V = 1, only the 6 cube faces
+                std::vector<int> kind;
+                const Cell c = frame(sc26(&kind));
+                const Result r = run(c, nullptr, e);
+                CHECK(r.s.status == vt::Status::bounded);
+                CHECK(r.s.n_faces == 6);
+                CHECK_NEAR(r.s.volume, 1.0, 1e-12);
+                for (int k = 0; k < c.n(); ++k) {
+                    CHECK_NEAR(r.A[k], kind[k] == 1 ? 1.0 : 0.0, 1e-12);
+                    for (int l = 0; l < 3; ++l)
+                        CHECK_NEAR(r.G[3 * k + l], kind[k] == 1 ? 2.0 * c.R[3 * k + l] : 0.0, 1e-12);
+                }
+                CHECK(all_finite(r));
+            }
+            {   // FCC plus the second shell touching its 4-fold vertices
+                Cell c0 = fcc();
+                c0.append(second_shell());
+                const Cell c = frame(c0);
+                const Result r = run(c, nullptr, e);
+                CHECK(r.s.n_faces == 12);
+                CHECK_NEAR(r.s.volume, 2.0, 1e-12);
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------- SPEC §3 / §8 cases
+void check_cube_plus_inert(const Cell& c, std::vector<int> inert, double tol = 1e-13) {
+    const Result r = run(c);
+    CHECK(r.s.status == vt::Status::bounded);
+    CHECK(r.s.n_faces == 6);
+    CHECK_NEAR(r.s.volume, 1.0, tol);
+    CHECK_NEAR(volume(c), 1.0, tol);
+    CHECK(all_finite(r));
+    for (int k = 0; k < c.n(); ++k) {
+        bool is_inert = false;
+        for (int i : inert) is_inert = is_inert || i == k;
+        CHECK_NEAR(r.A[k], is_inert ? 0.0 : 1.0, tol);
+        for (int l = 0; l < 3; ++l)
+            CHECK_NEAR(r.G[3 * k + l], is_inert ? 0.0 : 2.0 * c.R[3 * k + l], tol);
+    }
+}
+
+void check_unbounded(const Cell& c, const double* f = nullptr) {
+    const Result r = run(c, f);
+    CHECK(r.s.status == vt::Status::unbounded);
+    CHECK(r.s.volume == std::numeric_limits<double>::infinity());
+    CHECK(r.s.n_faces == 0);
+    CHECK(all_nan(r.G) && all_nan(r.GR) && all_nan(r.Gf) && all_nan(r.A));
+}
+
+void check_empty(const Cell& c, const double* f) {
+    const Result r = run(c, f);
+    CHECK(r.s.status == vt::Status::empty);
+    CHECK(r.s.volume == 0.0);
+    CHECK(r.s.n_faces == 0);
+    for (const std::vector<double>* v : {&r.A, &r.C, &r.G, &r.GR, &r.Gf})
+        for (double x : *v) CHECK(x == 0.0);
+}
+
+void test_degenerate() {
+    Rng rng(2);
+    for (int rep = 0; rep < 20; ++rep) {
+        const Rot q = random_rotation(rng);
+        auto frame = [&](const Cell& c) { return rep == 0 ? c : rotated(c, q); };
+        {   // cube + x + z <= 3: antiparallel infeasible pair on that plane (paper: V = 0)
+            Cell c = cube();
+            c.add(1.5, 0, 1.5);
+            check_cube_plus_inert(frame(c), {6});
+        }
+        {   // planes touching along an edge (paper: V = 1.0833)
+            Cell c = cube();
+            c.add(0.5, 0.5, 0.0);
+            check_cube_plus_inert(frame(c), {6});
+            Cell d;
+            d.add(0.0, -0.5, 0.5);
+            d.append(cube());
+            check_cube_plus_inert(frame(d), {0});
+        }
+        {   // duplicated face (paper: 4/3 or NaN): the lower index owns it
+            Cell c = cube();
+            c.add(0.0, 0.5, 0.0);   // duplicate of row 2
+            check_cube_plus_inert(frame(c), {6});
+            Cell d;
+            d.add(0.0, 0.0, -0.5);  // row 0; its duplicate is row 6 (cube row 5)
+            d.append(cube());
+            check_cube_plus_inert(frame(d), {6});
+        }
+        {   // redundant parallel plane, zero rows (tied f: ignored)
+            Cell c = cube();
+            c.add(1.0, 0.0, 0.0);
+            c.add(0.0, 0.0, 0.0);
+            check_cube_plus_inert(frame(c), {6, 7});
+        }
+        {   // exactly degenerate lattice cell in a random frame: within 1e-8
+            const Cell c = frame(sc26());
+            CHECK_NEAR(volume(c), 1.0, 1e-8);
+            Cell d = bcc();
+            Cell third = fcc();  // BCC 3rd shell (+-2,+-2,0)/2: redundant
+            for (double& x : third.R) x *= 2.0;
+            d.append(third);
+            CHECK_NEAR(volume(frame(d)), 4.0, 1e-8 * 4);
+        }
+        {   // slab and half-space: unbounded (paper: V = 0)
+            Cell slab;
+            slab.add(0.5, 0, 0), slab.add(-0.5, 0, 0);
+            check_unbounded(frame(slab));
+            Cell half;
+            half.add(0, 0, 0.3);
+            check_unbounded(frame(half));
+            Cell open_box = cube();
+            open_box.R.resize(15);
+            check_unbounded(frame(open_box));
+        }
+    }
+    check_unbounded(Cell{});  // n = 0: P = R^3
+    Cell three;
+    three.add(1, 0, 0), three.add(0, 1, 0), three.add(0, 0, 1);
+    check_unbounded(three);
+    Cell zeros;
+    zeros.add(0, 0, 0), zeros.add(0, 0, 0);
+    check_unbounded(zeros);
+
+    {   // empty P with general f: x <= -2 and x >= -1/2
+        const Cell c = cube();
+        double f[6] = {-1.0, 0.25, 0.25, 0.25, 0.25, 0.25};
+        check_empty(c, f);
+        Cell z = cube();
+        z.add(0, 0, 0);  // zero row with f < 0: 0 <= -1
+        double g[7] = {0.25, 0.25, 0.25, 0.25, 0.25, 0.25, -1.0};
+        check_empty(z, g);
+    }
+    {   // origin on a face and outside: the box x0 <= x <= x0 + 2, |y|, |z| <= 1/2, V = 2
+        Cell box;
+        box.add(1, 0, 0), box.add(-1, 0, 0), box.add(0, 1, 0), box.add(0, -1, 0), box.add(0, 0, 1), box.add(0, 0, -1);
+        for (double x0 : {0.0, 1.0, -4.0}) {
+            const double f[6] = {x0 + 2.0, -x0, 0.5, 0.5, 0.5, 0.5};
+            const Result r = run(box, f);
+            CHECK(r.s.status == vt::Status::bounded);
+            CHECK_NEAR(r.s.volume, 2.0, 1e-14);
+            const double area[6] = {1, 1, 2, 2, 2, 2};
+            for (int k = 0; k < 6; ++k) {
+                CHECK_NEAR(r.A[k], area[k], 1e-14);
+                CHECK_NEAR(r.Gf[k], area[k], 1e-14);  // A / |r|, |r| = 1
+            }
+            CHECK_NEAR(r.C[0], x0 + 2.0, 1e-13);
+            CHECK_NEAR(r.C[3], x0, 1e-13);
+            CHECK_NEAR(r.C[6], x0 + 1.0, 1e-13);
+        }
+    }
+}
+
+// ---------------------------------------------------------------- finite differences
+void test_gradient() {
+    Rng rng(3);
+    double worst_tied = 0.0, worst_R = 0.0, worst_f = 0.0;
+    for (int t = 0; t < 60; ++t) {
+        const int n = 6 + t % 20;
+        Cell c = random_bounded_cell(rng, n);
+        const Result r = run(c);
+        CHECK(r.s.status == vt::Status::bounded);
+        double gmax = 0.0;
+        for (double g : r.G) gmax = std::fmax(gmax, std::fabs(g));
+        const double h = 1e-6;
+        for (int i = 0; i < 3 * n; ++i) {  // tied f: f moves with R
+            const double x = c.R[i];
+            c.R[i] = x + h;
+            const double vp = volume(c);
+            c.R[i] = x - h;
+            const double vm = volume(c);
+            c.R[i] = x;
+            worst_tied = std::fmax(worst_tied, std::fabs((vp - vm) / (2 * h) - r.G[i]) / gmax);
+        }
+        // general f: f_k = 1.2 |r_k|^2, origin shifted by s (f += R s) on odd cells
+        std::vector<double> f(n);
+        const double s[3] = {t % 2 ? 0.3 : 0.0, t % 2 ? -0.2 : 0.0, 0.1};
+        for (int k = 0; k < n; ++k) {
+            const double* rk = c.row(k);
+            f[k] = 1.2 * (rk[0] * rk[0] + rk[1] * rk[1] + rk[2] * rk[2]) + rk[0] * s[0] + rk[1] * s[1] + rk[2] * s[2];
+        }
+        const Result g = run(c, f.data());
+        CHECK(g.s.status == vt::Status::bounded);
+        double gRmax = 0.0, gfmax = 0.0;
+        for (double v : g.GR) gRmax = std::fmax(gRmax, std::fabs(v));
+        for (double v : g.Gf) gfmax = std::fmax(gfmax, std::fabs(v));
+        for (int i = 0; i < 3 * n; ++i) {
+            const double x = c.R[i];
+            c.R[i] = x + h;
+            const double vp = volume(c, f.data());
+            c.R[i] = x - h;
+            const double vm = volume(c, f.data());
+            c.R[i] = x;
+            worst_R = std::fmax(worst_R, std::fabs((vp - vm) / (2 * h) - g.GR[i]) / gRmax);
+        }
+        for (int k = 0; k < n; ++k) {
+            const double x = f[k];
+            f[k] = x + h;
+            const double vp = volume(c, f.data());
+            f[k] = x - h;
+            const double vm = volume(c, f.data());
+            f[k] = x;
+            worst_f = std::fmax(worst_f, std::fabs((vp - vm) / (2 * h) - g.Gf[k]) / gfmax);
+            // SPEC (E21): G = G^R + 2 diag(G^f) R
+            for (int l = 0; l < 3; ++l)
+                CHECK_NEAR(g.G[3 * k + l], g.GR[3 * k + l] + 2 * g.Gf[k] * c.R[3 * k + l], 1e-13 * gRmax);
+        }
+        // SPEC (E30), (E31): G:R = 3V, sum_k r_k x G_k = 0
+        double euler = 0.0, torque[3] = {0, 0, 0};
+        for (int k = 0; k < n; ++k) {
+            const double* rk = c.row(k);
+            const double* gk = r.G.data() + 3 * k;
+            euler += rk[0] * gk[0] + rk[1] * gk[1] + rk[2] * gk[2];
+            torque[0] += rk[1] * gk[2] - rk[2] * gk[1];
+            torque[1] += rk[2] * gk[0] - rk[0] * gk[2];
+            torque[2] += rk[0] * gk[1] - rk[1] * gk[0];
+        }
+        CHECK_NEAR(euler, 3 * r.s.volume, 1e-12 * r.s.volume);
+        for (double tq : torque) CHECK_NEAR(tq, 0.0, 1e-12 * n * gmax);
+    }
+    std::printf("gradient vs central differences (h = 1e-6), relative to max|G|: tied %.3g, dV/dR %.3g, dV/df %.3g\n",
+                worst_tied, worst_R, worst_f);
+    CHECK(worst_tied <= 1e-6);
+    CHECK(worst_R <= 1e-6);
+    CHECK(worst_f <= 1e-6);
+}
+
+// ---------------------------------------------------------------- batch API
+struct Batch {
+    std::vector<double> R, f;
+    std::vector<int64_t> offsets{0};
+    void add(const Cell& c, const double* fc = nullptr) {
+        R.insert(R.end(), c.R.begin(), c.R.end());
+        for (int k = 0; k < c.n(); ++k) {
+            const double* r = c.row(k);
+            f.push_back(fc ? fc[k] : r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        }
+        offsets.push_back(offsets.back() + c.n());
+    }
+    int64_t cells() const { return static_cast<int64_t>(offsets.size()) - 1; }
+    int64_t rows() const { return offsets.back(); }
+};
+
+struct BatchResult {
+    std::vector<double> volumes, A, C, G, GR, Gf;
+    std::vector<int32_t> status, n_faces, bad_row;
+};
+
+BatchResult run_batch(const Batch& b, bool tied, int threads) {
+    BatchResult r;
+    const int64_t m = b.cells(), N = b.rows();
+    r.volumes.assign(m, -1), r.status.assign(m, -1), r.n_faces.assign(m, -1), r.bad_row.assign(m, -2);
+    r.A.assign(N, -1), r.Gf.assign(N, -1), r.C.assign(3 * N, -1), r.G.assign(3 * N, -1), r.GR.assign(3 * N, -1);
+    vt::BatchOutputs o;
+    o.volumes = r.volumes.data(), o.status = r.status.data(), o.n_faces = r.n_faces.data();
+    o.bad_row = r.bad_row.data();
+    o.rows.face_areas = r.A.data(), o.rows.face_centroids = r.C.data(), o.rows.gradient = r.G.data();
+    o.rows.gradient_R = r.GR.data(), o.rows.gradient_f = r.Gf.data();
+    vt::compute_cells(vt::Engine::automatic, b.R.data(), tied ? nullptr : b.f.data(), b.offsets.data(), m, o, threads);
+    return r;
+}
+
+template <class T>
+bool bitwise_equal(const std::vector<T>& a, const std::vector<T>& b) {
+    return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+bool bitwise_equal(const BatchResult& a, const BatchResult& b) {
+    return bitwise_equal(a.volumes, b.volumes) && bitwise_equal(a.A, b.A) && bitwise_equal(a.C, b.C) &&
+           bitwise_equal(a.G, b.G) && bitwise_equal(a.GR, b.GR) && bitwise_equal(a.Gf, b.Gf) &&
+           bitwise_equal(a.status, b.status) && bitwise_equal(a.n_faces, b.n_faces) &&
+           bitwise_equal(a.bad_row, b.bad_row);
+}
+
+void test_batch() {
+    Rng rng(4);
+    Batch b;
+    std::vector<Cell> cells;
+    for (int t = 0; t < 40; ++t) cells.push_back(random_bounded_cell(rng, 4 + t % 27));
+    cells.insert(cells.begin() + 3, cube());
+    cells.insert(cells.begin() + 7, fcc());
+    cells.insert(cells.begin() + 11, Cell{});  // no rows: unbounded
+    Cell slab;
+    slab.add(0.5, 0, 0), slab.add(-0.5, 0, 0);
+    cells.insert(cells.begin() + 13, slab);
+    for (const Cell& c : cells) b.add(c);
+
+    const BatchResult r1 = run_batch(b, true, 1), r2 = run_batch(b, true, 2), r0 = run_batch(b, true, 0),
+                      r5 = run_batch(b, true, 5);
+    CHECK(bitwise_equal(r1, r2));
+    CHECK(bitwise_equal(r1, r0));
+    CHECK(bitwise_equal(r1, r5));
+    const BatchResult g1 = run_batch(b, false, 1), g2 = run_batch(b, false, 2);
+    CHECK(bitwise_equal(g1, g2));
+    for (int64_t c = 0; c < b.cells(); ++c) {
+        const Result s = run(cells[c]);
+        CHECK(std::memcmp(&s.s.volume, &r1.volumes[c], sizeof(double)) == 0);
+        CHECK(r1.status[c] == static_cast<int32_t>(s.s.status));
+        CHECK(r1.n_faces[c] == s.s.n_faces);
+        CHECK(r1.bad_row[c] == -1);
+        const int64_t first = b.offsets[c];
+        for (int k = 0; k < cells[c].n(); ++k) {
+            CHECK(std::memcmp(&s.A[k], &r1.A[first + k], sizeof(double)) == 0);
+            CHECK(std::memcmp(&s.G[3 * k], &r1.G[3 * (first + k)], 3 * sizeof(double)) == 0);
+        }
+        // general f equal to |r|^2 gives the tied cell (up to rounding of f)
+        if (s.s.status == vt::Status::bounded) CHECK_NEAR(g1.volumes[c], s.s.volume, 1e-13 * s.s.volume);
+    }
+    CHECK(r1.status[3] == static_cast<int32_t>(vt::Status::bounded) && std::fabs(r1.volumes[3] - 1.0) < 1e-14);
+    CHECK(r1.status[7] == static_cast<int32_t>(vt::Status::bounded) && std::fabs(r1.volumes[7] - 2.0) < 1e-14);
+    CHECK(r1.status[11] == static_cast<int32_t>(vt::Status::unbounded) && std::isinf(r1.volumes[11]));
+    CHECK(r1.status[13] == static_cast<int32_t>(vt::Status::unbounded) && std::isinf(r1.volumes[13]));
+
+    // Bad cells inside a batch: too many rows, a non-finite row; the others unaffected.
+    Batch bad;
+    bad.add(cube());
+    Cell big;
+    for (int k = 0; k < vt::max_rows + 3; ++k) big.add(1.0 + k, 0.5, -0.25);
+    bad.add(big);
+    Cell nan_cell = fcc();
+    nan_cell.R[3 * 7 + 1] = std::numeric_limits<double>::quiet_NaN();
+    bad.add(nan_cell);
+    Cell inf_f = bcc();
+    std::vector<double> finf(14, 1.0);
+    finf[9] = std::numeric_limits<double>::infinity();
+    bad.add(inf_f, finf.data());
+    bad.add(bcc());
+    for (int threads : {1, 2}) {
+        const BatchResult t = run_batch(bad, true, threads);
+        CHECK(t.status[0] == static_cast<int32_t>(vt::Status::bounded) && std::fabs(t.volumes[0] - 1.0) < 1e-14);
+        CHECK(t.status[1] == static_cast<int32_t>(vt::Status::too_many_rows));
+        CHECK(t.bad_row[1] == vt::max_rows);
+        CHECK(t.status[2] == static_cast<int32_t>(vt::Status::non_finite));
+        CHECK(t.bad_row[2] == 7);
+        CHECK(std::isnan(t.volumes[1]) && std::isnan(t.volumes[2]));
+        CHECK(t.status[3] == static_cast<int32_t>(vt::Status::bounded));  // tied: f ignored
+        CHECK(t.status[4] == static_cast<int32_t>(vt::Status::bounded) && std::fabs(t.volumes[4] - 4.0) < 1e-13);
+        const BatchResult u = run_batch(bad, false, threads);
+        CHECK(u.status[3] == static_cast<int32_t>(vt::Status::non_finite));
+        CHECK(u.bad_row[3] == 9);
+        CHECK(u.status[4] == static_cast<int32_t>(vt::Status::bounded) && std::fabs(u.volumes[4] - 4.0) < 1e-13);
+    }
+}
+
+// ---------------------------------------------------------------- capacity, non-finite input
+void test_limits() {
+    CHECK(vt::max_rows >= 64);
+    // Exactly max_rows rows: computed (the cube plus redundant planes beyond its circumradius).
+    Cell full = cube();
+    Rng rng(5);
+    while (full.n() < vt::max_rows) {
+        double v[3], s = 0;
+        for (double& x : v) x = rng.normal(), s += x * x;
+        const double len = rng.uniform(1.0, 3.0) / std::sqrt(s);
+        full.add(v[0] * len, v[1] * len, v[2] * len);
+    }
+    const Result r = run(full);
+    CHECK(r.s.status == vt::Status::bounded);
+    CHECK(r.s.n_faces == 6);
+    CHECK_NEAR(r.s.volume, 1.0, 1e-13);
+
+    // One row more: too_many_rows, bad_row = max_rows, nothing computed (NaN, not garbage).
+    Cell over = full;
+    over.add(0.0, 0.0, 5.0);
+    const Result o = run(over);
+    CHECK(o.s.status == vt::Status::too_many_rows);
+    CHECK(o.s.bad_row == vt::max_rows);
+    CHECK(std::isnan(o.s.volume));
+    CHECK(std::strcmp(vt::status_name(o.s.status), "too_many_rows") == 0);
+    const vt::CellSummary ov = vt::lasserre_cell(over.R.data(), nullptr, over.n());
+    CHECK(ov.status == vt::Status::too_many_rows && ov.bad_row == vt::max_rows);
+
+    // Non-finite values: non_finite, the first offending row named.
+    for (double bad : {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity(),
+                       -std::numeric_limits<double>::infinity()}) {
+        for (int row : {0, 4, 11}) {
+            Cell c = fcc();
+            c.R[3 * row + 2] = bad;
+            if (row == 4) c.R[3 * 9] = bad;  // a later bad row is not the one named
+            const Result n = run(c);
+            CHECK(n.s.status == vt::Status::non_finite);
+            CHECK(n.s.bad_row == row);
+            CHECK(std::isnan(n.s.volume));
+            CHECK(all_nan(n.G));
+        }
+        const Cell c = fcc();
+        std::vector<double> f(12, 0.5);
+        f[6] = bad;
+        const Result n = run(c, f.data());
+        CHECK(n.s.status == vt::Status::non_finite);
+        CHECK(n.s.bad_row == 6);
+    }
+    CHECK(std::strcmp(vt::status_name(vt::Status::bounded), "bounded") == 0);
+    CHECK(std::strcmp(vt::status_name(vt::Status::unbounded), "unbounded") == 0);
+    CHECK(std::strcmp(vt::status_name(vt::Status::empty), "empty") == 0);
+    CHECK(std::strcmp(vt::status_name(vt::Status::non_finite), "non_finite") == 0);
+    CHECK(vt::is_zero(0.5 * vt::tolerance) && !vt::is_zero(2.0 * vt::tolerance));
+    CHECK(vt::tolerance > 1e-12 && vt::tolerance < 1e-7);
+
+    // Partial outputs: only what was asked for is written; the volume does not depend on it.
+    const Cell b = bcc();
+    double G[14 * 3];
+    vt::CellOutputs only_g;
+    only_g.gradient = G;
+    const vt::CellSummary sg = vt::compute_cell(vt::Engine::automatic, b.R.data(), nullptr, 14, only_g);
+    const Result full_b = run(b);
+    CHECK_NEAR(sg.volume, full_b.s.volume, 1e-15);
+    CHECK(sg.n_faces == 14);
+    for (int i = 0; i < 42; ++i) CHECK(G[i] == full_b.G[i]);
+    CHECK_NEAR(volume(b), 4.0, 1e-13);
+}
+
+// ---------------------------------------------------------------- no heap allocation
+void test_no_allocation() {
+    Rng rng(6);
+    const Cell cells[] = {cube(), fcc(), sc26(), random_bounded_cell(rng, 60)};
+    std::vector<double> A(vt::max_rows), C(3 * vt::max_rows), G(3 * vt::max_rows), GR(3 * vt::max_rows),
+        Gf(vt::max_rows), f(vt::max_rows, 1.0);
+    vt::CellOutputs o;
+    o.face_areas = A.data(), o.face_centroids = C.data(), o.gradient = G.data();
+    o.gradient_R = GR.data(), o.gradient_f = Gf.data();
+    Batch b;
+    for (const Cell& c : cells) b.add(c);
+    double vols[4];
+    vt::BatchOutputs bo;
+    bo.volumes = vols;
+    const long before = g_allocations.load();
+    double sink = 0.0;
+    for (const Cell& c : cells) {
+        sink += vt::compute_cell(vt::Engine::automatic, c.R.data(), nullptr, c.n(), o).volume;
+        sink += vt::compute_cell(vt::Engine::lasserre, c.R.data(), f.data(), c.n(), o).volume;
+        sink += vt::lasserre_cell(c.R.data(), nullptr, c.n()).volume;
+    }
+    vt::compute_cells(vt::Engine::automatic, b.R.data(), nullptr, b.offsets.data(), b.cells(), bo, 1);
+    const long after = g_allocations.load();
+    CHECK(after == before);
+    CHECK(std::isfinite(sink));
+    // The counter itself works.
+    std::vector<int>* probe = new std::vector<int>(3);
+    CHECK(g_allocations.load() > after);
+    delete probe;
+}
+
+struct Group {
+    const char* name;
+    void (*fn)();
+};
+
+const Group groups[] = {
+    {"known_cells", test_known_cells}, {"degenerate", test_degenerate}, {"gradient", test_gradient},
+    {"batch", test_batch},             {"limits", test_limits},         {"no_allocation", test_no_allocation},
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    int ran = 0;
+    for (const Group& g : groups) {
+        if (argc > 1 && std::strcmp(argv[1], g.name) != 0) continue;
+        const int f0 = g_failures, c0 = g_checks;
+        g.fn();
+        std::printf("%-14s %6d checks, %d failed\n", g.name, g_checks - c0, g_failures - f0);
+        ++ran;
+    }
+    if (ran == 0) {
+        std::fprintf(stderr, "unknown test group '%s'\n", argc > 1 ? argv[1] : "");
+        return 2;
+    }
+    std::printf("%s: %d checks, %d failures\n", g_failures ? "FAILED" : "OK", g_checks, g_failures);
+    return g_failures ? 1 : 0;
+}
