@@ -86,12 +86,6 @@ def test_cube_plus_vertex_touching_plane(seed):
     _assert_cube_plus_inert(R, [6], count_faces=seed is None)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG: a plane touching the cell at a single vertex, in a rotated frame, gets a "
-    "rounding-noise face area of 1e-18..1e-16 (above the core's cut-off tolerance^2 = "
-    "1e-18 in normalised units), so it is counted in n_faces (7 instead of 6) and its "
-    "face_centroid is noise/noise, up to several cell sizes away from the vertex "
-    "(e.g. rotation(6): n_faces 7, centroid 0.23 from the vertex; ~20% of rotations)"))
 def test_vertex_touching_plane_is_not_a_face():
     """SPEC §3.4, §4.8: a plane touching P at a vertex has A_k = 0 and is not a face; its
     centroid is reported as zeros (or, were it a sliver, would have to be the vertex)."""

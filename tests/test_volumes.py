@@ -219,15 +219,7 @@ def test_origin_outside_at_moderate_distance(D):
     assert worst <= 1e-12
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "BUG (accuracy): with general f and the origin far outside the cell, the signed "
-    "pyramid/edge sums cancel and the volume error grows like (D/L)^3 u instead of the "
-    "problem's conditioning ~ (D/L) u: a random cell of size ~1 translated by D gives "
-    "relative errors 5e-14 at D = 10, 1e-12 at 30, 2e-11 at 1e2, 3e-8 at 1e3, 2e-5 at 1e4, "
-    "4e-2 at 1e5, 22 at 1e6 (vs qhull on the untranslated cell).  Shifting the origin back "
-    "to an interior point (f' = f - R p) before the recursion gives 3e-13 at 1e3, 4e-12 at "
-    "1e4, 4e-10 at 1e6, i.e. the problem's conditioning."))
-@pytest.mark.parametrize("D", [1e3, 1e4])
+@pytest.mark.parametrize("D", [1e3, 1e4, 1e5, 1e6])
 def test_origin_far_outside(D):
     """Rounding f = |r|^2 + R t to doubles moves the planes by ~ u D, so an error of a few
     u D / L is unavoidable (L ~ 1 here); allow 1000 times that."""

@@ -6,6 +6,7 @@
 // tolerance.hpp is scale-free; `write_cell_outputs` maps their results back.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <limits>
@@ -62,11 +63,15 @@ struct CellSummary {
 };
 
 // The cell after removing zero rows and normalising: row a (active) is input row index[a],
-// with unit normal normal[a] and offset offset[a] = f / (|r| * length_scale).
+// with unit normal normal[a] and offset offset[a] = (f - r.origin) / (|r| * length_scale),
+// i.e. coordinates y = (x - origin) / length_scale.  The origin is 0 unless a general-f cell
+// had to be moved to an interior point (see solve_cell).
 struct NormalisedCell {
     int n_input = 0;
     int n_active = 0;
     double length_scale = 1.0;
+    double origin[3] = {0.0, 0.0, 0.0};  // input units
+    double shift[3] = {0.0, 0.0, 0.0};   // origin / length_scale: vertex v (normalised) is at v + shift
     int index[max_rows];
     double normal[max_rows][3];
     double offset[max_rows];
@@ -126,7 +131,31 @@ inline Status normalise_cell(const double* R, const double* f, int n, Normalised
     // Cell length scale; a cone through the origin (all offsets 0) keeps scale 1.
     cell.length_scale = max_offset > 0.0 ? max_offset : 1.0;
     for (int a = 0; a < cell.n_active; ++a) cell.offset[a] /= cell.length_scale;
+    for (int l = 0; l < 3; ++l) cell.origin[l] = cell.shift[l] = 0.0;
     return Status::bounded;
+}
+
+// Is the (current) origin strictly inside every half-space?  Always true for tied f.
+inline bool origin_strictly_inside(const NormalisedCell& cell) noexcept {
+    for (int a = 0; a < cell.n_active; ++a)
+        if (!(cell.offset[a] > tolerance)) return false;
+    return true;
+}
+
+// Move the origin by t (normalised units) and renormalise the offsets.
+inline void shift_origin(NormalisedCell& cell, const double t[3]) noexcept {
+    double max_offset = 0.0;
+    for (int a = 0; a < cell.n_active; ++a) {
+        const double* nk = cell.normal[a];
+        cell.offset[a] -= nk[0] * t[0] + nk[1] * t[1] + nk[2] * t[2];
+        max_offset = std::max(max_offset, std::fabs(cell.offset[a]));
+    }
+    for (int l = 0; l < 3; ++l) cell.origin[l] += t[l] * cell.length_scale;
+    if (max_offset > 0.0) {
+        for (int a = 0; a < cell.n_active; ++a) cell.offset[a] /= max_offset;
+        cell.length_scale *= max_offset;
+    }
+    for (int l = 0; l < 3; ++l) cell.shift[l] = cell.origin[l] / cell.length_scale;
 }
 
 // Map an engine's normalised face sums back to input units and fill the outputs.
@@ -161,7 +190,7 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
     summary.max_vertex_distance = std::sqrt(sums.max_vertex_norm2) * L;
     if (!out.wants_faces()) {
         for (int a = 0; a < cell.n_active; ++a)
-            if (sums.area[a] > tolerance * tolerance) ++summary.n_faces;
+            if (is_face(sums.area[a])) ++summary.n_faces;
         return summary;
     }
     for (int k = 0; k < n; ++k) {
@@ -174,8 +203,8 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
         }
     }
     for (int a = 0; a < cell.n_active; ++a) {
-        // Areas at the level of rounding noise (vertex or edge contact) are zero faces.
-        if (!(sums.area[a] > tolerance * tolerance)) continue;
+        // Areas at the level of rounding noise (vertex or edge contact) are not faces.
+        if (!is_face(sums.area[a])) continue;
         ++summary.n_faces;
         const int k = cell.index[a];
         const double area = sums.area[a] * L * L;
@@ -184,13 +213,55 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
         if (out.face_areas) out.face_areas[k] = area;
         if (out.gradient_f) out.gradient_f[k] = gf;
         for (int l = 0; l < 3; ++l) {
-            const double moment = sums.moment[a][l] * L * L * L;
+            // First moment about the input origin: about the normalised origin, plus the
+            // shift times the area.
+            const double moment = sums.moment[a][l] * L * L * L + cell.origin[l] * area;
             const double gR = -moment / norm;  // SPEC (E21)
             if (out.face_centroids) out.face_centroids[3 * k + l] = moment / area;
             if (out.gradient_R) out.gradient_R[3 * k + l] = gR;
             if (out.gradient) out.gradient[3 * k + l] = gR + 2.0 * gf * R[3 * k + l];
         }
     }
+    return summary;
+}
+
+// Run an engine, `face_sums(const NormalisedCell&, FaceSums&, bool with_moments) -> Status`,
+// on the cell {x : R x <= f} and fill the outputs.  A general-f cell whose origin is not
+// strictly inside is first moved to an interior point: with the origin far outside, the
+// signed pyramids of (E5) cancel and the offsets lose the cell's scale.  The point is the
+// area-weighted mean of the face centroids (a convex combination of boundary points, so
+// inside P up to rounding), refined by at most `origin_passes` passes.
+template <class FaceSumsFn>
+CellSummary solve_cell(const double* R, const double* f, int n, const CellOutputs& out,
+                       FaceSumsFn&& face_sums) noexcept {
+    constexpr int origin_passes = 3;
+    NormalisedCell cell;
+    FaceSums sums;
+    int bad_row = -1;
+    Status status = normalise_cell(R, f, n, cell, bad_row);
+    bool final_pass = status == Status::bounded;
+    if (final_pass && f) {
+        for (int pass = 0; pass < origin_passes && !origin_strictly_inside(cell); ++pass) {
+            // "empty" here may only mean that the faces are small against the current
+            // length scale (the origin is far away); any area at all gives a point.
+            const Status trial = face_sums(cell, sums, true);
+            double t[3] = {0.0, 0.0, 0.0}, total = 0.0;
+            for (int a = 0; a < cell.n_active; ++a) {
+                total += sums.area[a];
+                for (int l = 0; l < 3; ++l) t[l] += sums.moment[a][l];
+            }
+            if (trial == Status::unbounded || !(total > 0.0)) {
+                status = trial;
+                final_pass = false;
+                break;
+            }
+            for (int l = 0; l < 3; ++l) t[l] /= total;
+            shift_origin(cell, t);
+        }
+    }
+    if (final_pass) status = face_sums(cell, sums, out.wants_moments());
+    CellSummary summary = write_cell_outputs(R, cell, sums, status, out);
+    summary.bad_row = bad_row;
     return summary;
 }
 

@@ -153,6 +153,7 @@ Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
                     v[M[a]] = z;
                     v[M[b]] = (gj - sja * z) / sjb;
                     v[gamma] = (cell.offset[k] - nk[M[0]] * v[M[0]] - nk[M[1]] * v[M[1]]) / nk[gamma];
+                    for (int l = 0; l < 3; ++l) v[l] += cell.shift[l];  // about the input origin
                     const double r2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
                     if (r2 > sums.max_vertex_norm2) sums.max_vertex_norm2 = r2;
                 }
@@ -163,7 +164,7 @@ Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
         const double area = area_proj / cos_gamma;  // SPEC (E6)
         sums.area[k] = area;
         sums.volume += cell.offset[k] * area / 3.0;  // SPEC (E5)
-        if (area > tolerance * tolerance) any_face = true;
+        if (is_face(area)) any_face = true;
         if constexpr (WithMoments) {
             // SPEC (E28): the moment along the projection axis from the other two.
             I[gamma] = (cell.offset[k] * area_proj - nk[M[0]] * I[M[0]] - nk[M[1]] * I[M[1]]) / nk[gamma];
@@ -177,16 +178,9 @@ Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
 // {x : R x <= f}; f = nullptr means tied f_k = |r_k|^2.  R is n x 3, row-major.
 inline CellSummary lasserre_cell(const double* R, const double* f, int n,
                                  const CellOutputs& out = {}) noexcept {
-    NormalisedCell cell;
-    FaceSums sums;
-    int bad_row = -1;
-    Status status = normalise_cell(R, f, n, cell, bad_row);
-    if (status == Status::bounded)
-        status = out.wants_moments() ? lasserre_face_sums<true>(cell, sums)
-                                     : lasserre_face_sums<false>(cell, sums);
-    CellSummary summary = write_cell_outputs(R, cell, sums, status, out);
-    summary.bad_row = bad_row;
-    return summary;
+    return solve_cell(R, f, n, out, [](const NormalisedCell& cell, FaceSums& sums, bool moments) {
+        return moments ? lasserre_face_sums<true>(cell, sums) : lasserre_face_sums<false>(cell, sums);
+    });
 }
 
 }  // namespace vorotrack

@@ -25,4 +25,12 @@ inline bool is_zero(double x, double scale = 1.0) noexcept {
     return std::fabs(x) <= tolerance * scale;
 }
 
+// A face whose area is at most this, in units of the squared cell length scale, is not a
+// face: planes touching the cell at a vertex or along an edge leave areas of rounding size
+// (~1e-16), and a centroid of such an area is noise.  Its area, centroid and gradient row
+// are reported as 0; the volume is unaffected (< 1e-9 relative).
+inline constexpr double face_area_tolerance = tolerance;
+
+inline bool is_face(double normalised_area) noexcept { return normalised_area > face_area_tolerance; }
+
 }  // namespace vorotrack
