@@ -1,9 +1,11 @@
 // vorotrack — the fast exact engine: incremental plane clipping of a convex polytope.
 //
 // Same geometry as the Lasserre engine (lasserre.hpp), only the rounding differs.  The
-// cell starts as a box and is cut by each row in turn; the face areas and first moments
-// come from one walk around every face at the end, and the volume from the pyramids of
-// SPEC (E5).  Cost ~ n * (vertex count) instead of Lasserre's n^3.
+// cell starts as a box and is cut by each row in turn, in index order (so that the lower
+// index of a duplicated plane owns the face, as in SPEC §3.2); face areas and first
+// moments come from one pass over the edges at the end, the volume from the pyramids of
+// SPEC (E5).  Cost ~ n * (vertex count) ~ n^2 instead of Lasserre's n^3; no allocation,
+// about 33 KB of scratch on the stack.
 //
 // Representation (after geogram's VBW::ConvexCell, with voro++'s stored coordinates):
 // every vertex is a triangle of three plane indices in the dual of the polytope, kept
@@ -13,22 +15,25 @@
 // or more planes through one point) is simply several triangles at the same point,
 // joined by zero-length edges, so no case needs variable vertex degrees.
 //
-// A cut removes the vertices more than `tolerance` outside the plane; each edge from a
-// removed vertex to a kept one gets a new vertex (interpolated, or snapped onto the kept
-// vertex when that one lies on the plane within `tolerance`).  The new vertices are linked
-// into the new face's cycle by their shared planes.  The cut is accepted only when the
-// removed region is a topological disk (each plane on its boundary exactly twice, one
-// cycle); anything else cannot happen in exact arithmetic and sends the cell to Lasserre.
+// A cut removes the vertices more than clip_snap_tolerance outside the plane; each edge
+// from a removed vertex to a kept one gets a new vertex (interpolated along the edge, or a
+// copy of the kept vertex when that one lies on the plane).  The new vertices are linked
+// into the new face's cycle through their shared planes.  A cut is accepted only when the
+// removed region is a topological disk (every plane on its boundary met exactly twice;
+// one cycle); anything else cannot happen in exact arithmetic.  Rows parallel within
+// `tolerance` follow Lasserre's plane-level rule (SPEC §3.2) rather than vertex
+// distances, and faces that only touch the cell (mean width <= `tolerance`) get exactly
+// zero area, as Lasserre's collapsed faces (SPEC §3.3).
 //
-// Fallbacks to lasserre_face_sums (the reference, which decides these cases exactly):
-//   - the final cell still touches the initial box (unbounded, or larger than the box);
-//   - a cut removes every vertex, or leaves them all within clip_flat_tolerance of the
-//     plane (empty or flat P: only possible with general f);
-//   - no face of area > tolerance^2 is left (empty, as Lasserre counts it);
-//   - a cut whose removed region is not a disk (rounding noise on near-degenerate
-//     vertices), a broken face cycle, or storage overflow (cannot happen by Euler's
-//     formula, checked anyway).
-// Costs: none of these occur on bounded cells with tied f unless the cell is huge.
+// Fallbacks (each rare; none occurs on bounded tied-f cells of normal shape):
+//   - the cell reaches the tight initial box: built again in the large box;
+//   - then, to lasserre_face_sums (the reference, which decides these cases): the cell
+//     reaches the large box too (unbounded, or huge); a cut removes every vertex or
+//     leaves them all within clip_flat_tolerance of its plane (empty or flat P: only
+//     possible with general f); a row antiparallel to an earlier face within `tolerance`
+//     in angle and offset (flat P); no face passes is_face (empty as Lasserre counts
+//     it); a cut whose removed region is not a disk (rounding on near-degenerate
+//     vertices); storage overflow (cannot happen by Euler's formula, checked anyway).
 #pragma once
 
 #include <cmath>
@@ -41,23 +46,45 @@
 namespace vorotrack {
 namespace detail {
 
-// Half-width of the initial box in normalised units (every plane is within distance 1 of
-// the origin).  Bounded cells reaching beyond it need near-parallel planes and go to
-// Lasserre; a larger box would cost accuracy, since vertices cut from its long edges
-// carry rounding of order u * clip_box.
-inline constexpr double clip_box = 16.0;
+// Half-width of the initial box in normalised units (every plane passes within distance
+// 1 of the origin).  Vertices cut from the box's edges carry rounding ~ u * box, which
+// later vertices inherit (and cuts nearly parallel to a face amplify by 1 / angle), so
+// the first box is tight: it holds every cell whose vertices are within 4 of the origin
+// (a cube of in-radius 1 has its corners at sqrt 3; SPEC §6 cells, n = 6..14, reach 3.6
+// at most in 27,000 samples).  A cell that reaches it is built again in the large box,
+// and only if it reaches that one too does it go to Lasserre.
+inline constexpr double clip_box = 4.0;
+inline constexpr double clip_box_retry = 64.0;
 
-// A cut that leaves every kept vertex within this distance of its plane has made the cell
-// flat or empty.  Lasserre calls such a cell empty when two rows are antiparallel within
-// `tolerance` in angle and offset; the slab they leave is then up to ~ tolerance * (cell
-// diameter <= 2 sqrt(3) clip_box) thick.  This threshold sits far above that, so every
-// such cell goes to Lasserre and both engines give the same status; no usable cell is
-// this thin.
+// Vertices within this distance of a cut plane are on it: neither removed nor moved
+// (a new vertex next to one is a copy of it).  Exactly degenerate inputs (lattice cells
+// in a rotated frame) need such a band to be decided consistently; the rounding noise of
+// a stored vertex is ~ u * box, 1e-15 in the tight box and 3e-14 in the large one.  The
+// band must stay far below `tolerance`: a plane at angle theta to a face moves its edge
+// on that face by band / theta, so a 1e-9 band would misplace the boundary between faces
+// of rows that are only a little more than `tolerance` from parallel (which Lasserre
+// computes exactly) by ~ 1e-9 / theta.
+inline constexpr double clip_snap_tolerance = 1e-13;
+
+// A cut that leaves every kept vertex within this distance of its plane has made the
+// cell flat or empty.  Lasserre calls such a cell empty when two rows are antiparallel
+// within `tolerance` in angle and offset; the slab they leave is then up to ~ tolerance *
+// (cell diameter <= 2 sqrt(3) clip_box_retry) thick.  This threshold sits far above that,
+// so every such cell goes to Lasserre and both engines give the same status; no usable
+// cell is this thin.
 inline constexpr double clip_flat_tolerance = 1e-6;
 
-// A convex polygon inside the box [-B, B]^3 has perimeter <= pi * 2 sqrt(3) B < 11 B.
-// Faces below tolerance * this bound in area are candidates for the sliver test below.
-inline constexpr double clip_perimeter_bound = 11.0 * clip_box;
+// Rows within `tolerance` of parallel are settled by Lasserre's plane-level rule (SPEC
+// §3.2), not by vertex distances, so that both engines give a duplicated face to the
+// same row.  Such a pair can matter only when the new plane passes within ~ tolerance *
+// (1 + cell diameter <= 2 sqrt(3) clip_box_retry) of every vertex of the earlier face;
+// vertices this close to a cut send it down the slow path that looks for the pair (and
+// checks the disk more carefully); generic cells never take it.
+inline constexpr double clip_near_tolerance = 1e-6;
+
+// A convex polygon inside the box [-B, B]^3 has perimeter <= pi * 2 sqrt(3) B < 11 B:
+// faces of area below tolerance * 11 B are candidates for the sliver test.
+inline constexpr double clip_perimeter_per_box = 11.0;
 
 inline constexpr int clip_box_planes = 6;
 inline constexpr int clip_max_planes = max_rows + clip_box_planes;
@@ -67,8 +94,9 @@ inline constexpr int clip_max_vertices = 3 * clip_max_planes;
 
 struct ClipPolytope {
     int n_rows = 0;      // planes 0..n_rows-1 are cell rows, n_rows..n_rows+5 the box
+    double box = clip_box;
     int used = 0;        // slots 0..used-1 have been used (alive or on the free list)
-    int free_head = -1;  // free list threaded through adj[v][0]
+    int n_free = 0;      // free slots below `used`: free_slot[0..n_free-1]
     int cut_id = 0;      // stamps the per-plane scratch of the current cut
     // Uninitialised on purpose: only the first `used` slots are ever read.
     double x[clip_max_vertices], y[clip_max_vertices], z[clip_max_vertices];
@@ -76,28 +104,33 @@ struct ClipPolytope {
     int plane[clip_max_vertices][3];  // plane[v][0] < 0: dead slot
     int adj[clip_max_vertices][3];
     int removed[clip_max_vertices];   // scratch: vertices outside the current plane
+    int boundary[3 * clip_max_vertices];  // scratch: 4 v + i for each edge leaving it
+    int free_slot[clip_max_vertices];
     int stamp[clip_max_planes];       // per plane: cut_id of the last cut that saw it
     int pend_v[clip_max_planes];      // per plane: new vertex waiting for its partner
     int pend_s[clip_max_planes];      //            and the slot of the shared edge
+    int tag[clip_max_planes];         //            and how many new vertices met q
 
     static int next(int s) noexcept { return s == 2 ? 0 : s + 1; }
 
-    static int slot_of(const int* pl, int p) noexcept { return pl[0] == p ? 0 : pl[1] == p ? 1 : 2; }
+    // Branch-free: the slot is data-dependent and would be mispredicted half the time.
+    static int slot_of(const int* pl, int p) noexcept { return (pl[1] == p) + 2 * (pl[2] == p); }
 
     bool alive(int v) const noexcept { return plane[v][0] >= 0; }
 
     // The box [-B, B]^3: vertex index = ix + 2 iy + 4 iz (1 = + side).
-    void init_box(int n) noexcept {
+    void init_box(int n, double half_width) noexcept {
         n_rows = n;
+        box = half_width;
         used = 8;
-        free_head = -1;
+        n_free = 0;
         cut_id = 0;
-        for (int p = 0; p < n + clip_box_planes; ++p) stamp[p] = 0;
+        for (int p = 0; p < n + clip_box_planes; ++p) stamp[p] = tag[p] = 0;
         for (int v = 0; v < 8; ++v) {
             const int ix = v & 1, iy = (v >> 1) & 1, iz = (v >> 2) & 1;
-            x[v] = ix ? clip_box : -clip_box;
-            y[v] = iy ? clip_box : -clip_box;
-            z[v] = iz ? clip_box : -clip_box;
+            x[v] = ix ? box : -box;
+            y[v] = iy ? box : -box;
+            z[v] = iz ? box : -box;
             const int X = n + (ix ? 0 : 1), Y = n + (iy ? 2 : 3), Z = n + (iz ? 4 : 5);
             // Outward normals (sx e_x, sy e_y, sz e_z): det = sx sy sz, so swap Y and Z
             // when it is negative to keep every triangle counter-clockwise.
@@ -111,184 +144,255 @@ struct ClipPolytope {
         }
     }
 
-    int allocate() noexcept {
-        if (free_head >= 0) {
-            const int v = free_head;
-            free_head = adj[v][0];
-            return v;
-        }
-        return used < clip_max_vertices ? used++ : -1;
-    }
-
-    // New vertex u meets plane q along the new face; the shared edge is u's slot s.
-    // The other new vertex on q (there are exactly two when the cut is a disk) is linked.
-    bool link(int q, int u, int s) noexcept {
-        if (stamp[q] != cut_id) {
-            stamp[q] = cut_id;
-            pend_v[q] = u;
-            pend_s[q] = s;
-            return true;
-        }
-        const int u2 = pend_v[q];
-        if (u2 < 0) return false;  // q on the cut boundary a third time: not a disk
+    // New vertex u meets plane q along the new face; the shared edge is u's slot s.  It is
+    // linked to the other new vertex on q (on a disk there are exactly two).  Branch-free,
+    // since first and second visits alternate at random: a first visit leaves a
+    // placeholder (u itself) that the partner overwrites.  Returns the visit count, kept
+    // in tag[q] = 4 cut_id + count (older tags are smaller).
+    int link(int q, int u, int s) noexcept {
+        const int base = 4 * cut_id;
+        const bool seen = tag[q] > base;
+        const int count = seen ? tag[q] - base + 1 : 1;
+        const int u2 = seen ? pend_v[q] : u;
+        const int s2 = seen ? pend_s[q] : s;
         adj[u][s] = u2;
-        adj[u2][pend_s[q]] = u;
-        pend_v[q] = -1;
-        return true;
+        adj[u2][s2] = u;
+        tag[q] = base + count;
+        pend_v[q] = u;
+        pend_s[q] = s;
+        return count;
     }
 
-    // Cut by plane p: {x : nrm . x <= h}.  false = give the cell to Lasserre.
-    bool cut(int p, const double* nrm, double h) noexcept {
-        const double nx = nrm[0], ny = nrm[1], nz = nrm[2];
-        // Dead slots hold NaN coordinates, so they fail both comparisons.
-        int n_removed = 0, n_deep = 0;
+    enum class Pair { none, skip, fallback };
+
+    // SPEC §3.2 for the new row p against the earlier rows q of the vertices within
+    // clip_near_tolerance of plane p (q < p: rows are cut in index order).
+    Pair dependent_rows(const NormalisedCell& cell, int p) noexcept {
+        const double* np = cell.normal[p];
+        ++cut_id;
+        for (int v = 0; v < used; ++v) {
+            if (!(std::fabs(d[v]) <= clip_near_tolerance)) continue;  // also skips dead slots
+            for (int s = 0; s < 3; ++s) {
+                const int q = plane[v][s];
+                if (q >= n_rows || stamp[q] == cut_id) continue;
+                stamp[q] = cut_id;
+                const double* nq = cell.normal[q];
+                const double cx = nq[1] * np[2] - nq[2] * np[1];
+                const double cy = nq[2] * np[0] - nq[0] * np[2];
+                const double cz = nq[0] * np[1] - nq[1] * np[0];
+                if (cx * cx + cy * cy + cz * cz > tolerance * tolerance) continue;
+                const bool parallel = nq[0] * np[0] + nq[1] * np[1] + nq[2] * np[2] > 0.0;
+                const double gap = parallel ? cell.offset[q] - cell.offset[p] : cell.offset[q] + cell.offset[p];
+                if (parallel) {
+                    // Duplicate (the lower index q owns the face) or p the outer plane:
+                    // face p is empty and p changes nothing.  p the inner plane: Lasserre
+                    // drops face q, and the ordinary cut removes it (all of its vertices lie
+                    // outside p, unless p and q cross on it: then the exact remnant stays).
+                    if (gap <= tolerance) return Pair::skip;
+                    continue;
+                }
+                if (gap <= tolerance) return Pair::fallback;  // flat or empty P
+            }
+        }
+        return Pair::none;
+    }
+
+    // Cut by row p: {x : normal . x <= offset}.  false = give the cell to Lasserre.
+    bool cut(const NormalisedCell& cell, int p) noexcept {
+        const double* nrm = cell.normal[p];
+        const double nx = nrm[0], ny = nrm[1], nz = nrm[2], h = cell.offset[p];
+        // Dead slots hold NaN coordinates: they fail every comparison, and minsd-style
+        // minima (x < m ? x : m) skip them.
+        int n_removed = 0;
+        double d_min = 0.0, near = clip_near_tolerance;
         for (int v = 0; v < used; ++v) {
             const double dv = nx * x[v] + ny * y[v] + nz * z[v] - h;
             d[v] = dv;
             removed[n_removed] = v;
-            n_removed += dv > tolerance;  // outside beyond the tolerance: removed
-            n_deep += dv < -clip_flat_tolerance;
+            n_removed += dv > clip_snap_tolerance;  // outside beyond the tolerance: removed
+            d_min = dv < d_min ? dv : d_min;
+            const double a = std::fabs(dv);
+            near = a < near ? a : near;
         }
-        if (n_removed == 0) return true;  // plane misses the cell or only touches it
-        if (n_deep == 0) return false;    // empty or flat: Lasserre decides
+        if (n_removed == 0) return true;            // plane misses the cell or only touches it
+        if (!(d_min < -clip_flat_tolerance)) return false;  // empty or flat: Lasserre decides
+        const bool any_near = near < clip_near_tolerance;
+        if (any_near) {
+            const Pair pair = dependent_rows(cell, p);
+            if (pair == Pair::skip) return true;
+            if (pair == Pair::fallback) return false;
+        }
 
-        ++cut_id;
-        int n_new = 0, n_pairs = 0, first_new = -1;
+        // The edges leaving the removed region, collected without branching on the
+        // neighbours (which are kept or removed at random).
+        int n_new = 0;
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed[c];
             for (int i = 0; i < 3; ++i) {
-                const int w = adj[v][i];
-                if (d[w] > tolerance) continue;  // edge inside the removed region
-                const int u = allocate();
-                if (u < 0) return false;
-                const double dw = d[w];
-                if (dw >= -tolerance) {
-                    // w lies on the plane: the edge is cut at w itself.  Copying w exactly
-                    // makes faces that only touch the cell collapse to exactly zero area.
-                    x[u] = x[w], y[u] = y[w], z[u] = z[w];
-                } else {
-                    const double t = dw / (dw - d[v]);  // in (0, 1): dw < 0 < d[v]
-                    x[u] = x[w] + t * (x[v] - x[w]);
-                    y[u] = y[w] + t * (y[v] - y[w]);
-                    z[u] = z[w] + t * (z[v] - z[w]);
-                }
-                // u is v with plane i replaced by p: same orientation, since both planes
-                // are the one left when walking the edge from v (or u) towards w.
-                const int s1 = next(i), s2 = next(s1);
-                const int q1 = plane[v][s1], q2 = plane[v][s2];
-                plane[u][i] = p, plane[u][s1] = q1, plane[u][s2] = q2;
-                adj[u][i] = w;
-                int* aw = adj[w];
-                if (aw[0] == v) aw[0] = u;
-                else if (aw[1] == v) aw[1] = u;
-                else aw[2] = u;
-                // Edge (p, q1) is opposite q2, edge (p, q2) opposite q1.
-                if (stamp[q1] == cut_id) ++n_pairs;
-                if (!link(q1, u, s2)) return false;
-                if (stamp[q2] == cut_id) ++n_pairs;
-                if (!link(q2, u, s1)) return false;
-                if (first_new < 0) first_new = u;
-                ++n_new;
+                boundary[n_new] = 4 * v + i;
+                n_new += !(d[adj[v][i]] > clip_snap_tolerance);
             }
+        }
+        if (n_new < 3) return false;  // a cut face has three vertices at least (cannot happen)
+        if (n_new > n_free + (clip_max_vertices - used)) return false;  // storage (cannot happen)
+
+        // New vertex e goes to a free slot (taken from the top of the stack) or a fresh one.
+        auto slot_for = [&](int e) { return e < n_free ? free_slot[n_free - 1 - e] : used + (e - n_free); };
+        ++cut_id;
+        int n_pairs = 0;
+        bool pinched = false;  // a plane met more than twice: not a disk
+        const int first_new = slot_for(0);
+        for (int e = 0; e < n_new; ++e) {
+            const int v = boundary[e] >> 2, i = boundary[e] & 3;
+            const int w = adj[v][i];
+            const int u = slot_for(e);
+            const double dw = d[w];
+            // w on the plane: the edge is cut at w itself (t = 0 copies w exactly, which
+            // makes faces that only touch the cell collapse to exactly zero area).
+            const double t = dw >= -clip_snap_tolerance ? 0.0 : dw / (dw - d[v]);  // dw < 0 < d[v]
+            x[u] = x[w] + t * (x[v] - x[w]);
+            y[u] = y[w] + t * (y[v] - y[w]);
+            z[u] = z[w] + t * (z[v] - z[w]);
+            // u is v with plane i replaced by p: same orientation, since both planes are
+            // the one left when walking the edge from v (or u) towards w.
+            const int s1 = next(i), s2 = next(s1);
+            const int q1 = plane[v][s1], q2 = plane[v][s2];
+            plane[u][i] = p, plane[u][s1] = q1, plane[u][s2] = q2;
+            adj[u][i] = w;
+            int* aw = adj[w];
+            aw[(aw[1] == v) + 2 * (aw[2] == v)] = u;
+            // Edge (p, q1) is opposite q2, edge (p, q2) opposite q1.
+            const int c1 = link(q1, u, s2), c2 = link(q2, u, s1);
+            n_pairs += (c1 == 2) + (c2 == 2);
+            pinched |= (c1 > 2) | (c2 > 2);
+        }
+        if (n_new <= n_free) {
+            n_free -= n_new;
+        } else {
+            used += n_new - n_free;
+            n_free = 0;
         }
         // A disk: every boundary plane paired (2 n_new incidences, n_new pairs) and the
         // new face one single cycle through all new vertices.
-        if (n_pairs != n_new) return false;
-        int count = 0, u = first_new;
-        do {
-            u = adj[u][next(slot_of(plane[u], p))];
-            ++count;
-        } while (u != first_new && count <= n_new);
-        if (count != n_new || u != first_new) return false;
+        if (pinched || n_pairs != n_new) return false;
+        if (any_near) {
+            // Rounding can break the disk only when vertices lie this close to the plane:
+            // otherwise their signs are those of the exact polytope, whose cut is a disk.
+            int count = 0, u = first_new;
+            do {
+                u = adj[u][next(slot_of(plane[u], p))];
+                ++count;
+            } while (u != first_new && count <= n_new);
+            if (count != n_new || u != first_new) return false;
+        }
 
         const double nan = std::numeric_limits<double>::quiet_NaN();
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed[c];
             x[v] = y[v] = z[v] = nan;
             plane[v][0] = -1;
-            adj[v][0] = free_head;
-            free_head = v;
+            free_slot[n_free++] = v;
         }
         return true;
     }
 
-    bool build(const NormalisedCell& cell) noexcept {
-        init_box(cell.n_active);
+    bool build(const NormalisedCell& cell, double half_width) noexcept {
+        init_box(cell.n_active, half_width);
         for (int p = 0; p < cell.n_active; ++p)
-            if (!cut(p, cell.normal[p], cell.offset[p])) return false;
+            if (!cut(cell, p)) return false;
         return true;
     }
 
-    // Walk every face once: area and first moment by a fan of triangles from its first
-    // vertex, volume from the pyramids, SPEC (E5).  false = give the cell to Lasserre.
+    // Face areas and first moments, volume from the pyramids, SPEC (E5).  false = give
+    // the cell to Lasserre.  One pass over the directed edges instead of a walk per face:
+    // the edge from v along face p = plane[v][s] goes to adj[v][next(s)] (counter-clockwise
+    // seen from outside), and with c = h n the foot of plane p, the triangle (c, a, b) has
+    // twice the signed area n . ((a - c) x (b - c)) = n . (a x b), since n . (c x e) = 0.
+    // So A = (1/2) sum n . (a x b) and the integral of x over the face is
+    // sum of (triangle area) (c + a + b) / 3 = (A / 3) c + (1/6) sum n . (a x b) (a + b).
     template <bool WithMoments>
     bool face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
         const int n = n_rows;
-        cut_id += 1;  // stamp = cut_id marks a walked face
+        for (int p = 0; p < n; ++p) {
+            sums.area[p] = 0.0;
+            sums.moment[p][0] = sums.moment[p][1] = sums.moment[p][2] = 0.0;
+        }
+        double max_r2 = 0.0;  // largest vertex distance from the input origin, squared
+        for (int v = 0; v < used; ++v) {
+            if (!alive(v)) continue;
+            const double ax = x[v], ay = y[v], az = z[v];
+            if constexpr (WithMoments) {  // filled with the moments, as Lasserre does
+                const double vx = ax + cell.shift[0], vy = ay + cell.shift[1], vz = az + cell.shift[2];
+                const double r2 = vx * vx + vy * vy + vz * vz;
+                max_r2 = r2 > max_r2 ? r2 : max_r2;
+            }
+            for (int s = 0; s < 3; ++s) {
+                const int p = plane[v][s];
+                if (p >= n) return false;  // a box face: unbounded or beyond the box
+                const int w = adj[v][next(s)];
+                const double bx = x[w], by = y[w], bz = z[w];
+                const double* nrm = cell.normal[p];
+                const double t2 = nrm[0] * (ay * bz - az * by) + nrm[1] * (az * bx - ax * bz) +
+                                  nrm[2] * (ax * by - ay * bx);
+                sums.area[p] += t2;
+                if constexpr (WithMoments) {
+                    sums.moment[p][0] += t2 * (ax + bx);
+                    sums.moment[p][1] += t2 * (ay + by);
+                    sums.moment[p][2] += t2 * (az + bz);
+                }
+            }
+        }
+        sums.max_vertex_norm2 = max_r2;
         double volume = 0.0;
-        bool any_face = false;
+        bool any_face = false, slivers = false;
+        const double candidate = tolerance * clip_perimeter_per_box * box;
+        for (int p = 0; p < n; ++p) {
+            const double area = 0.5 * sums.area[p];
+            sums.area[p] = area;
+            if (area < -candidate) return false;  // inverted face: broken polytope
+            if (area <= candidate) slivers = true;
+            volume += cell.offset[p] * area;
+            any_face |= is_face(area);
+            if constexpr (WithMoments) {
+                const double* nrm = cell.normal[p];
+                const double ch = cell.offset[p] * area / 3.0;
+                for (int l = 0; l < 3; ++l) sums.moment[p][l] = ch * nrm[l] + sums.moment[p][l] / 6.0;
+            }
+        }
+        if (slivers) {
+            volume -= remove_slivers(cell, sums, candidate);
+            any_face = false;
+            for (int p = 0; p < n; ++p) any_face |= is_face(sums.area[p]);
+        }
+        sums.volume = volume / 3.0;  // SPEC (E5)
+        return any_face;  // none (is_face): empty as Lasserre counts it, which decides
+    }
+
+    // Faces of mean width 2A / perimeter at most `tolerance` only touch the cell (along an
+    // edge or at a vertex; Lasserre's collapsed face, SPEC §3.3): zero area and moment.
+    // Returns the removed part of 3 V.  Rare: only faces of area <= `candidate` are tested.
+    double remove_slivers(const NormalisedCell& cell, FaceSums& sums, double candidate) noexcept {
+        double perimeter[clip_max_planes];
+        for (int p = 0; p < n_rows; ++p) perimeter[p] = 0.0;
         for (int v = 0; v < used; ++v) {
             if (!alive(v)) continue;
             for (int s = 0; s < 3; ++s) {
                 const int p = plane[v][s];
-                if (stamp[p] == cut_id) continue;
-                stamp[p] = cut_id;
-                if (p >= n) return false;  // a box face: unbounded or beyond the box
-                const double* nrm = cell.normal[p];
-                const double x0 = x[v], y0 = y[v], z0 = z[v];
-                int a = adj[v][next(s)];
-                int b = adj[a][next(slot_of(plane[a], p))];
-                double area2 = 0.0, mx = 0.0, my = 0.0, mz = 0.0;
-                int steps = 0;
-                while (b != v) {
-                    if (++steps > used) return false;  // broken cycle
-                    const double ax = x[a] - x0, ay = y[a] - y0, az = z[a] - z0;
-                    const double bx = x[b] - x0, by = y[b] - y0, bz = z[b] - z0;
-                    // Twice the triangle area, signed along the outward normal.
-                    const double t2 = nrm[0] * (ay * bz - az * by) + nrm[1] * (az * bx - ax * bz) +
-                                      nrm[2] * (ax * by - ay * bx);
-                    area2 += t2;
-                    if constexpr (WithMoments) {
-                        // Triangle area times 3 x its centroid, relative to x0.
-                        mx += t2 * (ax + bx);
-                        my += t2 * (ay + by);
-                        mz += t2 * (az + bz);
-                    }
-                    a = b;
-                    b = adj[a][next(slot_of(plane[a], p))];
-                }
-                double area = 0.5 * area2;
-                if (area <= tolerance * clip_perimeter_bound) {
-                    // Sliver test: mean width 2A / perimeter at most `tolerance` is a face
-                    // that only touches the cell (Lasserre's collapsed face, SPEC §3.3).
-                    if (area < -tolerance * clip_perimeter_bound) return false;  // inverted
-                    if (2.0 * area <= tolerance * face_perimeter(v, p)) continue;
-                }
-                sums.area[p] = area;
-                volume += cell.offset[p] * area;
-                if (area > tolerance * tolerance) any_face = true;
-                if constexpr (WithMoments) {
-                    // integral of x = A x0 + sum (t2 / 2) (a + b) / 3.
-                    sums.moment[p][0] = area * x0 + mx / 6.0;
-                    sums.moment[p][1] = area * y0 + my / 6.0;
-                    sums.moment[p][2] = area * z0 + mz / 6.0;
-                }
+                if (!(sums.area[p] <= candidate) || sums.area[p] == 0.0) continue;
+                const int w = adj[v][next(s)];
+                const double ex = x[w] - x[v], ey = y[w] - y[v], ez = z[w] - z[v];
+                perimeter[p] += std::sqrt(ex * ex + ey * ey + ez * ez);
             }
         }
-        sums.volume = volume / 3.0;  // SPEC (E5)
-        return any_face;
-    }
-
-    double face_perimeter(int v, int p) const noexcept {
-        double perimeter = 0.0;
-        int a = v, steps = 0;
-        do {
-            const int b = adj[a][next(slot_of(plane[a], p))];
-            const double ex = x[b] - x[a], ey = y[b] - y[a], ez = z[b] - z[a];
-            perimeter += std::sqrt(ex * ex + ey * ey + ez * ez);
-            a = b;
-        } while (a != v && ++steps <= used);
-        return perimeter;
+        double removed_volume = 0.0;
+        for (int p = 0; p < n_rows; ++p) {
+            const double area = sums.area[p];
+            if (!(area <= candidate) || !(2.0 * area <= tolerance * perimeter[p])) continue;
+            removed_volume += cell.offset[p] * area;
+            sums.area[p] = 0.0;
+            sums.moment[p][0] = sums.moment[p][1] = sums.moment[p][2] = 0.0;
+        }
+        return removed_volume;
     }
 };
 
@@ -299,28 +403,22 @@ struct ClipPolytope {
 template <bool WithMoments>
 Status clip_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
     detail::ClipPolytope poly;
-    for (int a = 0; a < cell.n_active; ++a) {
-        sums.area[a] = 0.0;
-        sums.moment[a][0] = sums.moment[a][1] = sums.moment[a][2] = 0.0;
-    }
-    if (poly.build(cell) && poly.face_sums<WithMoments>(cell, sums)) return Status::bounded;
+    if (poly.build(cell, detail::clip_box) && poly.face_sums<WithMoments>(cell, sums)) return Status::bounded;
+    // Reached the tight box (or a rare hard case): once more in the large box.
+    if (poly.build(cell, detail::clip_box_retry) && poly.face_sums<WithMoments>(cell, sums))
+        return Status::bounded;
     return lasserre_face_sums<WithMoments>(cell, sums);  // the rare hard cases (see top)
 }
 
 // Volume (and, if `out` asks for them, face areas, centroids and gradients) of the cell
-// {x : R x <= f}; f = nullptr means tied f_k = |r_k|^2.  R is n x 3, row-major.
+// {x : R x <= f}; f = nullptr means tied f_k = |r_k|^2.  R is n x 3, row-major.  Exactly
+// as lasserre_cell (normalise, move a general-f origin inside, write the outputs), with
+// this engine.
 inline CellSummary clip_cell(const double* R, const double* f, int n,
                              const CellOutputs& out = {}) noexcept {
-    NormalisedCell cell;
-    FaceSums sums;
-    int bad_row = -1;
-    Status status = normalise_cell(R, f, n, cell, bad_row);
-    if (status == Status::bounded)
-        status = out.wants_moments() ? clip_face_sums<true>(cell, sums)
-                                     : clip_face_sums<false>(cell, sums);
-    CellSummary summary = write_cell_outputs(R, cell, sums, status, out);
-    summary.bad_row = bad_row;
-    return summary;
+    return solve_cell(R, f, n, out, [](const NormalisedCell& cell, FaceSums& sums, bool moments) {
+        return moments ? clip_face_sums<true>(cell, sums) : clip_face_sums<false>(cell, sums);
+    });
 }
 
 }  // namespace vorotrack
