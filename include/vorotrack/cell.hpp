@@ -73,6 +73,7 @@ struct NormalisedCell {
     double origin[3] = {0.0, 0.0, 0.0};  // input units
     double shift[3] = {0.0, 0.0, 0.0};   // origin / length_scale: vertex v (normalised) is at v + shift
     int index[max_rows];
+    int partner[max_rows];      // the kept antiparallel row of the same direction, or -1
     double normal[max_rows][3];
     double offset[max_rows];
     double row_norm[max_rows];  // |r_k| of the input row
@@ -85,6 +86,95 @@ struct FaceSums {
     double area[max_rows];        // A_a
     double moment[max_rows][3];   // integral of x over face a
 };
+
+// Divide the offsets by a length scale of the cell: the largest offset, but at most twice
+// the smallest one when the origin is strictly inside (a far redundant row, e.g. a distant
+// wall, must not shrink the cell in normalised units, where every test compares with
+// `tolerance`).  A cone through the origin (all offsets 0) keeps its scale.
+inline void rescale(NormalisedCell& cell) noexcept {
+    double lo = std::numeric_limits<double>::infinity(), hi = 0.0;
+    for (int a = 0; a < cell.n_active; ++a) {
+        lo = std::min(lo, cell.offset[a]);
+        hi = std::max(hi, std::fabs(cell.offset[a]));
+    }
+    double scale = lo > 0.0 ? std::min(hi, 2.0 * lo) : hi;
+    if (!(scale > 0.0)) scale = 1.0;
+    for (int a = 0; a < cell.n_active; ++a) cell.offset[a] /= scale;
+    cell.length_scale *= scale;
+    for (int l = 0; l < 3; ++l) cell.shift[l] = cell.origin[l] / cell.length_scale;
+}
+
+// SPEC §3.2 once per cell, shared by the engines: rows whose unit normals are parallel or
+// antiparallel within `tolerance` (|n_a x n_b| <= tolerance) form a group, closed
+// transitively so that the verdict cannot depend on the order of comparison.  Of each
+// orientation in a group only the innermost row is kept (smallest offset, the lowest index
+// on an exact tie: a duplicated plane belongs to the lower index); the others, redundant,
+// are removed.  Two kept antiparallel rows leave a slab: empty if it has negative width,
+// flat (V = 0) if its width is zero within `tolerance`, else each is the other's partner.
+inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
+    const int m = cell.n_active;
+    int group[max_rows];
+    for (int a = 0; a < m; ++a) group[a] = a;
+    auto root = [&](int a) {
+        while (group[a] != a) a = group[a] = group[group[a]];
+        return a;
+    };
+    bool any = false;
+    for (int a = 0; a < m; ++a) {
+        const double* na = cell.normal[a];
+        for (int b = a + 1; b < m; ++b) {
+            const double* nb = cell.normal[b];
+            const double dot = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
+            if (std::fabs(dot) < 0.5) continue;  // cheap: far from (anti)parallel
+            const double cx = na[1] * nb[2] - na[2] * nb[1];
+            const double cy = na[2] * nb[0] - na[0] * nb[2];
+            const double cz = na[0] * nb[1] - na[1] * nb[0];
+            if (cx * cx + cy * cy + cz * cz > tolerance * tolerance) continue;
+            const int ra = root(a), rb = root(b);
+            if (ra != rb) group[std::max(ra, rb)] = std::min(ra, rb);
+            any = true;
+        }
+    }
+    for (int a = 0; a < m; ++a) cell.partner[a] = -1;
+    if (!any) return Status::bounded;
+    // Innermost row of each orientation (relative to the group's root) per group.
+    int best_same[max_rows], best_opposite[max_rows];
+    for (int a = 0; a < m; ++a) best_same[a] = best_opposite[a] = -1;
+    auto inner = [&](int a, int b) { return b < 0 || cell.offset[a] < cell.offset[b] || (cell.offset[a] == cell.offset[b] && a < b); };
+    for (int a = 0; a < m; ++a) {
+        const int g = root(a);
+        const double* ng = cell.normal[g];
+        const double* na = cell.normal[a];
+        int& best = (na[0] * ng[0] + na[1] * ng[1] + na[2] * ng[2] > 0.0) ? best_same[g] : best_opposite[g];
+        if (inner(a, best)) best = a;
+    }
+    for (int g = 0; g < m; ++g) {
+        if (root(g) != g || best_opposite[g] < 0) continue;
+        const double width = cell.offset[best_same[g]] + cell.offset[best_opposite[g]];
+        if (!(width > tolerance)) return Status::empty;  // empty, or flat: P has no interior
+        cell.partner[best_same[g]] = best_opposite[g];
+        cell.partner[best_opposite[g]] = best_same[g];
+    }
+    // Keep the chosen rows, in input order.
+    int kept = 0, new_index[max_rows];
+    for (int a = 0; a < m; ++a) new_index[a] = -1;
+    for (int a = 0; a < m; ++a) {
+        const int g = root(a);
+        if (a != best_same[g] && a != best_opposite[g]) continue;
+        new_index[a] = kept++;
+    }
+    for (int a = 0; a < m; ++a) {
+        const int b = new_index[a];
+        if (b < 0) continue;
+        const int p = cell.partner[a];
+        cell.index[b] = cell.index[a];
+        for (int l = 0; l < 3; ++l) cell.normal[b][l] = cell.normal[a][l];
+        cell.offset[b] = cell.offset[a];
+        cell.partner[b] = p < 0 ? -1 : new_index[p];
+    }
+    cell.n_active = kept;
+    return Status::bounded;
+}
 
 // Validate and normalise.  Returns Status::bounded when the cell is ready for an engine;
 // otherwise the final status (non_finite, too_many_rows, empty from an infeasible zero
@@ -128,11 +218,11 @@ inline Status normalise_cell(const double* R, const double* f, int n, Normalised
         if (std::fabs(cell.offset[a]) > max_offset) max_offset = std::fabs(cell.offset[a]);
     }
     if (cell.n_active == 0) return Status::unbounded;  // no constraint left: P = R^3
-    // Cell length scale; a cone through the origin (all offsets 0) keeps scale 1.
-    cell.length_scale = max_offset > 0.0 ? max_offset : 1.0;
-    for (int a = 0; a < cell.n_active; ++a) cell.offset[a] /= cell.length_scale;
     for (int l = 0; l < 3; ++l) cell.origin[l] = cell.shift[l] = 0.0;
-    return Status::bounded;
+    cell.length_scale = 1.0;
+    (void)max_offset;
+    rescale(cell);
+    return merge_dependent_rows(cell);
 }
 
 // Is the (current) origin strictly inside every half-space?  Always true for tied f.
@@ -144,18 +234,12 @@ inline bool origin_strictly_inside(const NormalisedCell& cell) noexcept {
 
 // Move the origin by t (normalised units) and renormalise the offsets.
 inline void shift_origin(NormalisedCell& cell, const double t[3]) noexcept {
-    double max_offset = 0.0;
     for (int a = 0; a < cell.n_active; ++a) {
         const double* nk = cell.normal[a];
         cell.offset[a] -= nk[0] * t[0] + nk[1] * t[1] + nk[2] * t[2];
-        max_offset = std::max(max_offset, std::fabs(cell.offset[a]));
     }
     for (int l = 0; l < 3; ++l) cell.origin[l] += t[l] * cell.length_scale;
-    if (max_offset > 0.0) {
-        for (int a = 0; a < cell.n_active; ++a) cell.offset[a] /= max_offset;
-        cell.length_scale *= max_offset;
-    }
-    for (int l = 0; l < 3; ++l) cell.shift[l] = cell.origin[l] / cell.length_scale;
+    rescale(cell);
 }
 
 // Map an engine's normalised face sums back to input units and fill the outputs.

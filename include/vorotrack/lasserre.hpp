@@ -26,45 +26,85 @@ struct ProjectedFace {
     double g_unit[max_rows];   // g_j / |s_j|: signed distance of line j from the origin
 };
 
-enum class FaceOutcome { ok, skip, unbounded, empty };
+enum class FaceOutcome { ok, skip, unbounded };
 
-// SPEC (E7)-(E9) with the 3-D dependence rules of SPEC §3.2.
+// SPEC (E7)-(E9).  Dependent rows (SPEC §3.2) were merged once per cell by
+// merge_dependent_rows, with the same cross-product test: no row left is parallel to row
+// k, and its antiparallel partner, if any, holds on the whole of plane k.
 inline FaceOutcome project_face(const NormalisedCell& cell, int k, int gamma, ProjectedFace& face) noexcept {
     const double* nk = cell.normal[k];
     const double hk = cell.offset[k];
     const int m0 = gamma == 0 ? 1 : 0, m1 = gamma == 2 ? 1 : 2;  // SPEC (E9a)
     face.count = 0;
     for (int j = 0; j < cell.n_active; ++j) {
-        if (j == k) continue;
+        if (j == k || j == cell.partner[k]) continue;
         const double* nj = cell.normal[j];
-        const double cx = nj[1] * nk[2] - nj[2] * nk[1];
-        const double cy = nj[2] * nk[0] - nj[0] * nk[2];
-        const double cz = nj[0] * nk[1] - nj[1] * nk[0];
-        if (cx * cx + cy * cy + cz * cz <= tolerance * tolerance) {
-            // s_j = 0: rows j and k dependent (SPEC §3.2); decided on the unit normals so
-            // that faces j and k reach the same verdict.
-            const bool parallel = nj[0] * nk[0] + nj[1] * nk[1] + nj[2] * nk[2] > 0.0;
-            const double gap = parallel ? cell.offset[j] - hk : cell.offset[j] + hk;
-            if (is_zero(gap)) {
-                if (!parallel) return FaceOutcome::empty;  // P lies in plane k: V = 0
-                if (j < k) return FaceOutcome::skip;       // duplicate: lowest index owns it
-                continue;
-            }
-            if (gap > 0.0) continue;                         // row j holds on all of plane k
-            return parallel ? FaceOutcome::skip              // plane k is the redundant one
-                            : FaceOutcome::empty;            // disjoint half-spaces: P empty
-        }
         const double p = nj[gamma] / nk[gamma];
-        const int c = face.count++;
+        const int c = face.count;
         face.row[c] = j;
         face.s[c][0] = nj[m0] - p * nk[m0];
         face.s[c][1] = nj[m1] - p * nk[m1];
         face.g[c] = cell.offset[j] - p * hk;
         face.s_norm[c] = std::sqrt(face.s[c][0] * face.s[c][0] + face.s[c][1] * face.s[c][1]);
+        // |s_j| ~ |n_j x n_k| > tolerance after the merge; a zero here is impossible.
+        if (!(face.s_norm[c] > 0.0)) continue;
         face.g_unit[c] = face.g[c] / face.s_norm[c];
+        ++face.count;
     }
     // SPEC §3.5 rule 2: a face with no constraint left is a whole plane.
     return face.count == 0 ? FaceOutcome::unbounded : FaceOutcome::ok;
+}
+
+// SPEC §3.3 for one face, decided once per face rather than per edge: lines whose
+// directions are (anti)parallel within `tolerance` (the sine of their angle) form groups,
+// closed transitively, so that near-coincident lines cannot each leave the edge to the
+// other.  Of each orientation in a group only the innermost line stays (smallest signed
+// distance, the lowest index on an exact tie: coincident lines count once); the others
+// hold on it and are dropped.  Two antiparallel lines left bound a strip: none (negative
+// width) or a segment (zero width) means a face of zero area.  Returns false for such a face.
+inline bool merge_parallel_lines(const ProjectedFace& face, bool live[], int partner[]) noexcept {
+    const int m = face.count;
+    int group[max_rows];
+    for (int i = 0; i < m; ++i) {
+        group[i] = i;
+        live[i] = true;
+        partner[i] = -1;
+    }
+    auto root = [&](int i) {
+        while (group[i] != i) i = group[i] = group[group[i]];
+        return i;
+    };
+    bool any = false;
+    for (int i = 0; i < m; ++i)
+        for (int j = i + 1; j < m; ++j) {
+            const double cross = face.s[i][0] * face.s[j][1] - face.s[i][1] * face.s[j][0];
+            if (std::fabs(cross) > tolerance * face.s_norm[i] * face.s_norm[j]) continue;
+            const int ri = root(i), rj = root(j);
+            if (ri != rj) group[std::max(ri, rj)] = std::min(ri, rj);
+            any = true;
+        }
+    if (!any) return true;
+    int best_same[max_rows], best_opposite[max_rows];
+    for (int i = 0; i < m; ++i) best_same[i] = best_opposite[i] = -1;
+    for (int i = 0; i < m; ++i) {
+        const int g = root(i);
+        const bool same = face.s[i][0] * face.s[g][0] + face.s[i][1] * face.s[g][1] > 0.0;
+        int& best = same ? best_same[g] : best_opposite[g];
+        if (best < 0 || face.g_unit[i] < face.g_unit[best] || (face.g_unit[i] == face.g_unit[best] && i < best))
+            best = i;
+    }
+    for (int i = 0; i < m; ++i) {
+        const int g = root(i);
+        live[i] = i == best_same[g] || i == best_opposite[g];
+    }
+    for (int g = 0; g < m; ++g) {
+        if (root(g) != g || best_opposite[g] < 0) continue;
+        const int a = best_same[g], b = best_opposite[g];
+        if (!(face.g_unit[a] + face.g_unit[b] > tolerance)) return false;  // empty strip or a segment
+        partner[a] = b;
+        partner[b] = a;
+    }
+    return true;
 }
 
 }  // namespace detail
@@ -91,39 +131,28 @@ Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
 
         const detail::FaceOutcome outcome = detail::project_face(cell, k, gamma, face);
         if (outcome == detail::FaceOutcome::skip) continue;
-        if (outcome == detail::FaceOutcome::empty) return Status::empty;
         if (outcome == detail::FaceOutcome::unbounded) return Status::unbounded;
+        bool live[max_rows];
+        int line_partner[max_rows];
+        if (!detail::merge_parallel_lines(face, live, line_partner)) continue;  // zero area
 
         double area_proj = 0.0;          // A'_k   SPEC (E13)
         double I[3] = {0.0, 0.0, 0.0};   // I_kl   SPEC (E25)
-        bool collapsed = false;
-        for (int j = 0; j < face.count && !collapsed; ++j) {
+        for (int j = 0; j < face.count; ++j) {
+            if (!live[j]) continue;
             const double sj0 = face.s[j][0], sj1 = face.s[j][1];
             const int b = std::fabs(sj1) > std::fabs(sj0) ? 1 : 0;  // SPEC (E11)
             const int a = 1 - b;
             const double sja = face.s[j][a], sjb = face.s[j][b], gj = face.g[j];
             double u_plus = std::numeric_limits<double>::infinity();
             double u_minus = -std::numeric_limits<double>::infinity();
-            bool edge_empty = false;
             for (int i = 0; i < face.count; ++i) {
-                if (i == j) continue;
+                // Lines merged away hold on line j; its partner holds on all of it.
+                if (i == j || !live[i] || i == line_partner[j]) continue;
                 const double sia = face.s[i][a], sib = face.s[i][b];
-                // t_i * s_jb (SPEC E14), formed without dividing by s_jb.
+                // t_i * s_jb (SPEC E14), formed without dividing by s_jb; not zero after
+                // merge_parallel_lines.
                 const double cross = sia * sjb - sib * sja;
-                if (std::fabs(cross) <= tolerance * face.s_norm[i] * face.s_norm[j]) {
-                    // t_i = 0: lines i and j (anti)parallel in the face (SPEC §3.3).
-                    const bool parallel = sia * sja + sib * sjb > 0.0;
-                    const double gap = parallel ? face.g_unit[i] - face.g_unit[j]
-                                                : face.g_unit[i] + face.g_unit[j];
-                    if (is_zero(gap)) {
-                        if (!parallel) { collapsed = true; break; }  // face is a segment
-                        if (i < j) { edge_empty = true; break; }     // coincident: lowest owns
-                        continue;
-                    }
-                    if (gap > 0.0) continue;       // row i holds on all of line j
-                    edge_empty = true;             // h_i < 0, either sign of q_i [added]
-                    break;
-                }
                 // h_i / t_i  (SPEC E14, E15)
                 const double u = (face.g[i] * sjb - sib * gj) / cross;
                 if ((cross > 0.0) == (sjb > 0.0)) {
@@ -132,8 +161,6 @@ Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
                     if (u > u_minus) u_minus = u;
                 }
             }
-            if (collapsed) break;
-            if (edge_empty) continue;
             // SPEC §3.5 rule 1: a non-empty edge without both end points is a ray.
             if (u_plus == std::numeric_limits<double>::infinity() ||
                 u_minus == -std::numeric_limits<double>::infinity())
@@ -159,7 +186,6 @@ Status lasserre_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
                 }
             }
         }
-        if (collapsed) continue;  // SPEC §3.3: zero-area face
         const double cos_gamma = std::fabs(nk[gamma]);
         const double area = area_proj / cos_gamma;  // SPEC (E6)
         sums.area[k] = area;
