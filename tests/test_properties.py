@@ -91,13 +91,17 @@ def test_redundant_plane_far_outside(seed, n, direction, factor, data):
     where = data.draw(st.integers(0, n))
     R2 = np.insert(R, where, factor * radius * u, axis=0)
     others = np.arange(n + 1) != where
-    g, g2 = vt.cell_geometry(R), vt.cell_geometry(R2)
-    assert _close(g2.volume, g.volume, 1e-14)
-    assert _close(vt.cell_volume(R2), vt.cell_volume(R), 1e-14)
-    assert g2.n_faces == g.n_faces
-    for name in ("gradient", "face_areas", "face_centroids", "gradient_R", "gradient_f"):
-        _assert_rows_close(getattr(g2, name)[others], getattr(g, name), 1e-13)
-        assert np.all(getattr(g2, name)[where] == 0.0), name
+    # Lasserre sees the far plane only as constraints that never bind: rounding-level
+    # agreement.  The clip engine (auto) may cut its starting box with it, which changes
+    # the order of the vertex interpolations: agreement to the engines' 1e-12.
+    for engine, rtol in (("lasserre", 1e-14), ("auto", 1e-12)):
+        g, g2 = vt.cell_geometry(R, engine=engine), vt.cell_geometry(R2, engine=engine)
+        assert _close(g2.volume, g.volume, rtol)
+        assert _close(vt.cell_volume(R2, engine=engine), vt.cell_volume(R, engine=engine), rtol)
+        assert g2.n_faces == g.n_faces
+        for name in ("gradient", "face_areas", "face_centroids", "gradient_R", "gradient_f"):
+            _assert_rows_close(getattr(g2, name)[others], getattr(g, name), 10 * rtol)
+            assert np.all(getattr(g2, name)[where] == 0.0), name
 
 
 @given(seeds, sizes, unit_vectors, st.floats(0.0, 3.0))

@@ -159,10 +159,11 @@ def test_study_rows_and_acceptance(small_study):
     assert acc["polyhedra"] == cfg.polyhedra
     assert acc["acceptance_rate"] == pytest.approx(acc["accepted"] / acc["candidates"])
     assert 0.5 < acc["acceptance_rate"] < 0.95   # SPEC §6 measured about 74 % at n = 8
-    (timing,) = small_study.timing
-    assert timing["n"] == 8 and timing["cells"] == 200
-    for key in ("exact_s", "full_s", "approx_s"):
-        assert timing[key] > 0 and math.isfinite(timing[key])
+    assert [t["engine"] for t in small_study.timing] == list(cfg.engines) == ["lasserre", "clip"]
+    for timing in small_study.timing:
+        assert timing["n"] == 8 and timing["cells"] == 200
+        for key in ("exact_s", "full_s", "approx_s"):
+            assert timing[key] > 0 and math.isfinite(timing[key])
 
 
 def test_study_mean_error_matches_independent_estimate(small_study):
@@ -268,7 +269,8 @@ def test_cli_quick_study_end_to_end(tmp_path):
         acc = {int(r["n"]): r for r in csv.DictReader(fh)}
     assert sorted(acc) == [6, 8] and all(int(a["polyhedra"]) == 20 for a in acc.values())
     with open(out / "timing.csv", newline="") as fh:
-        assert sorted(int(r["n"]) for r in csv.DictReader(fh)) == [6, 8]
+        timed = sorted((r["engine"], int(r["n"])) for r in csv.DictReader(fh))
+    assert timed == [("clip", 6), ("clip", 8), ("lasserre", 6), ("lasserre", 8)]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["n_values"] == [6, 8] and summary["config"]["polyhedra"] == 20
     assert summary["config"]["seed"] == 5 and summary["config"]["rho_ratios"] == [0.01, 0.02]

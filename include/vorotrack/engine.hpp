@@ -2,19 +2,23 @@
 #pragma once
 
 #include "cell.hpp"
+#include "clip.hpp"
 #include "lasserre.hpp"
 
 namespace vorotrack {
 
 enum class Engine : int {
-    automatic = 0,  // the fastest engine that is exact for the input
+    automatic = 0,  // the fastest engine that is exact for the input: clip, which itself
+                    // hands the cells it cannot settle (unbounded, empty, flat, huge) to Lasserre
     lasserre = 1,   // Lasserre's recursive projection (the reference, SPEC §2)
+    clip = 2,       // incremental plane clipping (clip.hpp)
 };
 
 inline const char* engine_name(Engine e) noexcept {
     switch (e) {
         case Engine::automatic: return "auto";
         case Engine::lasserre: return "lasserre";
+        case Engine::clip: return "clip";
     }
     return "unknown";
 }
@@ -23,9 +27,10 @@ inline const char* engine_name(Engine e) noexcept {
 inline CellSummary compute_cell(Engine engine, const double* R, const double* f, int n,
                                 const CellOutputs& out = {}) noexcept {
     switch (engine) {
+        case Engine::lasserre: return lasserre_cell(R, f, n, out);
         case Engine::automatic:
-        case Engine::lasserre:
-        default: return lasserre_cell(R, f, n, out);
+        case Engine::clip:
+        default: return clip_cell(R, f, n, out);
     }
 }
 

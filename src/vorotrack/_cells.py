@@ -17,7 +17,7 @@ from ._validate import MAX_ROWS, as_csr_offsets, as_offsets_f, as_rows
 #: Status names, indexed by the core's status code.
 STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite")
 #: The exact engines; "auto" picks the fastest one that is exact for the input.
-ENGINES = {"auto": 0, "lasserre": 1}
+ENGINES = {"auto": 0, "lasserre": 1, "clip": 2}
 #: The core's one geometric tolerance (relative zero tests, SPEC §3.8).
 TOLERANCE: float = float(_core.TOLERANCE)
 
@@ -155,8 +155,10 @@ def cell_volume(R, f=None, *, engine: str = "auto") -> float:
         Rows r_k (length).  Zero rows are ignored with tied f (coincident centres).
     f : array_like, shape (n,), optional
         Offsets f_k (length^2).  Default: tied, f_k = |r_k|^2.
-    engine : {"auto", "lasserre"}
-        Exact engine.
+    engine : {"auto", "lasserre", "clip"}
+        Exact engine: "lasserre" is Lasserre's recursive projection (the reference),
+        "clip" incremental plane clipping (fast); "auto" is clip, which hands the cells it
+        cannot settle (unbounded, empty, flat, huge) to Lasserre.
 
     Returns
     -------
@@ -187,7 +189,7 @@ def cell_volumes(R, offsets, f=None, *, engine: str = "auto", threads=None) -> n
         Cell c owns rows offsets[c] .. offsets[c+1] - 1; offsets[0] = 0, offsets[m] = N.
     f : array_like, shape (N,), optional
         Offsets f_k (length^2); default tied.
-    engine : {"auto", "lasserre"}
+    engine : {"auto", "lasserre", "clip"}
     threads : int, optional
         Worker threads (default: all cores).  Results do not depend on it.
 

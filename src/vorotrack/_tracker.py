@@ -68,7 +68,7 @@ class VolumeTracker:
         passed to :meth:`step`.
     mode : {"approx", "exact"}
         "approx" is the paper's rule; "exact" computes every cell exactly at every step.
-    engine : {"auto", "lasserre"}
+    engine : {"auto", "lasserre", "clip"}
         Exact engine used at updates.
     """
 

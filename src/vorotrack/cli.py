@@ -8,6 +8,8 @@ import sys
 
 import numpy as np
 
+from .voronoi_cli import register as register_voronoi
+
 
 def _volume(args) -> int:
     from . import ENGINES, cell_geometries
@@ -136,12 +138,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="directions uniform on the sphere instead of the paper's normalised cube draws")
     p.add_argument("--seed", type=int, default=2024)
     p.add_argument("--threads", type=int, default=None, help="threads for the error statistics (default: all cores)")
-    p.add_argument("--engines", default="lasserre", help="engines to time for Fig. 4, comma-separated (default lasserre)")
+    p.add_argument("--engines", default="lasserre,clip",
+                   help="engines to time for Fig. 4, comma-separated (default lasserre,clip; the error "
+                        "statistics use the auto engine)")
     p.add_argument("--timing-cells", type=int, default=20000, help="cells per timed batch call (default 20000)")
     p.add_argument("--timing-repeats", type=int, default=5, help="repeats per timing; the median is kept (default 5)")
     p.add_argument("--quick", action="store_true", help="100 x 100 per n: a quick look (about a minute)")
     p.add_argument("--out", default="random-study", help="output folder (default ./random-study)")
     p.set_defaults(run=_random_study)
+    register_voronoi(sub)
     return parser
 
 

@@ -114,7 +114,8 @@ class StudyConfig:
     uniform_directions: bool = False
     seed: int = 2024
     threads: int | None = None
-    engines: tuple = ("lasserre",)
+    engine: str = "auto"                  # computes the error statistics
+    engines: tuple = ("lasserre", "clip")  # timed for Fig. 4
     timing_cells: int = 20000
     timing_repeats: int = 5
 
@@ -225,7 +226,7 @@ def run_study(config: StudyConfig, progress=None) -> StudyResult:
                                 "jam_restarts": gen.restarts}
         for rr in config.rho_ratios:
             rho = rr * R0
-            eps = _errors(R, rho, config.perturbations, pert_rng, config.threads, config.engines[0])
+            eps = _errors(R, rho, config.perturbations, pert_rng, config.threads, config.engine)
             flat = eps.ravel()
             # Perturbations of one polyhedron are correlated: the standard error of the mean
             # comes from the per-polyhedron means (clustered by polyhedron).
