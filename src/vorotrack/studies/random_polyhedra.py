@@ -149,11 +149,13 @@ def _errors(R: np.ndarray, rho: float, perturbations: int, rng, threads, engine:
 
 
 def _median_time(fn, repeats: int) -> float:
+    """Median thread-CPU seconds of fn() (the timed calls run single-threaded in this
+    thread, so other load on a shared machine does not count)."""
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(time.thread_time() - t0)
     return float(np.median(times))
 
 
