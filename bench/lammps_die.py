@@ -1,0 +1,193 @@
+#!/usr/bin/env python3
+"""Benchmark of fix voronoi/track on the paper's die case (issue 5, "Measure").
+
+On 1 rank, two windows of N steps (default 20,000):
+  loose  the bed of examples/lammps/die_bed.data, at the start of compaction;
+  dense  a restart written at mid-compaction (0.26 s of punch travel at 5 mm/s,
+         1,884,058 steps from the bed, made once and cached in the work directory);
+and in each window these configurations, each repeated (default 3 times, interleaved):
+  bare         LAMMPS alone
+  approx_1e-3  fix voronoi/track mode approx epsilon 1e-3
+  approx_1e-2  fix voronoi/track mode approx epsilon 1e-2
+  exact        fix voronoi/track mode exact (faces no: volumes only, as the paper's "exact")
+  voronoi      compute voronoi/atom invoked every step (fix ave/atom 1 1 1)
+It prints the median microseconds per step (LAMMPS "Loop time"), the ratio to bare, and
+the fix's own counters (exact updates by cause), and writes everything as JSON.
+
+    python bench/lammps_die.py [--steps 20000] [--repeats 3] [--workdir DIR] [--json FILE]
+                               [--plugin-dir DIR] [--quick]
+
+--plugin-dir runs the wheel's lmp binary with LAMMPS_PLUGIN_PATH=DIR only (e.g. a build of
+lammps/ against a modified core); by default the installed plugin is used through the
+wheel's `lmp` launcher (pip install ./lammps).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+EXAMPLES = REPO / "examples" / "lammps"
+MID_STEPS = 1_884_058  # 0.26 s / 1.38e-7 s: half of the paper's punch travel
+
+CONFIGS = {
+    "bare": {"vt": "none"},
+    "approx_1e-3": {"vt": "approx", "eps": "1e-3"},
+    "approx_1e-2": {"vt": "approx", "eps": "1e-2"},
+    "exact": {"vt": "exact", "faces": "no"},
+    "voronoi": {"vt": "voronoi"},
+}
+
+
+def lmp_cmd(plugin_dir: str | None) -> tuple[list[str], dict]:
+    env = dict(os.environ)
+    env.setdefault("OMP_NUM_THREADS", "1")
+    if plugin_dir is None:
+        lmp = Path(sys.executable).parent / "lmp"
+        return [str(lmp if lmp.exists() else shutil.which("lmp"))], env
+    import importlib.util
+    import vorotrack_lammps
+
+    spec = importlib.util.find_spec("lammps")
+    binary = Path(spec.origin).parent / "lmp"
+    env["LAMMPS_PLUGIN_PATH"] = str(Path(plugin_dir).resolve())
+    mpi = vorotrack_lammps.mpi_library_dir()
+    env["LD_LIBRARY_PATH"] = ":".join(p for p in (mpi, env.get("LD_LIBRARY_PATH")) if p)
+    return [str(binary)], env
+
+
+def run(cmd: list[str], env: dict, cwd: Path, variables: dict, timeout: float = 7200) -> str:
+    full = cmd + ["-in", "in.die_compact", "-log", "none", "-nocite"]
+    for k, v in variables.items():
+        full += ["-var", k, str(v)]
+    proc = subprocess.run(full, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout, stdin=subprocess.DEVNULL)
+    if proc.returncode != 0:
+        err = re.search(r"^ERROR.*$", proc.stdout + proc.stderr, re.M)
+        raise RuntimeError(f"LAMMPS failed: {err.group(0) if err else proc.stderr[-2000:]}")
+    return proc.stdout
+
+
+def loop_time(out: str) -> tuple[float, int]:
+    m = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps", out)
+    if not m:
+        raise RuntimeError("no Loop time in LAMMPS output")
+    t, n = m[-1]
+    return float(t), int(n)
+
+
+def last_thermo(out: str) -> dict:
+    header, row = None, None
+    for line in out.splitlines():
+        s = line.split()
+        if s[:1] == ["Step"]:
+            header = s
+        elif header and len(s) == len(header):
+            try:
+                row = dict(zip(header, map(float, s)))
+            except ValueError:
+                pass
+    return row or {}
+
+
+def section_times(out: str) -> dict:
+    sec = {}
+    for name in ("Pair", "Neigh", "Comm", "Output", "Modify", "Other"):
+        m = re.search(rf"^{name}\s+\|\s+([0-9.eE+-]+)?\s*\|\s+([0-9.eE+-]+)", out, re.M)
+        if m:
+            sec[name] = float(m.group(2))
+    return sec
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--mid-steps", type=int, default=MID_STEPS)
+    ap.add_argument("--workdir", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--plugin-dir", default=None)
+    ap.add_argument("--configs", default=",".join(CONFIGS))
+    ap.add_argument("--quick", action="store_true", help="smoke run: 500 steps, 1 repeat, short mid run")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.steps, args.repeats, args.mid_steps = 500, 1, 5000
+    configs = [c.strip() for c in args.configs.split(",") if c.strip()]
+    work = args.workdir or Path(tempfile.mkdtemp(prefix="lammps_die_bench_"))
+    work.mkdir(parents=True, exist_ok=True)
+    for name in ("in.die_compact", "die_contacts.lmp", "die_bed.data"):
+        shutil.copy(EXAMPLES / name, work / name)
+    cmd, env = lmp_cmd(args.plugin_dir)
+    print(f"# work directory {work}; lmp: {' '.join(cmd)}"
+          + (f" with LAMMPS_PLUGIN_PATH={env['LAMMPS_PLUGIN_PATH']}" if args.plugin_dir else ""))
+
+    mid = work / f"die_mid_{args.mid_steps}.restart"
+    if not mid.exists():
+        print(f"# making the mid-compaction restart ({args.mid_steps} steps, bare) ...", flush=True)
+        t0 = time.time()
+        run(cmd, env, work, {"vt": "none", "nsteps": args.mid_steps, "restartout": 1,
+                             "restartfile": mid.name, "thermoevery": max(1, args.mid_steps // 10)})
+        print(f"#   done in {time.time() - t0:.0f} s", flush=True)
+
+    windows = {
+        "loose": {"start": "die_bed.data", "startkind": "data"},
+        "dense": {"start": mid.name, "startkind": "restart"},
+    }
+    results = {w: {c: {"us_per_step": [], "thermo": None, "sections": []} for c in configs}
+               for w in windows}
+    for rep in range(args.repeats):
+        for w, wvars in windows.items():
+            order = configs if rep % 2 == 0 else list(reversed(configs))
+            for c in order:
+                v = {"nsteps": args.steps, "thermoevery": args.steps, **wvars, **CONFIGS[c]}
+                out = run(cmd, env, work, v)
+                t, n = loop_time(out)
+                r = results[w][c]
+                r["us_per_step"].append(1e6 * t / n)
+                r["thermo"] = last_thermo(out)
+                r["sections"].append(section_times(out))
+                print(f"  repeat {rep + 1} {w:5s} {c:12s} {1e6 * t / n:9.2f} us/step", flush=True)
+
+    print()
+    print("# ratio = median / median of bare; ratio_min = min / min of bare (less sensitive to a"
+          " busy machine)")
+    print(f"{'window':6s} {'config':12s} {'median us/step':>15s} {'ratio':>8s} {'min':>9s} {'max':>9s}"
+          f" {'ratio_min':>9s} {'exact upd/step':>15s} {'approx/step':>12s}")
+    summary = {}
+    for w in windows:
+        bare = statistics.median(results[w]["bare"]["us_per_step"]) if "bare" in configs else None
+        bare_min = min(results[w]["bare"]["us_per_step"]) if "bare" in configs else None
+        for c in configs:
+            r = results[w][c]
+            med = statistics.median(r["us_per_step"])
+            ratio = med / bare if bare else float("nan")
+            ratio_min = min(r["us_per_step"]) / bare_min if bare_min else float("nan")
+            th = r["thermo"] or {}
+            exact = th.get("f_vt[1]", float("nan"))
+            approx = th.get("f_vt[7]", float("nan"))
+            per = lambda x: x / args.steps if x == x else float("nan")  # noqa: E731
+            print(f"{w:6s} {c:12s} {med:15.2f} {ratio:8.3f} {min(r['us_per_step']):9.2f} "
+                  f"{max(r['us_per_step']):9.2f} {ratio_min:9.3f} {per(exact):15.2f} {per(approx):12.2f}")
+            summary.setdefault(w, {})[c] = {
+                "median_us_per_step": med, "ratio_to_bare": ratio, "ratio_of_minima": ratio_min,
+                "runs_us_per_step": r["us_per_step"],
+                "fix_vector_at_end": th, "lammps_sections_s": r["sections"]}
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"steps": args.steps, "repeats": args.repeats,
+                                         "mid_steps": args.mid_steps, "results": summary}, indent=1))
+        print(f"# wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

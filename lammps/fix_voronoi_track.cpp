@@ -1,0 +1,1110 @@
+/* ----------------------------------------------------------------------
+   fix voronoi/track - tracked Voronoi-cell volumes for DEM particles.
+
+   Part of the vorotrack LAMMPS plugin.  This file is a derived work of LAMMPS and is
+   licensed under the GNU General Public License version 2 (see LICENSE in this folder).
+
+   The fix is a thin layer over the vorotrack core (../include/vorotrack, BSD-3-Clause):
+   it turns LAMMPS neighbours and walls into cell rows (vorotrack/particles.hpp), hands them
+   to vorotrack::VolumeTracker (SPEC section 5) and publishes the results.  It computes no
+   cell geometry of its own.  See README.md in this folder for the syntax and the outputs.
+------------------------------------------------------------------------- */
+
+#include "fix_voronoi_track.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "force.h"
+#include "memory.h"
+#include "modify.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+#include "pair.h"
+#include "region.h"
+#include "update.h"
+#include "utils.h"
+
+#include <vorotrack/vorotrack.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+// The wheel ships no neigh_request.h.  NeighRequest::set_cutoff(double) is an exported,
+// out-of-line member function of liblammps; this declaration only names it (no data member
+// or layout of the class is used), so the call binds to the library's own definition.
+namespace LAMMPS_NS {
+class NeighRequest {
+ public:
+  void set_cutoff(double);
+};
+}    // namespace LAMMPS_NS
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+namespace {
+
+constexpr int NCOLS = 9;          // per-atom array columns (README.md, "Per-atom array")
+constexpr int NVECTOR = 16;       // global vector length (README.md, "Global vector")
+constexpr int PERATOM_EXTRA = 3;  // face_particles, face_walls, state size
+constexpr double RESTART_MAGIC = 7305866.0;
+constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes of records
+
+// status column (README.md)
+enum : int {
+  ST_NOT_IN_GROUP = -1,
+  ST_BOUNDED = 0,
+  ST_UNBOUNDED = 1,
+  ST_EMPTY = 2,
+  ST_TOO_MANY_ROWS = 3,
+  ST_INVALID = 4,
+  ST_INCOMPLETE = 5,
+};
+// evaluation column: vorotrack::Evaluation codes, plus these
+constexpr int EV_UNTIED = 6;          // exact, no tracking: a radical row with lambda <= 0
+constexpr int EV_NOT_COMPUTED = -2;   // atom not in the fix group
+
+// ---- MARKED: smallest piece of row construction kept in the fix ----------------------
+// particles.hpp has rows for planes and cylinders given by their parameters, but LAMMPS
+// gives a wall contact as the closest surface point p of the particle centre x (Region
+// contacts, fix wall/gran `contacts`).  The row is the foot of the perpendicular,
+// r = p - x with tied f = |r|^2, i.e. the tangent plane at p (SPEC E44 for planes, E44a for
+// cylinders); this equals plane_wall_row / cylinder_wall_row for those shapes.  A core
+// helper `contact_point_row(p, x)` would replace these three lines.
+inline vorotrack::Row wall_row_from_contact(const double p_minus_x[3])
+{
+  vorotrack::Row row;
+  row.r[0] = p_minus_x[0];
+  row.r[1] = p_minus_x[1];
+  row.r[2] = p_minus_x[2];
+  row.f = row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2];
+  row.tied = true;
+  return row;
+}
+// ---- end of MARKED piece ----------------------------------------------------------------
+
+inline int64_t wall_key(int wall, int sub)
+{
+  return -(1 + (static_cast<int64_t>(wall) << 20) + static_cast<int64_t>(sub));
+}
+
+}    // namespace
+
+/* ---------------------------------------------------------------------- */
+
+FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), records_fp(nullptr), list(nullptr), face_particles(nullptr),
+    face_walls(nullptr)
+{
+  if (!atom->radius_flag)
+    error->all(FLERR,
+               "Fix voronoi/track requires atom attribute radius (use e.g. atom_style sphere)");
+  if (domain->dimension != 3) error->all(FLERR, "Fix voronoi/track requires a 3d simulation");
+
+  epsilon = 1.0e-3;
+  r0_value = 0.0;
+  exact_mode = 0;
+  neighbor_mode = CONTACT;
+  cutoff = 0.0;
+  radical = 1;
+  unbounded_policy = UNB_ZERO;
+  faces = 1;
+
+  int iarg = 3;
+  while (iarg < narg) {
+    const std::string kw = arg[iarg];
+    auto need = [&](int n) {
+      if (iarg + n >= narg)
+        error->all(FLERR, "Fix voronoi/track keyword {} needs {} value(s)", kw, n);
+    };
+    if (kw == "epsilon") {
+      need(1);
+      epsilon = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+      if (!(epsilon > 0.0))
+        error->all(FLERR, "Fix voronoi/track epsilon must be > 0, got {}", arg[iarg + 1]);
+      iarg += 2;
+    } else if (kw == "r0") {
+      need(1);
+      if (strcmp(arg[iarg + 1], "radius") == 0)
+        r0_value = 0.0;
+      else {
+        r0_value = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (!(r0_value > 0.0))
+          error->all(FLERR, "Fix voronoi/track r0 must be > 0 or 'radius', got {}", arg[iarg + 1]);
+      }
+      iarg += 2;
+    } else if (kw == "mode") {
+      need(1);
+      if (strcmp(arg[iarg + 1], "approx") == 0)
+        exact_mode = 0;
+      else if (strcmp(arg[iarg + 1], "exact") == 0)
+        exact_mode = 1;
+      else
+        error->all(FLERR, "Fix voronoi/track mode must be approx or exact, got {}", arg[iarg + 1]);
+      iarg += 2;
+    } else if (kw == "neighbors") {
+      need(1);
+      if (strcmp(arg[iarg + 1], "contact") == 0) {
+        neighbor_mode = CONTACT;
+        iarg += 2;
+      } else if (strcmp(arg[iarg + 1], "cutoff") == 0) {
+        need(2);
+        neighbor_mode = CUTOFF;
+        cutoff = utils::numeric(FLERR, arg[iarg + 2], false, lmp);
+        if (!(cutoff > 0.0))
+          error->all(FLERR, "Fix voronoi/track neighbors cutoff must be > 0, got {}", arg[iarg + 2]);
+        iarg += 3;
+      } else
+        error->all(FLERR, "Fix voronoi/track neighbors must be contact or cutoff D, got {}",
+                   arg[iarg + 1]);
+    } else if (kw == "wall") {
+      need(2);
+      if (strcmp(arg[iarg + 1], "region") == 0) {
+        if (!domain->get_region_by_id(arg[iarg + 2]))
+          error->all(FLERR, "Region {} for fix voronoi/track wall does not exist", arg[iarg + 2]);
+        region_ids.emplace_back(arg[iarg + 2]);
+      } else if (strcmp(arg[iarg + 1], "fix") == 0) {
+        wallfix_ids.emplace_back(arg[iarg + 2]);
+      } else
+        error->all(FLERR, "Fix voronoi/track wall must be 'region ID' or 'fix ID', got {}",
+                   arg[iarg + 1]);
+      iarg += 3;
+    } else if (kw == "records") {
+      need(1);
+      records_file = arg[iarg + 1];
+      iarg += 2;
+    } else if (kw == "radical") {
+      need(1);
+      radical = utils::logical(FLERR, arg[iarg + 1], false, lmp);
+      iarg += 2;
+    } else if (kw == "unbounded") {
+      need(1);
+      if (strcmp(arg[iarg + 1], "zero") == 0)
+        unbounded_policy = UNB_ZERO;
+      else if (strcmp(arg[iarg + 1], "inf") == 0)
+        unbounded_policy = UNB_INF;
+      else if (strcmp(arg[iarg + 1], "nan") == 0)
+        unbounded_policy = UNB_NAN;
+      else
+        error->all(FLERR, "Fix voronoi/track unbounded must be zero, inf or nan, got {}",
+                   arg[iarg + 1]);
+      iarg += 2;
+    } else if (kw == "faces") {
+      need(1);
+      faces = utils::logical(FLERR, arg[iarg + 1], false, lmp);
+      iarg += 2;
+    } else
+      error->all(FLERR, "Unknown fix voronoi/track keyword: {}", kw);
+  }
+  if (region_ids.size() + wallfix_ids.size() > 1000)
+    error->all(FLERR, "Fix voronoi/track supports at most 1000 walls");
+
+  resolve_walls();
+
+  nevery = 1;
+  peratom_flag = 1;
+  size_peratom_cols = NCOLS;
+  peratom_freq = 1;
+  vector_flag = 1;
+  size_vector = NVECTOR;
+  global_freq = 1;
+  extvector = 0;
+  restart_global = 1;
+  restart_peratom = 1;
+  create_attribute = 1;
+  maxexchange = PERATOM_EXTRA + vorotrack::VolumeTracker::state_size(vorotrack::max_rows);
+
+  tracker = std::make_unique<vorotrack::VolumeTracker>(
+      epsilon, 1.0, exact_mode ? vorotrack::TrackMode::exact : vorotrack::TrackMode::approx);
+
+  last_eval_step = -1;
+  image_keys = 0;
+  newton_list = 0;
+  warned_incomplete = warned_fixwall_cutoff = 0;
+  eps_sum = eps_max = 0.0;
+  eps_count = 0;
+  untied_evals = invalid_evals = steps_evaluated = 0;
+  now_cells = now_unbounded = now_incomplete = 0;
+  vector_step = -1;
+  for (double &v : vector_cache) v = 0.0;
+
+  array_atom = nullptr;
+  FixVoronoiTrack::grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+  atom->add_callback(Atom::RESTART);
+  for (int i = 0; i < atom->nlocal; i++) FixVoronoiTrack::set_arrays(i);
+
+  if (!records_file.empty()) {
+    int ok = 1;
+    if (comm->me == 0) {
+      records_fp = fopen(records_file.c_str(), "w");
+      if (!records_fp)
+        ok = 0;
+      else
+        fprintf(records_fp, "# fix voronoi/track %s threshold-update records\n"
+                            "# step id V0 V_exact V_approx\n", id);
+    }
+    MPI_Bcast(&ok, 1, MPI_INT, 0, world);
+    if (!ok)
+      error->all(FLERR, "Fix voronoi/track cannot open records file {}: {}", records_file,
+                 utils::getsyserror());
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+FixVoronoiTrack::~FixVoronoiTrack()
+{
+  if (copymode) return;
+  // records are flushed collectively at the end of each run; a lone rank may flush here
+  if (comm->nprocs == 1) flush_records(true);
+  if (records_fp) fclose(records_fp);
+  atom->delete_callback(id, Atom::GROW);
+  atom->delete_callback(id, Atom::RESTART);
+  memory->destroy(array_atom);
+  memory->destroy(face_particles);
+  memory->destroy(face_walls);
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixVoronoiTrack::setmask()
+{
+  int mask = 0;
+  mask |= END_OF_STEP;
+  return mask;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixVoronoiTrack::resolve_walls()
+{
+  regions.clear();
+  for (const auto &rid : region_ids) {
+    Region *r = domain->get_region_by_id(rid);
+    if (!r) error->all(FLERR, "Region {} for fix voronoi/track wall does not exist", rid);
+    regions.push_back(r);
+  }
+  wallfixes.clear();
+  for (const auto &fid : wallfix_ids) {
+    Fix *f = modify->get_fix_by_id(fid);
+    if (!f)
+      error->all(FLERR, "Fix {} for fix voronoi/track wall does not exist (define it before fix {})",
+                 fid, id);
+    if (!utils::strmatch(f->style, "^wall/gran"))
+      error->all(FLERR, "Fix {} for fix voronoi/track wall must be a fix wall/gran or "
+                        "wall/gran/region, not {}", fid, f->style);
+    if (!f->peratom_flag || f->size_peratom_cols < 8)
+      error->all(FLERR, "Fix {} for fix voronoi/track wall must be given the 'contacts' keyword",
+                 fid);
+    wallfixes.push_back(f);
+  }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixVoronoiTrack::init()
+{
+  if (!atom->radius_flag)
+    error->all(FLERR, "Fix voronoi/track requires atom attribute radius (use e.g. atom_style sphere)");
+  resolve_walls();
+
+  // wall fixes fill their contact arrays in post_force(); in setup() they must come first
+  int me_index = modify->find_fix(id);
+  for (const auto &fid : wallfix_ids)
+    if (modify->find_fix(fid) > me_index)
+      error->all(FLERR, "Fix {} (wall of fix voronoi/track {}) must be defined before it", fid, id);
+
+  if (neighbor_mode == CUTOFF && !wallfixes.empty() && !warned_fixwall_cutoff && comm->me == 0) {
+    error->warning(FLERR, "Fix voronoi/track: walls given by 'wall fix' bound a cell only while "
+                          "the particle touches them; in neighbors cutoff mode use 'wall region'");
+    warned_fixwall_cutoff = 1;
+  }
+
+  if (neighbor_mode == CONTACT) {
+    // size-based half list: the same request as the granular pair styles make (with the
+    // history flag when they keep contact history), so LAMMPS can copy their list
+    int flags = NeighConst::REQ_SIZE;
+    for (Fix *f : modify->get_fix_list())
+      if (strcmp(f->style, "NEIGH_HISTORY") == 0) flags |= NeighConst::REQ_HISTORY;
+    neighbor->add_request(this, flags);
+  } else {
+    // the list holds all pairs closer than D + skin; LAMMPS itself demands that the ghost
+    // cutoff covers the custom list cutoff plus the skin, so check that here, with a hint
+    const double skin = neighbor->skin;
+    double ghost = comm->cutghostuser;
+    if (force->pair) ghost = std::max(ghost, force->pair->cutforce + skin);
+    if (cutoff + 2.0 * skin > ghost * (1.0 + 1e-12))
+      error->all(FLERR, "Fix voronoi/track neighbors cutoff {} needs ghost atoms up to {} "
+                        "(cutoff + 2 x skin {}), but the ghost-atom cutoff is {}: "
+                        "use comm_modify cutoff {}", cutoff, cutoff + 2.0 * skin, skin, ghost,
+                 cutoff + 2.0 * skin);
+    neighbor->add_request(this, NeighConst::REQ_DEFAULT)->set_cutoff(cutoff + skin);
+  }
+  newton_list = force->newton_pair ? 1 : 0;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixVoronoiTrack::init_list(int /*id*/, NeighList *ptr)
+{
+  list = ptr;
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixVoronoiTrack::setup(int /*vflag*/)
+{
+  const double listcut =
+      neighbor_mode == CUTOFF ? cutoff + neighbor->skin : neighbor->cutneighmax;
+  image_keys = 0;
+  for (int d = 0; d < 3; d++)
+    if (domain->periodicity[d] && domain->prd[d] < 2.0 * listcut) image_keys = 1;
+  if (image_keys && domain->triclinic)
+    error->all(FLERR, "Fix voronoi/track: a periodic triclinic box smaller than twice the "
+                      "neighbour cutoff is not supported");
+
+  remove_departed();
+  // a step already evaluated (a second run, a restart, a rerun snapshot) is evaluated again
+  // for the per-atom outputs, but not counted
+  evaluate(update->ntimestep == last_eval_step);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixVoronoiTrack::end_of_step()
+{
+  if (update->ntimestep == last_eval_step) return;
+  if (neighbor->ago == 0) remove_departed();
+  evaluate(false);
+  if (!records_file.empty() && steps_evaluated % RECORD_FLUSH_EVERY == 0) flush_records(false);
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixVoronoiTrack::post_run()
+{
+  flush_records(true);
+}
+
+/* ----------------------------------------------------------------------
+   forget the cells of atoms that are no longer owned here or left the group
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::remove_departed()
+{
+  std::vector<int64_t> mine;
+  mine.reserve(atom->nlocal);
+  for (int i = 0; i < atom->nlocal; i++)
+    if (atom->mask[i] & groupbit) mine.push_back(atom->tag[i]);
+  std::sort(mine.begin(), mine.end());
+  std::vector<int64_t> gone;
+  for (int64_t cid : tracker->cell_ids())
+    if (!std::binary_search(mine.begin(), mine.end(), cid)) gone.push_back(cid);
+  if (!gone.empty()) tracker->remove(gone.data(), static_cast<int64_t>(gone.size()));
+}
+
+/* ----------------------------------------------------------------------
+   neighbours of every local atom of the group, from the half list, as a CSR of atom
+   indices; with newton on, the partners of ghost atoms go to their owners by reverse
+   comm (displacement, radius, ID), into `remote`
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::build_entries()
+{
+  const int nlocal = atom->nlocal;
+  const int nall = nlocal + atom->nghost;
+  if (static_cast<int>(remote.size()) < nall) remote.resize(nall);
+  for (int k : touched) remote[k].clear();
+  touched.clear();
+
+  double **x = atom->x;
+  const double *radius = atom->radius;
+  const int *mask = atom->mask;
+  const double cutsq = cutoff * cutoff;
+  const bool contact = neighbor_mode == CONTACT;
+
+  nbr_first.assign(nall + 1, 0);
+  int *count = nbr_first.data() + 1;
+  pairs.clear();
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    if (!(mask[i] & groupbit)) continue;
+    const double xi = x[i][0], yi = x[i][1], zi = x[i][2], ri = radius[i];
+    const int *jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      if (!(mask[j] & groupbit)) continue;
+      const double dx = x[j][0] - xi, dy = x[j][1] - yi, dz = x[j][2] - zi;
+      const double rsq = dx * dx + dy * dy + dz * dz;
+      if (contact) {
+        const double radsum = ri + radius[j];
+        if (rsq > radsum * radsum) continue;    // rows from contacts: overlap >= 0
+      } else if (!(rsq < cutsq))
+        continue;
+      pairs.emplace_back(i, j);
+      count[i]++;
+      if (j < nlocal || newton_list) count[j]++;
+    }
+  }
+  for (int k = 0; k < nall; k++) nbr_first[k + 1] += nbr_first[k];
+  nbr_index.resize(nbr_first[nall]);
+  nbr_fill.assign(nbr_first.begin(), nbr_first.end() - 1);
+  for (const auto &pr : pairs) {
+    nbr_index[nbr_fill[pr.first]++] = pr.second;
+    if (pr.second < nlocal || newton_list) nbr_index[nbr_fill[pr.second]++] = pr.first;
+  }
+  if (newton_list) comm->reverse_comm_variable(this);
+}
+
+/* ---------------------------------------------------------------------- */
+
+int FixVoronoiTrack::pack_reverse_comm_size(int n, int first)
+{
+  int m = 0;
+  for (int i = first; i < first + n; i++)
+    m += 1 + 5 * (nbr_first[i + 1] - nbr_first[i] + static_cast<int>(remote[i].size()));
+  return m;
+}
+
+int FixVoronoiTrack::pack_reverse_comm(int n, int first, double *buf)
+{
+  double **x = atom->x;
+  const double *radius = atom->radius;
+  const tagint *tag = atom->tag;
+  int m = 0;
+  for (int g = first; g < first + n; g++) {
+    const int own = nbr_first[g + 1] - nbr_first[g];
+    buf[m++] = static_cast<double>(own + remote[g].size());
+    for (int k = nbr_first[g]; k < nbr_first[g + 1]; k++) {
+      const int j = nbr_index[k];
+      buf[m++] = x[j][0] - x[g][0];
+      buf[m++] = x[j][1] - x[g][1];
+      buf[m++] = x[j][2] - x[g][2];
+      buf[m++] = radius[j];
+      buf[m++] = ubuf(tag[j]).d;
+    }
+    for (const Entry &e : remote[g]) {
+      buf[m++] = e.d[0];
+      buf[m++] = e.d[1];
+      buf[m++] = e.d[2];
+      buf[m++] = e.radius;
+      buf[m++] = ubuf(e.tag).d;
+    }
+  }
+  return m;
+}
+
+void FixVoronoiTrack::unpack_reverse_comm(int n, int *list_in, double *buf)
+{
+  int m = 0;
+  for (int k = 0; k < n; k++) {
+    const int j = list_in[k];
+    const int cnt = static_cast<int>(buf[m++]);
+    if (cnt > 0 && remote[j].empty()) touched.push_back(j);
+    for (int c = 0; c < cnt; c++) {
+      Entry e;
+      e.d[0] = buf[m];
+      e.d[1] = buf[m + 1];
+      e.d[2] = buf[m + 2];
+      e.radius = buf[m + 3];
+      e.tag = static_cast<tagint>(ubuf(buf[m + 4]).i);
+      m += 5;
+      remote[j].push_back(e);
+    }
+  }
+}
+
+/* ----------------------------------------------------------------------
+   one evaluation of every cell of the group (SPEC section 5 through the tracker)
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::evaluate(bool silent)
+{
+  using vorotrack::Evaluation;
+  const int nlocal = atom->nlocal;
+  double **x = atom->x;
+  const double *radius = atom->radius;
+  const int *mask = atom->mask;
+  const tagint *tag = atom->tag;
+
+  const vorotrack::TrackerCounters saved = tracker->counters();
+  const bigint saved_untied = untied_evals, saved_invalid = invalid_evals;
+
+  build_entries();
+
+  for (Region *r : regions) r->prematch();
+
+  // security radius (cutoff mode): a cell whose vertices all lie within it is complete
+  double amax = 0.0;
+  if (neighbor_mode == CUTOFF && radical) {
+    double local = 0.0;
+    for (int i = 0; i < nlocal; i++)
+      if (mask[i] & groupbit) local = std::max(local, radius[i]);
+    MPI_Allreduce(&local, &amax, 1, MPI_DOUBLE, MPI_MAX, world);
+  }
+  auto security_radius = [&](double ai) {
+    if (!radical) return 0.5 * cutoff;
+    return (cutoff * cutoff + ai * ai - amax * amax) / (2.0 * cutoff);
+  };
+
+  const int nregions = static_cast<int>(regions.size());
+  const int nwallfix = static_cast<int>(wallfixes.size());
+
+  // upper bound of the rows of this step: neighbours, remote entries, wall contacts
+  size_t bound = nbr_index.size();
+  for (int k : touched) bound += remote[k].size();
+  int wall_rows_max = nwallfix;
+  for (Region *r : regions) wall_rows_max += std::max(r->cmax, 1);
+  bound += static_cast<size_t>(wall_rows_max) * nlocal;
+  if (rows_key.size() < bound) {
+    rows_key.resize(bound);
+    rows_f.resize(bound);
+    rows_R.resize(3 * bound);
+  }
+  double *RR = rows_R.data();
+  double *FF = rows_f.data();
+  int64_t *KK = rows_key.data();
+  size_t pos = 0;
+
+  offsets.assign(1, 0);
+  cell_ids.clear();
+  cell_r0.clear();
+  cell_atom.clear();
+  cell_walls.clear();
+  untied_atoms.clear();
+  untied_first.assign(1, 0);
+  untied_walls.clear();
+  untied_R.clear();
+  untied_f.clear();
+  untied_key.clear();
+  int overflow = 0;
+
+  auto put_row = [&](const vorotrack::Row &row, int64_t key) {
+    RR[3 * pos] = row.r[0];
+    RR[3 * pos + 1] = row.r[1];
+    RR[3 * pos + 2] = row.r[2];
+    FF[pos] = row.f;
+    KK[pos] = key;
+    pos++;
+  };
+  auto image_key = [&](const double *d, int64_t key) {
+    // the same atom may appear with several periodic images: key = ID + image code
+    double dm[3] = {d[0], d[1], d[2]};
+    domain->minimum_image(FLERR, dm);
+    int64_t code = 0;
+    bool shifted = false;
+    for (int k = 0; k < 3; k++) {
+      long n = 0;
+      if (domain->periodicity[k]) n = std::lround((d[k] - dm[k]) / domain->prd[k]);
+      if (n < -4 || n > 4)
+        error->one(FLERR, "Fix voronoi/track: periodic box too small for the neighbour cutoff");
+      if (n != 0) shifted = true;
+      code = code * 9 + (n + 4);
+    }
+    return shifted ? key + ((code + 1) << 32) : key;
+  };
+
+  for (int i = 0; i < nlocal; i++) {
+    double *out = array_atom[i];
+    if (!(mask[i] & groupbit)) {
+      out[0] = 0.0;
+      out[1] = ST_NOT_IN_GROUP;
+      out[2] = out[3] = out[4] = out[5] = 0.0;
+      out[6] = EV_NOT_COMPUTED;
+      out[7] = out[8] = 0.0;
+      continue;
+    }
+    const double ai = radius[i];
+    const double xi[3] = {x[i][0], x[i][1], x[i][2]};
+    const size_t start = pos;
+    bool untied = false;
+    auto particle_row = [&](const double *d, double aj, tagint tj) {
+      vorotrack::Row row;
+      if (radical && aj != ai && (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) > 0.0) {
+        row = vorotrack::radical_row(d, ai, aj);    // SPEC E45, E46
+        if (!row.tied) untied = true;
+      } else {
+        row = vorotrack::bisector_row(d);    // SPEC section 1
+      }
+      const int64_t key = static_cast<int64_t>(tj);
+      put_row(row, image_keys ? image_key(d, key) : key);
+    };
+    for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
+      const int j = nbr_index[k];
+      const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
+      particle_row(d, radius[j], tag[j]);
+    }
+    for (const Entry &e : remote[i]) particle_row(e.d, e.radius, e.tag);
+
+    int nwall = 0;
+    if (nregions) {
+      const double wall_cut = neighbor_mode == CONTACT ? ai : security_radius(ai);
+      for (int w = 0; w < nregions; w++) {
+        Region *reg = regions[w];
+        if (!reg->match(xi[0], xi[1], xi[2])) continue;
+        const int nc = reg->surface(xi[0], xi[1], xi[2], wall_cut);
+        for (int c = 0; c < nc; c++) {
+          const auto &ct = reg->contact[c];
+          if (!(ct.r > 0.0)) continue;
+          const double p_minus_x[3] = {-ct.delx, -ct.dely, -ct.delz};
+          put_row(wall_row_from_contact(p_minus_x), wall_key(w, ct.iwall));
+          nwall++;
+        }
+      }
+    }
+    for (int w = 0; w < nwallfix; w++) {
+      double **a = wallfixes[w]->array_atom;
+      if (!a || a[i][0] == 0.0) continue;
+      const double p_minus_x[3] = {a[i][4] - xi[0], a[i][5] - xi[1], a[i][6] - xi[2]};
+      put_row(wall_row_from_contact(p_minus_x), wall_key(nregions + w, 0));
+      nwall++;
+    }
+
+    const int n = static_cast<int>(pos - start);
+    if (n > vorotrack::max_rows) {
+      overflow++;
+      pos = start;
+      out[0] = std::numeric_limits<double>::quiet_NaN();
+      out[1] = ST_TOO_MANY_ROWS;
+      out[2] = n;
+      out[6] = static_cast<int>(Evaluation::invalid);
+      out[8] = nwall;
+      continue;
+    }
+    if (untied) {
+      // the cell leaves the tracker: its centre is outside its power cell (SPEC E48)
+      untied_atoms.push_back(i);
+      untied_walls.push_back(nwall);
+      untied_R.insert(untied_R.end(), RR + 3 * start, RR + 3 * pos);
+      untied_f.insert(untied_f.end(), FF + start, FF + pos);
+      untied_key.insert(untied_key.end(), KK + start, KK + pos);
+      untied_first.push_back(static_cast<int>(untied_key.size()));
+      pos = start;
+      continue;
+    }
+    offsets.push_back(static_cast<int64_t>(pos));
+    cell_ids.push_back(static_cast<int64_t>(tag[i]));
+    cell_r0.push_back(r0_value > 0.0 ? r0_value : ai);
+    cell_atom.push_back(i);
+    cell_walls.push_back(nwall);
+  }
+
+  if (!untied_atoms.empty()) {
+    std::vector<int64_t> ids;
+    for (int i : untied_atoms) ids.push_back(static_cast<int64_t>(tag[i]));
+    tracker->remove(ids.data(), static_cast<int64_t>(ids.size()));
+  }
+
+  const int64_t m = static_cast<int64_t>(cell_ids.size());
+  out_volume.resize(m);
+  out_eval.resize(m);
+  out_vradius.resize(m);
+  vorotrack::StepOutputs outs;
+  outs.volumes = out_volume.data();
+  outs.evaluations = out_eval.data();
+  outs.vertex_radius = out_vradius.data();
+  tracker->step(RR, KK, offsets.data(), m, cell_ids.data(), cell_r0.data(), outs, 1,
+                static_cast<int64_t>(update->ntimestep));
+
+  now_cells = static_cast<int>(m + untied_atoms.size());
+  now_unbounded = now_incomplete = 0;
+  const double margin_factor = 2.0 * std::sqrt(3.0) * epsilon;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double third4pi = 4.0 * M_PI / 3.0;
+
+  auto publish = [&](int i, double V, int ev, double vr, int n, int nwall, bool exact_now) {
+    const double ai = radius[i];
+    int status;
+    if (ev == static_cast<int>(Evaluation::invalid)) {
+      status = ST_INVALID;
+      if (!silent) invalid_evals++;
+    } else if (std::isinf(V))
+      status = ST_UNBOUNDED;
+    else if (std::isnan(V))
+      status = ST_INVALID;
+    else if (V == 0.0)
+      status = ST_EMPTY;
+    else
+      status = ST_BOUNDED;
+    if (status == ST_UNBOUNDED) now_unbounded++;
+    if (neighbor_mode == CUTOFF && status == ST_BOUNDED) {
+      const double r0i = r0_value > 0.0 ? r0_value : ai;
+      const double margin = (exact_mode || exact_now) ? 0.0 : margin_factor * r0i;
+      if (vr + margin > security_radius(ai)) {
+        status = ST_INCOMPLETE;
+        now_incomplete++;
+      }
+    }
+    double Vrep = V;
+    if (status == ST_UNBOUNDED)
+      Vrep = unbounded_policy == UNB_ZERO ? 0.0 : unbounded_policy == UNB_INF ? inf : nan;
+    double *out = array_atom[i];
+    out[0] = Vrep;
+    out[1] = status;
+    out[2] = n;
+    out[3] = (std::isfinite(V) && V > 0.0) ? third4pi * ai * ai * ai / V : 0.0;
+    out[4] = face_particles[i];
+    out[5] = face_walls[i];
+    out[6] = ev;
+    out[7] = vr;
+    out[8] = nwall;
+  };
+
+  // face areas at exact updates: the tracker does not return them (README.md, "Core
+  // requests"), so the core is asked once more, for the exact-updated cells only
+  auto faces_of = [&](const double *R, const double *f, const int64_t *keys, int n, double &fp,
+                      double &fw, double *vr) {
+    face_area_scratch.resize(4 * static_cast<size_t>(std::max(n, 1)));
+    vorotrack::CellOutputs co;
+    co.face_areas = face_area_scratch.data();
+    if (vr) co.face_centroids = face_area_scratch.data() + n;
+    const vorotrack::CellSummary cs =
+        vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
+    fp = fw = 0.0;
+    if (cs.status == vorotrack::Status::bounded)
+      for (int k = 0; k < n; k++) (keys[k] < 0 ? fw : fp) += face_area_scratch[k];
+    if (vr) *vr = cs.max_vertex_distance;
+    return cs;
+  };
+
+  for (int64_t c = 0; c < m; c++) {
+    const int i = cell_atom[c];
+    const int ev = out_eval[c];
+    const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
+    const bool exact_now = ev != static_cast<int>(Evaluation::approximate) &&
+        ev != static_cast<int>(Evaluation::invalid);
+    if (exact_now && faces) {
+      if (std::isfinite(out_volume[c]))
+        faces_of(RR + 3 * offsets[c], nullptr, KK + offsets[c], n, face_particles[i],
+                 face_walls[i], nullptr);
+      else
+        face_particles[i] = face_walls[i] = 0.0;    // open (or invalid) cell: no faces
+    }
+    publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now);
+  }
+
+  for (size_t u = 0; u < untied_atoms.size(); u++) {
+    const int i = untied_atoms[u];
+    const int first = untied_first[u], n = untied_first[u + 1] - first;
+    double vr = 0.0;
+    const vorotrack::CellSummary cs =
+        faces_of(untied_R.data() + 3 * first, untied_f.data() + first, untied_key.data() + first,
+                 n, face_particles[i], face_walls[i], &vr);
+    if (!silent) untied_evals++;
+    publish(i, cs.volume, EV_UNTIED, vr, n, untied_walls[u], true);
+  }
+
+  // threshold-update records and |eps_Delta| (SPEC E35)
+  if (!silent) {
+    for (const auto &rec : tracker->records()) {
+      const double dV = rec.V_exact - rec.V0;
+      if (dV != 0.0 && std::isfinite(dV) && std::isfinite(rec.V_approx)) {
+        const double e = std::fabs((rec.V_approx - rec.V_exact) / dV);
+        eps_sum += e;
+        eps_max = std::max(eps_max, e);
+        eps_count++;
+      }
+      if (!records_file.empty()) {
+        records_buffer.push_back(static_cast<double>(rec.step));
+        records_buffer.push_back(static_cast<double>(rec.cell_id));
+        records_buffer.push_back(rec.V0);
+        records_buffer.push_back(rec.V_exact);
+        records_buffer.push_back(rec.V_approx);
+      }
+    }
+  }
+  tracker->clear_records();
+
+  if (silent) {
+    tracker->set_counters(saved);
+    untied_evals = saved_untied;
+    invalid_evals = saved_invalid;
+  }
+
+  // capacity: every rank must learn of an overflow anywhere, to stop with error->all
+  int flags[2] = {overflow, now_incomplete};
+  if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, flags, 2, MPI_INT, MPI_SUM, world);
+  if (flags[0] > 0)
+    error->all(FLERR, "Fix voronoi/track: {} cell(s) have more than {} rows, the capacity of the "
+                      "vorotrack core (vorotrack::max_rows); use a smaller neighbors cutoff",
+               flags[0], vorotrack::max_rows);
+  if (flags[1] > 0 && !warned_incomplete) {
+    if (comm->me == 0)
+      error->warning(FLERR, "Fix voronoi/track: {} cell(s) at step {} are not complete within the "
+                            "security radius of neighbors cutoff {} (status 5): increase the cutoff",
+                     flags[1], update->ntimestep, cutoff);
+    warned_incomplete = 1;
+  }
+
+  if (!silent) steps_evaluated++;
+  last_eval_step = update->ntimestep;
+  vector_step = -1;
+}
+
+/* ----------------------------------------------------------------------
+   global vector, summed over ranks once per step
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::reduce_vector()
+{
+  const auto &c = tracker->counters();
+  double loc[13] = {static_cast<double>(c.new_cell),
+                    static_cast<double>(c.contact_change),
+                    static_cast<double>(c.threshold),
+                    static_cast<double>(c.unbounded_reference),
+                    static_cast<double>(c.every_step),
+                    static_cast<double>(c.approximate),
+                    static_cast<double>(now_unbounded),
+                    static_cast<double>(c.unbounded),
+                    static_cast<double>(now_incomplete),
+                    static_cast<double>(invalid_evals),
+                    static_cast<double>(untied_evals),
+                    static_cast<double>(now_cells),
+                    eps_sum};
+  double glob[13];
+  MPI_Allreduce(loc, glob, 13, MPI_DOUBLE, MPI_SUM, world);
+  double count_loc = static_cast<double>(eps_count), count = 0.0, emax = 0.0;
+  MPI_Allreduce(&count_loc, &count, 1, MPI_DOUBLE, MPI_SUM, world);
+  MPI_Allreduce(&eps_max, &emax, 1, MPI_DOUBLE, MPI_MAX, world);
+  double *v = vector_cache;
+  v[1] = glob[0];
+  v[2] = glob[1];
+  v[3] = glob[2];
+  v[4] = glob[3];
+  v[5] = glob[4];
+  v[0] = v[1] + v[2] + v[3] + v[4] + v[5] + glob[10];
+  v[6] = glob[5];
+  v[7] = glob[6];
+  v[8] = glob[7];
+  v[9] = emax;
+  v[10] = count > 0.0 ? glob[12] / count : 0.0;
+  v[11] = glob[8];
+  v[12] = glob[9];
+  v[13] = glob[10];
+  v[14] = glob[11];
+  v[15] = static_cast<double>(steps_evaluated);
+  vector_step = update->ntimestep;
+}
+
+double FixVoronoiTrack::compute_vector(int n)
+{
+  if (vector_step != update->ntimestep || last_eval_step != vector_step) reduce_vector();
+  if (n < 0 || n >= NVECTOR) return 0.0;
+  return vector_cache[n];
+}
+
+/* ----------------------------------------------------------------------
+   records: gathered on rank 0, sorted by (step, id), appended to the file
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::flush_records(bool /*final_flush*/)
+{
+  if (records_file.empty()) return;
+  int nloc = static_cast<int>(records_buffer.size());
+  const int nprocs = comm->nprocs;
+  std::vector<int> counts(nprocs, 0), displs(nprocs, 0);
+  MPI_Gather(&nloc, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
+  std::vector<double> all;
+  if (comm->me == 0) {
+    int total = 0;
+    for (int p = 0; p < nprocs; p++) {
+      displs[p] = total;
+      total += counts[p];
+    }
+    all.resize(std::max(total, 1));
+  }
+  MPI_Gatherv(records_buffer.data(), nloc, MPI_DOUBLE, all.data(), counts.data(), displs.data(),
+              MPI_DOUBLE, 0, world);
+  records_buffer.clear();
+  if (comm->me == 0 && records_fp) {
+    const size_t nrec = (displs.empty() ? 0 : (displs[nprocs - 1] + counts[nprocs - 1])) / 5;
+    std::vector<size_t> order(nrec);
+    for (size_t k = 0; k < nrec; k++) order[k] = k;
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      if (all[5 * a] != all[5 * b]) return all[5 * a] < all[5 * b];
+      return all[5 * a + 1] < all[5 * b + 1];
+    });
+    for (size_t k : order)
+      fprintf(records_fp, "%.0f %.0f %.17g %.17g %.17g\n", all[5 * k], all[5 * k + 1],
+              all[5 * k + 2], all[5 * k + 3], all[5 * k + 4]);
+    fflush(records_fp);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   per-atom arrays
+------------------------------------------------------------------------- */
+
+double FixVoronoiTrack::memory_usage()
+{
+  double bytes = static_cast<double>(atom->nmax) * (NCOLS + 2) * sizeof(double);
+  for (const auto &e : remote) bytes += e.capacity() * sizeof(Entry);
+  bytes += static_cast<double>(nbr_index.capacity() + nbr_first.capacity()) * sizeof(int);
+  bytes += static_cast<double>(rows_R.capacity()) * sizeof(double);
+  bytes += static_cast<double>(rows_key.capacity()) * sizeof(int64_t);
+  return bytes;
+}
+
+void FixVoronoiTrack::grow_arrays(int nmax)
+{
+  memory->grow(array_atom, nmax, NCOLS, "voronoi/track:array_atom");
+  memory->grow(face_particles, nmax, "voronoi/track:face_particles");
+  memory->grow(face_walls, nmax, "voronoi/track:face_walls");
+}
+
+void FixVoronoiTrack::copy_arrays(int i, int j, int /*delflag*/)
+{
+  for (int k = 0; k < NCOLS; k++) array_atom[j][k] = array_atom[i][k];
+  face_particles[j] = face_particles[i];
+  face_walls[j] = face_walls[i];
+}
+
+void FixVoronoiTrack::set_arrays(int i)
+{
+  for (int k = 0; k < NCOLS; k++) array_atom[i][k] = 0.0;
+  array_atom[i][1] = ST_NOT_IN_GROUP;
+  array_atom[i][6] = EV_NOT_COMPUTED;
+  face_particles[i] = face_walls[i] = 0.0;
+}
+
+/* ----------------------------------------------------------------------
+   migration: the tracker state of the atom's cell travels with it
+------------------------------------------------------------------------- */
+
+int FixVoronoiTrack::pack_exchange(int i, double *buf)
+{
+  const int64_t cid = static_cast<int64_t>(atom->tag[i]);
+  const std::vector<double> state = tracker->export_cell(cid);
+  int n = 0;
+  buf[n++] = face_particles[i];
+  buf[n++] = face_walls[i];
+  buf[n++] = static_cast<double>(state.size());
+  for (double v : state) buf[n++] = v;
+  if (!state.empty()) tracker->remove(&cid, 1);
+  return n;
+}
+
+int FixVoronoiTrack::unpack_exchange(int nlocal, double *buf)
+{
+  int n = 0;
+  face_particles[nlocal] = buf[n++];
+  face_walls[nlocal] = buf[n++];
+  const int size = static_cast<int>(buf[n++]);
+  for (int k = 0; k < NCOLS; k++) array_atom[nlocal][k] = 0.0;
+  if (size > 0) {
+    if (!tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), buf + n, size))
+      error->one(FLERR, "Fix voronoi/track: corrupt cell state in exchange of atom {}",
+                 atom->tag[nlocal]);
+  }
+  return n + size;
+}
+
+/* ----------------------------------------------------------------------
+   restart files: per-atom cell states and global counters
+------------------------------------------------------------------------- */
+
+int FixVoronoiTrack::state_size_of(tagint t) const
+{
+  return static_cast<int>(tracker->export_cell(static_cast<int64_t>(t)).size());
+}
+
+int FixVoronoiTrack::pack_restart(int i, double *buf)
+{
+  const std::vector<double> state = tracker->export_cell(static_cast<int64_t>(atom->tag[i]));
+  int n = 1;
+  buf[n++] = face_particles[i];
+  buf[n++] = face_walls[i];
+  buf[n++] = static_cast<double>(state.size());
+  for (double v : state) buf[n++] = v;
+  buf[0] = n;    // LAMMPS convention: first value = length of this fix's data
+  return n;
+}
+
+void FixVoronoiTrack::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
+  m++;
+  face_particles[nlocal] = extra[nlocal][m++];
+  face_walls[nlocal] = extra[nlocal][m++];
+  const int size = static_cast<int>(extra[nlocal][m++]);
+  if (size > 0 &&
+      !tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), &extra[nlocal][m], size))
+    error->one(FLERR, "Fix voronoi/track: corrupt cell state in restart file for atom {}",
+               atom->tag[nlocal]);
+}
+
+int FixVoronoiTrack::size_restart(int nlocal)
+{
+  return 1 + PERATOM_EXTRA + state_size_of(atom->tag[nlocal]);
+}
+
+int FixVoronoiTrack::maxsize_restart()
+{
+  return 1 + PERATOM_EXTRA + vorotrack::VolumeTracker::state_size(vorotrack::max_rows);
+}
+
+void FixVoronoiTrack::write_restart(FILE *fp)
+{
+  const auto &c = tracker->counters();
+  double loc[11] = {static_cast<double>(c.new_cell),    static_cast<double>(c.contact_change),
+                    static_cast<double>(c.threshold),   static_cast<double>(c.unbounded_reference),
+                    static_cast<double>(c.every_step),  static_cast<double>(c.approximate),
+                    static_cast<double>(c.unbounded),   eps_sum,
+                    static_cast<double>(eps_count),     static_cast<double>(untied_evals),
+                    static_cast<double>(invalid_evals)};
+  double glob[11];
+  MPI_Allreduce(loc, glob, 11, MPI_DOUBLE, MPI_SUM, world);
+  double emax = 0.0;
+  MPI_Allreduce(&eps_max, &emax, 1, MPI_DOUBLE, MPI_MAX, world);
+  if (comm->me == 0) {
+    double out[16];
+    out[0] = RESTART_MAGIC;
+    out[1] = 1.0;    // format version
+    out[2] = static_cast<double>(last_eval_step);
+    out[3] = static_cast<double>(steps_evaluated);
+    for (int k = 0; k < 11; k++) out[4 + k] = glob[k];
+    out[15] = emax;
+    int size = 16 * sizeof(double);
+    fwrite(&size, sizeof(int), 1, fp);
+    fwrite(out, sizeof(double), 16, fp);
+  }
+}
+
+void FixVoronoiTrack::restart(char *buf)
+{
+  const auto *in = reinterpret_cast<const double *>(buf);
+  if (in[0] != RESTART_MAGIC || in[1] != 1.0)
+    error->all(FLERR, "Fix voronoi/track: restart data of fix {} has an unknown format", id);
+  last_eval_step = static_cast<bigint>(in[2]);
+  steps_evaluated = static_cast<bigint>(in[3]);
+  vorotrack::TrackerCounters c;
+  if (comm->me == 0) {
+    c.new_cell = static_cast<int64_t>(in[4]);
+    c.contact_change = static_cast<int64_t>(in[5]);
+    c.threshold = static_cast<int64_t>(in[6]);
+    c.unbounded_reference = static_cast<int64_t>(in[7]);
+    c.every_step = static_cast<int64_t>(in[8]);
+    c.approximate = static_cast<int64_t>(in[9]);
+    c.unbounded = static_cast<int64_t>(in[10]);
+    eps_sum = in[11];
+    eps_count = static_cast<bigint>(in[12]);
+    untied_evals = static_cast<bigint>(in[13]);
+    invalid_evals = static_cast<bigint>(in[14]);
+  }
+  c.steps = static_cast<int64_t>(steps_evaluated);
+  tracker->set_counters(c);
+  eps_max = in[15];
+}

@@ -1,0 +1,130 @@
+/* -*- c++ -*- ----------------------------------------------------------
+   fix voronoi/track - tracked Voronoi-cell volumes for DEM particles.
+
+   Part of the vorotrack LAMMPS plugin.  This file is a derived work of LAMMPS and is
+   licensed under the GNU General Public License version 2 (see LICENSE in this folder).
+   The vorotrack core it calls (../include/vorotrack, BSD-3-Clause) provides all geometry.
+------------------------------------------------------------------------- */
+
+#ifndef LMP_FIX_VORONOI_TRACK_H
+#define LMP_FIX_VORONOI_TRACK_H
+
+#include "fix.h"
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace vorotrack {
+class VolumeTracker;
+}
+
+namespace LAMMPS_NS {
+
+class FixVoronoiTrack : public Fix {
+ public:
+  FixVoronoiTrack(class LAMMPS *, int, char **);
+  ~FixVoronoiTrack() override;
+  int setmask() override;
+  void init() override;
+  void init_list(int, class NeighList *) override;
+  void setup(int) override;
+  void end_of_step() override;
+  void post_run() override;
+  double compute_vector(int) override;
+  double memory_usage() override;
+
+  void grow_arrays(int) override;
+  void copy_arrays(int, int, int) override;
+  void set_arrays(int) override;
+  int pack_exchange(int, double *) override;
+  int unpack_exchange(int, double *) override;
+  int pack_restart(int, double *) override;
+  void unpack_restart(int, int) override;
+  int size_restart(int) override;
+  int maxsize_restart() override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
+
+  int pack_reverse_comm_size(int, int) override;
+  int pack_reverse_comm(int, int, double *) override;
+  void unpack_reverse_comm(int, int *, double *) override;
+
+  // one neighbour entry of a cell: displacement to the neighbour, its radius and tag
+  struct Entry {
+    double d[3];
+    double radius;
+    tagint tag;
+  };
+
+ private:
+  enum NeighborMode { CONTACT = 0, CUTOFF = 1 };
+  enum UnboundedPolicy { UNB_ZERO = 0, UNB_INF = 1, UNB_NAN = 2 };
+
+  // settings
+  double epsilon;
+  double r0_value;    // > 0: fixed length scale; <= 0: the atom radius
+  int exact_mode;
+  int neighbor_mode;
+  double cutoff;      // neighbors cutoff D
+  int radical;        // 1: radical (power) planes, 0: bisectors
+  int unbounded_policy;
+  int faces;          // 1: face areas at exact updates
+  std::vector<std::string> region_ids, wallfix_ids;
+  std::vector<class Region *> regions;
+  std::vector<class Fix *> wallfixes;
+  std::string records_file;
+  FILE *records_fp;
+
+  class NeighList *list;
+  std::unique_ptr<vorotrack::VolumeTracker> tracker;
+
+  // per-atom persistent data (moves with atoms, goes into restart files)
+  double *face_particles, *face_walls;    // at the last exact update
+
+  // per-step work arrays
+  std::vector<int> nbr_first, nbr_index;      // CSR over local+ghost atoms: neighbour indices
+  std::vector<int> nbr_fill;
+  std::vector<std::pair<int, int>> pairs;      // accepted pairs of the half list
+  std::vector<std::vector<Entry>> remote;     // entries received by reverse comm, per atom
+  std::vector<int> touched;                   // atoms with remote entries
+  std::vector<double> rows_R, rows_f;
+  std::vector<int64_t> rows_key, offsets, cell_ids;
+  std::vector<double> cell_r0, out_volume, out_vradius;
+  std::vector<int32_t> out_eval;
+  std::vector<int> cell_atom, cell_walls;
+  std::vector<int> untied_atoms, untied_first, untied_walls;
+  std::vector<double> untied_R, untied_f;
+  std::vector<int64_t> untied_key;
+  std::vector<double> face_area_scratch;
+
+  // bookkeeping
+  bigint last_eval_step;
+  int image_keys;      // 1 if a neighbour may appear with several periodic images
+  int newton_list;     // 1 if the half list stores a local-ghost pair on one proc only
+  int warned_incomplete, warned_fixwall_cutoff;
+
+  // global counters (besides the tracker's own), local to this rank
+  double eps_sum, eps_max;
+  bigint eps_count;
+  bigint untied_evals, invalid_evals, steps_evaluated;
+  int now_cells, now_unbounded, now_incomplete;
+  std::vector<double> records_buffer;    // step, id, V0, V_exact, V_approx
+
+  // cached global vector
+  bigint vector_step;
+  double vector_cache[16];
+
+  void evaluate(bool silent);
+  void build_entries();
+  void remove_departed();
+  void reduce_vector();
+  void flush_records(bool final_flush);
+  void resolve_walls();
+  int state_size_of(tagint) const;
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

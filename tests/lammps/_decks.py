@@ -1,0 +1,68 @@
+"""LAMMPS input decks shared by the fix voronoi/track tests."""
+
+# A periodic box of random equal spheres (no forces): the comparison with voronoi/atom.
+PERIODIC_RANDOM = """
+units lj
+atom_style sphere
+boundary p p p
+newton ${newton}
+region box block 0 7 0 7 0 7
+create_box 1 box
+create_atoms 1 random 300 8812 NULL overlap 0.6 maxtry 2000
+set type 1 diameter 1.0
+pair_style zero 1.0
+pair_coeff * *
+neighbor 0.3 bin
+comm_modify cutoff 3.4
+fix vt all voronoi/track neighbors cutoff 2.8 mode exact
+compute va all voronoi/atom
+variable vsum equal f_vt[15]
+thermo_style custom step f_vt[1] f_vt[8] f_vt[12] f_vt[15]
+thermo_modify norm no
+dump d all custom 1 vt.dump id f_vt[1] c_va[1] f_vt[2] f_vt[3] f_vt[8]
+dump_modify d format float %.17g sort id
+run 0
+"""
+
+# A dense periodic granular packing (jittered fcc, overlapping spheres of d = 1) that
+# moves: contacts form and break, so every kind of exact update happens.
+GRANULAR_SETUP = """
+units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+newton ${newton}
+comm_modify vel yes
+lattice fcc 1.56
+region box block 0 4 0 4 0 4
+create_box 1 box
+create_atoms 1 box
+displace_atoms all random 0.04 0.04 0.04 4711 units box
+set type 1 diameter 1.0
+set type 1 density 1.0
+velocity all create 0.05 8123 dist gaussian mom yes rot yes
+pair_style granular
+pair_coeff * * hooke 200.0 0.5 tangential linear_history 1.0 1.0 0.5 damping coeff_restitution
+neighbor 0.3 bin
+neigh_modify delay 0 every 1 check yes
+timestep 0.002
+"""
+
+GRANULAR_DUMP = GRANULAR_SETUP + """
+fix nve all nve/sphere
+dump d all custom 40 traj.dump id x y z radius
+dump_modify d format float %.17g sort id
+run ${nsteps}
+"""
+
+# rerun of traj.dump with the fix (contact or cutoff neighbours)
+GRANULAR_RERUN = GRANULAR_SETUP + """
+comm_modify cutoff 2.5
+fix vt all voronoi/track epsilon 1e-3 ${nbr}
+thermo_style custom step f_vt[1] f_vt[2] f_vt[3] f_vt[4] f_vt[5] f_vt[7] f_vt[8] f_vt[10] f_vt[11] f_vt[15] f_vt[16]
+thermo_modify norm no format float %.17g
+thermo 40
+dump v all custom 40 vol.dump id f_vt[1] f_vt[2] f_vt[3] f_vt[7]
+dump_modify v format float %.17g sort id
+rerun traj.dump dump x y z
+"""

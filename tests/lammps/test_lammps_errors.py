@@ -1,0 +1,108 @@
+"""Every bad argument of fix voronoi/track ends with a clear error->all message."""
+from __future__ import annotations
+
+import pytest
+
+from _lmp import run_lmp
+
+BASE = """
+units lj
+atom_style ${style}
+boundary p p p
+region box block 0 5 0 5 0 5
+create_box 1 box
+create_atoms 1 random 100 5511 NULL overlap 0.7 maxtry 2000
+${setd}
+pair_style zero 1.0
+pair_coeff * *
+comm_modify cutoff ${comm}
+${extra}
+fix vt all voronoi/track ${args}
+run 0
+"""
+SPHERE = {"style": "sphere", "setd": "set type 1 diameter 1.0", "comm": "3.2", "extra": ""}
+
+CASES = {
+    "unknown keyword": ({"args": "epsilon 1e-3 bogus 7"},
+                        "Unknown fix voronoi/track keyword: bogus"),
+    "epsilon zero": ({"args": "epsilon 0"}, "Fix voronoi/track epsilon must be > 0, got 0"),
+    "epsilon negative": ({"args": "epsilon -1e-3"},
+                         "Fix voronoi/track epsilon must be > 0, got -1e-3"),
+    "epsilon missing value": ({"args": "epsilon"},
+                              "Fix voronoi/track keyword epsilon needs 1 value(s)"),
+    "missing region": ({"args": "wall region nowhere"},
+                       "Region nowhere for fix voronoi/track wall does not exist"),
+    "missing wall fix": ({"args": "wall fix nowhere"},
+                         "Fix nowhere for fix voronoi/track wall does not exist"),
+    "wall fix of another style": ({"args": "wall fix other", "extra": "fix other all nve"},
+                                  "must be a fix wall/gran or wall/gran/region"),
+    "bad mode": ({"args": "mode fast"}, "Fix voronoi/track mode must be approx or exact, got fast"),
+    "bad neighbors": ({"args": "neighbors all"},
+                      "Fix voronoi/track neighbors must be contact or cutoff D, got all"),
+    "cutoff not positive": ({"args": "neighbors cutoff -2"},
+                            "Fix voronoi/track neighbors cutoff must be > 0, got -2"),
+    "r0 not positive": ({"args": "r0 0"}, "Fix voronoi/track r0 must be > 0 or 'radius', got 0"),
+    "bad unbounded": ({"args": "unbounded huge"},
+                      "Fix voronoi/track unbounded must be zero, inf or nan, got huge"),
+    "ghost cutoff too small": ({"args": "neighbors cutoff 3.0"},
+                               "needs ghost atoms up to 3.6"),
+    "atom style without radius": ({"style": "atomic", "setd": "", "args": "epsilon 1e-3"},
+                                  "Fix voronoi/track requires atom attribute radius"),
+    "capacity exceeded": ({"args": "neighbors cutoff 4.0", "comm": "4.7"},
+                          "more than 128 rows, the capacity of the vorotrack core"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_argument_is_a_clear_error(lammps_plugin, tmp_path, case):
+    variables, message = CASES[case]
+    v = dict(SPHERE)
+    v.update(variables)
+    res = run_lmp(BASE, tmp_path, variables=v, check=False)
+    assert res.returncode != 0
+    err = res.error_message()
+    assert err is not None, res.output[-2000:]
+    assert message in err, err
+
+
+def test_capacity_error_on_two_ranks_is_collective(lammps_plugin, tmp_path):
+    # error->all after a collective check: every rank stops, no hang, one clear message
+    v = dict(SPHERE, args="neighbors cutoff 4.0", comm="4.7")
+    res = run_lmp(BASE, tmp_path, np_=2, variables=v, check=False, timeout=120)
+    assert res.returncode != 0
+    assert "more than 128 rows" in (res.error_message() or "")
+
+
+WALLS = """
+units lj
+atom_style sphere
+boundary p p f
+region box block 0 5 0 5 0 5
+create_box 1 box
+create_atoms 1 random 60 5511 NULL overlap 0.9 maxtry 2000
+set type 1 diameter 1.0
+pair_style granular
+pair_coeff * * hooke 100.0 0.5 tangential linear_nohistory 1.0 0.5
+${walls}
+fix vt all voronoi/track ${args}
+run 0
+"""
+WALL_CASES = {
+    "wall fix without contacts": (
+        "fix floor all wall/gran granular hooke 100.0 0.5 tangential linear_nohistory 1.0 0.5 "
+        "zplane 0.0 NULL", "wall floor",
+        "Fix floor for fix voronoi/track wall must be given the 'contacts' keyword"),
+    "wall fix defined after the fix": (
+        "", "wall floor",
+        "Fix floor for fix voronoi/track wall does not exist (define it before fix vt)"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(WALL_CASES))
+def test_bad_wall_fix_is_a_clear_error(lammps_plugin, tmp_path, case):
+    walls, args, message = WALL_CASES[case]
+    res = run_lmp(WALLS, tmp_path, variables={"walls": walls, "args": args.replace("wall ", "wall fix ")},
+                  check=False)
+    assert res.returncode != 0
+    err = res.error_message()
+    assert err is not None and message in err, err or res.output[-2000:]
