@@ -3,7 +3,8 @@
 #   bash scripts/install.sh          the package, with plots
 #   bash scripts/install.sh --test   ... and everything the tests need: Debian's voro++-dev
 #                                    (the C++ benchmarks and reference volumes), cmake/ninja,
-#                                    pytest and the reference packages
+#                                    pytest and the reference packages, and the LAMMPS plugin
+#                                    with the pinned lammps and mpich wheels (pip install ./lammps)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 want_test=0
@@ -20,6 +21,8 @@ if [ "$want_test" = 1 ]; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq voro++-dev >/dev/null
   fi
   python -m pip install --quiet ".[test]"
+  # The LAMMPS plugin (fix voronoi/track) and the pinned LAMMPS and MPICH wheels.
+  python -m pip install --quiet ./lammps
 else
   python -m pip install --quiet ".[plots]"
 fi
