@@ -8,3 +8,4 @@
 #include "batch.hpp"
 #include "tracker.hpp"
 #include "particles.hpp"
+#include "particle_cells.hpp"

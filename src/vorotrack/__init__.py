@@ -15,6 +15,17 @@ from ._cells import (
     cell_volumes,
 )
 from ._tracker import EVALUATIONS, UpdateErrors, VolumeTracker
+from ._particles import (
+    BOX_FACE_IDS,
+    Box,
+    CylinderWall,
+    FaceTable,
+    IncompleteCellsError,
+    ParticleCells,
+    PartitionCheck,
+    PlaneWall,
+    PositionDerivatives,
+)
 from ._validate import MAX_ROWS
 
 __version__ = "0.1.0"
@@ -33,4 +44,13 @@ __all__ = [
     "EVALUATIONS",
     "UpdateErrors",
     "VolumeTracker",
+    "BOX_FACE_IDS",
+    "Box",
+    "CylinderWall",
+    "FaceTable",
+    "IncompleteCellsError",
+    "ParticleCells",
+    "PartitionCheck",
+    "PlaneWall",
+    "PositionDerivatives",
 ]

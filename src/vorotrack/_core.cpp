@@ -101,6 +101,8 @@ static nb::tuple tracker_records(const VolumeTracker& t) {
                           to_numpy(std::move(Ve)), to_numpy(std::move(Va)));
 }
 
+void bind_particles(nb::module_& m);  // _particles_bind.cpp
+
 NB_MODULE(_core, m) {
     m.doc() = "vorotrack C++ core (internal; use the vorotrack package)";
     m.attr("MAX_ROWS") = max_rows;
@@ -135,4 +137,5 @@ NB_MODULE(_core, m) {
         .def("restore", [](VolumeTracker& t, InVec data) {
             return t.restore(data.data(), static_cast<int64_t>(data.shape(0)));
         });
+    bind_particles(m);
 }
