@@ -68,24 +68,6 @@ enum : int {
 constexpr int EV_UNTIED = 6;          // exact, no tracking: a radical row with lambda <= 0
 constexpr int EV_NOT_COMPUTED = -2;   // atom not in the fix group
 
-// ---- MARKED: smallest piece of row construction kept in the fix ----------------------
-// particles.hpp has rows for planes and cylinders given by their parameters, but LAMMPS
-// gives a wall contact as the closest surface point p of the particle centre x (Region
-// contacts, fix wall/gran `contacts`).  The row is the foot of the perpendicular,
-// r = p - x with tied f = |r|^2, i.e. the tangent plane at p (SPEC E44 for planes, E44a for
-// cylinders); this equals plane_wall_row / cylinder_wall_row for those shapes.  A core
-// helper `contact_point_row(p, x)` would replace these three lines.
-inline vorotrack::Row wall_row_from_contact(const double p_minus_x[3])
-{
-  vorotrack::Row row;
-  row.r[0] = p_minus_x[0];
-  row.r[1] = p_minus_x[1];
-  row.r[2] = p_minus_x[2];
-  row.f = row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2];
-  row.tied = true;
-  return row;
-}
-// ---- end of MARKED piece ----------------------------------------------------------------
 
 inline int64_t wall_key(int wall, int sub)
 {
@@ -656,8 +638,9 @@ void FixVoronoiTrack::evaluate(bool silent)
         for (int c = 0; c < nc; c++) {
           const auto &ct = reg->contact[c];
           if (!(ct.r > 0.0)) continue;
-          const double p_minus_x[3] = {-ct.delx, -ct.dely, -ct.delz};
-          put_row(wall_row_from_contact(p_minus_x), wall_key(w, ct.iwall));
+          // LAMMPS gives del = x - p for the closest surface point p.
+          const double p[3] = {xi[0] - ct.delx, xi[1] - ct.dely, xi[2] - ct.delz};
+          put_row(vorotrack::contact_point_row(p, xi), wall_key(w, ct.iwall));
           nwall++;
         }
       }
@@ -665,8 +648,8 @@ void FixVoronoiTrack::evaluate(bool silent)
     for (int w = 0; w < nwallfix; w++) {
       double **a = wallfixes[w]->array_atom;
       if (!a || a[i][0] == 0.0) continue;
-      const double p_minus_x[3] = {a[i][4] - xi[0], a[i][5] - xi[1], a[i][6] - xi[2]};
-      put_row(wall_row_from_contact(p_minus_x), wall_key(nregions + w, 0));
+      const double p[3] = {a[i][4], a[i][5], a[i][6]};  // the contact point of fix wall/gran
+      put_row(vorotrack::contact_point_row(p, xi), wall_key(nregions + w, 0));
       nwall++;
     }
 
@@ -713,6 +696,10 @@ void FixVoronoiTrack::evaluate(bool silent)
   outs.volumes = out_volume.data();
   outs.evaluations = out_eval.data();
   outs.vertex_radius = out_vradius.data();
+  if (faces) {
+    out_face_area.resize(static_cast<size_t>(offsets[m]));
+    outs.face_areas = out_face_area.data();    // written for the cells updated exactly
+  }
   tracker->step(RR, KK, offsets.data(), m, cell_ids.data(), cell_r0.data(), outs, 1,
                 static_cast<int64_t>(update->ntimestep));
 
@@ -761,8 +748,7 @@ void FixVoronoiTrack::evaluate(bool silent)
     out[8] = nwall;
   };
 
-  // face areas at exact updates: the tracker does not return them (README.md, "Core
-  // requests"), so the core is asked once more, for the exact-updated cells only
+  // untied (radical, lambda <= 0) cells are computed here, exactly, every step
   auto faces_of = [&](const double *R, const double *f, const int64_t *keys, int n, double &fp,
                       double &fw, double *vr) {
     face_area_scratch.resize(4 * static_cast<size_t>(std::max(n, 1)));
@@ -785,11 +771,12 @@ void FixVoronoiTrack::evaluate(bool silent)
     const bool exact_now = ev != static_cast<int>(Evaluation::approximate) &&
         ev != static_cast<int>(Evaluation::invalid);
     if (exact_now && faces) {
+      // face areas from the tracker's exact update, split into particle and wall faces
+      double fp = 0.0, fw = 0.0;
       if (std::isfinite(out_volume[c]))
-        faces_of(RR + 3 * offsets[c], nullptr, KK + offsets[c], n, face_particles[i],
-                 face_walls[i], nullptr);
-      else
-        face_particles[i] = face_walls[i] = 0.0;    // open (or invalid) cell: no faces
+        for (int k = 0; k < n; k++) (KK[offsets[c] + k] < 0 ? fw : fp) += out_face_area[offsets[c] + k];
+      face_particles[i] = fp;    // open (or invalid) cell: no faces
+      face_walls[i] = fw;
     }
     publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now);
   }

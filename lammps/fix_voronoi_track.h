@@ -91,7 +91,7 @@ class FixVoronoiTrack : public Fix {
   std::vector<int> touched;                   // atoms with remote entries
   std::vector<double> rows_R, rows_f;
   std::vector<int64_t> rows_key, offsets, cell_ids;
-  std::vector<double> cell_r0, out_volume, out_vradius;
+  std::vector<double> cell_r0, out_volume, out_vradius, out_face_area;
   std::vector<int32_t> out_eval;
   std::vector<int> cell_atom, cell_walls;
   std::vector<int> untied_atoms, untied_first, untied_walls;

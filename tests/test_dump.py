@@ -24,12 +24,12 @@ def _lmp():
 def run_lammps(tmp_path: Path, deck: str) -> None:
     lmp = _lmp()
     if lmp is None:
-        pytest.skip("LAMMPS is not installed (pip install lammps==2025.7.22.4.0)")
+        pytest.fail("LAMMPS is not installed (bash scripts/install.sh --test installs it)")
     (tmp_path / "in.deck").write_text(deck)
     proc = subprocess.run([lmp, "-in", "in.deck", "-log", "none", "-screen", "none"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=120)
     if proc.returncode != 0 and "ERROR" not in proc.stdout + proc.stderr and not any(tmp_path.glob("*.dump")):
-        pytest.skip(f"the lmp launcher does not run here: {proc.stderr[-300:]}")
+        pytest.fail(f"the lmp launcher does not run here: {proc.stderr[-300:]}")
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
 
 

@@ -27,10 +27,10 @@ VORO_SOURCE = HERE / "cpp" / "voro_volumes.cpp"
 def voro_bin(tmp_path_factory):
     """The voro++ reference program, compiled once (skips without voro++-dev)."""
     if not Path("/usr/include/voro++/voro++.hh").exists():
-        pytest.skip("voro++-dev is not installed (apt-get install voro++-dev)")
+        pytest.fail("voro++-dev is not installed (bash scripts/install.sh --test installs it)")
     cxx = shutil.which("g++") or shutil.which("c++")
     if cxx is None:
-        pytest.skip("no C++ compiler")
+        pytest.fail("no C++ compiler")
     exe = tmp_path_factory.mktemp("voro") / "voro_volumes"
     proc = subprocess.run([cxx, "-O2", "-std=c++17", str(VORO_SOURCE), "-lvoro++", "-o", str(exe)],
                           capture_output=True, text=True)
@@ -58,7 +58,7 @@ def voro_volumes(exe, pos, radii, lo, hi, periodic, *, radical, cylinders=(), pl
 
 def freud_volumes(pos, box: vt.Box):
     """freud's Voronoi volumes (periodic boxes only; freud's box is centred on the origin)."""
-    freud = pytest.importorskip("freud")
+    import freud
     lx, ly, lz = box.lengths
     xy, xz, yz = box.tilt
     fbox = freud.box.Box(lx, ly, lz, xy / ly, xz / lz, yz / lz)
@@ -615,7 +615,7 @@ def test_cpp_check_under_sanitizers(tmp_path):
     """tests/cpp/particle_cells_check.cpp: the C++ API alone, under ASan + UBSan."""
     cxx = shutil.which("g++")
     if cxx is None:
-        pytest.skip("no g++")
+        pytest.fail("no g++")
     exe = tmp_path / "pcc"
     include = HERE.parent / "include"
     flags = ["-std=c++17", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",

@@ -85,7 +85,13 @@ class Model:
             elif len(keys) != len(ref["pos"]) or set(int(k) for k in keys) != set(ref["pos"]):
                 why = "contact_change"
             elif ref["status"] != "bounded":
-                why = "unbounded"
+                # an open reference stays open while the rows move less than eps r0 (E34)
+                idx = [ref["pos"][int(k)] for k in keys]
+                moved = np.max(np.abs(R - ref["R0"][idx])) > self.eps * rr
+                why = "unbounded" if moved else "approximate"
+                V_approx = ref["V0"]
+                if not moved and not math.isfinite(V_approx):
+                    self.counts["unbounded"] += 1
             else:
                 idx = [ref["pos"][int(k)] for k in keys]
                 dR = R - ref["R0"][idx]
@@ -116,7 +122,9 @@ def check_step(tracker, model, cells, ids, r0=None, **kw):
     names = [vt.EVALUATIONS[int(e)] for e in tracker.last_evaluations]
     assert names == whys
     for c, why in enumerate(whys):
-        if why == "approximate":
+        if why == "approximate" and not math.isfinite(want[c]):  # an open cell stays open
+            assert same(got[c], want[c]), f"cell {ids[c]}: {got[c]!r} != {want[c]!r}"
+        elif why == "approximate":
             assert abs(got[c] - want[c]) <= APPROX_RTOL * abs(want[c]), \
                 f"cell {ids[c]}: approximate volume {got[c]!r}, numpy V0 + G0:dR = {want[c]!r}"
         else:
@@ -473,13 +481,16 @@ def test_unbounded_cells_are_inf_and_counted():
     t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
     v, why = one(t, k, R)
     assert why == "new_cell" and v == math.inf
-    v, why = one(t, k, R + 1e-6)  # same contacts, but no linearisation of an unbounded cell
+    v, why = one(t, k, R + 1e-6)  # same contacts, moved less than eps r0: still open
+    assert why == "approximate" and v == math.inf
+    assert t.counters["unbounded"] == 2 and t.counters["unbounded_reference"] == 0
+    v, why = one(t, k, R + 2e-3)  # moved past eps r0: an open reference is recomputed
     assert why == "unbounded" and v == math.inf
-    assert t.counters["unbounded"] == 2 and t.counters["unbounded_reference"] == 1
+    assert t.counters["unbounded"] == 3 and t.counters["unbounded_reference"] == 1
     # capping it (a contact more) makes it bounded: V = 1 for the unit cube
     v, why = one(t, np.arange(6), cube())
     assert why == "contact_change" and v == pytest.approx(1.0, rel=1e-14)
-    assert t.counters["unbounded"] == 2
+    assert t.counters["unbounded"] == 3
     v, why = one(t, np.arange(6), cube() + 1e-6)
     assert why == "approximate"
 

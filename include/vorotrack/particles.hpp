@@ -46,6 +46,15 @@ inline Row plane_wall_row(const double n[3], double w, const double x[3]) noexce
     return row;
 }
 
+// A wall given by the closest point p of its surface to the particle at x (what LAMMPS
+// regions and fix wall/gran report): the tangent plane at p, r = p - x, tied.  For a plane
+// this is plane_wall_row (SPEC E44), for a cylinder cylinder_wall_row (SPEC E44a).
+inline Row contact_point_row(const double p[3], const double x[3]) noexcept {
+    Row row{{p[0] - x[0], p[1] - x[1], p[2] - x[2]}, 0.0, true};
+    row.f = row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2];
+    return row;
+}
+
 // Cylindrical wall of radius Rc around the axis through p with unit direction a, particle
 // at x inside: the tangent plane at the closest point, r = (Rc - rho) n_hat, tied
 // (SPEC E44a).  Returns false (row untouched) when x is on the axis (rho = 0: no unique

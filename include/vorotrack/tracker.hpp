@@ -31,7 +31,7 @@ enum class Evaluation : int32_t {
     new_cell = 1,        // exact: first time seen
     contact_change = 2,  // exact: keys added, removed or replaced
     threshold = 3,       // exact: max |dR| > eps r0
-    unbounded = 4,       // exact: the reference cell was unbounded, so no linearisation
+    unbounded = 4,       // exact: the reference cell was unbounded and its rows passed eps r0
     every_step = 5,      // exact: mode exact
     invalid = -1,        // non-finite row or duplicate key: nothing stored, volume NaN
 };
@@ -55,6 +55,8 @@ struct StepOutputs {
     double* volumes = nullptr;
     int32_t* evaluations = nullptr;   // Evaluation codes
     double* vertex_radius = nullptr;  // max |v| over the cell's vertices at its last exact update
+    double* face_areas = nullptr;     // stacked like R (offsets[m]): A_k, written only for the
+                                      // cells updated exactly at this step (others untouched)
 };
 
 class VolumeTracker {
@@ -101,7 +103,9 @@ public:
                 for (int64_t c = begin; c < end; ++c) {
                     const Evaluation e = step_cell(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c],
                                                    static_cast<int>(offsets[c + 1] - offsets[c]),
-                                                   r0 ? r0[c] : r0_, out.volumes[c], part[b], part_records[b], label);
+                                                   r0 ? r0[c] : r0_, out.volumes[c],
+                                                   out.face_areas ? out.face_areas + offsets[c] : nullptr,
+                                                   part[b], part_records[b], label);
                     if (out.evaluations) out.evaluations[c] = static_cast<int32_t>(e);
                     if (out.vertex_radius)
                         out.vertex_radius[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
@@ -375,8 +379,8 @@ private:
     }
 
     Evaluation step_cell(int32_t slot, const double* R, const int64_t* keys, int n, double r0,
-                         double& volume, TrackerCounters& count, std::vector<UpdateRecord>& records,
-                         int64_t label) {
+                         double& volume, double* face_areas, TrackerCounters& count,
+                         std::vector<UpdateRecord>& records, int64_t label) {
         Slot& s = slots_[slot];
         Evaluation why;
         double V_approx = 0.0;
@@ -387,6 +391,30 @@ private:
         } else if (!same_contacts(s, keys, n)) {
             why = Evaluation::contact_change;
         } else if (s.status != static_cast<int32_t>(Status::bounded)) {
+            // An open reference cell has no linearisation.  It stays open while its rows
+            // move less than eps r0 (SPEC E34, the same test as for bounded cells: a cell
+            // that opens or closes within it would be far larger than its particle);
+            // past the threshold it is recomputed.
+            const double* ref = ref_.data() + 6 * s.row;
+            double max_delta = 0.0;
+            bool finite = true;
+            for (int i = 0; i < n; ++i)
+                for (int l = 0; l < 3; ++l) {
+                    const double d = R[3 * i + l] - ref[6 * i + l];
+                    finite &= std::isfinite(d);
+                    max_delta = std::max(max_delta, std::fabs(d));
+                }
+            if (!finite) {
+                s.has_reference = false;
+                volume = std::numeric_limits<double>::quiet_NaN();
+                return Evaluation::invalid;
+            }
+            if (!(max_delta > epsilon_ * r0)) {
+                volume = s.V0;
+                ++count.approximate;
+                if (std::isinf(s.V0)) ++count.unbounded;
+                return Evaluation::approximate;
+            }
             why = Evaluation::unbounded;
         } else {
             // The streaming kernel: SPEC (E33) and the test (E34) in one pass.  Six partial
@@ -434,6 +462,7 @@ private:
         double G[3 * max_rows];
         CellOutputs out;
         out.gradient = G;
+        out.face_areas = face_areas;
         const CellSummary cs = compute_cell(engine_, R, nullptr, n, out);
         if (cs.status == Status::non_finite || cs.status == Status::too_many_rows) {
             s.has_reference = false;

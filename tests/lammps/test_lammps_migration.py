@@ -48,10 +48,9 @@ def test_migration_makes_no_new_cells(lammps_plugin, tmp_path, newton, nbr):
     assert first["f_vt[2]"] == 256
     assert last["f_vt[2]"] == 256, "migration must not create new cells"
     assert last["f_vt[3]"] == 0 and last["f_vt[4]"] == 0
-    # the only other exact updates are those of cells that are open (unbounded) in contact
-    # mode, which the tracker recomputes at every step
-    nopen = last["f_vt[8]"]
-    assert last["f_vt[5]"] == nopen * 2000
-    assert last["f_vt[1]"] == 256 + nopen * 2000
-    assert last["f_vt[7]"] == (256 - nopen) * 2000
+    # a rigid drift moves no row: open (unbounded) cells stay open without recomputation,
+    # so the only exact updates are the 256 first ones
+    assert last["f_vt[5]"] == 0
+    assert last["f_vt[1]"] == 256
+    assert last["f_vt[7]"] == 256 * 2000
     assert last["f_vt[15]"] == 256
