@@ -23,6 +23,15 @@
 
 namespace vorotrack {
 
+// A cache hint (no effect on results); a no-op where the compiler has no builtin.
+inline void prefetch(const void* p) noexcept {
+#if defined(__GNUC__) || defined(__clang__)
+    __builtin_prefetch(p);
+#else
+    (void)p;
+#endif
+}
+
 enum class TrackMode : int { approx = 0, exact = 1 };
 
 // What a cell got at a step.
@@ -101,6 +110,14 @@ public:
             for (int64_t b = b0; b < b1; ++b) {
                 const int64_t begin = std::min(m, b * per), end = std::min(m, begin + per);
                 for (int64_t c = begin; c < end; ++c) {
+                    // The reference blocks are not where the current rows are: ask for the
+                    // next cell's ahead of time (a hint; no effect on results).
+                    if (c + 2 < end) {
+                        const Slot& ahead = slots_[slot_of_cell[c + 2]];
+                        const char* p = reinterpret_cast<const char*>(ref_.data() + 6 * ahead.row);
+                        for (int64_t b = 0; b < 48 * ahead.n; b += 64) prefetch(p + b);
+                        prefetch(keys_.data() + ahead.row);
+                    }
                     const Evaluation e = step_cell(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c],
                                                    static_cast<int>(offsets[c + 1] - offsets[c]),
                                                    r0 ? r0[c] : r0_, out.volumes[c],
