@@ -48,6 +48,18 @@
 
 namespace vorotrack {
 
+// The axis-aligned bounding box of n points (all zero for n = 0).
+inline void bounding_box(const double* x, int64_t n, double lo[3], double hi[3]) noexcept {
+    for (int l = 0; l < 3; ++l) lo[l] = hi[l] = 0.0;
+    for (int64_t i = 0; i < n; ++i)
+        for (int l = 0; l < 3; ++l) {
+            const double v = x[3 * i + l];
+            if (i == 0 || v < lo[l]) lo[l] = v;
+            if (i == 0 || v > hi[l]) hi[l] = v;
+        }
+}
+
+
 // ---------------------------------------------------------------------------------------
 // Domain: box and walls.
 
@@ -268,13 +280,8 @@ public:
             for (int a = 0; a < 3; ++a) periodic_[a] = dom.periodic[a];
         } else {
             // Open system: the bounding box of the points, orthorhombic, not periodic.
-            double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
-            for (int64_t i = 0; i < n; ++i)
-                for (int l = 0; l < 3; ++l) {
-                    const double v = x[3 * i + l];
-                    if (i == 0 || v < lo[l]) lo[l] = v;
-                    if (i == 0 || v > hi[l]) hi[l] = v;
-                }
+            double lo[3], hi[3];
+            bounding_box(x, n, lo, hi);
             double ext = 0.0;
             for (int l = 0; l < 3; ++l) ext = std::max(ext, hi[l] - lo[l]);
             if (!(ext > 0.0)) ext = 1.0;
@@ -582,13 +589,8 @@ public:
         for (int64_t i = 0; i < n; ++i) a_max_ = std::max(a_max_, radius[i]);
         all_open_ = !dom.any_periodic();
         // The system's extent: the diagonal of the points' bounding box.
-        double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
-        for (int64_t i = 0; i < n; ++i)
-            for (int l = 0; l < 3; ++l) {
-                const double v = x[3 * i + l];
-                if (i == 0 || v < lo[l]) lo[l] = v;
-                if (i == 0 || v > hi[l]) hi[l] = v;
-            }
+        double lo[3], hi[3];
+        bounding_box(x, n, lo, hi);
         extent_ = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
                             (hi[2] - lo[2]) * (hi[2] - lo[2])) + 2.0 * a_max_ + opt.cutoff;
     }
