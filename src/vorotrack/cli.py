@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 
+from .studies.compaction import register as register_compact
 from .voronoi_cli import register as register_voronoi
 
 
@@ -147,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="random-study", help="output folder (default ./random-study)")
     p.set_defaults(run=_random_study)
     register_voronoi(sub)
+    register_compact(sub)
     return parser
 
 

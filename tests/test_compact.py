@@ -1,0 +1,227 @@
+"""`vorotrack compact` (issue 6): the die-compaction study on LAMMPS, end to end.
+
+Needs the LAMMPS plugin (`pip install ./lammps`); without it the tests fail with that hint."""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vorotrack.studies.compaction import read_dump, read_records
+
+MODES = ["approx_1e-3", "approx_1e-2", "exact", "voronoi", "bare"]
+
+
+def _need_plugin():
+    try:
+        import vorotrack_lammps  # noqa: F401
+    except ImportError:
+        pytest.fail("the LAMMPS plugin is not installed: run `pip install ./lammps` in the repository")
+
+
+def _compact(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    proc = subprocess.run([sys.executable, "-m", "vorotrack", "compact", *args],
+                          capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory) -> tuple[Path, str]:
+    _need_plugin()
+    out = tmp_path_factory.mktemp("compact") / "quick"
+    proc = _compact("--quick", "--out", str(out))
+    return out, proc.stdout
+
+
+def _table(out: Path) -> dict[str, dict]:
+    with open(out / "table.csv") as fh:
+        return {r["mode"]: r for r in csv.DictReader(fh)}
+
+
+def test_quick_files_and_table(quick):
+    out, stdout = quick
+    for name in ("table.csv", "table.md", "fig5.png", "fig5_bins.csv", "report.md",
+                 "arrangement_initial.png", "arrangement_final.png", "punch_force.png",
+                 "solid_fraction.png", "solid_fraction_hist.png"):
+        assert (out / name).stat().st_size > 0, name
+    table = _table(out)
+    assert sorted(table) == sorted(MODES)
+    md = (out / "table.md").read_text()
+    for m in MODES:
+        assert (out / m / "result.json").exists()
+        assert f"| {m} |" in md or m == "voronoi"
+    assert "| voronoi (compute voronoi/atom every 100 steps, extrapolated) |" in md
+    for r in table.values():
+        assert int(r["steps"]) == 50000
+        assert float(r["us_per_step"]) > 0
+    assert float(table["bare"]["ratio_to_bare"]) == 1.0
+    assert int(table["voronoi"]["voronoi_every"]) == 100
+    assert float(table["voronoi"]["ratio_to_bare"]) > float(table["exact"]["ratio_to_bare"])
+    assert table["approx_1e-3"]["paper_updates"] == "148238"
+    assert table["approx_1e-2"]["paper_updates"] == "45271"
+    assert float(table["exact"]["paper_time_s"]) == 8192
+    assert int(table["exact"]["mode_exact"]) == 100 * 50000
+    assert "report.md" in stdout
+    report = (out / "report.md").read_text()
+    assert "148,238" in report and "8,192" in report and "short window" in report
+
+
+def test_quick_counts_match_records(quick):
+    out, _ = quick
+    table = _table(out)
+    total = 0
+    for m in ("approx_1e-3", "approx_1e-2"):
+        n = len(read_records(out / m / "vt.records"))
+        assert int(table[m]["threshold"]) == n
+        assert int(table[m]["records"]) == n
+        parts = sum(int(table[m][k]) for k in ("new_cell", "contact_change", "threshold",
+                                               "open_reference", "mode_exact", "untied"))
+        assert int(table[m]["exact_updates"]) == parts
+        total += n
+    assert total > 0
+    with open(out / "fig5_bins.csv") as fh:
+        bins = list(csv.DictReader(fh))
+    assert bins
+    n_binned = sum(int(b["count"]) for b in bins if b["mode"] == "approx_1e-3")
+    assert 0 < n_binned <= len(read_records(out / "approx_1e-3" / "vt.records"))
+
+
+def test_quick_tracked_volumes_near_exact(quick):
+    """Per-atom volumes at the last step: approx modes within 1 % of mode exact."""
+    out, _ = quick
+    step_e, cols, ex = read_dump(out / "exact" / "vt.dump")[-1]
+    assert step_e == 50000
+    iv, ist = cols.index("f_vt[1]"), cols.index("f_vt[2]")
+    for m in ("approx_1e-3", "approx_1e-2"):
+        step, cols_a, ap = read_dump(out / m / "vt.dump")[-1]
+        assert step == step_e and cols_a == cols
+        np.testing.assert_array_equal(ap[:, :5], ex[:, :5])   # same trajectory
+        bounded = (ex[:, ist] == 0) & (ap[:, ist] == 0)
+        assert bounded.sum() >= 10
+        rel = np.abs(ap[bounded, iv] / ex[bounded, iv] - 1)
+        assert rel.max() < 0.01, (m, rel.max())
+        # open cells are open in both modes
+        np.testing.assert_array_equal(ex[:, ist] == 1, ap[:, ist] == 1)
+
+
+def test_modes_run_separately(tmp_path):
+    _need_plugin()
+    out = tmp_path / "pieces"
+    _compact("--modes", "approx", "--epsilon", "1e-3", "--steps", "2000", "--np", "2",
+             "--out", str(out))
+    assert sorted(_table(out)) == ["approx_1e-3"]
+    _compact("--modes", "bare", "--steps", "2000", "--out", str(out))
+    table = _table(out)
+    assert sorted(table) == ["approx_1e-3", "bare"]
+    assert float(table["approx_1e-3"]["ratio_to_bare"]) > 0
+    assert int(table["approx_1e-3"]["np"]) == 2 and int(table["bare"]["np"]) == 1
+
+
+# ----------------------------------------------------------------------------- volume balance
+
+_SQUARE_DIE = """
+units        si
+atom_style   sphere
+atom_modify  map array
+boundary     f f f
+newton       on
+comm_modify  vel yes cutoff 6.5e-3
+region       box block -2.6e-3 2.6e-3 -2.6e-3 2.6e-3 -1e-4 8e-3 units box
+create_box   1 box
+{atoms}
+set          type 1 diameter 1.0e-3
+set          type 1 density 1450
+pair_style   granular
+pair_coeff   * * hooke 1.0e5 0.3723 tangential linear_history 1.0 1.0 0.5 damping coeff_restitution
+neighbor     0.1e-3 bin
+neigh_modify delay 0 every 1 check yes
+variable     wm string "granular hooke 1.0e5 0.3723 tangential linear_history 1.0 1.0 0.1 damping coeff_restitution"
+variable     h equal {half}
+region       wxlo plane -${{h}} 0 0  1 0 0 units box
+region       wxhi plane  ${{h}} 0 0 -1 0 0 units box
+region       wylo plane 0 -${{h}} 0  0 1 0 units box
+region       wyhi plane 0  ${{h}} 0  0 -1 0 units box
+region       floor plane 0 0 0 0 0 1 units box
+variable     z0 equal {ztop}
+variable     dzp equal -{speed}*time
+variable     zp equal v_z0+v_dzp
+region       punch plane 0 0 ${{z0}} 0 0 -1 move NULL NULL v_dzp units box
+fix          w1 all wall/gran/region ${{wm}} region wxlo
+fix          w2 all wall/gran/region ${{wm}} region wxhi
+fix          w3 all wall/gran/region ${{wm}} region wylo
+fix          w4 all wall/gran/region ${{wm}} region wyhi
+fix          w5 all wall/gran/region ${{wm}} region floor
+fix          w6 all wall/gran/region ${{wm}} region punch
+timestep     {dt}
+fix          grav all gravity 9.81 vector 0 0 -1
+fix          nve  all nve/sphere
+fix          vt all voronoi/track epsilon 1e-3 mode {mode} {neighbors} wall region wxlo wall region wxhi &
+             wall region wylo wall region wyhi wall region floor wall region punch
+compute      vsum all reduce sum f_vt[1]
+variable     venc equal (2*v_h)^2*v_zp
+thermo_style custom step c_vsum v_venc f_vt[8] f_vt[12] f_vt[13] f_vt[1]
+thermo_modify format float %.17g norm no
+thermo       {every}
+run          {steps}
+"""
+
+_RANDOM_ATOMS = """region       ins block -2.0e-3 2.0e-3 -2.0e-3 2.0e-3 0.6e-3 5.4e-3 units box
+create_atoms 1 random 60 1234 ins overlap 1.02e-3 maxtry 10000
+velocity     all create 1e-2 87 loop geom"""
+
+# 5 x 5 x 4 spheres of d = 1 mm on a jittered lattice of spacing 0.98 mm: every sphere
+# touches its face neighbours and the walls, so every contact cell is bounded
+_LATTICE_ATOMS = """lattice      custom 0.98e-3 a1 1 0 0 a2 0 1 0 a3 0 0 1 basis 0 0 0 origin 0 0 0.5
+region       fill block -2.45e-3 2.45e-3 -2.45e-3 2.45e-3 0 3.92e-3 units box
+create_atoms 1 region fill
+displace_atoms all random 5e-6 5e-6 5e-6 77 units box"""
+
+
+def _balance_run(tmp_path: Path, **kw) -> list[dict]:
+    from vorotrack.studies.compaction import _bin, thermo_rows
+
+    _need_plugin()
+    deck = _SQUARE_DIE.format(**kw)
+    (tmp_path / "in.balance").write_text(deck)
+    proc = subprocess.run([_bin("lmp"), "-in", "in.balance", "-log", "none", "-nocite"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                          stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+    assert "WARNING: Fix voronoi/track" not in proc.stdout, proc.stdout[-3000:]
+    rows = thermo_rows(proc.stdout)
+    assert len(rows) >= 10
+    return rows
+
+
+@pytest.mark.parametrize("mode", ["exact", "approx"])
+def test_volume_balance_cutoff_square_die(tmp_path, mode):
+    """neighbors cutoff in a die of four planes and two punches (the upper one moving): the
+    cells tile the die, their volumes sum to the enclosed volume within 1e-10 at every
+    output step."""
+    rows = _balance_run(tmp_path, atoms=_RANDOM_ATOMS, half=2.5e-3, ztop=6.0e-3, speed=0.05,
+                        dt=1.38e-7, mode=mode, neighbors="neighbors cutoff 6.0e-3",
+                        every=100, steps=3000)
+    for r in rows:
+        assert r["f_vt[8]"] == 0 and r["f_vt[12]"] == 0 and r["f_vt[13]"] == 0, r
+        assert abs(r["c_vsum"] / r["v_venc"] - 1) < 1e-10, r
+    assert rows[-1]["v_venc"] < rows[0]["v_venc"]          # the punch moved
+    if mode == "approx":
+        assert rows[-1]["f_vt[1]"] < 60 * 3000 / 2              # mostly approximate
+
+
+def test_volume_balance_contact_square_die(tmp_path):
+    """The paper's contact cells contain the true cells: with every cell bounded, their
+    volumes sum to at least the enclosed volume."""
+    rows = _balance_run(tmp_path, atoms=_LATTICE_ATOMS, half=2.45e-3, ztop=3.92e-3, speed=0.0,
+                        dt=1.38e-8, mode="approx", neighbors="neighbors contact",
+                        every=10, steps=100)
+    for r in rows:
+        assert r["f_vt[8]"] == 0, r                              # no open cell
+        assert r["c_vsum"] >= r["v_venc"] * (1 - 1e-12), r
+    assert rows[0]["c_vsum"] > rows[0]["v_venc"] * (1 + 1e-7)  # strictly larger: jittered
