@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Install vorotrack and what it needs on a fresh machine (Debian + Python):
-#   bash scripts/install.sh          the package, with plots
+#   bash scripts/install.sh          the package, with plots, and the LAMMPS plugin with the
+#                                    pinned lammps and mpich wheels (pip install ./lammps)
 #   bash scripts/install.sh --test   ... and everything the tests need: Debian's voro++-dev
 #                                    (the C++ benchmarks and reference volumes), cmake/ninja,
 #                                    pytest and the reference packages, and the LAMMPS plugin
@@ -25,4 +26,5 @@ if [ "$want_test" = 1 ]; then
   python -m pip install --quiet ./lammps
 else
   python -m pip install --quiet ".[plots]"
+  python -m pip install --quiet ./lammps
 fi
