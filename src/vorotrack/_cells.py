@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._validate import MAX_ROWS, as_csr_offsets, as_offsets_f, as_rows
+from ._validate import as_csr_offsets, as_offsets_f, as_rows
 
 #: Status names, indexed by the core's status code.
 STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite")
@@ -116,9 +116,8 @@ def _run(R, offsets, f, engine, threads, with_faces):
     """Validate, allocate, call the core once; returns the raw arrays."""
     offs = None if offsets is None else np.asarray(offsets)
     R = as_rows(R, offsets=None if offs is None else _safe_offsets(offs))
+    # A single cell is the batch [0, n]: the capacity check there names cell 0 and its row.
     offs = as_csr_offsets(np.array([0, len(R)]) if offsets is None else offsets, len(R))
-    if offsets is None and len(R) > MAX_ROWS:
-        raise ValueError(f"cell 0, row {MAX_ROWS}: the cell has {len(R)} rows; at most {MAX_ROWS} rows per cell are supported")
     f = as_offsets_f(f, len(R), offs)
     m, N = len(offs) - 1, len(R)
     volumes = np.empty(m)
