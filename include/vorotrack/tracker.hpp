@@ -4,7 +4,10 @@
 // R0, G0 = dV/dR at R0 (tied f) and V0.  At each step a cell gets
 //   an exact update when it is new, when its set of contact keys changed (rows are
 //   matched by key, so a reordering is not a change), or when max |R - R0| > eps * r0
-//   (SPEC E34); otherwise V0 + G0 : (R - R0) (SPEC E33).
+//   (SPEC E34, the paper's rule); otherwise V0 + G0 : (R - R0) (SPEC E33).
+// The tolerance rule (UpdateRule::tolerance) replaces E34 by a per-cell threshold on
+// ||R - R0||_F that adapts to the cell's curvature so that |eps_V| stays near a volume
+// tolerance the user gives (docs/update-rules.md).
 // Reference states live in one arena, row-interleaved [R0_k, G0_k], in the order cells
 // first appeared, so the approximate step streams through memory.
 #pragma once
@@ -34,12 +37,35 @@ inline void prefetch(const void* p) noexcept {
 
 enum class TrackMode : int { approx = 0, exact = 1 };
 
+// When an unchanged cell is updated exactly.
+//   paper:     max_kl |R - R0|_kl > eps r0 (SPEC E34).
+//   tolerance: ||R - R0||_F > Delta, a per-cell threshold: Delta = r0 sqrt(tol) after a new
+//              cell, a contact change or an open reference; at each threshold update, with
+//              d = ||R1 - R0||_F, the second-order error of the last interval is estimated
+//              from the gradient change, e = d ||G1 - G0||_F / (2 V1) (since
+//              1/2 |dr^T H dr| <= 1/2 |dr| |H dr| and H dr ~ dG, SPEC E36/E37), and
+//              Delta = d clamp(sqrt(tol / e), min_factor, max_factor), at most
+//              max_threshold r0.  The error grows like d^2, so sqrt(tol / e) is the factor
+//              that would have put this interval's error at tol.
+enum class UpdateRule : int { paper = 0, tolerance = 1 };
+
+struct ToleranceRuleLimits {
+    // One interval's estimate is noisy (faces appear, the motion turns): the threshold may
+    // shrink at most 5x and grow at most 2x per update.
+    static constexpr double min_factor = 0.2;
+    static constexpr double max_factor = 2.0;
+    // A nearly flat cell would otherwise double its threshold without end: Delta <= 0.1 r0,
+    // beyond which faces appear or vanish that no gradient foresees (and the LAMMPS fix's
+    // completeness margin, 2 Delta, stays bounded).
+    static constexpr double max_threshold = 0.1;
+};
+
 // What a cell got at a step.
 enum class Evaluation : int32_t {
     approximate = 0,     // V0 + G0 : dR
     new_cell = 1,        // exact: first time seen
     contact_change = 2,  // exact: keys added, removed or replaced
-    threshold = 3,       // exact: max |dR| > eps r0
+    threshold = 3,       // exact: the cell passed its threshold (max |dR| > eps r0, or ||dR||_F > Delta)
     unbounded = 4,       // exact: the reference cell was unbounded and its rows passed eps r0
     every_step = 5,      // exact: mode exact
     invalid = -1,        // non-finite row or duplicate key: nothing stored, volume NaN
@@ -66,14 +92,23 @@ struct StepOutputs {
     double* vertex_radius = nullptr;  // max |v| over the cell's vertices at its last exact update
     double* face_areas = nullptr;     // stacked like R (offsets[m]): A_k, written only for the
                                       // cells updated exactly at this step (others untouched)
+    double* update_threshold = nullptr;  // the cell's threshold after this step (length): the
+                                         // bound on max |dR| (paper: eps r0) or on ||dR||_F
+                                         // (tolerance: Delta); NaN for an invalid cell
 };
 
 class VolumeTracker {
 public:
+    // epsilon is used by the paper rule, tol by the tolerance rule (0 < tol < 1; the target
+    // |eps_V| of SPEC E35).
     explicit VolumeTracker(double epsilon = 1e-3, double r0 = 1.0, TrackMode mode = TrackMode::approx,
-                           Engine engine = Engine::automatic)
-        : epsilon_(epsilon), r0_(r0), mode_(mode), engine_(engine) {}
+                           Engine engine = Engine::automatic, UpdateRule rule = UpdateRule::paper,
+                           double tol = 1e-5)
+        : epsilon_(epsilon), r0_(r0), mode_(mode), engine_(engine), rule_(rule), tol_(tol),
+          sqrt_tol_(std::sqrt(tol)) {}
 
+    UpdateRule rule() const { return rule_; }
+    double tol() const { return tol_; }
     double epsilon() const { return epsilon_; }
     double r0() const { return r0_; }
     TrackMode mode() const { return mode_; }
@@ -118,12 +153,20 @@ public:
                         for (int64_t b = 0; b < 48 * ahead.n; b += 64) prefetch(p + b);
                         prefetch(keys_.data() + ahead.row);
                     }
-                    const Evaluation e = step_cell(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c],
-                                                   static_cast<int>(offsets[c + 1] - offsets[c]),
-                                                   r0 ? r0[c] : r0_, out.volumes[c],
-                                                   out.face_areas ? out.face_areas + offsets[c] : nullptr,
-                                                   part[b], part_records[b], label);
+                    const double r0c = r0 ? r0[c] : r0_;
+                    const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
+                    double* areas = out.face_areas ? out.face_areas + offsets[c] : nullptr;
+                    const Evaluation e =
+                        rule_ == UpdateRule::tolerance
+                            ? step_cell<UpdateRule::tolerance>(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c], n,
+                                                               r0c, out.volumes[c], areas, part[b], part_records[b], label)
+                            : step_cell<UpdateRule::paper>(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c], n,
+                                                           r0c, out.volumes[c], areas, part[b], part_records[b], label);
                     if (out.evaluations) out.evaluations[c] = static_cast<int32_t>(e);
+                    if (out.update_threshold)
+                        out.update_threshold[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
+                                                  : rule_ == UpdateRule::paper ? epsilon_ * r0c
+                                                                               : slots_[slot_of_cell[c]].threshold;
                     if (out.vertex_radius)
                         out.vertex_radius[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
                                                                         : slots_[slot_of_cell[c]].vertex_radius;
@@ -153,9 +196,10 @@ public:
         return removed;
     }
 
-    // One cell's state as doubles: [n, V0, status, vertex radius, keys (bit copies) x n,
-    // (R0, G0) x n] = 4 + 7 n values, or an empty vector for an unknown id.
-    static constexpr int state_size(int n) { return 4 + 7 * n; }
+    // One cell's state as doubles: [n, V0, status, vertex radius, threshold, keys (bit copies)
+    // x n, (R0, G0) x n] = 5 + 7 n values, or an empty vector for an unknown id.  The
+    // threshold is the tolerance rule's Delta (the paper rule does not use it).
+    static constexpr int state_size(int n) { return 5 + 7 * n; }
     std::vector<double> export_cell(int64_t id) const {
         std::vector<double> out;
         const int32_t slot = find_slot(id);
@@ -166,28 +210,43 @@ public:
         out[1] = s.V0;
         out[2] = s.status;
         out[3] = s.vertex_radius;
-        std::memcpy(out.data() + 4, keys_.data() + s.row, sizeof(int64_t) * s.n);
-        std::memcpy(out.data() + 4 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
+        out[4] = s.threshold;
+        std::memcpy(out.data() + 5, keys_.data() + s.row, sizeof(int64_t) * s.n);
+        std::memcpy(out.data() + 5 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
         return out;
     }
     // Install a state made by export_cell (replacing any state of that id).  Returns false
     // (and changes nothing) when the buffer is malformed.
     bool import_cell(int64_t id, const double* state, int64_t size) {
-        if (size < 4) return false;
+        if (size < 5) return false;
         const double nd = state[0];
         if (!(nd >= 0 && nd <= max_rows && nd == std::floor(nd))) return false;
         const int n = static_cast<int>(nd);
         if (size != state_size(n)) return false;
+        const double threshold = state[4];  // > 0, or -1: not set yet
+        if (!(threshold > 0 || threshold == -1.0)) return false;
         const int32_t slot = ensure_slot(id, n);
         Slot& s = slots_[slot];
         s.n = n;
         s.V0 = state[1];
         s.status = static_cast<int32_t>(state[2]);
         s.vertex_radius = state[3];
+        s.threshold = threshold;
         s.has_reference = true;
-        std::memcpy(keys_.data() + s.row, state + 4, sizeof(int64_t) * n);
-        std::memcpy(ref_.data() + 6 * s.row, state + 4 + n, sizeof(double) * 6 * n);
+        std::memcpy(keys_.data() + s.row, state + 5, sizeof(int64_t) * n);
+        std::memcpy(ref_.data() + 6 * s.row, state + 5 + n, sizeof(double) * 6 * n);
         return true;
+    }
+    // A cell state of the earlier layout (4 + 7 n values: no threshold; save format 2, fix
+    // voronoi/track restart format 1) in the current one, with the threshold not set (the
+    // tolerance rule then starts the cell from r0 sqrt(tol)); empty if malformed.
+    static std::vector<double> state_from_format2(const double* state, int64_t size) {
+        std::vector<double> out;
+        if (size < 4 || !(state[0] >= 0 && state[0] <= max_rows) || size != state_size(static_cast<int>(state[0])) - 1)
+            return out;
+        out.assign(state, state + size);
+        out.insert(out.begin() + 4, -1.0);
+        return out;
     }
     // Ids of every tracked cell, in slot order.
     std::vector<int64_t> cell_ids() const {
@@ -200,10 +259,11 @@ public:
     void set_counters(const TrackerCounters& c) { counters_ = c; }
 
     // The whole tracker (parameters, counters, every cell's state) as doubles; update
-    // records are a log, not state, and are not included.
+    // records are a log, not state, and are not included.  Layout (format 3):
+    // [magic, 3, epsilon, r0, mode, engine, rule, tol, 8 counters, cells, (id bits, state) x cells].
     std::vector<double> save() const {
-        std::vector<double> out = {save_magic, 2.0, epsilon_, r0_, static_cast<double>(mode_),
-                                   static_cast<double>(engine_)};
+        std::vector<double> out = {save_magic, 3.0, epsilon_, r0_, static_cast<double>(mode_),
+                                   static_cast<double>(engine_), static_cast<double>(rule_), tol_};
         const TrackerCounters& c = counters_;
         for (int64_t v : {c.new_cell, c.contact_change, c.threshold, c.unbounded_reference, c.every_step,
                           c.approximate, c.unbounded, c.steps})
@@ -219,18 +279,25 @@ public:
         }
         return out;
     }
-    // Replace everything by a saved tracker.  Returns false (tracker unchanged) when the
-    // buffer is not a valid save.
+    // Replace everything by a saved tracker (format 3, or format 2 of the paper-rule-only
+    // tracker).  Returns false (tracker unchanged) when the buffer is not a valid save.
     bool restore(const double* data, int64_t size) {
-        constexpr int64_t header = 6 + 8 + 1;
-        if (size < header || data[0] != save_magic || data[1] != 2.0) return false;
+        if (size < 2 || data[0] != save_magic || (data[1] != 2.0 && data[1] != 3.0)) return false;
+        const int params = data[1] == 3.0 ? 8 : 6;
+        const int64_t header = params + 8 + 1;
+        if (size < header) return false;
+        const double rule = params == 8 ? data[6] : 0.0, tol = params == 8 ? data[7] : 1e-5;
+        if (rule != 0.0 && rule != 1.0) return false;
+        if (rule == 1.0 && !(tol > 0.0 && tol < 1.0)) return false;
         VolumeTracker t(data[2], data[3], static_cast<TrackMode>(static_cast<int>(data[4])),
-                        static_cast<Engine>(static_cast<int>(data[5])));
+                        static_cast<Engine>(static_cast<int>(data[5])), static_cast<UpdateRule>(static_cast<int>(rule)),
+                        tol);
         TrackerCounters& c = t.counters_;
         int64_t* fields[] = {&c.new_cell, &c.contact_change, &c.threshold, &c.unbounded_reference,
                              &c.every_step, &c.approximate, &c.unbounded, &c.steps};
-        for (int i = 0; i < 8; ++i) *fields[i] = static_cast<int64_t>(data[6 + i]);
-        const int64_t cells = static_cast<int64_t>(data[14]);
+        for (int i = 0; i < 8; ++i) *fields[i] = static_cast<int64_t>(data[params + i]);
+        const int64_t cells = static_cast<int64_t>(data[params + 8]);
+        const bool format2 = params == 6;  // its cell states have no threshold
         int64_t pos = header;
         for (int64_t i = 0; i < cells; ++i) {
             if (pos + 4 > size) return false;
@@ -238,8 +305,14 @@ public:
             std::memcpy(&id, data + pos, sizeof id);
             const double nd = data[pos + 1];
             if (!(nd >= 0 && nd <= max_rows)) return false;
-            const int64_t len = state_size(static_cast<int>(nd));
-            if (pos + 1 + len > size || !t.import_cell(id, data + pos + 1, len)) return false;
+            const int64_t len = state_size(static_cast<int>(nd)) - (format2 ? 1 : 0);
+            if (pos + 1 + len > size) return false;
+            if (format2) {
+                const std::vector<double> state = state_from_format2(data + pos + 1, len);
+                if (state.empty() || !t.import_cell(id, state.data(), static_cast<int64_t>(state.size()))) return false;
+            } else if (!t.import_cell(id, data + pos + 1, len)) {
+                return false;
+            }
             pos += 1 + len;
         }
         if (pos != size) return false;
@@ -259,6 +332,7 @@ private:
         int32_t status = 0;
         bool has_reference = false;
         double vertex_radius = 0.0;
+        double threshold = -1.0;  // tolerance rule: Delta (length); <= 0: not set yet
     };
 
     static int hardware_threads() { return static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
@@ -395,12 +469,42 @@ private:
         return std::adjacent_find(sorted, sorted + n) != sorted + n;
     }
 
+    // The cell's displacement from its reference, in the rule's measure: max_kl |dR_kl|
+    // (paper, SPEC E34) or ||dR||_F^2 (tolerance).  Non-finite rows make it non-finite.
+    template <UpdateRule rule>
+    static double displacement(const double* R, const double* ref, int n) {
+        double mx = 0.0, my = 0.0, mz = 0.0;
+        for (int i = 0; i < n; ++i) {
+            const double dx = R[3 * i] - ref[6 * i], dy = R[3 * i + 1] - ref[6 * i + 1], dz = R[3 * i + 2] - ref[6 * i + 2];
+            if constexpr (rule == UpdateRule::paper) {
+                mx = std::max(mx, std::fabs(dx)); my = std::max(my, std::fabs(dy)); mz = std::max(mz, std::fabs(dz));
+            } else {
+                mx += dx * dx; my += dy * dy; mz += dz * dz;
+            }
+            if (!std::isfinite(dx + dy + dz)) return std::numeric_limits<double>::quiet_NaN();
+        }
+        return rule == UpdateRule::paper ? std::max(mx, std::max(my, mz)) : (mx + my) + mz;
+    }
+
+    // The rule's bound on displacement<rule> for this cell.
+    template <UpdateRule rule>
+    double bound(Slot& s, double r0) const {
+        if constexpr (rule == UpdateRule::paper) {
+            return epsilon_ * r0;
+        } else {
+            if (!(s.threshold > 0)) s.threshold = r0 * sqrt_tol_;  // imported without one
+            return s.threshold * s.threshold;
+        }
+    }
+
+    template <UpdateRule rule>
     Evaluation step_cell(int32_t slot, const double* R, const int64_t* keys, int n, double r0,
                          double& volume, double* face_areas, TrackerCounters& count,
                          std::vector<UpdateRecord>& records, int64_t label) {
         Slot& s = slots_[slot];
         Evaluation why;
         double V_approx = 0.0;
+        double moved = 0.0;  // displacement<rule> at a threshold update
         if (!s.has_reference) {
             why = Evaluation::new_cell;
         } else if (mode_ == TrackMode::exact) {
@@ -409,24 +513,16 @@ private:
             why = Evaluation::contact_change;
         } else if (s.status != static_cast<int32_t>(Status::bounded)) {
             // An open reference cell has no linearisation.  It stays open while its rows
-            // move less than eps r0 (SPEC E34, the same test as for bounded cells: a cell
-            // that opens or closes within it would be far larger than its particle);
-            // past the threshold it is recomputed.
-            const double* ref = ref_.data() + 6 * s.row;
-            double max_delta = 0.0;
-            bool finite = true;
-            for (int i = 0; i < n; ++i)
-                for (int l = 0; l < 3; ++l) {
-                    const double d = R[3 * i + l] - ref[6 * i + l];
-                    finite &= std::isfinite(d);
-                    max_delta = std::max(max_delta, std::fabs(d));
-                }
-            if (!finite) {
+            // stay within the rule's threshold (SPEC E34 for the paper rule: a cell that
+            // opens or closes within it would be far larger than its particle); past the
+            // threshold it is recomputed.
+            const double d = displacement<rule>(R, ref_.data() + 6 * s.row, n);
+            if (!std::isfinite(d)) {
                 s.has_reference = false;
                 volume = std::numeric_limits<double>::quiet_NaN();
                 return Evaluation::invalid;
             }
-            if (!(max_delta > epsilon_ * r0)) {
+            if (!(d > bound<rule>(s, r0))) {
                 volume = s.V0;
                 ++count.approximate;
                 if (std::isinf(s.V0)) ++count.unbounded;
@@ -434,12 +530,12 @@ private:
             }
             why = Evaluation::unbounded;
         } else {
-            // The streaming kernel: SPEC (E33) and the test (E34) in one pass.  Six partial
+            // The streaming kernel: SPEC (E33) and the rule's test in one pass.  Six partial
             // sums break the add-latency chain; a non-finite row makes the dot product
             // non-finite (G0 is finite for a bounded reference), so one test catches it.
             const double* ref = ref_.data() + 6 * s.row;
             double ax = 0.0, ay = 0.0, az = 0.0, bx = 0.0, by = 0.0, bz = 0.0;  // partial sums
-            double mx = 0.0, my = 0.0, mz = 0.0;                                   // max |dR|
+            double mx = 0.0, my = 0.0, mz = 0.0;  // max |dR| (paper) or sum dR^2 (tolerance)
             for (int i = 0; i < n; ++i) {
                 const double* r = R + 3 * i;
                 const double* q = ref + 6 * i;  // R0_i, G0_i
@@ -449,19 +545,25 @@ private:
                 } else {
                     ax += q[3] * dx; ay += q[4] * dy; az += q[5] * dz;
                 }
-                mx = std::max(mx, std::fabs(dx));
-                my = std::max(my, std::fabs(dy));
-                mz = std::max(mz, std::fabs(dz));
+                if constexpr (rule == UpdateRule::paper) {
+                    mx = std::max(mx, std::fabs(dx));
+                    my = std::max(my, std::fabs(dy));
+                    mz = std::max(mz, std::fabs(dz));
+                } else {
+                    mx += dx * dx;
+                    my += dy * dy;
+                    mz += dz * dz;
+                }
             }
             const double dot = ((ax + bx) + (ay + by)) + (az + bz);
-            const double max_delta = std::max(mx, std::max(my, mz));
+            moved = rule == UpdateRule::paper ? std::max(mx, std::max(my, mz)) : (mx + my) + mz;
             if (!std::isfinite(dot)) {
                 s.has_reference = false;
                 volume = std::numeric_limits<double>::quiet_NaN();
                 return Evaluation::invalid;
             }
             V_approx = s.V0 + dot;
-            if (!(max_delta > epsilon_ * r0)) {
+            if (!(moved > bound<rule>(s, r0))) {
                 volume = V_approx;
                 ++count.approximate;
                 return Evaluation::approximate;
@@ -496,6 +598,8 @@ private:
             case Evaluation::unbounded: ++count.unbounded_reference; break;
             default: ++count.every_step; break;
         }
+        if constexpr (rule == UpdateRule::tolerance)
+            s.threshold = next_threshold(why, std::sqrt(moved), ref_.data() + 6 * s.row, G, n, cs, r0);
         s.n = n;
         s.V0 = cs.volume;
         s.status = static_cast<int32_t>(cs.status);
@@ -511,9 +615,30 @@ private:
         return why;
     }
 
+    // The tolerance rule's Delta after an exact update (see UpdateRule).  `ref` still holds
+    // (R0, G0) of the interval that ended; d = ||R1 - R0||_F; G1 the new gradient.
+    double next_threshold(Evaluation why, double d, const double* ref, const double* G1, int n,
+                          const CellSummary& cs, double r0) const {
+        const double start = r0 * sqrt_tol_;
+        if (why != Evaluation::threshold || cs.status != Status::bounded || !(cs.volume > 0.0)) return start;
+        double dG2 = 0.0;
+        for (int i = 0; i < n; ++i)
+            for (int l = 0; l < 3; ++l) {
+                const double g = G1[3 * i + l] - ref[6 * i + 3 + l];
+                dG2 += g * g;
+            }
+        const double e = d * std::sqrt(dG2) / (2.0 * cs.volume);  // estimated |eps_V| at the update
+        const double factor = e > 0.0 ? std::min(ToleranceRuleLimits::max_factor,
+                                                 std::max(ToleranceRuleLimits::min_factor, std::sqrt(tol_ / e)))
+                                      : ToleranceRuleLimits::max_factor;
+        return std::min(d * factor, ToleranceRuleLimits::max_threshold * r0);
+    }
+
     double epsilon_, r0_;
     TrackMode mode_;
     Engine engine_;
+    UpdateRule rule_;
+    double tol_, sqrt_tol_;
     TrackerCounters counters_;
     std::vector<UpdateRecord> records_;
     std::vector<Slot> slots_;

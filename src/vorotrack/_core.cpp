@@ -59,7 +59,8 @@ static nb::ndarray<nb::numpy, T, nb::shape<-1>> to_numpy(std::vector<T>&& v) {
 
 static void tracker_step(VolumeTracker& t, InRows R, InKeys keys, InOffsets offsets,
                          std::optional<InKeys> cell_ids, std::optional<InVec> r0, OutVec volumes,
-                         OutInt evaluations, OutVec vertex_radius, int threads, int64_t step_number) {
+                         OutInt evaluations, OutVec vertex_radius, OutVec update_threshold, int threads,
+                         int64_t step_number) {
     const int64_t m = static_cast<int64_t>(offsets.shape(0)) - 1;
     const int64_t* ids = cell_ids ? cell_ids->data() : nullptr;
     const double* r0p = r0 ? r0->data() : nullptr;
@@ -68,6 +69,7 @@ static void tracker_step(VolumeTracker& t, InRows R, InKeys keys, InOffsets offs
     out.volumes = volumes.data();
     out.evaluations = evaluations.data();
     out.vertex_radius = vertex_radius.data();
+    out.update_threshold = update_threshold.data();
     t.step(R.data(), keys.data(), offsets.data(), m, ids, r0p, out, threads, step_number);
 }
 
@@ -115,13 +117,15 @@ NB_MODULE(_core, m) {
 
     nb::class_<VolumeTracker>(m, "Tracker")
         .def("__init__",
-             [](VolumeTracker* t, double epsilon, double r0, int mode, int engine) {
-                 new (t) VolumeTracker(epsilon, r0, static_cast<TrackMode>(mode), static_cast<Engine>(engine));
+             [](VolumeTracker* t, double epsilon, double r0, int mode, int engine, int rule, double tol) {
+                 new (t) VolumeTracker(epsilon, r0, static_cast<TrackMode>(mode), static_cast<Engine>(engine),
+                                       static_cast<UpdateRule>(rule), tol);
              },
-             nb::arg("epsilon"), nb::arg("r0"), nb::arg("mode"), nb::arg("engine"))
+             nb::arg("epsilon"), nb::arg("r0"), nb::arg("mode"), nb::arg("engine"), nb::arg("rule"), nb::arg("tol"))
         .def("step", &tracker_step, nb::arg("R"), nb::arg("keys"), nb::arg("offsets"),
              nb::arg("cell_ids").none(), nb::arg("r0").none(), nb::arg("volumes"),
-             nb::arg("evaluations"), nb::arg("vertex_radius"), nb::arg("threads"), nb::arg("step_number"))
+             nb::arg("evaluations"), nb::arg("vertex_radius"), nb::arg("update_threshold"), nb::arg("threads"),
+             nb::arg("step_number"))
         .def("counters", &tracker_counters)
         .def("records", &tracker_records)
         .def("clear_records", &VolumeTracker::clear_records)

@@ -13,6 +13,8 @@ from ._validate import MAX_ROWS, as_csr_offsets
 EVALUATIONS = {0: "approximate", 1: "new_cell", 2: "contact_change", 3: "threshold",
                4: "unbounded", 5: "every_step", -1: "invalid"}
 MODES = {"approx": 0, "exact": 1}
+#: Update rules (when an unchanged cell is updated exactly); see :class:`VolumeTracker`.
+RULES = {"paper": 0, "tolerance": 1}
 
 
 @dataclass(frozen=True)
@@ -55,33 +57,72 @@ class VolumeTracker:
     """Tracked cell volumes: exact at updates, V0 + G0 : (R - R0) in between.
 
     A cell is updated exactly (SPEC §5) when it is new, when its set of contact keys
-    changed (rows are matched by key: a reordering is not a change), or when
-    max_kl |R - R0|_kl > epsilon * r0 (SPEC E34); otherwise the step returns
-    V0 + G0 : (R - R0) (SPEC E33).  f is tied (f_k = |r_k|^2).
+    changed (rows are matched by key: a reordering is not a change), or when its rows
+    moved past the rule's threshold; otherwise the step returns V0 + G0 : (R - R0)
+    (SPEC E33).  f is tied (f_k = |r_k|^2).
+
+    Two rules set the threshold:
+
+    * ``rule="paper"`` (default): max_kl |R - R0|_kl > epsilon * r0 (SPEC E34).
+    * ``rule="tolerance"``: ||R - R0||_F > Delta, a per-cell threshold that keeps the
+      relative volume error |eps_V| (SPEC E35) near ``tol``.  Delta starts at
+      r0 * sqrt(tol) (new cell, contact change); at each threshold update it becomes
+      d * clip(sqrt(tol / e), 0.2, 2), with d = ||R1 - R0||_F and the error estimate
+      e = d ||G1 - G0||_F / (2 V1); at most 0.1 r0.  See docs/update-rules.md.
 
     Parameters
     ----------
-    epsilon : float
-        Update threshold (dimensionless), default 1e-3.
+    epsilon : float, optional
+        Threshold of the paper rule (dimensionless), default 1e-3.  Not used by the
+        tolerance rule (giving both is an error).
     r0 : float
         Length scale of the threshold (e.g. the particle radius); per-cell values can be
         passed to :meth:`step`.
     mode : {"approx", "exact"}
-        "approx" is the paper's rule; "exact" computes every cell exactly at every step.
+        "approx" tracks with the rule; "exact" computes every cell exactly at every step.
     engine : {"auto", "lasserre", "clip"}
         Exact engine used at updates.
+    rule : {"paper", "tolerance"}
+        When an unchanged cell is updated exactly (above).
+    tol : float, optional
+        Target relative volume error of the tolerance rule, 0 < tol < 1 (e.g. 1e-5);
+        required with ``rule="tolerance"``.
     """
 
-    def __init__(self, epsilon: float = 1e-3, r0: float = 1.0, mode: str = "approx", engine: str = "auto"):
-        eps = float(epsilon)
-        if not np.isfinite(eps) or eps <= 0:
-            raise ValueError(f"epsilon must be a positive finite number, got {epsilon!r}")
+    def __init__(self, epsilon: float | None = None, r0: float = 1.0, mode: str = "approx",
+                 engine: str = "auto", rule: str = "paper", tol: float | None = None):
+        if rule not in RULES:
+            raise ValueError(f"rule must be 'paper' or 'tolerance', got {rule!r}")
+        if rule == "paper":
+            if tol is not None:
+                raise ValueError("tol is the tolerance rule's parameter: pass rule='tolerance' "
+                                 "(the paper rule takes epsilon)")
+            eps = 1e-3 if epsilon is None else float(epsilon)
+            if not np.isfinite(eps) or eps <= 0:
+                raise ValueError(f"epsilon must be a positive finite number, got {epsilon!r}")
+            tol_value = 1e-5
+        else:
+            if epsilon is not None:
+                raise ValueError("epsilon is the paper rule's parameter; the tolerance rule takes tol")
+            if tol is None:
+                raise ValueError("rule='tolerance' needs tol, the target relative volume error (e.g. 1e-5)")
+            tol_value = float(tol)
+            if not (np.isfinite(tol_value) and 0 < tol_value < 1):
+                raise ValueError(f"tol must be a relative volume error in (0, 1), got {tol!r}")
+            eps = 1e-3  # unused by the rule
         if mode not in MODES:
             raise ValueError(f"mode must be 'approx' or 'exact', got {mode!r}")
-        self._t = _core.Tracker(eps, _r0_value(r0), MODES[mode], _engine_code(engine))
-        self.epsilon, self.r0, self.mode, self.engine = eps, float(r0), mode, engine
+        self._t = _core.Tracker(eps, _r0_value(r0), MODES[mode], _engine_code(engine), RULES[rule], tol_value)
+        self.mode, self.engine = mode, engine
+        self._set_parameters(eps, float(r0), rule, tol_value)
         self.last_evaluations = np.empty(0, dtype=np.int32)
         self.last_vertex_radius = np.empty(0)
+        self.last_update_threshold = np.empty(0)
+
+    def _set_parameters(self, eps: float, r0: float, rule: str, tol: float) -> None:
+        self.rule, self.r0 = rule, r0
+        self.epsilon = eps if rule == "paper" else None
+        self.tol = tol if rule == "tolerance" else None
 
     def step(self, keys, R, offsets, cell_ids=None, *, r0=None, threads=1, step_number=None) -> np.ndarray:
         """Volumes of m cells at this step.
@@ -109,7 +150,10 @@ class VolumeTracker:
             Volumes (length^3); ``inf`` for unbounded cells.  How each cell was evaluated
             is in :attr:`last_evaluations` (codes in :data:`EVALUATIONS`); the largest
             vertex distance |v| of each cell at its last exact update (length; inf if
-            unbounded) in :attr:`last_vertex_radius`.
+            unbounded) in :attr:`last_vertex_radius`; each cell's threshold after the step
+            (length: epsilon * r0 on max |R - R0| for the paper rule, Delta on
+            ||R - R0||_F for the tolerance rule; NaN for an invalid cell) in
+            :attr:`last_update_threshold`.
 
         Raises
         ------
@@ -147,10 +191,12 @@ class VolumeTracker:
         volumes = np.empty(m)
         evaluations = np.empty(m, dtype=np.int32)
         vertex_radius = np.empty(m)
-        self._t.step(R, keys, offs, ids, r0s, volumes, evaluations, vertex_radius, _threads(threads),
-                     -1 if step_number is None else int(step_number))
+        update_threshold = np.empty(m)
+        self._t.step(R, keys, offs, ids, r0s, volumes, evaluations, vertex_radius, update_threshold,
+                     _threads(threads), -1 if step_number is None else int(step_number))
         self.last_evaluations = evaluations
         self.last_vertex_radius = vertex_radius
+        self.last_update_threshold = update_threshold
         bad = np.flatnonzero(evaluations < 0)
         if bad.size:
             raise ValueError(self._explain(int(bad[0]), R, keys, offs))
@@ -203,7 +249,8 @@ class VolumeTracker:
         return int(self._t.remove(ids))
 
     def export_cell(self, cell_id) -> np.ndarray:
-        """One cell's reference state as a float64 array (empty if the id is unknown)."""
+        """One cell's reference state as a float64 array (empty if the id is unknown):
+        [n, V0, status, vertex radius, threshold, keys (int64 bits) x n, (R0, G0) x n]."""
         return np.asarray(self._t.export_cell(int(cell_id)))
 
     def import_cell(self, cell_id, state) -> None:
@@ -221,7 +268,9 @@ class VolumeTracker:
         saved = np.ascontiguousarray(saved, dtype=np.float64)
         if saved.ndim != 1 or not self._t.restore(saved):
             raise ValueError("not a valid saved tracker")
-        # The save carries the parameters (layout of VolumeTracker::save in tracker.hpp).
-        self.epsilon, self.r0 = float(saved[2]), float(saved[3])
+        # The save carries the parameters (layout of VolumeTracker::save in tracker.hpp;
+        # format 2, of the paper-rule-only tracker, has no rule and tol).
         self.mode = {v: k for k, v in MODES.items()}[int(saved[4])]
         self.engine = {v: k for k, v in _cells.ENGINES.items()}[int(saved[5])]
+        rule = {v: k for k, v in RULES.items()}[int(saved[6])] if saved[1] == 3 else "paper"
+        self._set_parameters(float(saved[2]), float(saved[3]), rule, float(saved[7]) if saved[1] == 3 else 1e-5)
