@@ -9,6 +9,7 @@ import sys
 import numpy as np
 
 from .studies.compaction import register as register_compact
+from .studies.update_rules import register as register_update_rules
 from .voronoi_cli import register as register_voronoi
 
 
@@ -149,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_random_study)
     register_voronoi(sub)
     register_compact(sub)
+    register_update_rules(sub)
     return parser
 
 
