@@ -41,6 +41,6 @@ def test_cpp_ctest(tmp_path, sanitize):
     out = _run("test", [ctest, "--test-dir", str(build), "--output-on-failure", "-j", jobs], tmp_path)
     # the suite really ran: the core's groups and the header-only FCC example
     for name in ("core.known_cells", "core.degenerate", "core.gradient", "core.batch",
-                 "core.limits", "core.no_allocation", "fcc_example"):
+                 "core.limits", "core.no_allocation", "core.tracker", "fcc_example"):
         assert name in out, f"ctest did not run {name}:\n{out}"
     assert "100% tests passed" in out, out

@@ -59,8 +59,12 @@ class Model:
     """SPEC §5 bookkeeping written independently: the reference of each cell is a map
     key -> (R0 row, G0 row) with V0 and the status, from cell_geometry at the update."""
 
-    def __init__(self, epsilon, r0, mode="approx"):
-        self.eps, self.r0, self.mode = epsilon, r0, mode
+    # The tolerance rule's limits (tracker.hpp, ToleranceRuleLimits), written out here.
+    MIN_FACTOR, MAX_FACTOR, MAX_THRESHOLD = 0.2, 2.0, 0.1
+
+    def __init__(self, epsilon, r0, mode="approx", rule="paper", tol=None):
+        self.eps, self.r0, self.mode, self.rule, self.tol = epsilon, r0, mode, rule, tol
+        self.thresholds = []  # per cell of the last step: the rule's threshold after it
         self.ref = {}
         self.records = []  # (step, cell_id, V0, V_exact, V_approx)
         self.counts = {name: 0 for name in COUNTER_OF.values()}
@@ -73,6 +77,7 @@ class Model:
     def step(self, cells, ids, r0=None):
         """Returns the expected volumes and evaluation names of one tracker step."""
         vols, whys = [], []
+        self.thresholds = []
         for c, (keys, R) in enumerate(cells):
             cid = int(ids[c])
             rr = self.r0 if r0 is None else float(np.broadcast_to(r0, (len(cells),))[c])
@@ -87,7 +92,7 @@ class Model:
             elif ref["status"] != "bounded":
                 # an open reference stays open while the rows move less than eps r0 (E34)
                 idx = [ref["pos"][int(k)] for k in keys]
-                moved = np.max(np.abs(R - ref["R0"][idx])) > self.eps * rr
+                moved = self._passed(R - ref["R0"][idx], ref, rr)
                 why = "unbounded" if moved else "approximate"
                 V_approx = ref["V0"]
                 if not moved and not math.isfinite(V_approx):
@@ -96,22 +101,41 @@ class Model:
                 idx = [ref["pos"][int(k)] for k in keys]
                 dR = R - ref["R0"][idx]
                 V_approx = ref["V0"] + float(np.sum(ref["G0"][idx] * dR))  # SPEC (E33)
-                why = "threshold" if np.max(np.abs(dR)) > self.eps * rr else "approximate"  # (E34)
+                why = "threshold" if self._passed(dR, ref, rr) else "approximate"  # (E34)
             if why == "approximate":
                 vols.append(V_approx)
             else:
                 geo = vt.cell_geometry(R)
                 if why == "threshold":
                     self.records.append((self.steps, cid, ref["V0"], geo.volume, V_approx))
-                self.ref[cid] = {"pos": {int(k): i for i, k in enumerate(keys)}, "R0": R.copy(),
-                                 "G0": geo.gradient.copy(), "V0": geo.volume, "status": geo.status}
+                delta = self._next_threshold(why, R, ref, geo, keys, rr) if self.rule == "tolerance" else None
+                self.ref[cid] = ref = {"pos": {int(k): i for i, k in enumerate(keys)}, "R0": R.copy(),
+                                       "G0": geo.gradient.copy(), "V0": geo.volume, "status": geo.status,
+                                       "delta": delta}
                 if not math.isfinite(geo.volume):
                     self.counts["unbounded"] += 1
                 vols.append(geo.volume)
             whys.append(why)
+            self.thresholds.append(self.eps * rr if self.rule == "paper" else ref["delta"])
             self.counts[COUNTER_OF[why]] += 1
         self.steps += 1
         return np.array(vols), whys
+
+    def _passed(self, dR, ref, rr) -> bool:
+        if self.rule == "paper":
+            return np.max(np.abs(dR)) > self.eps * rr              # SPEC (E34)
+        return np.linalg.norm(dR) > ref["delta"]                   # ||dR||_F > Delta
+
+    def _next_threshold(self, why, R, ref, geo, keys, rr) -> float:
+        """Delta after an exact update (issue 8): r0 sqrt(tol) unless a bounded threshold
+        update, then d clip(sqrt(tol / e), 0.2, 2) with e = d |G1 - G0| / (2 V1), <= 0.1 r0."""
+        if why != "threshold" or geo.status != "bounded" or not geo.volume > 0:
+            return rr * math.sqrt(self.tol)
+        idx = [ref["pos"][int(k)] for k in keys]
+        d = float(np.linalg.norm(R - ref["R0"][idx]))
+        e = d * float(np.linalg.norm(geo.gradient - ref["G0"][idx])) / (2 * geo.volume)
+        factor = self.MAX_FACTOR if e == 0 else min(self.MAX_FACTOR, max(self.MIN_FACTOR, math.sqrt(self.tol / e)))
+        return min(d * factor, self.MAX_THRESHOLD * rr)
 
 
 def check_step(tracker, model, cells, ids, r0=None, **kw):

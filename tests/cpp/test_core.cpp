@@ -1,9 +1,10 @@
 // Tests of the exact core (include/vorotrack): known lattice cells (also rotated), the
 // degenerate cases of SPEC §3 and §8, a finite-difference gradient check, the batch API,
-// the capacity and non-finite statuses, and the no-allocation guarantee.
+// the capacity and non-finite statuses, the no-allocation guarantee, and the tracker
+// (both update rules, save/restore, cell states).
 //
 //   test_core            # every group
-//   test_core GROUP      # one group: known_cells degenerate gradient batch limits no_allocation
+//   test_core GROUP      # one group: known_cells degenerate gradient batch limits no_allocation tracker
 //
 // Exit status 0 iff every check passed.  Expected values come from geometry.
 #include <vorotrack/vorotrack.hpp>
@@ -728,6 +729,64 @@ void test_no_allocation() {
     delete probe;
 }
 
+// ---------------------------------------------------------------- tracker (both rules)
+// The cube [-1, 1]^3 compressed uniformly, R = lambda R_cube, V = 8 lambda^3 (geometry).
+void test_tracker() {
+    const double cube[18] = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+    const int64_t keys[6] = {10, 11, 12, 13, 14, 15};
+    const int64_t offsets[2] = {0, 6};
+    for (vt::UpdateRule rule : {vt::UpdateRule::paper, vt::UpdateRule::tolerance}) {
+        const double tol = 1e-6;
+        vt::VolumeTracker t(1e-3, 1.0, vt::TrackMode::approx, vt::Engine::automatic, rule, tol);
+        CHECK(t.rule() == rule);
+        vt::VolumeTracker copy;
+        double R[18], V = 0.0, thr = 0.0, worst = 0.0;
+        int32_t ev = 0;
+        vt::StepOutputs out;
+        out.volumes = &V;
+        out.evaluations = &ev;
+        out.update_threshold = &thr;
+        for (int s = 0; s <= 400; ++s) {
+            const double lambda = 1.0 - 0.05 * s / 400.0;
+            for (int i = 0; i < 18; ++i) R[i] = lambda * cube[i];
+            if (s == 200) {  // the saved tracker continues exactly like the original
+                const std::vector<double> saved = t.save();
+                CHECK(copy.restore(saved.data(), static_cast<int64_t>(saved.size())));
+                CHECK(copy.rule() == rule && copy.tol() == tol);
+            }
+            t.step(R, keys, offsets, 1, nullptr, nullptr, out);
+            const double exact = 8.0 * lambda * lambda * lambda;
+            worst = std::max(worst, std::fabs(V - exact) / exact);
+            CHECK(thr > 0.0);
+            if (s >= 200) {
+                double V2 = 0.0, thr2 = 0.0;
+                vt::StepOutputs out2;
+                out2.volumes = &V2;
+                out2.update_threshold = &thr2;
+                copy.step(R, keys, offsets, 1, nullptr, nullptr, out2);
+                CHECK(V2 == V && thr2 == thr);
+            }
+        }
+        CHECK(t.counters().threshold > 0);
+        if (rule == vt::UpdateRule::tolerance) CHECK(worst <= 3 * tol);
+        else CHECK(thr == 1e-3);
+        // a cell's state: the current layout round-trips, the old one converts, bad sizes fail
+        const std::vector<double> state = t.export_cell(0);
+        CHECK(static_cast<int>(state.size()) == vt::VolumeTracker::state_size(6));
+        vt::VolumeTracker u(1e-3, 1.0, vt::TrackMode::approx, vt::Engine::automatic, rule, tol);
+        CHECK(u.import_cell(7, state.data(), static_cast<int64_t>(state.size())));
+        CHECK(u.export_cell(7) == state);
+        CHECK(!u.import_cell(8, state.data(), static_cast<int64_t>(state.size()) - 1));
+        std::vector<double> old(state.begin(), state.begin() + 4);
+        old.insert(old.end(), state.begin() + 5, state.end());
+        const std::vector<double> upgraded =
+            vt::VolumeTracker::state_from_format2(old.data(), static_cast<int64_t>(old.size()));
+        CHECK(upgraded.size() == state.size() && upgraded[4] == -1.0);
+        CHECK(vt::VolumeTracker::state_from_format2(state.data(), static_cast<int64_t>(state.size())).empty());
+        CHECK(u.import_cell(9, upgraded.data(), static_cast<int64_t>(upgraded.size())));
+    }
+}
+
 struct Group {
     const char* name;
     void (*fn)();
@@ -736,6 +795,7 @@ struct Group {
 const Group groups[] = {
     {"known_cells", test_known_cells}, {"degenerate", test_degenerate}, {"gradient", test_gradient},
     {"batch", test_batch},             {"limits", test_limits},         {"no_allocation", test_no_allocation},
+    {"tracker", test_tracker},
 };
 
 }  // namespace
