@@ -131,7 +131,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "usage: cells_bench MODE FILE [repeats]\n"
                              "  MODE per-cell: engines and voro++ on every cell, single thread\n"
                              "  MODE batch:    compute_cells on 1 and 2 threads (wall time)\n"
-                             "  MODE stream:   tracker step (all approximate) vs a plain read\n");
+                             "  MODE stream:   tracker step (all approximate; paper and tolerance rule) vs a plain read\n");
         return 2;
     }
     const std::string mode = argv[1];
@@ -222,6 +222,14 @@ int main(int argc, char** argv) {
         const double t_step = median_time(repeats, [&] { tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); }, true);
         if (tracker.counters().approximate != repeats * m) std::fprintf(stderr, "warning: not every step was approximate\n");
         emit("tracker-step", "approximate", n, m, t_step / m);
+        // The same step under the tolerance rule (a Frobenius norm instead of a max; tol
+        // large enough that no cell passes its threshold).
+        vorotrack::VolumeTracker tol_tracker(1e-3, 1.0, vorotrack::TrackMode::approx, vorotrack::Engine::automatic,
+                                             vorotrack::UpdateRule::tolerance, 0.5);
+        tol_tracker.step(R, keys.data(), off, m, nullptr, nullptr, out);
+        const double t_tol = median_time(repeats, [&] { tol_tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); }, true);
+        if (tol_tracker.counters().approximate != repeats * m) std::fprintf(stderr, "warning: not every step was approximate\n");
+        emit("tracker-step-tolerance", "approximate", n, m, t_tol / m);
         // The floor: read every byte the step touches (current rows and keys, stored
         // R0/G0, keys and V0) once, with independent accumulators, in the same layout.
         std::vector<double> ref(6 * static_cast<size_t>(off[m]), 1.0), V0(static_cast<size_t>(m), 1.0);

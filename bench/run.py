@@ -115,6 +115,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tiny sizes: a smoke run (numbers meaningless)")
     ap.add_argument("--out", default="bench-out", help="folder for bench.csv (default ./bench-out)")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--stream-only", action="store_true",
+                    help="only the tracker step (both update rules) against the streaming floor")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     out = Path(args.out)
@@ -132,6 +134,8 @@ def main(argv=None) -> int:
         build(exe)
         print(f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}")
         families = [("fib", fib_cells, ns), ("iso", iso_cells, ns), ("paper", paper_cells, tuple(n for n in ns if n <= 14))]
+        if args.stream_only:
+            families, batch_sizes = [], ()
         for family, make, fam_ns in families:
             for n in fam_ns:
                 R = make(n, per_cell_m, rng)
@@ -144,7 +148,7 @@ def main(argv=None) -> int:
                     r["family"] = family
                 rows += got
                 print_per_cell(family, n, got)
-        R = fib_cells(14, max(batch_sizes), rng)
+        R = fib_cells(14, max(batch_sizes), rng) if batch_sizes else None
         for m in batch_sizes:
             path = tmp / f"batch{m}.bin"
             write_cells(path, R[:m])
@@ -161,9 +165,11 @@ def main(argv=None) -> int:
         for r in got:
             r["family"] = "fib"
         rows += got
-        ts, tf = got[0]["seconds"], got[1]["seconds"]
-        print(f"tracker step, n=14, {stream_m} cells, all approximate: {ts * 1e9:.1f} ns/cell; "
-              f"streaming floor {tf * 1e9:.1f} ns/cell; ratio {ts / tf:.2f}")
+        t_of = {r["code"]: r["seconds"] for r in got}
+        ts, tt, tf = t_of["tracker-step"], t_of["tracker-step-tolerance"], t_of["stream-floor"]
+        print(f"tracker step, n=14, {stream_m} cells, all approximate: paper rule {ts * 1e9:.1f} ns/cell, "
+              f"tolerance rule {tt * 1e9:.1f} ns/cell; streaming floor {tf * 1e9:.1f} ns/cell; "
+              f"ratios {ts / tf:.2f} and {tt / tf:.2f}")
     with open(out / "bench.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["family", "code", "what", "n", "cells", "seconds"])
         w.writeheader()
