@@ -20,7 +20,9 @@ def test_bench_quick_runs_and_writes_csv(tmp_path):
                            ("clip", "volume+gradient"), ("voro++", "volume"), ("voro++", "volume+areas+centroids"),
                            ("scipy", "volume")):
             assert (family, code, what) in codes, (family, code, what)
-    assert any(r["code"] == "tracker-step" for r in rows) and any(r["code"] == "stream-floor" for r in rows)
+    for code in ("tracker-step", "tracker-step-tolerance", "stream-floor"):
+        assert any(r["code"] == code for r in rows), code
+    assert "tolerance rule" in res.stdout
     assert all(float(r["seconds"]) > 0 for r in rows)
     # the engines agree with voro++ on the benchmark cells (printed by the C++ bench)
     worst = [float(line.rsplit("=", 1)[1]) for line in res.stdout.splitlines() if "max |V_clip - V_voro++|" in line]
