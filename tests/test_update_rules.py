@@ -166,6 +166,8 @@ def test_compare_rules_recovers_a_known_ratio():
         assert r["delivered_max"] == pytest.approx(0.8, rel=1e-12)
     assert math.isnan(ratios[2]["ratio_equal_max"])
     assert summary[12]["ratio_equal_max"] == pytest.approx([1.5, 1.5], rel=1e-12)
+    assert summary[12]["ratio_equal_max_median"] == pytest.approx(1.5, rel=1e-12)
+    assert summary[12]["ratio_equal_mean_median"] == pytest.approx(1.2, rel=1e-12)
     assert summary[12]["compared_equal_max"] == 2
     assert summary[12]["delivered_max_at_1e-5"] == pytest.approx(0.8, rel=1e-12)
 

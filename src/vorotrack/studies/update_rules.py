@@ -201,7 +201,8 @@ def loglog_interp(x, y, x_new) -> np.ndarray:
 def compare_rules(rows: list) -> tuple[list, dict]:
     """Per n and tol: the paper rule's threshold updates interpolated at the tolerance
     rule's max and mean |eps_V| (NaN outside the paper curve's range), the ratios
-    paper/tolerance, and delivered max and mean |eps_V| / tol; plus per-n ranges."""
+    paper/tolerance, and delivered max and mean |eps_V| / tol; plus per-n ranges [min, max]
+    and medians over the tol grid (NaN entries left out)."""
     ratios, summary = [], {}
     for n in sorted({r["n"] for r in rows}):
         paper = [r for r in rows if r["n"] == n and r["rule"] == "paper"]
@@ -224,9 +225,17 @@ def compare_rules(rows: list) -> tuple[list, dict]:
             v = v[np.isfinite(v)]
             return [float(v.min()), float(v.max())] if v.size else [math.nan, math.nan]
 
+        def median(key):
+            v = np.array([q[key] for q in mine], float)
+            v = v[np.isfinite(v)]
+            return float(np.median(v)) if v.size else math.nan
+
         at = [q for q in mine if math.isclose(q["tol"], 1e-5, rel_tol=1e-9)]
         summary[n] = {"ratio_equal_max": span("ratio_equal_max"), "ratio_equal_mean": span("ratio_equal_mean"),
                       "delivered_max": span("delivered_max"), "delivered_mean": span("delivered_mean"),
+                      "ratio_equal_max_median": median("ratio_equal_max"),
+                      "ratio_equal_mean_median": median("ratio_equal_mean"),
+                      "delivered_max_median": median("delivered_max"),
                       "compared_equal_max": int(sum(np.isfinite(q["ratio_equal_max"]) for q in mine)),
                       "compared_equal_mean": int(sum(np.isfinite(q["ratio_equal_mean"]) for q in mine)),
                       "delivered_max_at_1e-5": at[0]["delivered_max"] if at else math.nan}

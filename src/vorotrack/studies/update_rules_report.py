@@ -129,12 +129,15 @@ def report_text(result) -> str:
                      f"{_g(q['paper_updates_equal_mean'])} | {_g(q['ratio_equal_mean'], '.2f')} | "
                      f"{q['delivered_max']:.2f} | {q['delivered_mean']:.3f} |")
     lines += ["", "## Summary per n (ranges over the tol grid)", "",
-              "| n | ratio at equal max error | ratio at equal mean error | delivered max/tol | delivered max/tol at tol = 1e-5 | delivered mean/tol |",
+              "| n | ratio at equal max error: median (range) | ratio at equal mean error: median (range) | "
+              "delivered max/tol: median (range) | delivered max/tol at tol = 1e-5 | delivered mean/tol |",
               "|---|---|---|---|---|---|"]
     for n in sorted(result.summary):
         s = result.summary[n]
-        lines.append(f"| {n} | {_span(s['ratio_equal_max'])} ({s['compared_equal_max']} tol) | "
-                     f"{_span(s['ratio_equal_mean'])} ({s['compared_equal_mean']} tol) | {_span(s['delivered_max'])} | "
+        lines.append(f"| {n} | {_g(s['ratio_equal_max_median'], '.2f')} ({_span(s['ratio_equal_max'])}; "
+                     f"{s['compared_equal_max']} tol) | {_g(s['ratio_equal_mean_median'], '.2f')} "
+                     f"({_span(s['ratio_equal_mean'])}; {s['compared_equal_mean']} tol) | "
+                     f"{_g(s['delivered_max_median'], '.2f')} ({_span(s['delivered_max'])}) | "
                      f"{_g(s['delivered_max_at_1e-5'], '.2f')} | {_span(s['delivered_mean'], '.3f')} |")
     lines += ["", "## Beside the issue's numbers (issue 8)", ""]
     lo, hi = ISSUE["delivered_max_n_ge_12"]
@@ -150,7 +153,9 @@ def report_text(result) -> str:
     for n in sorted(result.summary):
         s = result.summary[n]
         lines.append(f"- ratio paper/tolerance updates at equal max error, n = {n}: issue {lo}–{hi}, ours "
-                     f"{_span(s['ratio_equal_max'])}; at equal mean error ours {_span(s['ratio_equal_mean'])} (issue: not given)")
+                     f"{_span(s['ratio_equal_max'])} (median {_g(s['ratio_equal_max_median'], '.2f')}); at equal "
+                     f"mean error ours {_span(s['ratio_equal_mean'])} (median {_g(s['ratio_equal_mean_median'], '.2f')}; "
+                     "issue: not given)")
     lines += ["", "Maxima grow with the sample size (polyhedra x steps) and depend on the trajectories' spectrum, "
               "so the issue's numbers (other trajectories, other sizes) are a reference, not a target; "
               "see docs/update-rules.md for the discussion."]
