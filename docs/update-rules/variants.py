@@ -1,0 +1,127 @@
+"""Variants of the tolerance rule, simulated in numpy on the trajectories of the default
+`vorotrack update-rules` run (same seed, same polyhedra); nothing in the product changes.
+
+The rule of the tracker (issue 8, include/vorotrack/tracker.hpp), written with the
+curvature estimate c = ||G1 - G0||_F / (d V1) (so e = d^2 c / 2):
+
+    update when ||R - R0||_F > Delta;  Delta = r0 sqrt(tol) at the start, then
+    Delta = clip(sqrt(2 tol / c_eff), lo d, hi d), at most 0.1 r0;  c_eff = c.
+
+Variants:
+  * ``alpha < 1`` - the improvement tried: exponential smoothing of the curvature estimate
+    over a cell's intervals, c_eff = alpha c + (1 - alpha) c_eff_previous;
+  * ``fixed`` - no adaptation at all (Delta = r0 sqrt(tol) always): separates the effect
+    of the Frobenius norm from the effect of the per-cell adaptation.
+
+The baseline (alpha = 1) is checked against the C++ tracker (update counts and errors).
+Run:  python docs/update-rules/variants.py   (writes variants.csv and prints a table).
+"""
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import vorotrack as vt
+from vorotrack.studies.update_rules import (TOLS, UpdateRulesConfig, bounded_trajectories, loglog_interp,
+                                            track_errors)
+
+R0 = 0.5
+
+
+def simulate(X, V_exact, tol, alpha=1.0, lo=0.2, hi=2.0, cap=0.1, fixed=False):
+    """Threshold updates per cell and max/mean |eps_V| of a tolerance-rule variant on
+    trajectories X (steps + 1, p, n, 3) with exact volumes V_exact (steps + 1, p)."""
+    S1, p, n, _ = X.shape
+    offs = lambda m: np.arange(m + 1) * n  # noqa: E731
+    geo = vt.cell_geometries(X[0].reshape(-1, 3), offs(p))
+    Rref, V0, G0 = X[0].copy(), geo.volumes.copy(), geo.gradient.reshape(p, n, 3).copy()
+    delta = np.full(p, R0 * math.sqrt(tol))
+    c_prev = np.full(p, np.nan)
+    updates, err_max, err_sum = 0, 0.0, 0.0
+    for s in range(1, S1):
+        dR = X[s] - Rref
+        d = np.sqrt(np.einsum("ckl,ckl->c", dR, dR))
+        V = V0 + np.einsum("ckl,ckl->c", G0, dR)
+        u = np.flatnonzero(d > delta)
+        if u.size:
+            g = vt.cell_geometries(X[s, u].reshape(-1, 3), offs(len(u)))
+            V1, G1 = g.volumes, g.gradient.reshape(len(u), n, 3)
+            V[u] = V1
+            if not fixed:
+                c = np.linalg.norm((G1 - G0[u]).reshape(len(u), -1), axis=1) / (d[u] * V1)
+                ceff = np.where(np.isnan(c_prev[u]), c, alpha * c + (1 - alpha) * c_prev[u])
+                with np.errstate(divide="ignore"):
+                    target = np.where(ceff > 0, np.sqrt(2 * tol / ceff), np.inf)
+                delta[u] = np.minimum(np.clip(target, lo * d[u], hi * d[u]), cap * R0)
+                c_prev[u] = ceff
+            Rref[u], V0[u], G0[u] = X[s, u], V1, G1
+            updates += u.size
+        e = np.abs(V - V_exact[s]) / V_exact[s]
+        err_max = max(err_max, float(e.max()))
+        err_sum += float(e.sum())
+    return {"threshold_per_cell": updates / p, "max_abs_eps": err_max, "mean_abs_eps": err_sum / (p * (S1 - 1))}
+
+
+VARIANTS = {"C++ rule (alpha = 1)": dict(alpha=1.0), "smoothed, alpha = 0.5": dict(alpha=0.5),
+            "smoothed, alpha = 0.25": dict(alpha=0.25), "no adaptation (fixed Delta)": dict(fixed=True)}
+
+
+def main(out: Path) -> int:
+    t0 = time.perf_counter()
+    cfg = UpdateRulesConfig()               # the default study: same seeds, same trajectories
+    root = np.random.default_rng(cfg.seed)
+    rows = []
+    for n in cfg.n_values:
+        rng = np.random.default_rng(root.integers(0, 2**63))
+        X, V, _ = bounded_trajectories(n, cfg.polyhedra, cfg.steps, rng, drift_step=cfg.drift_step,
+                                       compression=cfg.compression, modes=cfg.modes, delta_ratio=cfg.delta_ratio)
+        paper = [track_errors(X, V, "paper", e) for e in cfg.epsilons]
+        for tol in TOLS:
+            cpp = track_errors(X, V, "tolerance", tol)
+            for name, kw in VARIANTS.items():
+                r = simulate(X, V, tol, **kw)
+                rows.append({"n": n, "variant": name, "tol": tol, **r,
+                             "cpp_threshold_per_cell": cpp["threshold_per_cell"], "cpp_max_abs_eps": cpp["max_abs_eps"]})
+        for r in (q for q in rows if q["n"] == n):
+            for key, tag in (("max_abs_eps", "max"), ("mean_abs_eps", "mean")):
+                pu = loglog_interp([p[key] for p in paper], [p["threshold_per_cell"] for p in paper], r[key])[0]
+                r[f"paper_over_variant_equal_{tag}"] = pu / r["threshold_per_cell"]
+            base = [q for q in rows if q["n"] == n and q["variant"] == "C++ rule (alpha = 1)"]
+            bu = loglog_interp([b["max_abs_eps"] for b in base], [b["threshold_per_cell"] for b in base],
+                               r["max_abs_eps"])[0]
+            r["baseline_over_variant_equal_max"] = bu / r["threshold_per_cell"]
+    with open(out / "variants.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    base = [r for r in rows if r["variant"].startswith("C++")]
+    dev = max(abs(r["threshold_per_cell"] / r["cpp_threshold_per_cell"] - 1) for r in base)
+    edev = max(abs(r["max_abs_eps"] / r["cpp_max_abs_eps"] - 1) for r in base)
+    print(f"numpy baseline vs C++ tracker: updates within {dev:.2e}, max |eps_V| within {edev:.2e} (relative)")
+    print("| n | variant | baseline/variant updates at equal max: median (range) | paper/variant at equal max: "
+          "median | paper/variant at equal mean: median | delivered max/tol: median |")
+    print("|---|---|---|---|---|---|")
+    for n in cfg.n_values:
+        for name in VARIANTS:
+            sel = [r for r in rows if r["n"] == n and r["variant"] == name]
+
+            def med(k):
+                v = np.array([r[k] for r in sel], float)
+                v = v[np.isfinite(v)]
+                return float(np.median(v)), float(v.min()), float(v.max())
+
+            b, p, m = med("baseline_over_variant_equal_max"), med("paper_over_variant_equal_max"), \
+                med("paper_over_variant_equal_mean")
+            dl = float(np.median([r["max_abs_eps"] / r["tol"] for r in sel]))
+            print(f"| {n} | {name} | {b[0]:.2f} ({b[1]:.2f}–{b[2]:.2f}) | {p[0]:.2f} | {m[0]:.2f} | {dl:.2f} |")
+    print(f"{time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).parent))
