@@ -47,13 +47,13 @@ def figure(result, out: Path) -> list[Path]:
     colors = plt.cm.viridis(np.linspace(0, 0.85, len(ns)))
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     for n, col in zip(ns, colors):
-        for rule, style, label in (("paper", "o-", "paper ε"), ("tolerance", "s--", "tolerance tol")):
+        for rule, style, label, face in (("paper", "o-", "paper ε", col), ("tolerance", "s--", "tolerance tol", "white")):
             sel = sorted((r for r in rows if r["n"] == n and r["rule"] == rule), key=lambda r: r["value"])
             u = np.array([r["threshold_per_cell"] for r in sel])
             pos = u > 0
             for ax, key in zip(axes[:2], ("max_abs_eps", "mean_abs_eps")):
                 e = np.array([r[key] for r in sel])
-                ax.loglog(e[pos], u[pos], style, color=col, ms=4, label=f"n = {n}, {label}")
+                ax.loglog(e[pos], u[pos], style, color=col, mfc=face, ms=4, label=f"n = {n}, {label}")
         sel = sorted((q for q in result.ratios if q["n"] == n), key=lambda q: q["tol"])
         t = [q["tol"] for q in sel]
         axes[2].semilogx(t, [q["delivered_max"] for q in sel], "s-", color=col, ms=4, label=f"n = {n}, max")
@@ -63,14 +63,14 @@ def figure(result, out: Path) -> list[Path]:
         ax.set_ylabel("threshold updates per cell")
         ax.set_title(f"exact updates vs {what} error")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=7, handlelength=3)
     axes[2].axhline(1.0, color="k", lw=0.8)
     axes[2].set_yscale("log")
     axes[2].set_xlabel("tol")
     axes[2].set_ylabel("delivered |ε_V| / tol")
     axes[2].set_title("tolerance rule: delivered error / tol")
     axes[2].grid(True, which="both", alpha=0.3)
-    axes[2].legend(fontsize=7)
+    axes[2].legend(fontsize=7, handlelength=3)
     fig.tight_layout()
     path = Path(out) / "update_rules.png"
     fig.savefig(path, dpi=120)
