@@ -48,10 +48,12 @@ using namespace FixConst;
 
 namespace {
 
-constexpr int NCOLS = 9;          // per-atom array columns (README.md, "Per-atom array")
-constexpr int NVECTOR = 16;       // global vector length (README.md, "Global vector")
+constexpr int NCOLS = 10;         // per-atom array columns (README.md, "Per-atom array")
+constexpr int NVECTOR = 22;      // global vector length (README.md, "Global vector")
 constexpr int PERATOM_EXTRA = 3;  // face_particles, face_walls, state size
 constexpr double RESTART_MAGIC = 7305866.0;
+constexpr int RESTART_FORMAT = 2;           // 1: 16 values, cell states of 4 + 7n (no threshold)
+constexpr double CHECK_COMPACT = 5.0;   // check: compact cells have V <= 5 (4/3) pi a^3
 constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes of records
 
 // status column (README.md)
@@ -88,6 +90,10 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   if (domain->dimension != 3) error->all(FLERR, "Fix voronoi/track requires a 3d simulation");
 
   epsilon = 1.0e-3;
+  epsilon_given = 0;
+  rule_tolerance = 0;
+  tol = 0.0;
+  check_every = 0;
   r0_value = 0.0;
   exact_mode = 0;
   neighbor_mode = CONTACT;
@@ -108,6 +114,31 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
       epsilon = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
       if (!(epsilon > 0.0))
         error->all(FLERR, "Fix voronoi/track epsilon must be > 0, got {}", arg[iarg + 1]);
+      epsilon_given = 1;
+      iarg += 2;
+    } else if (kw == "rule") {
+      need(1);
+      if (strcmp(arg[iarg + 1], "paper") == 0) {
+        rule_tolerance = 0;
+        iarg += 2;
+      } else if (strcmp(arg[iarg + 1], "tolerance") == 0) {
+        if (iarg + 2 >= narg)
+          error->all(FLERR, "Fix voronoi/track rule tolerance needs a value TOL (0 < TOL < 1)");
+        tol = utils::numeric(FLERR, arg[iarg + 2], false, lmp);
+        if (!(tol > 0.0 && tol < 1.0))
+          error->all(FLERR, "Fix voronoi/track rule tolerance TOL must be > 0 and < 1, got {}",
+                     arg[iarg + 2]);
+        rule_tolerance = 1;
+        iarg += 3;
+      } else
+        error->all(FLERR, "Fix voronoi/track rule must be paper or tolerance TOL, got {}",
+                   arg[iarg + 1]);
+    } else if (kw == "check") {
+      need(1);
+      check_every = utils::bnumeric(FLERR, arg[iarg + 1], false, lmp);
+      if (check_every < 0)
+        error->all(FLERR, "Fix voronoi/track check must be >= 0 (steps between checks, 0: off), "
+                          "got {}", arg[iarg + 1]);
       iarg += 2;
     } else if (kw == "r0") {
       need(1);
@@ -182,6 +213,10 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
     } else
       error->all(FLERR, "Unknown fix voronoi/track keyword: {}", kw);
   }
+  if (rule_tolerance && epsilon_given)
+    error->all(FLERR, "Fix voronoi/track: epsilon {} cannot be given with rule tolerance {} "
+                      "(epsilon is the threshold of rule paper; rule tolerance sets each cell's "
+                      "threshold from TOL)", epsilon, tol);
   if (region_ids.size() + wallfix_ids.size() > 1000)
     error->all(FLERR, "Fix voronoi/track supports at most 1000 walls");
 
@@ -201,7 +236,10 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   maxexchange = PERATOM_EXTRA + vorotrack::VolumeTracker::state_size(vorotrack::max_rows);
 
   tracker = std::make_unique<vorotrack::VolumeTracker>(
-      epsilon, 1.0, exact_mode ? vorotrack::TrackMode::exact : vorotrack::TrackMode::approx);
+      epsilon, 1.0, exact_mode ? vorotrack::TrackMode::exact : vorotrack::TrackMode::approx,
+      vorotrack::Engine::automatic,
+      rule_tolerance ? vorotrack::UpdateRule::tolerance : vorotrack::UpdateRule::paper,
+      rule_tolerance ? tol : 1.0e-5);
 
   last_eval_step = -1;
   image_keys = 0;
@@ -211,6 +249,8 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   eps_count = 0;
   untied_evals = invalid_evals = steps_evaluated = 0;
   now_cells = now_unbounded = now_incomplete = 0;
+  check_sum[0] = check_sum[1] = check_max[0] = check_max[1] = 0.0;
+  check_count[0] = check_count[1] = 0;
   vector_step = -1;
   for (double &v : vector_cache) v = 0.0;
 
@@ -603,7 +643,7 @@ void FixVoronoiTrack::evaluate(bool silent)
       out[1] = ST_NOT_IN_GROUP;
       out[2] = out[3] = out[4] = out[5] = 0.0;
       out[6] = EV_NOT_COMPUTED;
-      out[7] = out[8] = 0.0;
+      out[7] = out[8] = out[9] = 0.0;
       continue;
     }
     const double ai = radius[i];
@@ -660,8 +700,11 @@ void FixVoronoiTrack::evaluate(bool silent)
       out[0] = std::numeric_limits<double>::quiet_NaN();
       out[1] = ST_TOO_MANY_ROWS;
       out[2] = n;
+      out[3] = 0.0;
       out[6] = static_cast<int>(Evaluation::invalid);
+      out[7] = 0.0;
       out[8] = nwall;
+      out[9] = 0.0;
       continue;
     }
     if (untied) {
@@ -692,7 +735,9 @@ void FixVoronoiTrack::evaluate(bool silent)
   out_volume.resize(m);
   out_eval.resize(m);
   out_vradius.resize(m);
+  out_threshold.resize(m);
   vorotrack::StepOutputs outs;
+  outs.update_threshold = out_threshold.data();
   outs.volumes = out_volume.data();
   outs.evaluations = out_eval.data();
   outs.vertex_radius = out_vradius.data();
@@ -705,12 +750,16 @@ void FixVoronoiTrack::evaluate(bool silent)
 
   now_cells = static_cast<int>(m + untied_atoms.size());
   now_unbounded = now_incomplete = 0;
+  // completeness margin between exact updates: twice the rule's bound on the displacement
+  // of any row, 2 sqrt(3) eps r0 (paper: each component <= eps r0) or 2 Delta (tolerance:
+  // ||dR||_F <= Delta bounds every row's |dr|)
   const double margin_factor = 2.0 * std::sqrt(3.0) * epsilon;
   const double inf = std::numeric_limits<double>::infinity();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double third4pi = 4.0 * M_PI / 3.0;
 
-  auto publish = [&](int i, double V, int ev, double vr, int n, int nwall, bool exact_now) {
+  auto publish = [&](int i, double V, int ev, double vr, int n, int nwall, bool exact_now,
+                     double thr) {
     const double ai = radius[i];
     int status;
     if (ev == static_cast<int>(Evaluation::invalid)) {
@@ -727,7 +776,8 @@ void FixVoronoiTrack::evaluate(bool silent)
     if (status == ST_UNBOUNDED) now_unbounded++;
     if (neighbor_mode == CUTOFF && status == ST_BOUNDED) {
       const double r0i = r0_value > 0.0 ? r0_value : ai;
-      const double margin = (exact_mode || exact_now) ? 0.0 : margin_factor * r0i;
+      const double bound = rule_tolerance ? 2.0 * thr : margin_factor * r0i;
+      const double margin = (exact_mode || exact_now) ? 0.0 : bound;
       if (vr + margin > security_radius(ai)) {
         status = ST_INCOMPLETE;
         now_incomplete++;
@@ -746,6 +796,7 @@ void FixVoronoiTrack::evaluate(bool silent)
     out[6] = ev;
     out[7] = vr;
     out[8] = nwall;
+    out[9] = thr;
   };
 
   // untied (radical, lambda <= 0) cells are computed here, exactly, every step
@@ -778,7 +829,9 @@ void FixVoronoiTrack::evaluate(bool silent)
       face_particles[i] = fp;    // open (or invalid) cell: no faces
       face_walls[i] = fw;
     }
-    publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now);
+    // column 10: the cell's threshold (0 when not tracked: invalid, or mode exact)
+    const double thr = (exact_mode || !std::isfinite(out_threshold[c])) ? 0.0 : out_threshold[c];
+    publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now, thr);
   }
 
   for (size_t u = 0; u < untied_atoms.size(); u++) {
@@ -789,8 +842,11 @@ void FixVoronoiTrack::evaluate(bool silent)
         faces_of(untied_R.data() + 3 * first, untied_f.data() + first, untied_key.data() + first,
                  n, face_particles[i], face_walls[i], &vr);
     if (!silent) untied_evals++;
-    publish(i, cs.volume, EV_UNTIED, vr, n, untied_walls[u], true);
+    publish(i, cs.volume, EV_UNTIED, vr, n, untied_walls[u], true, 0.0);
   }
+
+  // measured |eps_V| against exact volumes (check N): a measurement, outside every counter
+  if (!silent && check_every > 0 && update->ntimestep % check_every == 0) check_volumes();
 
   // threshold-update records and |eps_Delta| (SPEC E35)
   if (!silent) {
@@ -840,6 +896,49 @@ void FixVoronoiTrack::evaluate(bool silent)
 }
 
 /* ----------------------------------------------------------------------
+   check N: |eps_V| = |V_tracked - V_exact| / V_exact of this step's tracked cells.  The
+   exact volume is computed from the same rows as the tracker's, by the core's free
+   function (the tracker state is not touched).  Cells updated exactly at this step have
+   error 0 and count; only cells bounded (finite V > 0) both tracked and exact count.
+   Untied cells are computed exactly every step and count with error 0.
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::check_volumes()
+{
+  const int64_t m = static_cast<int64_t>(cell_ids.size());
+  const double *RR = rows_R.data();
+  const double *radius = atom->radius;
+  auto add = [&](int i, double Vexact, double e) {
+    const double ai = radius[i];
+    const int compact = Vexact <= CHECK_COMPACT * (4.0 * M_PI / 3.0) * ai * ai * ai ? 1 : 0;
+    for (int k = 0; k <= compact; k++) {
+      check_sum[k] += e;
+      check_max[k] = std::max(check_max[k], e);
+      check_count[k]++;
+    }
+  };
+  for (int64_t c = 0; c < m; c++) {
+    const double V = out_volume[c];
+    if (!(std::isfinite(V) && V > 0.0)) continue;
+    const int ev = out_eval[c];
+    if (ev == static_cast<int>(vorotrack::Evaluation::approximate)) {
+      const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
+      const vorotrack::CellSummary cs = vorotrack::compute_cell(
+          vorotrack::Engine::automatic, RR + 3 * offsets[c], nullptr, n, vorotrack::CellOutputs{});
+      if (!(cs.status == vorotrack::Status::bounded && std::isfinite(cs.volume) && cs.volume > 0.0))
+        continue;
+      add(cell_atom[c], cs.volume, std::fabs(V - cs.volume) / cs.volume);
+    } else if (ev > 0) {
+      add(cell_atom[c], V, 0.0);    // exact at this step: error 0
+    }
+  }
+  for (int i : untied_atoms) {
+    const double V = array_atom[i][0];
+    if (std::isfinite(V) && V > 0.0 && array_atom[i][1] == ST_BOUNDED) add(i, V, 0.0);
+  }
+}
+
+/* ----------------------------------------------------------------------
    global vector, summed over ranks once per step
 ------------------------------------------------------------------------- */
 
@@ -861,9 +960,15 @@ void FixVoronoiTrack::reduce_vector()
                     eps_sum};
   double glob[13];
   MPI_Allreduce(loc, glob, 13, MPI_DOUBLE, MPI_SUM, world);
-  double count_loc = static_cast<double>(eps_count), count = 0.0, emax = 0.0;
-  MPI_Allreduce(&count_loc, &count, 1, MPI_DOUBLE, MPI_SUM, world);
-  MPI_Allreduce(&eps_max, &emax, 1, MPI_DOUBLE, MPI_MAX, world);
+  double cnt_loc[5] = {static_cast<double>(eps_count), check_sum[0],
+                       static_cast<double>(check_count[0]), check_sum[1],
+                       static_cast<double>(check_count[1])};
+  double cnt[5];
+  MPI_Allreduce(cnt_loc, cnt, 5, MPI_DOUBLE, MPI_SUM, world);
+  const double count = cnt[0];
+  double max_loc[3] = {eps_max, check_max[0], check_max[1]}, maxes[3];
+  MPI_Allreduce(max_loc, maxes, 3, MPI_DOUBLE, MPI_MAX, world);
+  const double emax = maxes[0];
   double *v = vector_cache;
   v[1] = glob[0];
   v[2] = glob[1];
@@ -881,6 +986,12 @@ void FixVoronoiTrack::reduce_vector()
   v[13] = glob[10];
   v[14] = glob[11];
   v[15] = static_cast<double>(steps_evaluated);
+  v[16] = maxes[1];
+  v[17] = cnt[2] > 0.0 ? cnt[1] / cnt[2] : 0.0;
+  v[18] = cnt[2];
+  v[19] = maxes[2];
+  v[20] = cnt[4] > 0.0 ? cnt[3] / cnt[4] : 0.0;
+  v[21] = cnt[4];
   vector_step = update->ntimestep;
 }
 
@@ -1027,8 +1138,21 @@ void FixVoronoiTrack::unpack_restart(int nlocal, int nth)
   face_particles[nlocal] = extra[nlocal][m++];
   face_walls[nlocal] = extra[nlocal][m++];
   const int size = static_cast<int>(extra[nlocal][m++]);
-  if (size > 0 &&
-      !tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), &extra[nlocal][m], size))
+  if (size <= 0) return;
+  const double *state = &extra[nlocal][m];
+  bool ok;
+  // restart format 1 (fix data without update thresholds) stored cell states of 4 + 7n values,
+  // format 2 stores 5 + 7n; n = state[0] tells them apart without the global data
+  const double nd = state[0];
+  if (nd >= 0 && nd <= vorotrack::max_rows && nd == std::floor(nd) &&
+      size == vorotrack::VolumeTracker::state_size(static_cast<int>(nd)) - 1) {
+    const std::vector<double> converted = vorotrack::VolumeTracker::state_from_format2(state, size);
+    ok = !converted.empty() &&
+        tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), converted.data(),
+                             static_cast<int64_t>(converted.size()));
+  } else
+    ok = tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), state, size);
+  if (!ok)
     error->one(FLERR, "Fix voronoi/track: corrupt cell state in restart file for atom {}",
                atom->tag[nlocal]);
 }
@@ -1046,35 +1170,46 @@ int FixVoronoiTrack::maxsize_restart()
 void FixVoronoiTrack::write_restart(FILE *fp)
 {
   const auto &c = tracker->counters();
-  double loc[11] = {static_cast<double>(c.new_cell),    static_cast<double>(c.contact_change),
+  double loc[15] = {static_cast<double>(c.new_cell),    static_cast<double>(c.contact_change),
                     static_cast<double>(c.threshold),   static_cast<double>(c.unbounded_reference),
                     static_cast<double>(c.every_step),  static_cast<double>(c.approximate),
                     static_cast<double>(c.unbounded),   eps_sum,
                     static_cast<double>(eps_count),     static_cast<double>(untied_evals),
-                    static_cast<double>(invalid_evals)};
-  double glob[11];
-  MPI_Allreduce(loc, glob, 11, MPI_DOUBLE, MPI_SUM, world);
-  double emax = 0.0;
-  MPI_Allreduce(&eps_max, &emax, 1, MPI_DOUBLE, MPI_MAX, world);
+                    static_cast<double>(invalid_evals), check_sum[0],
+                    static_cast<double>(check_count[0]), check_sum[1],
+                    static_cast<double>(check_count[1])};
+  double glob[15];
+  MPI_Allreduce(loc, glob, 15, MPI_DOUBLE, MPI_SUM, world);
+  double max_loc[3] = {eps_max, check_max[0], check_max[1]}, maxes[3];
+  MPI_Allreduce(max_loc, maxes, 3, MPI_DOUBLE, MPI_MAX, world);
   if (comm->me == 0) {
-    double out[16];
+    // format 2: [magic, 2, last step, steps, 11 sums, max |eps_Delta|, then for every bounded
+    // cell and for compact cells: check sum, check count, check max] (format 1 ended after
+    // max |eps_Delta|)
+    double out[22];
     out[0] = RESTART_MAGIC;
-    out[1] = 1.0;    // format version
+    out[1] = RESTART_FORMAT;
     out[2] = static_cast<double>(last_eval_step);
     out[3] = static_cast<double>(steps_evaluated);
     for (int k = 0; k < 11; k++) out[4 + k] = glob[k];
-    out[15] = emax;
-    int size = 16 * sizeof(double);
+    out[15] = maxes[0];
+    for (int k = 0; k < 2; k++) {
+      out[16 + 3 * k] = glob[11 + 2 * k];
+      out[17 + 3 * k] = glob[12 + 2 * k];
+      out[18 + 3 * k] = maxes[1 + k];
+    }
+    int size = 22 * sizeof(double);
     fwrite(&size, sizeof(int), 1, fp);
-    fwrite(out, sizeof(double), 16, fp);
+    fwrite(out, sizeof(double), 22, fp);
   }
 }
 
 void FixVoronoiTrack::restart(char *buf)
 {
   const auto *in = reinterpret_cast<const double *>(buf);
-  if (in[0] != RESTART_MAGIC || in[1] != 1.0)
+  if (in[0] != RESTART_MAGIC || (in[1] != 1.0 && in[1] != 2.0))
     error->all(FLERR, "Fix voronoi/track: restart data of fix {} has an unknown format", id);
+  const bool format2 = in[1] == 2.0;
   last_eval_step = static_cast<bigint>(in[2]);
   steps_evaluated = static_cast<bigint>(in[3]);
   vorotrack::TrackerCounters c;
@@ -1090,7 +1225,14 @@ void FixVoronoiTrack::restart(char *buf)
     eps_count = static_cast<bigint>(in[12]);
     untied_evals = static_cast<bigint>(in[13]);
     invalid_evals = static_cast<bigint>(in[14]);
+    if (format2)
+      for (int k = 0; k < 2; k++) {
+        check_sum[k] = in[16 + 3 * k];
+        check_count[k] = static_cast<bigint>(in[17 + 3 * k]);
+      }
   }
+  if (format2)
+    for (int k = 0; k < 2; k++) check_max[k] = in[18 + 3 * k];
   c.steps = static_cast<int64_t>(steps_evaluated);
   tracker->set_counters(c);
   eps_max = in[15];

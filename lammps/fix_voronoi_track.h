@@ -64,6 +64,10 @@ class FixVoronoiTrack : public Fix {
 
   // settings
   double epsilon;
+  int epsilon_given;  // 1 if the epsilon keyword was given
+  int rule_tolerance; // 0: the paper's rule (E34); 1: rule tolerance TOL
+  double tol;         // rule tolerance: the volume tolerance
+  bigint check_every; // > 0: measure |eps_V| against exact volumes every check_every steps
   double r0_value;    // > 0: fixed length scale; <= 0: the atom radius
   int exact_mode;
   int neighbor_mode;
@@ -91,7 +95,7 @@ class FixVoronoiTrack : public Fix {
   std::vector<int> touched;                   // atoms with remote entries
   std::vector<double> rows_R, rows_f;
   std::vector<int64_t> rows_key, offsets, cell_ids;
-  std::vector<double> cell_r0, out_volume, out_vradius, out_face_area;
+  std::vector<double> cell_r0, out_volume, out_vradius, out_face_area, out_threshold;
   std::vector<int32_t> out_eval;
   std::vector<int> cell_atom, cell_walls;
   std::vector<int> untied_atoms, untied_first, untied_walls;
@@ -110,13 +114,18 @@ class FixVoronoiTrack : public Fix {
   bigint eps_count;
   bigint untied_evals, invalid_evals, steps_evaluated;
   int now_cells, now_unbounded, now_incomplete;
+  // |eps_V| at check steps (check N): [0] every bounded cell, [1] compact cells only (at most
+  // check_compact_volumes particle volumes)
+  double check_sum[2], check_max[2];
+  bigint check_count[2];
   std::vector<double> records_buffer;    // step, id, V0, V_exact, V_approx
 
   // cached global vector
   bigint vector_step;
-  double vector_cache[16];
+  double vector_cache[22];
 
   void evaluate(bool silent);
+  void check_volumes();
   void build_entries();
   void remove_departed();
   void reduce_vector();
