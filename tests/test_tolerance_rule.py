@@ -162,6 +162,23 @@ def test_threshold_of_a_cell_that_does_not_change_grows_to_the_cap():
     assert np.all(steps >= 0)
 
 
+def test_a_volume_linear_along_the_path_does_not_let_the_threshold_run_away():
+    """The +x face of the cube moves outward: V = 4 (2 + x) is linear along the path, so the
+    linearisation makes no error at all, but the side faces' gradients change.  The rule's
+    estimate is the Cauchy-Schwarz bound, not the signed error: Delta settles where the
+    bound says tol instead of doubling up to the cap 0.1 r0 (an estimate from the signed
+    error V1 - V_approx = 0 would double it at every update)."""
+    t = vt.VolumeTracker(rule="tolerance", tol=1e-8, r0=1.0)
+    keys = np.arange(6)
+    for s in range(3000):
+        R = CUBE.copy()
+        R[0, 0] = 1.0 + 1e-5 * s
+        v, why = one(t, keys, R)
+        assert v == pytest.approx(4.0 * (2.0 + 1e-5 * s), rel=1e-13)   # linear: no error at all
+    assert t.counters["threshold"] >= 10
+    assert t.last_update_threshold[0] < 0.01 * 0.1   # far below the cap
+
+
 # --------------------------------------------------------------------------- contacts, persistence
 
 def test_contact_change_resets_and_reorder_keeps_the_threshold():
