@@ -1,20 +1,24 @@
 """Variants of the tolerance rule, simulated in numpy on the trajectories of the default
 `vorotrack update-rules` run (same seed, same polyhedra); nothing in the product changes.
 
-The rule of the tracker (issue 8, include/vorotrack/tracker.hpp), written with the
-curvature estimate c = ||G1 - G0||_F / (d V1) (so e = d^2 c / 2):
+The tracker's rule (issue 8, include/vorotrack/tracker.hpp, UpdateRule::tolerance):
 
     update when ||R - R0||_F > Delta;  Delta = r0 sqrt(tol) at the start, then
-    Delta = clip(sqrt(2 tol / c_eff), lo d, hi d), at most 0.1 r0;  c_eff = c.
+    Delta = d clip(sqrt(tol / (safety e)), lo, hi) <= 0.1 r0,
+    e = floor * d ||G1 - G0||_F / (2 V1)   (floor = safety = 1: the Cauchy-Schwarz bound).
 
 Variants:
-  * ``alpha < 1`` - the improvement tried: exponential smoothing of the curvature estimate
-    over a cell's intervals, c_eff = alpha c + (1 - alpha) c_eff_previous;
+  * ``measured`` - the improvement tried: the error the linearisation really made on the
+    interval, e = max(|V1 - V_approx| / V1, floor * bound) with floor 0.5 (so that a
+    cancelling signed error cannot let Delta run away) and safety 1.4 (calibration);
+  * ``alpha < 1`` - exponential smoothing of the curvature estimate e / d^2 over a cell's
+    intervals;
   * ``fixed`` - no adaptation at all (Delta = r0 sqrt(tol) always): separates the effect
     of the Frobenius norm from the effect of the per-cell adaptation.
 
-The baseline (alpha = 1) is checked against the C++ tracker (update counts and errors).
-Run:  python docs/update-rules/variants.py   (writes variants.csv and prints a table).
+The baseline is checked against the C++ tracker (update counts and errors).
+Run:  python docs/update-rules/variants.py   (writes variants.csv and prints a table; the
+first six tol values, 1e-7 .. 3.16e-5, are those with >= 10 updates per cell).
 """
 from __future__ import annotations
 
@@ -33,7 +37,8 @@ from vorotrack.studies.update_rules import (TOLS, UpdateRulesConfig, bounded_tra
 R0 = 0.5
 
 
-def simulate(X, V_exact, tol, alpha=1.0, lo=0.2, hi=2.0, cap=0.1, fixed=False):
+def simulate(X, V_exact, tol, measured=False, floor=1.0, safety=1.0, alpha=1.0, lo=0.2, hi=2.0, cap=0.1,
+             fixed=False):
     """Threshold updates per cell and max/mean |eps_V| of a tolerance-rule variant on
     trajectories X (steps + 1, p, n, 3) with exact volumes V_exact (steps + 1, p)."""
     S1, p, n, _ = X.shape
@@ -41,7 +46,7 @@ def simulate(X, V_exact, tol, alpha=1.0, lo=0.2, hi=2.0, cap=0.1, fixed=False):
     geo = vt.cell_geometries(X[0].reshape(-1, 3), offs(p))
     Rref, V0, G0 = X[0].copy(), geo.volumes.copy(), geo.gradient.reshape(p, n, 3).copy()
     delta = np.full(p, R0 * math.sqrt(tol))
-    c_prev = np.full(p, np.nan)
+    c_prev = np.full(p, np.nan)   # the smoothed curvature e / d^2 (alpha < 1)
     updates, err_max, err_sum = 0, 0.0, 0.0
     for s in range(1, S1):
         dR = X[s] - Rref
@@ -51,14 +56,17 @@ def simulate(X, V_exact, tol, alpha=1.0, lo=0.2, hi=2.0, cap=0.1, fixed=False):
         if u.size:
             g = vt.cell_geometries(X[s, u].reshape(-1, 3), offs(len(u)))
             V1, G1 = g.volumes, g.gradient.reshape(len(u), n, 3)
-            V[u] = V1
             if not fixed:
-                c = np.linalg.norm((G1 - G0[u]).reshape(len(u), -1), axis=1) / (d[u] * V1)
+                e = floor * d[u] * np.linalg.norm((G1 - G0[u]).reshape(len(u), -1), axis=1) / (2 * V1)
+                if measured:
+                    e = np.maximum(np.abs(V1 - V[u]) / V1, e)
+                c = e / d[u] ** 2
                 ceff = np.where(np.isnan(c_prev[u]), c, alpha * c + (1 - alpha) * c_prev[u])
-                with np.errstate(divide="ignore"):
-                    target = np.where(ceff > 0, np.sqrt(2 * tol / ceff), np.inf)
-                delta[u] = np.minimum(np.clip(target, lo * d[u], hi * d[u]), cap * R0)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    factor = np.where(ceff > 0, np.sqrt(tol / (safety * ceff * d[u] ** 2)), hi)
+                delta[u] = np.minimum(d[u] * np.clip(factor, lo, hi), cap * R0)
                 c_prev[u] = ceff
+            V[u] = V1
             Rref[u], V0[u], G0[u] = X[s, u], V1, G1
             updates += u.size
         e = np.abs(V - V_exact[s]) / V_exact[s]
@@ -67,8 +75,11 @@ def simulate(X, V_exact, tol, alpha=1.0, lo=0.2, hi=2.0, cap=0.1, fixed=False):
     return {"threshold_per_cell": updates / p, "max_abs_eps": err_max, "mean_abs_eps": err_sum / (p * (S1 - 1))}
 
 
-VARIANTS = {"C++ rule (alpha = 1)": dict(alpha=1.0), "smoothed, alpha = 0.5": dict(alpha=0.5),
-            "smoothed, alpha = 0.25": dict(alpha=0.25), "no adaptation (fixed Delta)": dict(fixed=True)}
+VARIANTS = {"C++ rule": dict(),
+            "measured error, floor 0.5 x bound, safety 1.4": dict(measured=True, floor=0.5, safety=1.4),
+            "smoothed, alpha = 0.5": dict(alpha=0.5),
+            "smoothed, alpha = 0.25": dict(alpha=0.25),
+            "no adaptation (fixed Delta)": dict(fixed=True)}
 
 
 def main(out: Path) -> int:
@@ -91,7 +102,7 @@ def main(out: Path) -> int:
             for key, tag in (("max_abs_eps", "max"), ("mean_abs_eps", "mean")):
                 pu = loglog_interp([p[key] for p in paper], [p["threshold_per_cell"] for p in paper], r[key])[0]
                 r[f"paper_over_variant_equal_{tag}"] = pu / r["threshold_per_cell"]
-            base = [q for q in rows if q["n"] == n and q["variant"] == "C++ rule (alpha = 1)"]
+            base = [q for q in rows if q["n"] == n and q["variant"] == "C++ rule"]
             bu = loglog_interp([b["max_abs_eps"] for b in base], [b["threshold_per_cell"] for b in base],
                                r["max_abs_eps"])[0]
             r["baseline_over_variant_equal_max"] = bu / r["threshold_per_cell"]
@@ -99,13 +110,14 @@ def main(out: Path) -> int:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    base = [r for r in rows if r["variant"].startswith("C++")]
+    base = [r for r in rows if r["variant"] == "C++ rule"]
     dev = max(abs(r["threshold_per_cell"] / r["cpp_threshold_per_cell"] - 1) for r in base)
     edev = max(abs(r["max_abs_eps"] / r["cpp_max_abs_eps"] - 1) for r in base)
     print(f"numpy baseline vs C++ tracker: updates within {dev:.2e}, max |eps_V| within {edev:.2e} (relative)")
     print("| n | variant | baseline/variant updates at equal max: median (range) | paper/variant at equal max: "
-          "median | paper/variant at equal mean: median | delivered max/tol: median |")
-    print("|---|---|---|---|---|---|")
+          "median | the same, tol <= 3.16e-5 | paper/variant at equal mean: median | delivered max/tol: median "
+          "(range) |")
+    print("|---|---|---|---|---|---|---|")
     for n in cfg.n_values:
         for name in VARIANTS:
             sel = [r for r in rows if r["n"] == n and r["variant"] == name]
@@ -117,8 +129,11 @@ def main(out: Path) -> int:
 
             b, p, m = med("baseline_over_variant_equal_max"), med("paper_over_variant_equal_max"), \
                 med("paper_over_variant_equal_mean")
-            dl = float(np.median([r["max_abs_eps"] / r["tol"] for r in sel]))
-            print(f"| {n} | {name} | {b[0]:.2f} ({b[1]:.2f}–{b[2]:.2f}) | {p[0]:.2f} | {m[0]:.2f} | {dl:.2f} |")
+            resolved = np.array([r["paper_over_variant_equal_max"] for r in sel if r["tol"] <= 3.2e-5], float)
+            pr = float(np.median(resolved[np.isfinite(resolved)]))
+            dl = np.array([r["max_abs_eps"] / r["tol"] for r in sel])
+            print(f"| {n} | {name} | {b[0]:.2f} ({b[1]:.2f}–{b[2]:.2f}) | {p[0]:.2f} | {pr:.2f} | {m[0]:.2f} | "
+                  f"{np.median(dl):.2f} ({dl.min():.2f}–{dl.max():.2f}) |")
     print(f"{time.perf_counter() - t0:.0f} s")
     return 0
 
