@@ -11,9 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vorotrack.studies.compaction import read_dump, read_records
+from vorotrack.studies.compaction import (DEFAULT_CHECK_EVERY, DEFAULT_TOLS, equal_error, mode_list,
+                                          read_dump, read_records)
 
-MODES = ["approx_1e-3", "approx_1e-2", "exact", "voronoi", "bare"]
+TOL_MODES = ["tol_" + t for t in DEFAULT_TOLS.split(",")]
+TRACKED = ["approx_1e-3", "approx_1e-2"] + TOL_MODES
+MODES = TRACKED + ["exact", "voronoi", "bare"]
 
 
 def _need_plugin():
@@ -76,7 +79,7 @@ def test_quick_counts_match_records(quick):
     out, _ = quick
     table = _table(out)
     total = 0
-    for m in ("approx_1e-3", "approx_1e-2"):
+    for m in TRACKED:
         n = len(read_records(out / m / "vt.records"))
         assert int(table[m]["threshold"]) == n
         assert int(table[m]["records"]) == n
@@ -98,7 +101,7 @@ def test_quick_tracked_volumes_near_exact(quick):
     step_e, cols, ex = read_dump(out / "exact" / "vt.dump")[-1]
     assert step_e == 50000
     iv, ist = cols.index("f_vt[1]"), cols.index("f_vt[2]")
-    for m in ("approx_1e-3", "approx_1e-2"):
+    for m in TRACKED:
         step, cols_a, ap = read_dump(out / m / "vt.dump")[-1]
         assert step == step_e and cols_a == cols
         np.testing.assert_array_equal(ap[:, :5], ex[:, :5])   # same trajectory
@@ -108,6 +111,88 @@ def test_quick_tracked_volumes_near_exact(quick):
         assert rel.max() < 0.01, (m, rel.max())
         # open cells are open in both modes
         np.testing.assert_array_equal(ex[:, ist] == 1, ap[:, ist] == 1)
+
+
+def test_quick_update_rules_table(quick):
+    """Every tracked mode (both rules) reports updates by cause and the check's |eps_V|."""
+    out, stdout = quick
+    table = _table(out)
+    checks = 50000 // DEFAULT_CHECK_EVERY + 1            # steps 0, K, 2K, ..., 50000
+    for m in TRACKED:
+        r = table[m]
+        assert r["rule"] == ("tolerance" if m.startswith("tol_") else "paper")
+        assert int(r["check_every"]) == DEFAULT_CHECK_EVERY
+        n_all, n_compact = int(r["checked_cell_steps"]), int(r["compact_checked_cell_steps"])
+        assert 0 < n_compact <= n_all <= 100 * checks
+        for k in ("max_eps_v", "mean_eps_v", "compact_max_eps_v", "compact_mean_eps_v"):
+            assert np.isfinite(float(r[k])) and float(r[k]) >= 0, (m, k)
+        assert float(r["compact_max_eps_v"]) <= float(r["max_eps_v"])
+        assert float(r["mean_eps_v"]) <= float(r["max_eps_v"])
+    for m in TOL_MODES:
+        assert float(table[m]["tol"]) == float(m.split("_")[1])
+        assert table[m]["epsilon"] == ""
+    # mode exact is checked too: every cell is exact at every step, so its error is 0
+    assert table["exact"]["rule"] == "" and float(table["exact"]["max_eps_v"]) == 0.0
+    assert int(table["exact"]["checked_cell_steps"]) > 0
+    for m in ("voronoi", "bare"):
+        assert table[m]["rule"] == "" and table[m]["max_eps_v"] == ""
+    md = (out / "table.md").read_text()
+    assert "| mode | rule | new cell | contact change | threshold |" in md
+    assert r"max \|ε_V\| compact" in md
+    for m in TRACKED:
+        assert md.count(f"| {m} |") == 2                  # Table 1 and the rules table
+    report = (out / "report.md").read_text()
+    assert "## Update rules" in report
+    for m in TRACKED:
+        assert f"* {m}: contact changes are" in report
+
+
+def test_mode_list_parsing():
+    assert mode_list("approx,tol,bare", "1e-3,1e-2", "1e-4,1e-5") == [
+        ("approx_1e-3", "approx", 1e-3, None), ("approx_1e-2", "approx", 1e-2, None),
+        ("tol_1e-4", "approx", None, 1e-4), ("tol_1e-5", "approx", None, 1e-5),
+        ("bare", "bare", None, None)]
+    assert mode_list("tol_2.5e-6,approx_3e-4,exact", "1e-3") == [
+        ("tol_2.5e-6", "approx", None, 2.5e-6), ("approx_3e-4", "approx", 3e-4, None),
+        ("exact", "exact", None, None)]
+    assert mode_list("tol", "1e-3", "1e-6")[0][0] == "tol_1e-6"
+    for modes, tols, message in [("tol_0", "1e-5", "mode tol_0: '0' must be > 0 and < 1"),
+                                 ("tol_1", "1e-5", "must be > 0 and < 1"),
+                                 ("tol_x", "1e-5", "mode tol_x: 'x' is not a number"),
+                                 ("tol", "1e-5,2", "--tol: '2' must be > 0 and < 1"),
+                                 ("tol", "-1e-5", "--tol: '-1e-5' must be > 0"),
+                                 ("fast", "1e-5", "unknown mode 'fast'")]:
+        with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+            mode_list(modes, "1e-3", tols)
+    with pytest.raises(ValueError, match="--epsilon: 'a' is not a number"):
+        mode_list("approx", "a")
+
+
+def test_equal_error_interpolation():
+    """Log-log interpolation of the paper rule's updates at a tolerance mode's error."""
+    rows = [{"mode": "approx_1e-3", "rule": "paper", "compact_max_eps_v": 1e-6, "threshold": 1000},
+            {"mode": "approx_1e-2", "rule": "paper", "compact_max_eps_v": 1e-4, "threshold": 10},
+            {"mode": "tol_1e-5", "rule": "tolerance", "compact_max_eps_v": 1e-5, "threshold": 50},
+            {"mode": "tol_1e-7", "rule": "tolerance", "compact_max_eps_v": 1e-7, "threshold": 5},
+            {"mode": "bare", "rule": None}]
+    e = {r["mode"]: r for r in equal_error(rows)}
+    assert sorted(e) == ["tol_1e-5", "tol_1e-7"]
+    # halfway in log error between (1e-6, 1000) and (1e-4, 10): sqrt(1000 * 10) = 100
+    assert e["tol_1e-5"]["paper_updates_same_error"] == pytest.approx(100.0)
+    assert e["tol_1e-5"]["ratio"] == pytest.approx(2.0)
+    # outside the paper modes' range: no extrapolation
+    assert e["tol_1e-7"]["paper_updates_same_error"] is None and e["tol_1e-7"]["ratio"] is None
+
+
+@pytest.mark.parametrize("args,message", [(["--check-every", "-1"], "--check-every must be >= 0"),
+                                          (["--tol", "1.5"], "--tol: '1.5' must be > 0 and < 1")])
+def test_bad_options_are_errors(tmp_path, args, message):
+    _need_plugin()
+    proc = subprocess.run([sys.executable, "-m", "vorotrack", "compact", "--modes", "tol",
+                           "--steps", "10", "--out", str(tmp_path / "x"), *args],
+                          capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert proc.returncode != 0
+    assert message in proc.stdout + proc.stderr
 
 
 def test_modes_run_separately(tmp_path):
@@ -161,7 +246,7 @@ fix          w6 all wall/gran/region ${{wm}} region punch
 timestep     {dt}
 fix          grav all gravity 9.81 vector 0 0 -1
 fix          nve  all nve/sphere
-fix          vt all voronoi/track epsilon 1e-3 mode {mode} {neighbors} wall region wxlo wall region wxhi &
+fix          vt all voronoi/track {rule} mode {mode} {neighbors} wall region wxlo wall region wxhi &
              wall region wylo wall region wyhi wall region floor wall region punch
 compute      vsum all reduce sum f_vt[1]
 variable     venc equal (2*v_h)^2*v_zp
@@ -183,10 +268,11 @@ create_atoms 1 region fill
 displace_atoms all random 5e-6 5e-6 5e-6 77 units box"""
 
 
-def _balance_run(tmp_path: Path, **kw) -> list[dict]:
+def _balance_run(tmp_path: Path, rule: str = "epsilon 1e-3", **kw) -> list[dict]:
     from vorotrack.studies.compaction import _bin, thermo_rows
 
     _need_plugin()
+    kw["rule"] = rule
     deck = _SQUARE_DIE.format(**kw)
     (tmp_path / "in.balance").write_text(deck)
     proc = subprocess.run([_bin("lmp"), "-in", "in.balance", "-log", "none", "-nocite"],
@@ -199,17 +285,20 @@ def _balance_run(tmp_path: Path, **kw) -> list[dict]:
     return rows
 
 
-@pytest.mark.parametrize("mode", ["exact", "approx"])
-def test_volume_balance_cutoff_square_die(tmp_path, mode):
+@pytest.mark.parametrize("mode,rule", [("exact", "epsilon 1e-3"), ("approx", "epsilon 1e-3"),
+                                       ("approx", "rule tolerance 1e-5")])
+def test_volume_balance_cutoff_square_die(tmp_path, mode, rule):
     """neighbors cutoff in a die of four planes and two punches (the upper one moving): the
     cells tile the die, their volumes sum to the enclosed volume within 1e-10 at every
-    output step."""
-    rows = _balance_run(tmp_path, atoms=_RANDOM_ATOMS, half=2.5e-3, ztop=6.0e-3, speed=0.05,
+    output step (rule tolerance TOL: within TOL, the volume error it allows each cell; no cell
+    incomplete, with the completeness margin 2 Delta)."""
+    bound = 1e-10 if rule.startswith("epsilon") else float(rule.split()[-1])
+    rows = _balance_run(tmp_path, rule=rule, atoms=_RANDOM_ATOMS, half=2.5e-3, ztop=6.0e-3, speed=0.05,
                         dt=1.38e-7, mode=mode, neighbors="neighbors cutoff 6.0e-3",
                         every=100, steps=3000)
     for r in rows:
         assert r["f_vt[8]"] == 0 and r["f_vt[12]"] == 0 and r["f_vt[13]"] == 0, r
-        assert abs(r["c_vsum"] / r["v_venc"] - 1) < 1e-10, r
+        assert abs(r["c_vsum"] / r["v_venc"] - 1) < bound, r
     assert rows[-1]["v_venc"] < rows[0]["v_venc"]          # the punch moved
     if mode == "approx":
         assert rows[-1]["f_vt[1]"] < 60 * 3000 / 2              # mostly approximate

@@ -9,10 +9,12 @@ thermo log, the fix's records file, a dump of the first and last step), so that 
 be run separately; the table, Fig. 5 and ``report.md`` are assembled from every mode folder
 present in ``OUT``.
 
-Modes: ``approx_<eps>`` (fix voronoi/track mode approx epsilon eps), ``exact`` (mode exact,
+Modes: ``approx_<eps>`` (fix voronoi/track mode approx epsilon eps: the paper's update rule),
+``tol_<tol>`` (mode approx with ``rule tolerance tol``: issue 8's update rule), ``exact`` (mode exact,
 faces no: volumes only, the paper's "exact volumes every step"), ``voronoi`` (LAMMPS'
 ``compute voronoi/atom`` every k steps, its cost extrapolated to every step) and ``bare``
-(no fix).
+(no fix).  With ``--check-every K`` the tracked modes also measure |eps_V| against exact
+volumes every K steps (the fix's ``check K``; global vector 17-22).
 """
 from __future__ import annotations
 
@@ -38,6 +40,9 @@ PAPER = {  # Table 1 of the paper: updates and wall time
     "exact": {"updates": None, "time_s": 8192.0},
 }
 QUICK_STEPS = 50_000
+DEFAULT_TOLS = "1e-4,1e-5"
+DEFAULT_CHECK_EVERY = 1000     # check cost: one exact evaluation per cell every K steps
+COMPACT_VOLUMES = 5.0          # the fix's "compact" cells: V <= 5 particle volumes
 FULL_STEPS = 3_768_116         # 0.52 s / 1.38e-7 s
 N_PARTICLES = 100
 D_PARTICLE = 1.0e-3
@@ -73,25 +78,55 @@ def eps_label(eps: float) -> str:
 
 
 def mode_name(kind: str, eps: float | None = None) -> str:
-    return f"approx_{eps_label(eps)}" if kind == "approx" else kind
+    """('approx', 1e-3) -> 'approx_1e-3', ('tol', 1e-5) -> 'tol_1e-5', ('bare',) -> 'bare'."""
+    return f"{kind}_{eps_label(eps)}" if kind in ("approx", "tol") else kind
 
 
-def mode_list(modes: str, epsilons: str) -> list[tuple[str, str, float | None]]:
-    """'approx,exact,bare' x '1e-3,1e-2' -> [(name, vt, eps), ...]."""
-    eps = [float(e) for e in epsilons.split(",") if e.strip()]
+def _number_list(text: str, what: str, low: float = 0.0, high: float = math.inf) -> list[float]:
+    out = []
+    for e in (t.strip() for t in text.split(",")):
+        if not e:
+            continue
+        try:
+            v = float(e)
+        except ValueError:
+            raise ValueError(f"{what}: {e!r} is not a number") from None
+        if not (low < v < high):
+            raise ValueError(f"{what}: {e!r} must be > {low:g}" + (f" and < {high:g}" if high < math.inf else ""))
+        out.append(v)
+    return out
+
+
+def mode_list(modes: str, epsilons: str, tols: str = DEFAULT_TOLS
+              ) -> list[tuple[str, str, float | None, float | None]]:
+    """'approx,tol,exact,bare' x '1e-3,1e-2' x '1e-4,1e-5' -> [(name, vt, eps, tol), ...]:
+    approx_EPS and tol_TOL both run the fix in mode approx (vt 'approx'), the first with the
+    paper's rule (epsilon EPS), the second with rule tolerance TOL (eps None)."""
+    eps = _number_list(epsilons, "--epsilon")
+    tol = _number_list(tols, "--tol", 0.0, 1.0)
     out = []
     for m in (s.strip() for s in modes.split(",")):
         if not m:
             continue
         if m == "approx":
-            out += [(mode_name("approx", e), "approx", e) for e in eps]
+            out += [(mode_name("approx", e), "approx", e, None) for e in eps]
         elif m.startswith("approx_"):
-            e = float(m.split("_", 1)[1])
-            out.append((mode_name("approx", e), "approx", e))
+            e = _number_list(m.split("_", 1)[1], f"mode {m}")
+            if len(e) != 1:
+                raise ValueError(f"mode {m}: one epsilon after approx_")
+            out.append((mode_name("approx", e[0]), "approx", e[0], None))
+        elif m == "tol":
+            out += [(mode_name("tol", t), "approx", None, t) for t in tol]
+        elif m.startswith("tol_"):
+            t = _number_list(m.split("_", 1)[1], f"mode {m}", 0.0, 1.0)
+            if len(t) != 1:
+                raise ValueError(f"mode {m}: one tolerance after tol_")
+            out.append((mode_name("tol", t[0]), "approx", None, t[0]))
         elif m in ("exact", "bare", "voronoi"):
-            out.append((m, m, None))
+            out.append((m, m, None, None))
         else:
-            raise ValueError(f"unknown mode {m!r} (approx, approx_EPS, exact, voronoi, bare)")
+            raise ValueError(f"unknown mode {m!r} (approx, approx_EPS, tol, tol_TOL, exact, "
+                             "voronoi, bare)")
     return out
 
 
@@ -188,7 +223,8 @@ def ensure_bed(out: Path, seed: int, np_: int = 1) -> Path:
 
 
 def run_mode(out: Path, name: str, vt: str, eps: float | None, nsteps: int, bed: Path,
-             np_: int = 1, thermo_every: int | None = None, voronoi_every: int = 100) -> dict:
+             np_: int = 1, thermo_every: int | None = None, voronoi_every: int = 100,
+             tol: float | None = None, check_every: int = 0) -> dict:
     mdir = out / name
     if mdir.exists():
         shutil.rmtree(mdir)
@@ -196,7 +232,9 @@ def run_mode(out: Path, name: str, vt: str, eps: float | None, nsteps: int, bed:
     thermo_every = thermo_every or max(1, nsteps // 200)
     variables = {"vt": "none" if vt == "bare" else vt, "eps": eps if eps is not None else 1e-3,
                  "nsteps": nsteps, "datadir": str(DATA), "start": str(Path(bed).resolve()),
-                 "thermoevery": thermo_every, "dumpevery": nsteps, "vevery": voronoi_every}
+                 "thermoevery": thermo_every, "dumpevery": nsteps, "vevery": voronoi_every,
+                 "tol": tol if tol is not None else 0,
+                 "check": check_every if vt in ("approx", "exact") else 0}
     t0 = time.perf_counter()
     text = _run_lmp(_lmp_cmd(np_), mdir, dict(variables), nsteps, name)
     wall = time.perf_counter() - t0
@@ -207,13 +245,26 @@ def run_mode(out: Path, name: str, vt: str, eps: float | None, nsteps: int, bed:
     def g(k):
         return int(last.get(f"f_vt[{k}]", 0)) if vt in ("approx", "exact") else None
 
-    res = {"mode": name, "vt": vt, "epsilon": eps, "steps": steps, "np": np_,
+    checked = vt in ("approx", "exact") and check_every > 0
+
+    def c(k, integer=False):
+        if not checked or f"f_vt[{k}]" not in last:
+            return None
+        return int(last[f"f_vt[{k}]"]) if integer else float(last[f"f_vt[{k}]"])
+
+    res = {"mode": name, "vt": vt, "epsilon": eps,
+           "rule": ("tolerance" if tol is not None else "paper") if vt == "approx" else None,
+           "tol": tol, "check_every": check_every if checked else None,
+           "steps": steps, "np": np_,
            "loop_time_s": loop, "process_time_s": wall, "us_per_step": 1e6 * loop / steps,
            "bed": str(bed), "variables": variables,
            "voronoi_every": voronoi_every if vt == "voronoi" else None,
            "exact_updates": g(1), "new_cell": g(2), "contact_change": g(3), "threshold": g(4),
            "open_reference": g(5), "mode_exact": g(6), "approx_evals": g(7),
            "untied": g(14),
+           "check_max_eps_v": c(17), "check_mean_eps_v": c(18), "check_cell_steps": c(19, True),
+           "check_compact_max_eps_v": c(20), "check_compact_mean_eps_v": c(21),
+           "check_compact_cell_steps": c(22, True),
            "records": _count_records(mdir / "vt.records") if vt == "approx" else None}
     with open(mdir / "thermo.csv", "w", newline="") as fh:
         if rows:
@@ -260,9 +311,9 @@ def load_results(out: Path) -> dict[str, dict]:
     for f in sorted(out.glob("*/result.json")):
         r = json.loads(f.read_text())
         res[r["mode"]] = r
-    order = lambda m: (0 if m.startswith("approx") else 1 if m == "exact" else  # noqa: E731
-                       2 if m == "voronoi" else 3,
-                       float(m.split("_")[1]) if m.startswith("approx") else 0)
+    order = lambda m: (0 if m.startswith("approx") else 1 if m.startswith("tol") else  # noqa: E731
+                       2 if m == "exact" else 3 if m == "voronoi" else 4,
+                       float(m.split("_")[1]) if "_" in m else 0)
     return dict(sorted(res.items(), key=lambda kv: order(kv[0])))
 
 
@@ -293,6 +344,13 @@ def table_rows(results: dict[str, dict]) -> list[dict]:
             "open_reference": r["open_reference"], "mode_exact": r["mode_exact"],
             "untied": r["untied"], "records": r["records"],
             "voronoi_every": r.get("voronoi_every"),
+            "rule": r.get("rule"), "epsilon": r.get("epsilon"), "tol": r.get("tol"),
+            "check_every": r.get("check_every"),
+            "max_eps_v": r.get("check_max_eps_v"), "mean_eps_v": r.get("check_mean_eps_v"),
+            "checked_cell_steps": r.get("check_cell_steps"),
+            "compact_max_eps_v": r.get("check_compact_max_eps_v"),
+            "compact_mean_eps_v": r.get("check_compact_mean_eps_v"),
+            "compact_checked_cell_steps": r.get("check_compact_cell_steps"),
             "wall_time_s": round(r["loop_time_s"], 3),
             "us_per_step": round(r["us_per_step"], 2),
             "ratio_to_bare": None if ratio is None else round(ratio, 3),
@@ -327,12 +385,75 @@ def write_table(out: Path, rows: list[dict]) -> str:
             _fmt(r["paper_updates"]), _fmt(r["paper_time_s"], "{:,.0f}"),
             _fmt(r["paper_us_per_step"], "{:.0f}")]) + " |")
     md = "\n".join(lines) + "\n"
+    rules = rules_table(rows)
+    if rules:
+        md += "\n" + rules
     (out / "table.md").write_text(md)
     return md
 
 
+def _sci(v) -> str:
+    return "–" if v is None else f"{v:.3g}"
+
+
+def rules_table(rows: list[dict]) -> str:
+    """The update rules side by side (tracked modes): exact updates by cause, |eps_V| measured
+    by the fix's check against exact volumes, time.  Empty when no tracked mode ran."""
+    tracked = [r for r in rows if r.get("rule")]
+    if not tracked:
+        return ""
+    head = ("| mode | rule | new cell | contact change | threshold | open reference | "
+            "exact updates (all) | max \\|ε_V\\| compact | mean \\|ε_V\\| compact | "
+            "max \\|ε_V\\| all bounded | mean \\|ε_V\\| all bounded | checked cell-steps "
+            "(compact / all) | check every | µs/step | ratio to bare |")
+    lines = [head, "|" + " --- |" * head.count(" | ") + " --- |"]
+    for r in tracked:
+        rule = f"paper, ε = {r['epsilon']:g}" if r["rule"] == "paper" else f"tolerance, tol = {r['tol']:g}"
+        checked = (f"{_fmt(r['compact_checked_cell_steps'])} / {_fmt(r['checked_cell_steps'])}"
+                   if r.get("checked_cell_steps") is not None else "–")
+        lines.append("| " + " | ".join([
+            r["mode"], rule, _fmt(r["new_cell"]), _fmt(r["contact_change"]), _fmt(r["threshold"]),
+            _fmt(r["open_reference"]), _fmt(r["exact_updates"]), _sci(r.get("compact_max_eps_v")),
+            _sci(r.get("compact_mean_eps_v")), _sci(r.get("max_eps_v")), _sci(r.get("mean_eps_v")),
+            checked, _fmt(r.get("check_every")), f"{r['us_per_step']:.2f}",
+            _fmt(r["ratio_to_bare"], "{:.3f}")]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _interp_loglog(x: float, xs: list[float], ys: list[float]) -> float | None:
+    """y at x on the piecewise log-log line through (xs, ys) (xs increasing); None outside."""
+    for k in range(len(xs) - 1):
+        a, b = xs[k], xs[k + 1]
+        if min(a, b) <= x <= max(a, b) and a > 0 and b > 0 and ys[k] > 0 and ys[k + 1] > 0:
+            if a == b:
+                return math.sqrt(ys[k] * ys[k + 1])
+            t = (math.log(x) - math.log(a)) / (math.log(b) - math.log(a))
+            return math.exp(math.log(ys[k]) + t * (math.log(ys[k + 1]) - math.log(ys[k])))
+    return None
+
+
+def equal_error(rows: list[dict], measure: str = "compact_max_eps_v",
+                updates: str = "threshold") -> list[dict]:
+    """For every tolerance mode: the paper rule's updates (log-log interpolated between the
+    paper modes, sorted by their measured error) at the same measured error, and the ratio.
+    None where the tolerance mode's error is outside the paper modes' range (no extrapolation)."""
+    paper = sorted((r for r in rows if r.get("rule") == "paper" and r.get(measure)),
+                   key=lambda r: r[measure])
+    out = []
+    for r in rows:
+        if r.get("rule") != "tolerance" or not r.get(measure):
+            continue
+        xs = [p[measure] for p in paper]
+        ys = [float(p[updates]) for p in paper]
+        need = _interp_loglog(r[measure], xs, ys) if len(paper) >= 2 else None
+        out.append({"mode": r["mode"], "measure": measure, "error": r[measure],
+                    "updates": r[updates], "paper_updates_same_error": need,
+                    "ratio": None if need is None or not r[updates] else need / r[updates]})
+    return out
+
+
 def fig5_bins(out: Path, results: dict[str, dict], nbins_per_decade: int = 2) -> list[dict]:
-    """Mean and max |eps_Delta| per |dV/V0| bin (log bins), for every approx mode."""
+    """Mean and max |eps_Delta| per |dV/V0| bin (log bins), for every approx and tol mode."""
     bins = []
     for name, r in results.items():
         if r["vt"] != "approx":
@@ -354,12 +475,13 @@ def fig5_bins(out: Path, results: dict[str, dict], nbins_per_decade: int = 2) ->
         for b in range(len(edges) - 1):
             sel = idx == b
             if sel.any():
-                bins.append({"mode": name, "epsilon": r["epsilon"], "dV_over_V0_lo": edges[b],
+                bins.append({"mode": name, "epsilon": r["epsilon"], "tol": r.get("tol"),
+                             "dV_over_V0_lo": edges[b],
                              "dV_over_V0_hi": edges[b + 1], "count": int(sel.sum()),
                              "mean_abs_eps_delta": float(e[sel].mean()),
                              "max_abs_eps_delta": float(e[sel].max())})
     with open(out / "fig5_bins.csv", "w", newline="") as fh:
-        fields = ["mode", "epsilon", "dV_over_V0_lo", "dV_over_V0_hi", "count",
+        fields = ["mode", "epsilon", "tol", "dV_over_V0_lo", "dV_over_V0_hi", "count",
                   "mean_abs_eps_delta", "max_abs_eps_delta"]
         w = csv.DictWriter(fh, fieldnames=fields)
         w.writeheader()
@@ -373,16 +495,17 @@ def fig5_plot(out: Path, bins: list[dict]) -> Path | None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
-    modes = sorted({b["mode"] for b in bins}, key=lambda m: float(m.split("_")[1]))
+    modes = sorted({b["mode"] for b in bins}, key=lambda m: (m.startswith("tol"), float(m.split("_")[1])))
     for k, m in enumerate(modes):
         bb = [b for b in bins if b["mode"] == m]
         xc = [math.sqrt(b["dV_over_V0_lo"] * b["dV_over_V0_hi"]) for b in bb]
         c = f"C{k}"
         eps = bb[0]["epsilon"]
+        what = f"ε = {100 * eps:g} %" if eps is not None else f"tol = {bb[0]['tol']:g}"
         ax.loglog(xc, [b["mean_abs_eps_delta"] for b in bb], "o-", color=c,
-                  label=f"mean, ε = {100 * eps:g} %")
+                  label=f"mean, {what}")
         ax.loglog(xc, [b["max_abs_eps_delta"] for b in bb], "s--", color=c, mfc="none",
-                  label=f"max, ε = {100 * eps:g} %")
+                  label=f"max, {what}")
     ax.axhline(1.0, color="0.6", lw=0.8)
     ax.set_xlabel(r"$|\Delta V/V_0|$ at the threshold update")
     ax.set_ylabel(r"$|\varepsilon_\Delta|$")
@@ -613,10 +736,11 @@ def report_text(out: Path, results: dict[str, dict], rows: list[dict], table_md:
     if "exact" in results and any(r["vt"] == "approx" for r in results.values()):
         ex = results["exact"]["us_per_step"]
         for m, r in results.items():
-            if r["vt"] == "approx":
+            if r["vt"] == "approx" and r.get("rule") != "tolerance":
                 t.append(f"* exact / {m} time per step: {ex / r['us_per_step']:.2f} "
                          "(the paper: 3.06 at 0.1 %, 3.07 at 1 %)")
         t.append("")
+    t += rules_section(rows)
     pm = _picture_mode(results)
     th = _thermo(out, pm) if pm else {}
     if th:
@@ -639,12 +763,96 @@ def report_text(out: Path, results: dict[str, dict], rows: list[dict], table_md:
           "The arrangement pictures and plots are from the first mode found of exact, approx, "
           "bare (local solid fraction (4/3)πa³/V of the contact cell; open cells are grey).", ""]
     t += ["## Files", "",
-          "* `table.csv`, `table.md`: Table 1; `fig5.png`, `fig5_bins.csv`: Fig. 5",
+          "* `table.csv`, `table.md`: Table 1 and the update-rules table; `fig5.png`, "
+          "`fig5_bins.csv`: Fig. 5; `rules.png`: exact updates vs measured |ε_V| for both rules",
           "* `<mode>/`: `result.json` (counters, times), `thermo.csv`, `lammps.out` (the LAMMPS "
           "output), `vt.records` (threshold-update records: step, atom, V0, exact V, approximate "
           "V), `vt.dump` (first and last step: positions, volume, status, local solid fraction)",
           ""]
     return "\n".join(t)
+
+
+def rules_section(rows: list[dict]) -> list[str]:
+    """Report section: the paper's update rule beside the tolerance rule (issue 8)."""
+    tracked = [r for r in rows if r.get("rule")]
+    if not any(r["rule"] == "tolerance" for r in tracked):
+        return []
+    t = ["## Update rules: the paper's ε·r0 test and rule tolerance", "", rules_table(rows), "",
+         "![rules](rules.png)", ""]
+    t += ["*paper, ε*: an exact update when a component of R − R0 passes ε·r0 (SPEC E34); "
+          "*tolerance, tol*: when ‖R − R0‖_F passes the cell's threshold Δ, Δ = r0·√tol after a "
+          "new cell, a contact change or an open reference, then adapted at each threshold "
+          "update from the gradient change (fix voronoi/track `rule tolerance TOL`).  Both "
+          "make an exact update at every contact change, so *new cell* and *contact change* are "
+          "the same in every mode (the trajectory does not depend on the tracked volumes); "
+          "*open reference* updates follow each rule's threshold.",
+          "",
+          f"|ε_V| = |V_tracked − V_exact| / V_exact is measured by the fix's `check K` every "
+          f"*check every* steps on every bounded cell (cells updated exactly at that step count "
+          f"with error 0).  *compact*: cells of at most {COMPACT_VOLUMES:g} particle volumes; "
+          "*all bounded* includes the nearly open contact cells of the loose bed (a few rows, up "
+          "to millions of particle volumes), whose volume is far from linear in the rows: their "
+          "error hardly depends on the rule or its parameter (the threshold does not control it) "
+          "and it dominates the *all bounded* maximum, so the rules are compared on compact "
+          "cells.  "
+          "The check costs one exact evaluation per cell every K steps and is included in "
+          "µs/step (not in any counter).", ""]
+    for r in tracked:
+        total = r["exact_updates"] or 0
+        if total:
+            t.append(f"* {r['mode']}: contact changes are {100 * r['contact_change'] / total:.1f} % "
+                     f"of all exact updates, threshold updates {100 * r['threshold'] / total:.1f} %.")
+    t.append("")
+    for measure, label in (("compact_max_eps_v", "max |ε_V| (compact cells)"),
+                           ("compact_mean_eps_v", "mean |ε_V| (compact cells)")):
+        for q in (("threshold", "threshold updates"), ("exact_updates", "exact updates of all causes")):
+            for e in equal_error(rows, measure, q[0]):
+                if e["paper_updates_same_error"] is None:
+                    t.append(f"* {e['mode']}: {label} = {e['error']:.3g} with {e['updates']:,} "
+                             f"{q[1]}; outside the range of the paper-rule modes run, no "
+                             "interpolation.")
+                else:
+                    t.append(f"* {e['mode']}: {label} = {e['error']:.3g} with {e['updates']:,} "
+                             f"{q[1]}; the paper rule at the same error (log-log interpolation "
+                             f"between its ε): {e['paper_updates_same_error']:,.0f}, ratio "
+                             f"{e['ratio']:.2f}.")
+    t.append("")
+    return t
+
+
+def rules_plot(out: Path, rows: list[dict]) -> Path | None:
+    """Threshold updates (and exact updates of all causes) vs the measured max and mean
+    |eps_V| of the compact cells, one curve per update rule."""
+    tracked = [r for r in rows if r.get("rule") and r.get("compact_max_eps_v")]
+    if not any(r["rule"] == "tolerance" for r in tracked):
+        return None
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=True)
+    for ax, measure, label in ((axes[0], "compact_max_eps_v", "max"),
+                               (axes[1], "compact_mean_eps_v", "mean")):
+        for rule, color, key in (("paper", "C0", "epsilon"), ("tolerance", "C3", "tol")):
+            rr = sorted((r for r in tracked if r["rule"] == rule), key=lambda r: r[measure])
+            if not rr:
+                continue
+            x = [r[measure] for r in rr]
+            ax.loglog(x, [r["threshold"] for r in rr], "o-", color=color,
+                      label=f"{rule}: threshold updates")
+            ax.loglog(x, [r["exact_updates"] for r in rr], "s--", color=color, mfc="none",
+                      label=f"{rule}: exact updates, all causes")
+            for r, xv in zip(rr, x):
+                ax.annotate(f"{'ε' if key == 'epsilon' else 'tol'}={r[key]:g}", (xv, r["threshold"]),
+                            fontsize=7, xytext=(3, 3), textcoords="offset points")
+        ax.set_xlabel(f"{label} |ε_V| of the compact cells (check)")
+        ax.grid(True, which="both", lw=0.3)
+    axes[0].set_ylabel("exact updates in the run")
+    axes[0].legend(fontsize=7)
+    fig.suptitle("die compaction: exact updates vs measured volume error, paper rule vs rule tolerance",
+                 fontsize=10)
+    fig.tight_layout()
+    path = out / "rules.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def assemble(out: Path) -> dict:
@@ -654,6 +862,9 @@ def assemble(out: Path) -> dict:
     bins = fig5_bins(out, results)
     fig5_plot(out, bins)
     pictures = arrangement_pictures(out, results) + compaction_plots(out, results)
+    rp = rules_plot(out, rows)
+    if rp:
+        pictures.append(rp)
     (out / "report.md").write_text(report_text(out, results, rows, md, bins))
     return {"results": results, "rows": rows, "table_md": md, "bins": bins,
             "pictures": pictures}
@@ -672,11 +883,13 @@ def _compact(args) -> int:
         raise ValueError("--voronoi-every must be at least 1")
     if args.np < 1:
         raise ValueError("--np must be at least 1")
-    modes = mode_list(args.modes, args.epsilon)
+    if args.check_every < 0:
+        raise ValueError("--check-every must be >= 0 (0: no check)")
+    modes = mode_list(args.modes, args.epsilon, args.tol)
     bed = ensure_bed(out, args.seed, args.np)
-    for name, vt, eps in modes:
+    for name, vt, eps, tol in modes:
         r = run_mode(out, name, vt, eps, nsteps, bed, args.np,
-                     voronoi_every=args.voronoi_every)
+                     voronoi_every=args.voronoi_every, tol=tol, check_every=args.check_every)
         print(f"{name:12s} {r['steps']:>9,} steps  {r['loop_time_s']:8.2f} s  "
               f"{r['us_per_step']:8.2f} us/step" +
               (f"  exact updates {r['exact_updates']:,} (threshold {r['threshold']:,})"
@@ -704,10 +917,18 @@ def register(subparsers) -> None:
                         f"{QUICK_STEPS:,})")
     p.add_argument("--epsilon", default="1e-3,1e-2", help="thresholds of the approx modes "
                                                          "(default 1e-3,1e-2)")
-    p.add_argument("--modes", default="approx,exact,voronoi,bare",
-                   help="modes to run: approx (one per --epsilon), approx_EPS, exact, voronoi "
+    p.add_argument("--tol", default=DEFAULT_TOLS,
+                   help="tolerances of the tol modes (fix voronoi/track rule tolerance TOL, "
+                        f"0 < TOL < 1; default {DEFAULT_TOLS})")
+    p.add_argument("--check-every", type=int, default=DEFAULT_CHECK_EVERY,
+                   help="tracked modes: measure |eps_V| against exact volumes every K steps "
+                        "(fix voronoi/track check K: one exact evaluation per cell each time; "
+                        f"0: off; default {DEFAULT_CHECK_EVERY})")
+    p.add_argument("--modes", default="approx,tol,exact,voronoi,bare",
+                   help="modes to run: approx (one per --epsilon: the paper's rule), approx_EPS, "
+                        "tol (one per --tol: rule tolerance), tol_TOL, exact, voronoi "
                         "(compute voronoi/atom every --voronoi-every steps), bare "
-                        "(default approx,exact,voronoi,bare)")
+                        "(default approx,tol,exact,voronoi,bare)")
     p.add_argument("--voronoi-every", type=int, default=100,
                    help="voronoi mode: invoke compute voronoi/atom every K steps; its time per "
                         "step is extrapolated to every step (default 100)")
