@@ -39,6 +39,7 @@ def test_model_trajectory_tolerance_rule(tol):
     check_counters(tracker, model)
     assert seen >= {"new_cell", "contact_change", "threshold", "unbounded", "approximate"}
     assert tracker.counters["threshold"] > 20
+    assert 0 < model.guard_updates < tracker.counters["threshold"]   # both tests of the rule fired
 
 
 def test_per_cell_r0_sets_the_starting_threshold():
@@ -96,6 +97,32 @@ def test_smaller_tol_means_more_updates_and_smaller_error():
         errors.append(np.max(np.abs(got - exact) / exact))
     assert updates == sorted(updates) and updates[-1] > 3 * updates[0]
     assert errors == sorted(errors, reverse=True)
+
+
+def test_volume_guard_holds_the_first_interval_when_r0_is_too_large():
+    """r0 ten times the cell's size makes the starting threshold r0 sqrt(tol) far too long
+    for the cube [-1, 1]^3 under uniform compression (V = 8 lambda^3): the threshold on
+    ||R - R0||_F alone would allow |eps_V| ~ 50 tol in the first interval.  The guard on the
+    predicted relative change |G0:dR| / V0 <= 2 sqrt(tol) updates first, at
+    |eps_V| ~ (2 sqrt(tol))^2 / 3 = 1.3 tol."""
+    tol = 1e-6
+    t = vt.VolumeTracker(rule="tolerance", tol=tol, r0=10.0)
+    keys = np.arange(6)
+    first = None
+    worst = 0.0
+    for s in range(1, 3001):
+        lam = 1.0 - 2e-6 * s
+        v, why = one(t, keys, CUBE * lam)
+        worst = max(worst, abs(v - 8.0 * lam**3) / (8.0 * lam**3))
+        if why == "threshold" and first is None:
+            first = s
+            moved = np.linalg.norm(CUBE * (1 - lam))
+            assert moved < 0.5 * 10.0 * math.sqrt(tol)   # long before ||dR||_F reached Delta
+            lam0 = 1.0 - 2e-6          # the reference: the new cell at step 1
+            predicted = 3 * (lam0 - lam) / lam0   # |G0:dR| / V0 (G0_k = 4 lam0^2 n_k, V0 = 8 lam0^3)
+            assert 2 * math.sqrt(tol) < predicted <= 2 * math.sqrt(tol) + 3 * 2e-6   # the first step past it
+    assert first is not None
+    assert worst <= 3 * tol
 
 
 # --------------------------------------------------------------------------- adaptation

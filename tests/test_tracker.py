@@ -60,11 +60,12 @@ class Model:
     key -> (R0 row, G0 row) with V0 and the status, from cell_geometry at the update."""
 
     # The tolerance rule's limits (tracker.hpp, ToleranceRuleLimits), written out here.
-    MIN_FACTOR, MAX_FACTOR, MAX_THRESHOLD = 0.2, 2.0, 0.1
+    MIN_FACTOR, MAX_FACTOR, MAX_THRESHOLD, VOLUME_GUARD = 0.2, 2.0, 0.1, 2.0
 
     def __init__(self, epsilon, r0, mode="approx", rule="paper", tol=None):
         self.eps, self.r0, self.mode, self.rule, self.tol = epsilon, r0, mode, rule, tol
         self.thresholds = []  # per cell of the last step: the rule's threshold after it
+        self.guard_updates = 0  # tolerance rule: updates by |G0:dR| / V0 alone
         self.ref = {}
         self.records = []  # (step, cell_id, V0, V_exact, V_approx)
         self.counts = {name: 0 for name in COUNTER_OF.values()}
@@ -101,7 +102,11 @@ class Model:
                 idx = [ref["pos"][int(k)] for k in keys]
                 dR = R - ref["R0"][idx]
                 V_approx = ref["V0"] + float(np.sum(ref["G0"][idx] * dR))  # SPEC (E33)
-                why = "threshold" if self._passed(dR, ref, rr) else "approximate"  # (E34)
+                volume_moved = self.rule == "tolerance" and \
+                    abs(V_approx - ref["V0"]) > self.VOLUME_GUARD * math.sqrt(self.tol) * ref["V0"]
+                moved = self._passed(dR, ref, rr)                     # (E34), or ||dR||_F > Delta
+                self.guard_updates += volume_moved and not moved
+                why = "threshold" if moved or volume_moved else "approximate"
             if why == "approximate":
                 vols.append(V_approx)
             else:

@@ -46,7 +46,9 @@ enum class TrackMode : int { approx = 0, exact = 1 };
 //              1/2 |dr^T H dr| <= 1/2 |dr| |H dr| and H dr ~ dG, SPEC E36/E37), and
 //              Delta = d clamp(sqrt(tol / e), min_factor, max_factor), at most
 //              max_threshold r0.  The error grows like d^2, so sqrt(tol / e) is the factor
-//              that would have put this interval's error at tol.
+//              that would have put this interval's error at tol.  A cell is also updated when
+//              the predicted relative volume change |G0:(R - R0)| / V0 passes
+//              volume_guard sqrt(tol) (ToleranceRuleLimits, below).
 enum class UpdateRule : int { paper = 0, tolerance = 1 };
 
 struct ToleranceRuleLimits {
@@ -58,6 +60,16 @@ struct ToleranceRuleLimits {
     // beyond which faces appear or vanish that no gradient foresees (and the LAMMPS fix's
     // completeness margin, 2 Delta, stays bounded).
     static constexpr double max_threshold = 0.1;
+    // Also update when the predicted relative volume change |G0:dR| / V0 passes
+    // volume_guard sqrt(tol).  The second-order error of a cell whose volume changes by a
+    // fraction x within an interval is about x^2 when V scales like a power of the cell's
+    // size (SPEC E37: eps_Delta = O(eps)), so this caps |eps_V| near (2 sqrt(tol))^2 = 4 tol
+    // for the cells the threshold on ||R - R0||_F misjudges: nearly open or loose cells
+    // (few rows, far vertices) whose volume moves much faster than their rows, and the
+    // first interval after a contact change.  Under uniform compression (V ~ lambda^3) the
+    // threshold fires first (the guard would at |dV|/V = sqrt(3 tol)), so well-behaved
+    // cells do not see it (docs/update-rules.md).
+    static constexpr double volume_guard = 2.0;
 };
 
 // What a cell got at a step.
@@ -105,7 +117,7 @@ public:
                            Engine engine = Engine::automatic, UpdateRule rule = UpdateRule::paper,
                            double tol = 1e-5)
         : epsilon_(epsilon), r0_(r0), mode_(mode), engine_(engine), rule_(rule), tol_(tol),
-          sqrt_tol_(std::sqrt(tol)) {}
+          sqrt_tol_(std::sqrt(tol)), volume_guard_(ToleranceRuleLimits::volume_guard * std::sqrt(tol)) {}
 
     UpdateRule rule() const { return rule_; }
     double tol() const { return tol_; }
@@ -563,7 +575,8 @@ private:
                 return Evaluation::invalid;
             }
             V_approx = s.V0 + dot;
-            if (!(moved > bound<rule>(s, r0))) {
+            const bool volume_moved = rule == UpdateRule::tolerance && std::fabs(dot) > volume_guard_ * s.V0;
+            if (!(moved > bound<rule>(s, r0)) && !volume_moved) {
                 volume = V_approx;
                 ++count.approximate;
                 return Evaluation::approximate;
@@ -638,7 +651,7 @@ private:
     TrackMode mode_;
     Engine engine_;
     UpdateRule rule_;
-    double tol_, sqrt_tol_;
+    double tol_, sqrt_tol_, volume_guard_;
     TrackerCounters counters_;
     std::vector<UpdateRecord> records_;
     std::vector<Slot> slots_;
