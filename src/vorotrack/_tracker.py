@@ -68,7 +68,9 @@ class VolumeTracker:
       relative volume error |eps_V| (SPEC E35) near ``tol``.  Delta starts at
       r0 * sqrt(tol) (new cell, contact change); at each threshold update it becomes
       d * clip(sqrt(tol / e), 0.2, 2), with d = ||R1 - R0||_F and the error estimate
-      e = d ||G1 - G0||_F / (2 V1); at most 0.1 r0.  See docs/update-rules.md.
+      e = d ||G1 - G0||_F / (2 V1); at most 0.1 r0.  A cell is also updated when the
+      predicted relative volume change |G0 : (R - R0)| / V0 passes 2 sqrt(tol) (which
+      holds loose, nearly open cells near tol).  See docs/update-rules.md.
 
     Parameters
     ----------
