@@ -782,7 +782,8 @@ def rules_section(rows: list[dict]) -> list[str]:
     t += ["*paper, ε*: an exact update when a component of R − R0 passes ε·r0 (SPEC E34); "
           "*tolerance, tol*: when ‖R − R0‖_F passes the cell's threshold Δ, Δ = r0·√tol after a "
           "new cell, a contact change or an open reference, then adapted at each threshold "
-          "update from the gradient change (fix voronoi/track `rule tolerance TOL`).  Both "
+          "update from the gradient change, or when the predicted relative volume change "
+          "|G0:ΔR|/V0 passes 2√tol (fix voronoi/track `rule tolerance TOL`).  Both "
           "make an exact update at every contact change, so *new cell* and *contact change* are "
           "the same in every mode (the trajectory does not depend on the tracked volumes); "
           "*open reference* updates follow each rule's threshold.",
@@ -791,10 +792,11 @@ def rules_section(rows: list[dict]) -> list[str]:
           f"*check every* steps on every bounded cell (cells updated exactly at that step count "
           f"with error 0).  *compact*: cells of at most {COMPACT_VOLUMES:g} particle volumes; "
           "*all bounded* includes the nearly open contact cells of the loose bed (a few rows, up "
-          "to millions of particle volumes), whose volume is far from linear in the rows: their "
-          "error hardly depends on the rule or its parameter (the threshold does not control it) "
-          "and it dominates the *all bounded* maximum, so the rules are compared on compact "
-          "cells.  "
+          "to millions of particle volumes), whose volume is far from linear in the rows: the "
+          "paper rule's threshold on the rows does not control their error (it sets the *all "
+          "bounded* maximum whatever ε); the tolerance rule's second test, on the predicted "
+          "relative volume change |G0:ΔR|/V0 > 2√tol, does.  The rules are compared on the "
+          "compact cells, where both are in control.  "
           "The check costs one exact evaluation per cell every K steps and is included in "
           "µs/step (not in any counter).", ""]
     for r in tracked:
