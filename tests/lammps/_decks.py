@@ -48,6 +48,26 @@ neigh_modify delay 0 every 1 check yes
 timestep 0.002
 """
 
+# The same packing with contact forces without tangential history, so that a run restarted
+# from a restart file follows the same trajectory as the uninterrupted one.
+RESTARTABLE_SETUP = GRANULAR_SETUP.replace("tangential linear_history 1.0 1.0 0.5",
+                                           "tangential linear_nohistory 1.0 0.5")
+
+
+def read_restart_deck(restart_file: str) -> str:
+    """Read a restart file of RESTARTABLE_SETUP and give back what it does not store (the
+    pair style's settings, neighbour settings, time step); the fixes follow."""
+    return f"""
+read_restart {restart_file}
+comm_modify vel yes
+pair_style granular
+pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
+neighbor 0.3 bin
+neigh_modify delay 0 every 1 check yes
+timestep 0.002
+"""
+
+
 GRANULAR_DUMP = GRANULAR_SETUP + """
 fix nve all nve/sphere
 dump d all custom 40 traj.dump id x y z radius

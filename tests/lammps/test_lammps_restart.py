@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from _decks import GRANULAR_SETUP
+from _decks import RESTARTABLE_SETUP, read_restart_deck
 from _lmp import read_dump, run_lmp
 
 FIX = """
@@ -19,19 +19,9 @@ DUMP = """
 dump v all custom 600 vol.dump id f_vt[1] f_vt[2] f_vt[5] f_vt[6]
 dump_modify v format float %.17g sort id first yes
 """
-# contact forces without tangential history, so that the restarted trajectory is the same
-SETUP = GRANULAR_SETUP.replace("tangential linear_history 1.0 1.0 0.5", "tangential linear_nohistory 1.0 0.5")
-CONTINUOUS = SETUP + FIX + DUMP + "run 600\n"
-FIRST_HALF = SETUP + FIX + "run 300\nwrite_restart half.restart\n"
-SECOND_HALF = """
-read_restart half.restart
-comm_modify vel yes
-pair_style granular
-pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
-neighbor 0.3 bin
-neigh_modify delay 0 every 1 check yes
-timestep 0.002
-""" + FIX + DUMP.replace("600 vol.dump", "300 vol.dump") + "run 0\nrun 300\n"
+CONTINUOUS = RESTARTABLE_SETUP + FIX + DUMP + "run 600\n"
+FIRST_HALF = RESTARTABLE_SETUP + FIX + "run 300\nwrite_restart half.restart\n"
+SECOND_HALF = read_restart_deck("half.restart") + FIX + DUMP.replace("600 vol.dump", "300 vol.dump") + "run 0\nrun 300\n"
 COUNTERS = ["f_vt[1]", "f_vt[2]", "f_vt[3]", "f_vt[4]", "f_vt[5]", "f_vt[7]", "f_vt[16]"]
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import vorotrack
-from _decks import GRANULAR_SETUP
+from _decks import GRANULAR_SETUP, RESTARTABLE_SETUP, read_restart_deck
 from _lmp import read_dump, run_lmp
 
 TOL = 1e-3          # large enough for a mix of approximate steps and threshold updates
@@ -282,26 +282,15 @@ RESTART_DUMP = """
 dump v all custom ${every} vol.dump id f_vt[1] f_vt[2] f_vt[7] f_vt[10]
 dump_modify v format float %.17g sort id first yes
 """
-# contact forces without tangential history, so that the restarted trajectory is the same
-RESTART_SETUP = GRANULAR_SETUP.replace("tangential linear_history 1.0 1.0 0.5",
-                                       "tangential linear_nohistory 1.0 0.5")
 RESTART_COUNTERS = ["f_vt[1]", "f_vt[2]", "f_vt[3]", "f_vt[4]", "f_vt[5]", "f_vt[7]", "f_vt[16]",
                     "f_vt[19]", "f_vt[22]"]
 
 
 @pytest.mark.parametrize("np_", [1, 2])
 def test_tolerance_rule_restart_continues(lammps_plugin, tmp_path, np_):
-    continuous = RESTART_SETUP + RESTART_FIX + RESTART_DUMP + "run 600\n"
-    first = RESTART_SETUP + RESTART_FIX + "run 300\nwrite_restart half.restart\n"
-    second = """
-read_restart half.restart
-comm_modify vel yes
-pair_style granular
-pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
-neighbor 0.3 bin
-neigh_modify delay 0 every 1 check yes
-timestep 0.002
-""" + RESTART_FIX + RESTART_DUMP + "run 0\nrun 300\n"
+    continuous = RESTARTABLE_SETUP + RESTART_FIX + RESTART_DUMP + "run 600\n"
+    first = RESTARTABLE_SETUP + RESTART_FIX + "run 300\nwrite_restart half.restart\n"
+    second = read_restart_deck("half.restart") + RESTART_FIX + RESTART_DUMP + "run 0\nrun 300\n"
     a = run_lmp(continuous, tmp_path / "a", np_=np_, variables={"newton": "on", "every": 600})
     b = run_lmp(first, tmp_path / "b", np_=np_, variables={"newton": "on"})
     (tmp_path / "c").mkdir()
@@ -335,7 +324,7 @@ timestep 0.002
 
 # ----------------------------------------------------------------------------- restart format 1
 
-FORMAT1_SETUP = RESTART_SETUP.replace("${newton}", "on").replace("block 0 4 0 4 0 4",
+FORMAT1_SETUP = RESTARTABLE_SETUP.replace("${newton}", "on").replace("block 0 4 0 4 0 4",
                                                                  "block 0 3 0 3 0 3")
 FORMAT1_FIX = """
 fix nve all nve/sphere
@@ -349,25 +338,22 @@ FORMAT1_FIRST_HALF = FORMAT1_SETUP + FORMAT1_FIX + "run 100\nwrite_restart forma
 FORMAT1_COUNTERS = ["f_vt[1]", "f_vt[2]", "f_vt[3]", "f_vt[4]", "f_vt[5]", "f_vt[7]", "f_vt[16]"]
 
 
+def _format1_restart() -> bytes:
+    """The fixture data/format1_half.restart.gz (made by data/make_format1_restart.py)."""
+    import gzip
+    from pathlib import Path
+    return gzip.decompress((Path(__file__).parent / "data" / "format1_half.restart.gz").read_bytes())
+
+
 @pytest.mark.parametrize("np_", [1, 2])
 def test_reads_format1_restart(lammps_plugin, tmp_path, np_):
     """A restart file of the plugin before the tolerance rule (fix restart format 1, cell
     states without threshold) continues like the uninterrupted run of today's plugin."""
-    import gzip
-    from pathlib import Path
-    raw = gzip.decompress((Path(__file__).parent / "data" / "format1_half.restart.gz").read_bytes())
+    raw = _format1_restart()
     (tmp_path / "c").mkdir()
     (tmp_path / "c" / "format1_half.restart").write_bytes(raw)
     dump = RESTART_DUMP.replace("${every}", "100")
-    second = """
-read_restart format1_half.restart
-comm_modify vel yes
-pair_style granular
-pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
-neighbor 0.3 bin
-neigh_modify delay 0 every 1 check yes
-timestep 0.002
-""" + FORMAT1_FIX + dump + "run 0\nrun 200\n"
+    second = read_restart_deck("format1_half.restart") + FORMAT1_FIX + dump + "run 0\nrun 200\n"
     a = run_lmp(FORMAT1_SETUP + FORMAT1_FIX + dump + "run 300\n", tmp_path / "a")
     c = run_lmp(second, tmp_path / "c", np_=np_)
     # the same first half with today's plugin (restart format 2): the same atoms at step 100,
@@ -400,16 +386,9 @@ timestep 0.002
 
 def test_format1_restart_with_rule_tolerance(lammps_plugin, tmp_path):
     """Cells restored without a threshold start the tolerance rule from r0 sqrt(tol)."""
-    import gzip
-    from pathlib import Path
-    raw = gzip.decompress((Path(__file__).parent / "data" / "format1_half.restart.gz").read_bytes())
+    raw = _format1_restart()
     (tmp_path / "format1_half.restart").write_bytes(raw)
-    deck = """
-read_restart format1_half.restart
-comm_modify vel yes
-pair_style granular
-pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
-neighbor 0.3 bin
+    deck = read_restart_deck("format1_half.restart") + """
 fix nve all nve/sphere
 fix vt all voronoi/track rule tolerance 1e-4
 thermo_style custom step f_vt[2] f_vt[7] f_vt[16]
