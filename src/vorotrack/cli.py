@@ -65,6 +65,26 @@ def progress_bar(total: int, desc: str):
     return bar.update, bar.close
 
 
+def run_reported_study(out, desc: str, total: int, run, write_tables, figures, report_text) -> list:
+    """The common part of the study commands: ``run(progress=...)`` under a progress bar of
+    ``total`` steps, then its tables, figures and report.md written to ``out`` and the
+    report printed.  Returns the figure paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    advance, close = progress_bar(total, desc)
+    try:
+        result = run(progress=advance)
+    except RuntimeError as exc:  # a jammed generator
+        raise ValueError(str(exc)) from None
+    finally:
+        close()
+    write_tables(result, out)
+    paths = figures(result, out)
+    text = report_text(result)
+    (out / "report.md").write_text(text)
+    print(text)
+    return paths
+
+
 def _random_study(args) -> int:
     from pathlib import Path
 
@@ -95,19 +115,9 @@ def _random_study(args) -> int:
                       threads=args.threads, engines=engines, timing_cells=args.timing_cells,
                       timing_repeats=args.timing_repeats)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    advance, close = progress_bar(len(n_values) * len(rhos), "random study")
-    try:
-        result = run_study(cfg, progress=advance)
-    except RuntimeError as exc:  # a jammed generator
-        raise ValueError(str(exc)) from None
-    finally:
-        close()
-    write_tables(result, out)
-    figures = random_study_figures(result, out)
-    text = report_text(result)
-    (out / "report.md").write_text(text)
-    print(text)
+    figures = run_reported_study(out, "random study", len(n_values) * len(rhos),
+                                 lambda progress: run_study(cfg, progress=progress),
+                                 write_tables, random_study_figures, report_text)
     print(f"wrote {out / 'report.md'}, error_stats.csv, acceptance.csv, timing.csv, summary.json and "
           + ", ".join(p.name for p in figures))
     return 0

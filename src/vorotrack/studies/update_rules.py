@@ -268,7 +268,7 @@ def run_study(config: UpdateRulesConfig, progress=None) -> UpdateRulesResult:
 def _run_command(args) -> int:
     from pathlib import Path
 
-    from ..cli import _float_list, _int_list, progress_bar
+    from ..cli import _float_list, _int_list, run_reported_study
     from .update_rules_report import figure, report_text, write_tables
 
     if args.quick:
@@ -291,19 +291,9 @@ def _run_command(args) -> int:
     cfg = UpdateRulesConfig(n_values=n_values, polyhedra=args.polyhedra, steps=args.steps, epsilons=tuple(eps),
                             tols=tuple(tols), seed=args.seed, threads=args.threads)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    advance, close = progress_bar(len(n_values) * (len(eps) + len(tols)), "update rules")
-    try:
-        result = run_study(cfg, progress=advance)
-    except RuntimeError as exc:  # a jammed generator
-        raise ValueError(str(exc)) from None
-    finally:
-        close()
-    write_tables(result, out)
-    paths = figure(result, out)
-    text = report_text(result)
-    (out / "report.md").write_text(text)
-    print(text)
+    paths = run_reported_study(out, "update rules", len(n_values) * (len(eps) + len(tols)),
+                               lambda progress: run_study(cfg, progress=progress),
+                               write_tables, figure, report_text)
     print(f"wrote {out / 'report.md'}, points.csv, ratios.csv, motion.csv, summary.json"
           + "".join(f", {p.name}" for p in paths))
     return 0
