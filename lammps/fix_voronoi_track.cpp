@@ -1140,18 +1140,13 @@ void FixVoronoiTrack::unpack_restart(int nlocal, int nth)
   const int size = static_cast<int>(extra[nlocal][m++]);
   if (size <= 0) return;
   const double *state = &extra[nlocal][m];
-  bool ok;
+  const int64_t cid = static_cast<int64_t>(atom->tag[nlocal]);
   // restart format 1 (fix data without update thresholds) stored cell states of 4 + 7n values,
-  // format 2 stores 5 + 7n; n = state[0] tells them apart without the global data
-  const double nd = state[0];
-  if (nd >= 0 && nd <= vorotrack::max_rows && nd == std::floor(nd) &&
-      size == vorotrack::VolumeTracker::state_size(static_cast<int>(nd)) - 1) {
-    const std::vector<double> converted = vorotrack::VolumeTracker::state_from_format2(state, size);
-    ok = !converted.empty() &&
-        tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), converted.data(),
-                             static_cast<int64_t>(converted.size()));
-  } else
-    ok = tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), state, size);
+  // format 2 stores 5 + 7n; the core's converter recognises the old layout by its size
+  const std::vector<double> converted = vorotrack::VolumeTracker::state_from_format2(state, size);
+  const bool ok = converted.empty()
+      ? tracker->import_cell(cid, state, size)
+      : tracker->import_cell(cid, converted.data(), static_cast<int64_t>(converted.size()));
   if (!ok)
     error->one(FLERR, "Fix voronoi/track: corrupt cell state in restart file for atom {}",
                atom->tag[nlocal]);
