@@ -102,26 +102,26 @@ def mode_list(modes: str, epsilons: str, tols: str = DEFAULT_TOLS
     """'approx,tol,exact,bare' x '1e-3,1e-2' x '1e-4,1e-5' -> [(name, vt, eps, tol), ...]:
     approx_EPS and tol_TOL both run the fix in mode approx (vt 'approx'), the first with the
     paper's rule (epsilon EPS), the second with rule tolerance TOL (eps None)."""
-    eps = _number_list(epsilons, "--epsilon")
-    tol = _number_list(tols, "--tol", 0.0, 1.0)
+    # the two tracked kinds: their value lists and the range of one value
+    grids = {"approx": _number_list(epsilons, "--epsilon"), "tol": _number_list(tols, "--tol", 0.0, 1.0)}
+    ranges = {"approx": (0.0, math.inf), "tol": (0.0, 1.0)}
+    words = {"approx": "epsilon", "tol": "tolerance"}
+
+    def tracked(kind: str, v: float) -> tuple:
+        return (mode_name(kind, v), "approx", v if kind == "approx" else None, v if kind == "tol" else None)
+
     out = []
     for m in (s.strip() for s in modes.split(",")):
         if not m:
             continue
-        if m == "approx":
-            out += [(mode_name("approx", e), "approx", e, None) for e in eps]
-        elif m.startswith("approx_"):
-            e = _number_list(m.split("_", 1)[1], f"mode {m}")
-            if len(e) != 1:
-                raise ValueError(f"mode {m}: one epsilon after approx_")
-            out.append((mode_name("approx", e[0]), "approx", e[0], None))
-        elif m == "tol":
-            out += [(mode_name("tol", t), "approx", None, t) for t in tol]
-        elif m.startswith("tol_"):
-            t = _number_list(m.split("_", 1)[1], f"mode {m}", 0.0, 1.0)
-            if len(t) != 1:
-                raise ValueError(f"mode {m}: one tolerance after tol_")
-            out.append((mode_name("tol", t[0]), "approx", None, t[0]))
+        kind, underscore, value = m.partition("_")
+        if kind in grids and not underscore:
+            out += [tracked(kind, v) for v in grids[kind]]
+        elif kind in grids:
+            v = _number_list(value, f"mode {m}", *ranges[kind])
+            if len(v) != 1:
+                raise ValueError(f"mode {m}: one {words[kind]} after {kind}_")
+            out.append(tracked(kind, v[0]))
         elif m in ("exact", "bare", "voronoi"):
             out.append((m, m, None, None))
         else:
