@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .update_rules import loglog_interp
+
 DATA = Path(__file__).resolve().parents[1] / "data" / "compact"
 DEFAULT_SEED = 4321            # the seed of the shipped bed die_bed.data
 PAPER_STEPS = 3_773_748
@@ -420,32 +422,21 @@ def rules_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _interp_loglog(x: float, xs: list[float], ys: list[float]) -> float | None:
-    """y at x on the piecewise log-log line through (xs, ys) (xs increasing); None outside."""
-    for k in range(len(xs) - 1):
-        a, b = xs[k], xs[k + 1]
-        if min(a, b) <= x <= max(a, b) and a > 0 and b > 0 and ys[k] > 0 and ys[k + 1] > 0:
-            if a == b:
-                return math.sqrt(ys[k] * ys[k + 1])
-            t = (math.log(x) - math.log(a)) / (math.log(b) - math.log(a))
-            return math.exp(math.log(ys[k]) + t * (math.log(ys[k + 1]) - math.log(ys[k])))
-    return None
-
-
 def equal_error(rows: list[dict], measure: str = "compact_max_eps_v",
                 updates: str = "threshold") -> list[dict]:
     """For every tolerance mode: the paper rule's updates (log-log interpolated between the
-    paper modes, sorted by their measured error) at the same measured error, and the ratio.
-    None where the tolerance mode's error is outside the paper modes' range (no extrapolation)."""
-    paper = sorted((r for r in rows if r.get("rule") == "paper" and r.get(measure)),
-                   key=lambda r: r[measure])
+    paper modes, :func:`~vorotrack.studies.update_rules.loglog_interp`) at the same measured
+    error, and the ratio.  None where the tolerance mode's error is outside the paper modes'
+    range (no extrapolation)."""
+    paper = [r for r in rows if r.get("rule") == "paper" and r.get(measure)]
+    xs = [p[measure] for p in paper]
+    ys = [float(p[updates]) for p in paper]
     out = []
     for r in rows:
         if r.get("rule") != "tolerance" or not r.get(measure):
             continue
-        xs = [p[measure] for p in paper]
-        ys = [float(p[updates]) for p in paper]
-        need = _interp_loglog(r[measure], xs, ys) if len(paper) >= 2 else None
+        need = float(loglog_interp(xs, ys, r[measure])[0])
+        need = None if math.isnan(need) else need
         out.append({"mode": r["mode"], "measure": measure, "error": r[measure],
                     "updates": r[updates], "paper_updates_same_error": need,
                     "ratio": None if need is None or not r[updates] else need / r[updates]})
