@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..plots import _pyplot
 from .update_rules import loglog_interp
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "compact"
@@ -481,9 +482,7 @@ def fig5_bins(out: Path, results: dict[str, dict], nbins_per_decade: int = 2) ->
 
 
 def fig5_plot(out: Path, bins: list[dict]) -> Path | None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4.2))
     modes = sorted({b["mode"] for b in bins}, key=lambda m: (m.startswith("tol"), float(m.split("_")[1])))
@@ -512,13 +511,6 @@ def fig5_plot(out: Path, bins: list[dict]) -> Path | None:
     return path
 
 
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def _picture_mode(results: dict[str, dict]) -> str | None:
     """The mode whose dump gives the pictures: exact volumes first, then approx, then bare."""
     for m in ["exact"] + [m for m in results if m.startswith("approx")] + ["bare"]:
@@ -533,7 +525,7 @@ def arrangement_pictures(out: Path, results: dict[str, dict]) -> list[Path]:
     mode = _picture_mode(results)
     if mode is None or not (out / mode / "vt.dump").exists():
         return []
-    plt = _plt()
+    plt = _pyplot()
     from matplotlib import cm, colors
 
     snaps = read_dump(out / mode / "vt.dump")
@@ -601,7 +593,7 @@ def compaction_plots(out: Path, results: dict[str, dict]) -> list[Path]:
     th = _thermo(out, mode)
     if not th:
         return []
-    plt = _plt()
+    plt = _pyplot()
     paths = []
     disp = (th["v_zpunch"][0] - th["v_zpunch"]) * 1e3
     fig, ax = plt.subplots(figsize=(5.5, 4))
@@ -819,7 +811,7 @@ def rules_plot(out: Path, rows: list[dict]) -> Path | None:
     tracked = [r for r in rows if r.get("rule") and r.get("compact_max_eps_v")]
     if not any(r["rule"] == "tolerance" for r in tracked):
         return None
-    plt = _plt()
+    plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), sharey=True)
     for ax, measure, label in ((axes[0], "compact_max_eps_v", "max"),
                                (axes[1], "compact_mean_eps_v", "mean")):
