@@ -24,57 +24,18 @@
 #include <cstdlib>
 #include <vector>
 
+#include "test_random.hpp"
+
 namespace vt = vorotrack;
 
 namespace {
 
-// ---------------------------------------------------------------- random numbers
-struct Rng {
-    std::uint64_t s;
-    explicit Rng(std::uint64_t seed) : s(seed * 0x9E3779B97F4A7C15ull + 12345) {}
-    std::uint64_t next() {  // splitmix64
-        std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-        return z ^ (z >> 31);
-    }
-    double uniform() { return (next() >> 11) * (1.0 / 9007199254740992.0); }
-    double uniform(double a, double b) { return a + (b - a) * uniform(); }
-    double normal() {
-        double u1 = uniform(), u2 = uniform();
-        if (u1 < 1e-300) u1 = 1e-300;
-        return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
-    }
-    void unit(double* v) {
-        double n2;
-        do {
-            v[0] = normal(), v[1] = normal(), v[2] = normal();
-            n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
-        } while (n2 < 1e-12);
-        const double n = std::sqrt(n2);
-        v[0] /= n, v[1] /= n, v[2] /= n;
-    }
+// Random numbers and rotations: test_random.hpp (this program's streams: salt 12345).
+struct Rng : vorotrack_test::Rng {
+    explicit Rng(std::uint64_t seed) : vorotrack_test::Rng(seed, 12345) {}
 };
-
-struct Rot {
-    double m[3][3];
-    void apply(const double* a, double* b) const {
-        for (int i = 0; i < 3; ++i) b[i] = m[i][0] * a[0] + m[i][1] * a[1] + m[i][2] * a[2];
-    }
-};
-
-Rot random_rotation(Rng& rng) {
-    double q[4], n = 0.0;
-    for (double& c : q) c = rng.normal(), n += c * c;
-    n = std::sqrt(n);
-    for (double& c : q) c /= n;
-    const double w = q[0], x = q[1], y = q[2], z = q[3];
-    Rot r;
-    r.m[0][0] = 1 - 2 * (y * y + z * z), r.m[0][1] = 2 * (x * y - w * z), r.m[0][2] = 2 * (x * z + w * y);
-    r.m[1][0] = 2 * (x * y + w * z), r.m[1][1] = 1 - 2 * (x * x + z * z), r.m[1][2] = 2 * (y * z - w * x);
-    r.m[2][0] = 2 * (x * z - w * y), r.m[2][1] = 2 * (y * z + w * x), r.m[2][2] = 1 - 2 * (x * x + y * y);
-    return r;
-}
+using vorotrack_test::Rot;
+using vorotrack_test::random_rotation;
 
 // A cell: rows R (n x 3) and optional general offsets f.
 struct Cell {

@@ -20,6 +20,8 @@
 #include <utility>
 #include <vector>
 
+#include "test_random.hpp"
+
 namespace vt = vorotrack;
 
 // ---------------------------------------------------------------- allocation counter
@@ -133,36 +135,12 @@ Cell sc26(std::vector<int>* kind = nullptr) {  // all 26 neighbours of a simple 
 }
 
 // ---------------------------------------------------------------- random numbers, rotations
-struct Rng {
-    std::uint64_t s;
-    explicit Rng(std::uint64_t seed) : s(seed * 0x9E3779B97F4A7C15ull + 1) {}
-    std::uint64_t next() {  // splitmix64
-        std::uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-        z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-        z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-        return z ^ (z >> 31);
-    }
-    double uniform() { return static_cast<double>(next() >> 11) * (1.0 / 9007199254740992.0); }
-    double uniform(double a, double b) { return a + (b - a) * uniform(); }
-    double normal() {
-        const double u1 = std::fmax(uniform(), 1e-300), u2 = uniform();
-        return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
-    }
+// test_random.hpp (this program's streams: salt 1).
+struct Rng : vorotrack_test::Rng {
+    explicit Rng(std::uint64_t seed) : vorotrack_test::Rng(seed, 1) {}
 };
-
-struct Rot {
-    double m[3][3];
-};
-
-Rot random_rotation(Rng& rng) {  // from a uniformly random unit quaternion
-    double q[4], s = 0;
-    for (double& x : q) x = rng.normal(), s += x * x;
-    s = std::sqrt(s);
-    const double w = q[0] / s, x = q[1] / s, y = q[2] / s, z = q[3] / s;
-    return Rot{{{1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)},
-                {2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)},
-                {2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)}}};
-}
+using vorotrack_test::Rot;
+using vorotrack_test::random_rotation;
 
 Cell rotated(const Cell& c, const Rot& q) {
     Cell out;
