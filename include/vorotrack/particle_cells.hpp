@@ -24,14 +24,8 @@
 // (needed_radius = D_need), or with `grow` the search radius is enlarged and the particle
 // done again.
 //
-// Numerical choices (documented in docs/particles.md):
-//   - a radical row is used in its tied form r = lambda d (SPEC E46) for lambda in
-//     [radical_tied_min, radical_tied_max] and in the untied form (d, c) (SPEC E48) outside
-//     (lambda <= 0 must be untied; tiny or huge lambda would make |r| negligible or dominant
-//     next to the other rows, and the core's relative zero-row test would drop rows);
-//   - a wall row is always untied, R = s n, f = s * gap, with s the cell's length scale:
-//     it stays well defined when the particle touches the wall (gap = 0, SPEC §3.6), and
-//     V does not depend on s, so the chain rule treats s as a constant.
+// Rows, their tie rule, keys and Jacobians come from the one row policy of
+// particle_rows.hpp (the LAMMPS fix uses the same one).
 #pragma once
 
 #include <algorithm>
@@ -44,7 +38,8 @@
 
 #include "cell.hpp"
 #include "engine.hpp"
-#include "particles.hpp"
+#include "domain.hpp"
+#include "particle_rows.hpp"
 
 namespace vorotrack {
 
@@ -81,9 +76,6 @@ struct CylinderWallSpec {
     int id;
 };
 
-// Box ids of the faces of a non-periodic axis, as voro++ numbers its container walls:
-// -1 / -2 the lower / upper face of axis 0 (s_0 = 0 / 1), -3 / -4 axis 1, -5 / -6 axis 2.
-inline int box_face_id(int axis, bool upper) noexcept { return -1 - 2 * axis - (upper ? 1 : 0); }
 
 // x = lo + H s with H upper triangular, columns a = (lx, 0, 0), b = (xy, ly, 0),
 // c = (xz, yz, lz) (LAMMPS's tilt factors); s in [0, 1)^3 inside the box.
@@ -425,29 +417,25 @@ private:
 
 enum class NeighborMode : int { contact = 0, cutoff = 1 };
 
-inline constexpr double radical_tied_min = 1e-3;
-inline constexpr double radical_tied_max = 1e3;
-// Centres closer than this fraction of the cell's length scale are coincident: the core
-// would take their row for a zero row (tolerance 1e-9) and drop it silently.
-inline constexpr double coincident_tolerance = 1e-8;
+// What the chain rule needs to know about one row of a particle's cell: a neighbour
+// (j, image, d, a_j), a wall, or a row of the virtual cube (never reported).
+enum class RowOrigin : int { neighbor = 0, wall = 1, virtual_box = 2 };
 
-enum class RowKind : int { tied = 0, untied = 1, plane_wall = 2, cylinder_wall = 3, virtual_box = 4 };
-
-// What the chain rule needs to know about one row of a particle's cell.
 struct RowSource {
-    RowKind kind;
+    RowOrigin origin;
     int64_t neighbor;  // particle j, or the wall's (negative) id
     int32_t image[3];
-    double d[3];       // particle rows: x_j + H image - x_i
-    double a_j;        // particle rows: radius of j
+    double d[3];       // neighbour rows: x_j + H image - x_i
+    double a_j;        // neighbour rows: radius of j
     double normal[3];  // unit outward normal of the face
-    double rho;        // cylinder walls: distance of x_i from the axis
-    const double* axis;
+    const Wall* wall;  // wall rows
+    bool tied;
 };
 
-// One particle's row for neighbour nb (SPEC §1, E45, E46).
-inline void particle_row(const Neighbor& nb, double a_i, double a_j, bool radical, double* r, double& f,
-                         RowSource& src) noexcept {
+// One particle's row for neighbour nb, by the row policy (particle_rows.hpp).
+inline RowStatus particle_row(const Neighbor& nb, double a_i, double a_j, bool radical, double* r, double& f,
+                              RowSource& src) noexcept {
+    src.origin = RowOrigin::neighbor;
     src.neighbor = nb.j;
     for (int l = 0; l < 3; ++l) {
         src.image[l] = nb.image[l];
@@ -457,26 +445,13 @@ inline void particle_row(const Neighbor& nb, double a_i, double a_j, bool radica
     const double dd = nb.dist2;
     const double inv = dd > 0.0 ? 1.0 / std::sqrt(dd) : 0.0;
     for (int l = 0; l < 3; ++l) src.normal[l] = nb.d[l] * inv;
-    src.rho = 0.0;
-    src.axis = nullptr;
-    if (!radical) {
-        const Row row = bisector_row(nb.d);
-        for (int l = 0; l < 3; ++l) r[l] = row.r[l];
-        f = row.f;
-        src.kind = RowKind::tied;
-        return;
-    }
-    const double c = 0.5 * (dd + a_i * a_i - a_j * a_j);  // SPEC (E45)
-    const double lambda = c / dd;
-    if (lambda >= radical_tied_min && lambda <= radical_tied_max) {
-        for (int l = 0; l < 3; ++l) r[l] = lambda * nb.d[l];  // SPEC (E46)
-        f = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-        src.kind = RowKind::tied;
-    } else {
-        for (int l = 0; l < 3; ++l) r[l] = nb.d[l];  // untied (d, c), SPEC (E48)
-        f = c;
-        src.kind = RowKind::untied;
-    }
+    src.wall = nullptr;
+    Row row{{0.0, 0.0, 0.0}, 0.0, true};
+    const RowStatus status = neighbor_row(nb.d, a_i, a_j, radical, row);
+    for (int l = 0; l < 3; ++l) r[l] = row.r[l];
+    f = row.f;
+    src.tied = row.tied;
+    return status;
 }
 
 // Per-particle results.
@@ -503,6 +478,7 @@ struct ParticleCellOptions {
     Engine engine = Engine::automatic;
     bool want_faces = false;
     bool want_derivatives = false;
+    bool want_rows = false;       // each cell's rows and keys (what a tracker needs)
 };
 
 // Stacked per-particle results of a batch: per-particle arrays sized m (the particles
@@ -521,16 +497,21 @@ struct ParticleCellsResult {
     std::vector<int64_t> deriv_j;
     std::vector<double> deriv_dx;  // 3 per entry: dV_i / dx_j
     std::vector<double> deriv_da;  // dV_i / da_j
+    // Rows (want_rows): the rows of cell c's final cell (the virtual cube excluded), in the
+    // order the engine saw them, with their keys (particle_rows.hpp: neighbor_key, wall ids).
+    std::vector<int64_t> row_offsets;
+    std::vector<double> row_R;      // 3 per row
+    std::vector<double> row_f;
+    std::vector<int8_t> row_tied;
+    std::vector<int64_t> row_key;
 };
 
 namespace detail {
 
 struct WallCandidate {
-    double gap;       // distance of the plane from x_i (>= 0)
+    double gap;       // distance of the tangent plane from x_i (>= 0 for prepared input)
     double normal[3];
-    double rho;       // cylinder: distance from the axis
-    const CylinderWallSpec* cylinder;
-    int id;
+    const Wall* wall;
 };
 
 // Per-thread scratch.
@@ -562,18 +543,12 @@ struct ParticleScratch {
 };
 
 struct ParticleChunkOut {
-    std::vector<int64_t> face_count, deriv_count;
-    std::vector<int64_t> face_neighbor, deriv_j;
+    std::vector<int64_t> face_count, deriv_count, row_count;
+    std::vector<int64_t> face_neighbor, deriv_j, row_key;
     std::vector<int32_t> face_image;
-    std::vector<double> face_area, face_normal, face_centroid, deriv_dx, deriv_da;
+    std::vector<int8_t> row_tied;
+    std::vector<double> face_area, face_normal, face_centroid, deriv_dx, deriv_da, row_R, row_f;
 };
-
-inline double needed_distance(double rho, double a_i, double a_max, bool radical) noexcept {
-    if (!std::isfinite(rho)) return std::numeric_limits<double>::infinity();
-    if (!radical) return 2.0 * rho;
-    const double q = rho * rho + a_max * a_max - a_i * a_i;
-    return rho + std::sqrt(std::max(q, 0.0));
-}
 
 }  // namespace detail
 
@@ -584,7 +559,11 @@ public:
     ParticleCellBuilder(const double* x, const double* radius, int64_t n, const ParticleDomain& dom,
                         const ParticleCellOptions& opt)
         : x_(x), radius_(radius), n_(n), dom_(dom), opt_(opt),
-          grid_(x, n, dom, bin_radius(radius, n, opt)), box_walls_(box_face_walls(dom)) {
+          grid_(x, n, dom, bin_radius(radius, n, opt)) {
+        // Every wall behind one interface: the box's faces, then the user's planes and cylinders.
+        for (const PlaneWallSpec& p : box_face_walls(dom)) walls_.push_back(Wall::plane(p.normal, p.offset, p.id));
+        for (const PlaneWallSpec& p : dom.planes) walls_.push_back(Wall::plane(p.normal, p.offset, p.id));
+        for (const CylinderWallSpec& c : dom.cylinders) walls_.push_back(Wall::cylinder(c.point, c.axis, c.radius, c.id));
         a_max_ = 0.0;
         for (int64_t i = 0; i < n; ++i) a_max_ = std::max(a_max_, radius[i]);
         all_open_ = !dom.any_periodic();
@@ -664,7 +643,7 @@ public:
         const int64_t chunk = 64;
         const int64_t n_chunks = (m + chunk - 1) / chunk;
         res.cells.assign(static_cast<size_t>(m), ParticleCellSummary{});
-        const bool extra = opt_.want_faces || opt_.want_derivatives;
+        const bool extra = opt_.want_faces || opt_.want_derivatives || opt_.want_rows;
         std::vector<detail::ParticleChunkOut> outs(extra ? static_cast<size_t>(n_chunks) : 0);
         std::atomic<int64_t> next{0};
         auto worker = [&]() {
@@ -687,65 +666,80 @@ public:
         worker();
         for (auto& t : pool) t.join();
         if (!extra) return;
-        // Where each cell's faces and entries sit in its chunk, then everything in input order.
-        std::vector<int64_t> f_at(static_cast<size_t>(m)), d_at(static_cast<size_t>(m)), f_n(static_cast<size_t>(m)),
-            d_n(static_cast<size_t>(m)), chunk_of(static_cast<size_t>(m));
-        for (int64_t c = 0; c < n_chunks; ++c) {
-            const auto& o = outs[static_cast<size_t>(c)];
-            int64_t fa = 0, da = 0;
-            for (size_t k = 0; k < o.face_count.size(); ++k) {
-                const int64_t q = order[static_cast<size_t>(c * chunk + static_cast<int64_t>(k))];
-                chunk_of[static_cast<size_t>(q)] = c;
-                f_at[static_cast<size_t>(q)] = fa;
-                d_at[static_cast<size_t>(q)] = da;
-                f_n[static_cast<size_t>(q)] = o.face_count[k];
-                d_n[static_cast<size_t>(q)] = o.deriv_count[k];
-                fa += o.face_count[k];
-                da += o.deriv_count[k];
+        // Each cell's chunk, then every CSR family (faces, derivative entries, rows) in input order.
+        std::vector<int64_t> chunk_of(static_cast<size_t>(m)), slot(static_cast<size_t>(m));
+        for (int64_t c = 0; c < n_chunks; ++c)
+            for (int64_t k = 0; k < static_cast<int64_t>(outs[static_cast<size_t>(c)].face_count.size()); ++k) {
+                const size_t q = static_cast<size_t>(order[static_cast<size_t>(c * chunk + k)]);
+                chunk_of[q] = c;
+                slot[q] = k;
             }
-        }
-        res.face_offsets.assign(static_cast<size_t>(m + 1), 0);
-        res.deriv_offsets.assign(static_cast<size_t>(m + 1), 0);
-        for (int64_t q = 0; q < m; ++q) {
-            res.face_offsets[static_cast<size_t>(q + 1)] = res.face_offsets[static_cast<size_t>(q)] + f_n[static_cast<size_t>(q)];
-            res.deriv_offsets[static_cast<size_t>(q + 1)] = res.deriv_offsets[static_cast<size_t>(q)] + d_n[static_cast<size_t>(q)];
-        }
-        const size_t F = static_cast<size_t>(res.face_offsets.back()), D = static_cast<size_t>(res.deriv_offsets.back());
-        res.face_neighbor.resize(F);
-        res.face_image.resize(3 * F);
-        res.face_area.resize(F);
-        res.face_normal.resize(3 * F);
-        res.face_centroid.resize(3 * F);
-        res.deriv_j.resize(D);
-        res.deriv_dx.resize(3 * D);
-        res.deriv_da.resize(D);
-        for (int64_t q = 0; q < m; ++q) {
-            const auto& o = outs[static_cast<size_t>(chunk_of[static_cast<size_t>(q)])];
-            const size_t fs = static_cast<size_t>(f_at[static_cast<size_t>(q)]), fn = static_cast<size_t>(f_n[static_cast<size_t>(q)]);
-            const size_t fo = static_cast<size_t>(res.face_offsets[static_cast<size_t>(q)]);
-            std::copy_n(o.face_neighbor.begin() + static_cast<std::ptrdiff_t>(fs), fn, res.face_neighbor.begin() + static_cast<std::ptrdiff_t>(fo));
-            std::copy_n(o.face_area.begin() + static_cast<std::ptrdiff_t>(fs), fn, res.face_area.begin() + static_cast<std::ptrdiff_t>(fo));
-            std::copy_n(o.face_image.begin() + static_cast<std::ptrdiff_t>(3 * fs), 3 * fn, res.face_image.begin() + static_cast<std::ptrdiff_t>(3 * fo));
-            std::copy_n(o.face_normal.begin() + static_cast<std::ptrdiff_t>(3 * fs), 3 * fn, res.face_normal.begin() + static_cast<std::ptrdiff_t>(3 * fo));
-            std::copy_n(o.face_centroid.begin() + static_cast<std::ptrdiff_t>(3 * fs), 3 * fn, res.face_centroid.begin() + static_cast<std::ptrdiff_t>(3 * fo));
-            const size_t ds = static_cast<size_t>(d_at[static_cast<size_t>(q)]), dn = static_cast<size_t>(d_n[static_cast<size_t>(q)]);
-            const size_t dof = static_cast<size_t>(res.deriv_offsets[static_cast<size_t>(q)]);
-            std::copy_n(o.deriv_j.begin() + static_cast<std::ptrdiff_t>(ds), dn, res.deriv_j.begin() + static_cast<std::ptrdiff_t>(dof));
-            std::copy_n(o.deriv_da.begin() + static_cast<std::ptrdiff_t>(ds), dn, res.deriv_da.begin() + static_cast<std::ptrdiff_t>(dof));
-            std::copy_n(o.deriv_dx.begin() + static_cast<std::ptrdiff_t>(3 * ds), 3 * dn, res.deriv_dx.begin() + static_cast<std::ptrdiff_t>(3 * dof));
-        }
+        using Out = detail::ParticleChunkOut;
+        std::vector<int64_t> at;
+        place(outs, chunk_of, slot, &Out::face_count, res.face_offsets, at);
+        scatter(outs, chunk_of, at, res.face_offsets, &Out::face_neighbor, 1, res.face_neighbor);
+        scatter(outs, chunk_of, at, res.face_offsets, &Out::face_image, 3, res.face_image);
+        scatter(outs, chunk_of, at, res.face_offsets, &Out::face_area, 1, res.face_area);
+        scatter(outs, chunk_of, at, res.face_offsets, &Out::face_normal, 3, res.face_normal);
+        scatter(outs, chunk_of, at, res.face_offsets, &Out::face_centroid, 3, res.face_centroid);
+        place(outs, chunk_of, slot, &Out::deriv_count, res.deriv_offsets, at);
+        scatter(outs, chunk_of, at, res.deriv_offsets, &Out::deriv_j, 1, res.deriv_j);
+        scatter(outs, chunk_of, at, res.deriv_offsets, &Out::deriv_dx, 3, res.deriv_dx);
+        scatter(outs, chunk_of, at, res.deriv_offsets, &Out::deriv_da, 1, res.deriv_da);
+        place(outs, chunk_of, slot, &Out::row_count, res.row_offsets, at);
+        scatter(outs, chunk_of, at, res.row_offsets, &Out::row_R, 3, res.row_R);
+        scatter(outs, chunk_of, at, res.row_offsets, &Out::row_f, 1, res.row_f);
+        scatter(outs, chunk_of, at, res.row_offsets, &Out::row_tied, 1, res.row_tied);
+        scatter(outs, chunk_of, at, res.row_offsets, &Out::row_key, 1, res.row_key);
     }
 
     double max_radius() const noexcept { return a_max_; }
 
 private:
-    // An error: no faces, no derivatives (the counts keep the CSR aligned).
+    // An error: no faces, no derivatives, no rows (the counts keep the CSR aligned).
     static ParticleCellSummary nothing(ParticleCellSummary sum, detail::ParticleChunkOut* out) {
         if (out) {
             out->face_count.push_back(0);
             out->deriv_count.push_back(0);
+            out->row_count.push_back(0);
         }
         return sum;
+    }
+
+    // Offsets of one CSR family in input order (from the per-cell counts of the chunks),
+    // and `at`: where cell q's items start inside its chunk.
+    static void place(const std::vector<detail::ParticleChunkOut>& outs, const std::vector<int64_t>& chunk_of,
+                      const std::vector<int64_t>& slot, std::vector<int64_t> detail::ParticleChunkOut::*count,
+                      std::vector<int64_t>& offsets, std::vector<int64_t>& at) {
+        const size_t m = chunk_of.size();
+        std::vector<std::vector<int64_t>> starts(outs.size());
+        for (size_t c = 0; c < outs.size(); ++c) {
+            const std::vector<int64_t>& n = outs[c].*count;
+            starts[c].assign(n.size() + 1, 0);
+            for (size_t k = 0; k < n.size(); ++k) starts[c][k + 1] = starts[c][k] + n[k];
+        }
+        offsets.assign(m + 1, 0);
+        at.assign(m, 0);
+        for (size_t q = 0; q < m; ++q) {
+            const std::vector<int64_t>& st = starts[static_cast<size_t>(chunk_of[q])];
+            const size_t k = static_cast<size_t>(slot[q]);
+            at[q] = st[k];
+            offsets[q + 1] = offsets[q] + st[k + 1] - st[k];
+        }
+    }
+
+    // One field (`width` values per item) of a CSR family, gathered in input order.
+    template <class T>
+    static void scatter(const std::vector<detail::ParticleChunkOut>& outs, const std::vector<int64_t>& chunk_of,
+                        const std::vector<int64_t>& at, const std::vector<int64_t>& offsets,
+                        std::vector<T> detail::ParticleChunkOut::*field, size_t width, std::vector<T>& dst) {
+        dst.resize(width * static_cast<size_t>(offsets.back()));
+        for (size_t q = 0; q + 1 < offsets.size(); ++q) {
+            const std::vector<T>& src = outs[static_cast<size_t>(chunk_of[q])].*field;
+            const size_t n = width * static_cast<size_t>(offsets[q + 1] - offsets[q]);
+            std::copy_n(src.begin() + static_cast<std::ptrdiff_t>(width * static_cast<size_t>(at[q])), n,
+                        dst.begin() + static_cast<std::ptrdiff_t>(width * static_cast<size_t>(offsets[q])));
+        }
     }
 
     static double bin_radius(const double* radius, int64_t n, const ParticleCellOptions& opt) {
@@ -768,24 +762,13 @@ private:
 
     void collect_walls(const double* xi, std::vector<detail::WallCandidate>& walls) const {
         walls.clear();
-        auto plane = [&](const PlaneWallSpec& p) {
-            detail::WallCandidate w;
-            w.gap = std::max(0.0, p.offset - (p.normal[0] * xi[0] + p.normal[1] * xi[1] + p.normal[2] * xi[2]));
-            for (int l = 0; l < 3; ++l) w.normal[l] = p.normal[l];
-            w.rho = 0.0;
-            w.cylinder = nullptr;
-            w.id = p.id;
-            walls.push_back(w);
-        };
-        for (const PlaneWallSpec& p : box_walls_) plane(p);
-        for (const PlaneWallSpec& p : dom_.planes) plane(p);
-        for (const CylinderWallSpec& c : dom_.cylinders) {
-            detail::WallCandidate w;
-            w.rho = cylinder_radial(c, xi, w.normal);
-            w.gap = std::max(0.0, c.radius - w.rho);  // SPEC (E44a): the tangent plane
-            w.cylinder = &c;
-            w.id = c.id;
-            walls.push_back(w);
+        for (const Wall& w : walls_) {
+            const WallContact c = wall_contact(w, xi);
+            detail::WallCandidate wc;
+            wc.gap = std::max(0.0, c.gap);
+            for (int l = 0; l < 3; ++l) wc.normal[l] = c.normal[l];
+            wc.wall = &w;
+            walls.push_back(wc);
         }
         std::stable_sort(walls.begin(), walls.end(),
                          [](const detail::WallCandidate& a, const detail::WallCandidate& b) { return a.gap < b.gap; });
@@ -853,7 +836,7 @@ private:
                 return true;  // cannot happen: the cube bounds it
             }
             const double rho = cs.max_vertex_distance;
-            const double need = detail::needed_distance(rho, a_i, a_max_, opt_.radical);
+            const double need = needed_distance(rho, a_i, a_max_, opt_.radical);
             sum.needed_radius = need;
             const double need2 = need * need * (1.0 + 1e-9);
             const double wall_reach = rho * (1.0 + 1e-9);
@@ -1090,22 +1073,25 @@ private:
                 return false;
             }
         }
+        const double* xi = x_ + 3 * i;
         for (int w = 0; w < W; ++w) {
             const detail::WallCandidate& wc = sc.walls[static_cast<size_t>(sc.sel_w[static_cast<size_t>(w)])];
             const int k = K + w;
-            for (int l = 0; l < 3; ++l) sc.R[3 * k + l] = scale * wc.normal[l];
-            sc.f[k] = scale * wc.gap;
+            Row row{{0.0, 0.0, 0.0}, 0.0, true};
+            wall_row(*wc.wall, xi, a_i, row);  // prepared input: never on an axis or outside
+            for (int l = 0; l < 3; ++l) sc.R[3 * k + l] = row.r[l];
+            sc.f[k] = row.f;
             RowSource& s = sc.src[k];
-            s.kind = wc.cylinder ? RowKind::cylinder_wall : RowKind::plane_wall;
-            s.neighbor = wc.id;
+            s.origin = RowOrigin::wall;
+            s.neighbor = wc.wall->id;
             s.image[0] = s.image[1] = s.image[2] = 0;
             for (int l = 0; l < 3; ++l) {
                 s.d[l] = 0.0;
                 s.normal[l] = wc.normal[l];
             }
             s.a_j = 0.0;
-            s.rho = wc.rho;
-            s.axis = wc.cylinder ? wc.cylinder->axis : nullptr;
+            s.wall = wc.wall;
+            s.tied = row.tied;
         }
         int n_all = n;
         if (sc.virtual_half_width > 0.0) {
@@ -1121,7 +1107,7 @@ private:
                 sc.R[3 * k + q / 2] = q % 2 ? -scale : scale;
                 sc.f[k] = scale * sc.virtual_half_width;
                 RowSource& s = sc.src[k];
-                s.kind = RowKind::virtual_box;
+                s.origin = RowOrigin::virtual_box;
                 s.neighbor = 0;
                 s.image[0] = s.image[1] = s.image[2] = 0;
                 for (int l = 0; l < 3; ++l) {
@@ -1129,8 +1115,8 @@ private:
                     s.normal[l] = sc.R[3 * k + l] / scale;
                 }
                 s.a_j = 0.0;
-                s.rho = 0.0;
-                s.axis = nullptr;
+                s.wall = nullptr;
+                s.tied = false;
             }
             n_all = n + 6;
         }
@@ -1180,51 +1166,22 @@ private:
             for (int k = 0; k < n; ++k) {
                 if (!(sc.area[k] > 0.0)) continue;
                 const RowSource& s = sc.src[k];
-                const double* G = sc.gradient + 3 * k;
-                if (s.kind == RowKind::tied || s.kind == RowKind::untied) {
-                    double g[3];
-                    double gda_i = 0.0, gda_j = 0.0;
-                    const double dd = s.d[0] * s.d[0] + s.d[1] * s.d[1] + s.d[2] * s.d[2];
-                    if (s.kind == RowKind::tied) {
-                        if (opt_.radical) {
-                            double J[9];
-                            radical_jacobian(s.d, a_i, s.a_j, J);  // SPEC (E47)
-                            apply_transpose(J, G, g);              // J symmetric: J G
-                            const double Gd = G[0] * s.d[0] + G[1] * s.d[1] + G[2] * s.d[2];
-                            gda_i = a_i * Gd / dd;
-                            gda_j = -s.a_j * Gd / dd;
-                        } else {
-                            for (int l = 0; l < 3; ++l) g[l] = 0.5 * G[l];  // SPEC (E43)
-                        }
-                    } else {
-                        // Untied (d, c): dV/dd = G^R + G^f d, SPEC (E48).
-                        const double gf = sc.gradient_f[k];
-                        for (int l = 0; l < 3; ++l) g[l] = sc.gradient_R[3 * k + l] + gf * s.d[l];
-                        gda_i = gf * a_i;
-                        gda_j = -gf * s.a_j;
-                    }
-                    detail::ParticleScratch::Entry e{s.neighbor, {g[0], g[1], g[2]}, gda_j};
-                    E.push_back(e);
-                    for (int l = 0; l < 3; ++l) self.dx[l] -= g[l];
-                    self.da += gda_i;
-                } else if (s.kind == RowKind::plane_wall) {
-                    // SPEC (E44): -(G . n) n = -A n (the normal part of G is A, SPEC E20).
-                    for (int l = 0; l < 3; ++l) self.dx[l] -= sc.area[k] * s.normal[l];
+                // The row's Jacobian from the same input that built it (particle_rows.hpp).
+                const Row row{{sc.R[3 * k], sc.R[3 * k + 1], sc.R[3 * k + 2]}, sc.f[k], s.tied};
+                RowJacobian J;
+                if (s.origin == RowOrigin::neighbor)
+                    neighbor_row_jacobian(s.d, a_i, s.a_j, opt_.radical, row, J);  // SPEC (E43), (E47), (E48)
+                else
+                    wall_row_jacobian(*s.wall, xi, a_i, row, J);  // SPEC (E44), (E44a)
+                const RowDerivative g = chain_rule(J, sc.gradient_R + 3 * k, sc.gradient_f[k]);
+                if (s.origin == RowOrigin::neighbor) {
+                    // dV_i/dx_j = dV/dd; dV_i/dx_i gets -dV/dd.
+                    E.push_back(detail::ParticleScratch::Entry{s.neighbor, {g.dv[0], g.dv[1], g.dv[2]}, g.daj});
+                    for (int l = 0; l < 3; ++l) self.dx[l] -= g.dv[l];
                 } else {
-                    // SPEC (E44a) in the untied form R = s n(x), f = s (Rc - rho(x)):
-                    // dV/dx = -A n - (1/rho) P M, P = I - a a^T - n n^T, M = A c (the moment).
-                    const double A = sc.area[k];
-                    const double* ax = s.axis;
-                    const double* nh = s.normal;
-                    double M[3];
-                    for (int l = 0; l < 3; ++l) M[l] = A * sc.centroid[3 * k + l];
-                    const double Ma = M[0] * ax[0] + M[1] * ax[1] + M[2] * ax[2];
-                    const double Mn = M[0] * nh[0] + M[1] * nh[1] + M[2] * nh[2];
-                    for (int l = 0; l < 3; ++l) {
-                        const double PM = M[l] - Ma * ax[l] - Mn * nh[l];
-                        self.dx[l] -= A * nh[l] + PM / s.rho;
-                    }
+                    for (int l = 0; l < 3; ++l) self.dx[l] += g.dv[l];
                 }
+                self.da += g.dai;
             }
             E.push_back(self);
             std::sort(E.begin(), E.end(), [](const auto& a, const auto& b) { return a.j < b.j; });
@@ -1248,6 +1205,21 @@ private:
             entries = static_cast<int64_t>(E.size());
         }
         out->deriv_count.push_back(entries);
+        int64_t rows = 0;
+        if (opt_.want_rows) {
+            for (int k = 0; k < n; ++k) {
+                const RowSource& s = sc.src[k];
+                int64_t key = s.neighbor;  // a wall's id
+                if (s.origin == RowOrigin::neighbor && !neighbor_key(s.neighbor, s.image, key))
+                    key = std::numeric_limits<int64_t>::min();  // no key: the image is out of the key's range
+                for (int l = 0; l < 3; ++l) out->row_R.push_back(sc.R[3 * k + l]);
+                out->row_f.push_back(sc.f[k]);
+                out->row_tied.push_back(s.tied ? 1 : 0);
+                out->row_key.push_back(key);
+                ++rows;
+            }
+        }
+        out->row_count.push_back(rows);
     }
 
     const double* x_;
@@ -1256,7 +1228,7 @@ private:
     const ParticleDomain& dom_;
     ParticleCellOptions opt_;
     NeighborGrid grid_;
-    std::vector<PlaneWallSpec> box_walls_;
+    std::vector<Wall> walls_;
     double a_max_ = 0.0;
     double extent_ = 0.0;
     bool all_open_ = false;

@@ -7,5 +7,7 @@
 #include "engine.hpp"
 #include "batch.hpp"
 #include "tracker.hpp"
+#include "domain.hpp"
+#include "particle_rows.hpp"
 #include "particles.hpp"
 #include "particle_cells.hpp"

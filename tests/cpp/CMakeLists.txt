@@ -58,6 +58,11 @@ vorotrack_test_executable(fcc_example fcc_example.cpp)
 add_test(NAME fcc_example COMMAND fcc_example)
 set_tests_properties(fcc_example PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 60)
 
+# The row policy (particle_rows.hpp): Jacobians, tie rule, keys, ParticleCells' rows.
+vorotrack_test_executable(particle_rows_check particle_rows_check.cpp)
+add_test(NAME particle_rows COMMAND particle_rows_check)
+set_tests_properties(particle_rows PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 300)
+
 # The clipping engine's cross-check (written separately; optional here).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_clip.cpp)
   vorotrack_test_executable(test_clip test_clip.cpp)
