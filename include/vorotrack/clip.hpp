@@ -410,6 +410,127 @@ Status clip_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
     return lasserre_face_sums<WithMoments>(cell, sums);  // the rare hard cases (see top)
 }
 
+// The clip engine, one plane at a time, for callers that choose rows while clipping
+// (cell_search.hpp): start with a box, clip a plane, ask for the farthest vertex, finish
+// with V, faces and G.  A plane that removes nothing (it misses the polytope or only
+// touches it, within clip_snap_tolerance) is not kept, so only rows that cut reach the
+// cell; a kept row whose face later vanishes stays (area 0).  The box is in absolute
+// units, centred on the origin; rows are normalised by L = half_width / clip_box_retry, so
+// the box is the engine's large box.  Same geometry and tolerances as clip_cell.
+class ClipSession {
+public:
+    // empty: the plane leaves out every vertex, so the cell is empty (any further rows too);
+    // failed: the engine cannot settle this cut.
+    enum class Clip { cut, missed, empty, failed };
+
+    void start(double half_width) noexcept {
+        length_ = half_width / detail::clip_box_retry;
+        cell_.n_input = cell_.n_active = 0;
+        cell_.length_scale = length_;
+        for (int l = 0; l < 3; ++l) cell_.origin[l] = cell_.shift[l] = 0.0;
+        poly_.init_box(max_rows, detail::clip_box_retry);  // box planes after every possible row
+        rho2_ = 3.0 * detail::clip_box_retry * detail::clip_box_retry;
+        far_ = -1;  // every box corner is farthest
+        failed_ = false;
+    }
+
+    // Clip by {r . x <= f} (|r| > 0, finite).  After a failure the session only finishes
+    // with the reference engine.
+    Clip clip(const double r[3], double f) noexcept {
+        if (failed_) return Clip::failed;
+        const int p = cell_.n_active;
+        if (p >= max_rows) return fail();
+        const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        if (!(norm > 0.0) || !std::isfinite(norm) || !std::isfinite(f)) return fail();
+        for (int l = 0; l < 3; ++l) cell_.normal[p][l] = r[l] / norm;
+        cell_.offset[p] = f / (norm * length_);
+        const int used_before = poly_.used, stamp_before = poly_.cut_id;
+        if (!poly_.cut(cell_, p)) {
+            // A cut that removes everything returns before changing the polytope, with the
+            // signed distances of its vertices in poly_.d.
+            bool all_out = true;
+            for (int v = 0; v < poly_.used && all_out; ++v)
+                all_out = !poly_.alive(v) || poly_.d[v] > detail::clip_snap_tolerance;
+            fail();
+            return all_out ? Clip::empty : Clip::failed;
+        }
+        // Kept only if it removed a vertex.  A plane with no vertex beyond the snap band
+        // returns before the cut stamps anything (cut_id unchanged); otherwise a removed
+        // vertex is dead afterwards, while a plane that duplicates an earlier row leaves
+        // every vertex alive (removed slots are freed only at the end of a cut, so none is
+        // reused by it).  New vertices lie on old edges, so the farthest vertex changes only
+        // if it was removed.
+        if (poly_.cut_id == stamp_before) return Clip::missed;
+        const int far = far_;
+        bool removed_far = far >= 0 && !poly_.alive(far);
+        bool removed = removed_far;
+        for (int v = 0; v < used_before && !removed; ++v)
+            removed = poly_.d[v] > detail::clip_snap_tolerance && !poly_.alive(v);
+        if (!removed) return Clip::missed;
+        if (removed_far || far < 0) refresh_farthest();
+        for (int l = 0; l < 3; ++l) R_[3 * p + l] = r[l];
+        f_[p] = f;
+        cell_.index[p] = p;
+        cell_.row_norm[p] = norm;
+        cell_.n_active = cell_.n_input = p + 1;
+        return Clip::cut;
+    }
+
+    // Largest distance of a vertex from the origin (absolute units; a box corner before
+    // the cell is closed).  Every plane farther than this misses the polytope.
+    double farthest_vertex() const noexcept { return std::sqrt(rho2_) * length_; }
+    // Does a vertex still lie on the box (the rows do not close the cell within it)?
+    bool touches_box() const noexcept {
+        for (int v = 0; v < poly_.used; ++v) {
+            if (!poly_.alive(v)) continue;
+            const int* pl = poly_.plane[v];
+            if (pl[0] >= max_rows || pl[1] >= max_rows || pl[2] >= max_rows) return true;
+        }
+        return false;
+    }
+    bool failed() const noexcept { return failed_; }
+    int n_rows() const noexcept { return cell_.n_active; }
+    const double* rows() const noexcept { return R_; }     // kept rows, n_rows x 3, as given
+    const double* offsets() const noexcept { return f_; }  // their f
+
+    // V and what `out` asks for (indexed by kept row), with max_vertex_distance always
+    // filled.  From the polytope itself when it is
+    // closed by the rows and the origin is strictly inside; otherwise (box reached, a failed
+    // cut, the origin on or outside a face, a degenerate case) clip_cell on the kept rows,
+    // which hands what it cannot settle to Lasserre.
+    CellSummary finish(const CellOutputs& out) noexcept;
+
+private:
+    Clip fail() noexcept {
+        failed_ = true;
+        return Clip::failed;
+    }
+
+    void refresh_farthest() noexcept {
+        double rho2 = -1.0;
+        for (int v = 0; v < poly_.used; ++v) {
+            if (!poly_.alive(v)) continue;
+            const double r2 = poly_.x[v] * poly_.x[v] + poly_.y[v] * poly_.y[v] + poly_.z[v] * poly_.z[v];
+            if (r2 > rho2) {
+                rho2 = r2;
+                far_ = v;
+            }
+        }
+        rho2_ = rho2;
+    }
+
+    NormalisedCell cell_;
+    detail::ClipPolytope poly_;
+    FaceSums sums_;
+    double R_[3 * max_rows];
+    double f_[max_rows];
+    double centroid_[3 * max_rows];
+    double length_ = 1.0;
+    double rho2_ = 0.0;
+    int far_ = -1;  // the farthest vertex's slot (-1: not yet known)
+    bool failed_ = false;
+};
+
 // Volume (and, if `out` asks for them, face areas, centroids and gradients) of the cell
 // {x : R x <= f}; f = nullptr means tied f_k = |r_k|^2.  R is n x 3, row-major.  Exactly
 // as lasserre_cell (normalise, move a general-f origin inside, write the outputs), with
@@ -419,6 +540,26 @@ inline CellSummary clip_cell(const double* R, const double* f, int n,
     return solve_cell(R, f, n, out, [](const NormalisedCell& cell, FaceSums& sums, bool moments) {
         return moments ? clip_face_sums<true>(cell, sums) : clip_face_sums<false>(cell, sums);
     });
+}
+
+inline CellSummary ClipSession::finish(const CellOutputs& out) noexcept {
+    const int n = cell_.n_active;
+    bool direct = !failed_ && n >= 4 && !touches_box();
+    for (int a = 0; a < n && direct; ++a) direct = cell_.offset[a] > tolerance;  // origin strictly inside
+    if (direct) {
+        poly_.n_rows = n;  // the box planes sit after every row (start), so they count as box faces
+        const bool ok = out.wants_moments() ? poly_.face_sums<true>(cell_, sums_) : poly_.face_sums<false>(cell_, sums_);
+        poly_.n_rows = max_rows;
+        if (ok) {
+            CellSummary summary = write_cell_outputs(R_, cell_, sums_, Status::bounded, out);
+            summary.max_vertex_distance = farthest_vertex();
+            return summary;
+        }
+    }
+    // The farthest vertex comes with the moments: ask for them (the caller's search needs it).
+    CellOutputs o = out;
+    if (!o.wants_moments()) o.face_centroids = centroid_;
+    return clip_cell(R_, f_, n, o);
 }
 
 }  // namespace vorotrack

@@ -49,11 +49,11 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
     for (int k = 0; k < 9; ++k) dom.H[k] = H.data()[k];
     for (size_t w = 0; w < planes.shape(0); ++w) {
         const double* p = planes.data() + 4 * w;
-        dom.planes.push_back(PlaneWallSpec{{p[0], p[1], p[2]}, p[3], plane_ids.data()[w]});
+        dom.walls.push_back(Wall::plane(p, p[3], plane_ids.data()[w]));
     }
     for (size_t w = 0; w < cylinders.shape(0); ++w) {
         const double* c = cylinders.data() + 7 * w;
-        dom.cylinders.push_back(CylinderWallSpec{{c[0], c[1], c[2]}, {c[3], c[4], c[5]}, c[6], cylinder_ids.data()[w]});
+        dom.walls.push_back(Wall::cylinder(c, c + 3, c[6], cylinder_ids.data()[w]));
     }
     ParticleCellOptions opt;
     opt.mode = static_cast<NeighborMode>(mode);

@@ -63,6 +63,11 @@ vorotrack_test_executable(particle_rows_check particle_rows_check.cpp)
 add_test(NAME particle_rows COMMAND particle_rows_check)
 set_tests_properties(particle_rows PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 300)
 
+# The cell search (cell_search.hpp) against brute force with the Lasserre engine.
+vorotrack_test_executable(cell_search_check cell_search_check.cpp)
+add_test(NAME cell_search COMMAND cell_search_check)
+set_tests_properties(cell_search PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 600)
+
 # The clipping engine's cross-check (written separately; optional here).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_clip.cpp)
   vorotrack_test_executable(test_clip test_clip.cpp)

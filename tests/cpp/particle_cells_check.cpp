@@ -89,8 +89,9 @@ int main() {
     }
     const ParticleCellsResult rb = run(x, a, box, opt, 2);
     check(std::fabs(total(rb) / 216.0 - 1.0) < 1e-12, "closed box partition", total(rb) / 216.0 - 1.0);
-    box.planes.push_back(PlaneWallSpec{{0.0, 0.0, 1.0}, 5.0, -7});
-    box.cylinders.push_back(CylinderWallSpec{{3.0, 3.0, 0.0}, {0.0, 0.0, 1.0}, 2.9, -8});
+    const double up[3] = {0.0, 0.0, 1.0}, axis_point[3] = {3.0, 3.0, 0.0};
+    box.walls.push_back(Wall::plane(up, 5.0, -7));
+    box.walls.push_back(Wall::cylinder(axis_point, up, 2.9, -8));
     const ParticleCellsResult rw = run(x, a, box, opt, 2);
     bool finite = true;
     for (const auto& c : rw.cells) finite = finite && std::isfinite(c.volume) && c.volume > 0 && c.complete;

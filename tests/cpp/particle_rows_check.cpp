@@ -248,8 +248,9 @@ static void cells_use_the_policy() {
     dom.periodic[0] = dom.periodic[1] = true;
     dom.periodic[2] = false;
     const double up[3] = {0.0, 0.0, 1.0};
-    dom.planes.push_back(PlaneWallSpec{{up[0], up[1], up[2]}, 2.9, -7});
-    dom.cylinders.push_back(CylinderWallSpec{{1.5, 1.4, 0.0}, {0.0, 0.0, 1.0}, 40.0, -8});
+    const double axis_point[3] = {1.5, 1.4, 0.0};
+    dom.walls.push_back(Wall::plane(up, 2.9, -7));
+    dom.walls.push_back(Wall::cylinder(axis_point, up, 40.0, -8));
     for (int i = 0; i < n; ++i) {
         const double s[3] = {rng.uniform(), rng.uniform(), rng.uniform(0.0, 0.9)};
         for (int r = 0; r < 3; ++r) x[3 * i + r] = H[3 * r] * s[0] + H[3 * r + 1] * s[1] + H[3 * r + 2] * s[2];
