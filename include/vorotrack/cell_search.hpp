@@ -87,8 +87,8 @@ struct CellSearchParams {
     double first_shell = 0.0;     // radius of the first shell (clamped to R)
     bool everything = false;      // the candidates within R are every particle (open system)
     double extent = 1.0;          // the system's size (open cells)
-    double coincident_scale = 0.0;  // a length of the system: coincident centres are closer
-                                    // than coincident_tolerance times it (or a_i + a_j)
+    double coincident_scale = 0.0;  // a length of the system (not of the radii, which may be
+                                    // huge): centres closer than coincident_tolerance times it coincide
     Engine engine = Engine::automatic;
 };
 
@@ -294,10 +294,8 @@ private:
     // the core's relative zero-row test would silently drop.
     static bool neighbor_candidate(const CellSearchParams& p, const double* radii, const Neighbor& nb, Row& row,
                                    CellSearchResult& res) {
-        const double a_j = radii[nb.j];
-        const double scale = std::max(p.coincident_scale, p.a_i + a_j);
-        if (neighbor_row(nb.d, p.a_i, a_j, p.radical, row) != RowStatus::ok ||
-            std::sqrt(nb.dist2) <= coincident_tolerance * scale) {
+        if (neighbor_row(nb.d, p.a_i, radii[nb.j], p.radical, row) != RowStatus::ok ||
+            std::sqrt(nb.dist2) <= coincident_tolerance * p.coincident_scale) {
             res.error = ParticleError::coincident;
             res.partner = nb.j;
             res.cell.status = Status::empty;

@@ -211,6 +211,50 @@ class FaceTable:
 
 
 @dataclass(frozen=True)
+class CellRows:
+    """The rows of every cell as the exact engine saw them, cell by cell (cell i owns rows
+    offsets[i]:offsets[i+1]): what a tracker needs (``VolumeTracker.step`` takes rows and
+    keys).  Built by the one row policy of the core (``particle_rows.hpp``), the same one
+    the LAMMPS fix uses; in cutoff mode only the rows that cut the cell are kept.
+
+    Attributes
+    ----------
+    R : ndarray, shape (K, 3)
+        Row normals r_k, in coordinates centred on the particle.
+    f : ndarray, shape (K,)
+        Offsets: the half-space is r_k . x <= f_k.  Tied rows have f_k = |r_k|^2.
+    tied : ndarray of bool, shape (K,)
+        Tied rows (bisectors, radical planes with 1e-3 <= lambda <= 1e3, walls at a gap of at
+        least 1e-3 radii); the others are untied (the centre on or outside the plane, or a
+        badly scaled tied form).
+    key : ndarray of int64, shape (K,)
+        Neighbour j (>= 0) as j + ((code + 1) << 32) when shifted by a periodic image (code
+        the image in base 9, components in [-4, 4]), j itself when not shifted; a wall's id (< 0).
+    offsets : ndarray of int64, shape (N + 1,)
+    """
+
+    R: np.ndarray
+    f: np.ndarray
+    tied: np.ndarray
+    key: np.ndarray
+    offsets: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.f)
+
+    def cell(self, i: int):
+        """(R, f, tied, key) of cell i."""
+        n = len(self.offsets) - 1
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)):
+            raise TypeError(f"cell index must be an integer, got {type(i).__name__}")
+        if not -n <= i < n:
+            raise IndexError(f"cell index {i} out of range for {n} cells")
+        i = int(i) % n
+        s = slice(int(self.offsets[i]), int(self.offsets[i + 1]))
+        return self.R[s], self.f[s], self.tied[s], self.key[s]
+
+
+@dataclass(frozen=True)
 class PositionDerivatives:
     """Sparse derivatives of the cell volumes: entry e says that V_i (i = i[e]) changes
     by dV_dx[e] . dx_j and dV_da[e] da_j when particle j = j[e] moves by dx_j or its
@@ -326,6 +370,8 @@ class ParticleCells:
         fraction and the contact test, and dV/da = 0.
     faces, derivatives : bool
         Whether to build the face table and the sparse derivatives (default both).
+    rows : bool
+        Whether to keep every cell's rows and keys (:class:`CellRows`, default False).
     on_incomplete : {"grow", "mark", "raise"}
         What to do with a cell that the particles within the search radius cannot certify:
         "grow" (default) enlarges that particle's search radius until it is certified;
@@ -336,7 +382,8 @@ class ParticleCells:
     threads : int, optional
         Worker threads (default all cores).  Results do not depend on it.
     initial_neighbors : int
-        Candidates in the first round of each cell's row selection (a tuning knob).
+        About this many candidates in the first shell of each cell's search (a tuning knob;
+        later shells and the previous cell's reach extend it, the cells do not depend on it).
 
     Raises
     ------
@@ -348,7 +395,7 @@ class ParticleCells:
 
     def __init__(self, positions, radii=0.0, *, box=None, walls: Sequence = (), neighbors: str = "cutoff",
                  cutoff: float | None = None, radical: bool = True, faces: bool = True, derivatives: bool = True,
-                 on_incomplete: str = "grow", engine: str = "auto", threads=None, initial_neighbors: int = 12):
+                 rows: bool = False, on_incomplete: str = "grow", engine: str = "auto", threads=None, initial_neighbors: int = 12):
         x = _positions(positions)
         n = len(x)
         a = _radii(radii, n)
@@ -401,7 +448,8 @@ class ParticleCells:
             np.ascontiguousarray(np.array(cylinders, dtype=np.float64).reshape(-1, 7)),
             np.array(cylinder_ids, dtype=np.int32),
             0 if neighbors == "contact" else 1, cut, self.radical, on_incomplete == "grow",
-            int(initial_neighbors), _engine_code(engine), bool(faces), bool(derivatives), None, _threads(threads))
+            int(initial_neighbors), _engine_code(engine), bool(faces), bool(derivatives), bool(rows), None,
+            _threads(threads))
         if res["error"] != 0:
             raise ValueError(self._input_error(res, x))
         err = np.asarray(res["cell_error"])
@@ -413,6 +461,7 @@ class ParticleCells:
         self.volumes = np.asarray(res["volume"])
         self.n_faces = np.asarray(res["n_faces"]).astype(np.int64)
         self.n_rows = np.asarray(res["n_rows"]).astype(np.int64)
+        self.n_candidates = np.asarray(res["n_candidates"]).astype(np.int64)
         self.complete = np.asarray(res["complete"]).astype(bool)
         self.max_vertex_distance = np.asarray(res["max_vertex_distance"])
         self.needed_radius = np.asarray(res["needed_radius"])
@@ -422,6 +471,11 @@ class ParticleCells:
         self.status = names
         self.faces = None
         self.derivatives = None
+        self.rows = None
+        if rows:
+            self.rows = CellRows(np.asarray(res["row_R"]).reshape(-1, 3), np.asarray(res["row_f"]),
+                                 np.asarray(res["row_tied"]).astype(bool), np.asarray(res["row_key"]),
+                                 np.asarray(res["row_offsets"]))
         if faces:
             fo = np.asarray(res["face_offsets"])
             self.faces = FaceTable(np.repeat(np.arange(n, dtype=np.int64), np.diff(fo)),

@@ -38,7 +38,8 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
                            nb::ndarray<const bool, nb::shape<3>, nb::c_contig, nb::device::cpu> periodic,
                            InTable planes, InInts plane_ids, InTable cylinders, InInts cylinder_ids, int mode,
                            double cutoff, bool radical, bool grow, int initial_neighbors, int engine,
-                           bool want_faces, bool want_derivatives, std::optional<InIds> which, int threads) {
+                           bool want_faces, bool want_derivatives, bool want_rows, std::optional<InIds> which,
+                           int threads) {
     const int64_t n = static_cast<int64_t>(positions.shape(0));
     ParticleDomain dom;
     dom.has_box = has_box;
@@ -64,6 +65,7 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
     opt.engine = static_cast<Engine>(engine);
     opt.want_faces = want_faces;
     opt.want_derivatives = want_derivatives;
+    opt.want_rows = want_rows;
 
     std::vector<double> wrapped(static_cast<size_t>(3 * n));
     ParticleCellsResult res;
@@ -84,6 +86,7 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
     const size_t m = res.cells.size();
     std::vector<double> volume(m), mvd(m), needed(m), search(m);
     std::vector<int32_t> status(m), n_faces(m), n_rows(m), error(m);
+    std::vector<int64_t> n_candidates(m);
     std::vector<int8_t> complete(m);
     std::vector<int64_t> partner(m);
     for (size_t q = 0; q < m; ++q) {
@@ -95,6 +98,7 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
         status[q] = static_cast<int32_t>(s.status);
         n_faces[q] = s.n_faces;
         n_rows[q] = s.n_rows;
+        n_candidates[q] = s.n_candidates;
         error[q] = static_cast<int32_t>(s.error);
         complete[q] = s.complete ? 1 : 0;
         partner[q] = s.partner;
@@ -107,6 +111,7 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
     d["status"] = vec_to_numpy(std::move(status));
     d["n_faces"] = vec_to_numpy(std::move(n_faces));
     d["n_rows"] = vec_to_numpy(std::move(n_rows));
+    d["n_candidates"] = vec_to_numpy(std::move(n_candidates));
     d["cell_error"] = vec_to_numpy(std::move(error));
     d["complete"] = vec_to_numpy(std::move(complete));
     d["partner"] = vec_to_numpy(std::move(partner));
@@ -122,6 +127,13 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
         d["deriv_dx"] = vec_to_numpy(std::move(res.deriv_dx), 3);
         d["deriv_da"] = vec_to_numpy(std::move(res.deriv_da));
     }
+    if (want_rows) {
+        d["row_offsets"] = vec_to_numpy(std::move(res.row_offsets));
+        d["row_R"] = vec_to_numpy(std::move(res.row_R), 3);
+        d["row_f"] = vec_to_numpy(std::move(res.row_f));
+        d["row_tied"] = vec_to_numpy(std::move(res.row_tied));
+        d["row_key"] = vec_to_numpy(std::move(res.row_key));
+    }
     return d;
 }
 
@@ -132,7 +144,7 @@ void bind_particles(nb::module_& m) {
           nb::arg("lo"), nb::arg("H"), nb::arg("periodic"), nb::arg("planes"), nb::arg("plane_ids"),
           nb::arg("cylinders"), nb::arg("cylinder_ids"), nb::arg("mode"), nb::arg("cutoff"), nb::arg("radical"),
           nb::arg("grow"), nb::arg("initial_neighbors"), nb::arg("engine"), nb::arg("want_faces"),
-          nb::arg("want_derivatives"), nb::arg("which").none(), nb::arg("threads"));
+          nb::arg("want_derivatives"), nb::arg("want_rows"), nb::arg("which").none(), nb::arg("threads"));
     m.attr("PARTICLE_ERRORS") = nb::make_tuple("none", "non_finite_position", "bad_radius", "outside_box",
                                                "outside_wall", "on_cylinder_axis", "coincident", "too_many_rows",
                                                "bad_box");
