@@ -11,6 +11,7 @@
 ------------------------------------------------------------------------- */
 
 #include "fix_voronoi_track.h"
+#include "fix_voronoi_track_columns.h"
 
 #include "atom.h"
 #include "comm.h"
@@ -48,13 +49,18 @@ using namespace FixConst;
 
 namespace {
 
-constexpr int NCOLS = 10;         // per-atom array columns (README.md, "Per-atom array")
-constexpr int NVECTOR = 22;      // global vector length (README.md, "Global vector")
+constexpr int NCOLS = VoronoiTrackColumns::NUM_PER_ATOM;
+constexpr int NVECTOR = VoronoiTrackColumns::NUM_GLOBAL;
 constexpr int PERATOM_EXTRA = 3;  // face_particles, face_walls, state size
 constexpr double RESTART_MAGIC = 7305866.0;
 constexpr int RESTART_FORMAT = 2;           // 1: 16 values, cell states of 4 + 7n (no threshold)
 constexpr double CHECK_COMPACT = 5.0;   // check: compact cells have V <= 5 (4/3) pi a^3
 constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes of records
+// Probing the normal of a region wall through a particle's centre: probe points at this
+// fraction of the radius, far above the rounding of coordinates and far below a wall's
+// curvature radius; after this many refinements a curved wall's normal is exact to rounding.
+constexpr double WALL_PROBE_DISTANCE = 1e-6;
+constexpr int WALL_PROBE_ROUNDS = 3;
 
 // status column (README.md)
 enum : int {
@@ -67,9 +73,15 @@ enum : int {
   ST_INCOMPLETE = 5,
 };
 // evaluation column: vorotrack::Evaluation codes, plus these
-constexpr int EV_UNTIED = 6;          // exact, no tracking: a radical row with lambda <= 0
+constexpr int EV_UNTIED = 6;          // exact, no tracking: an untied row (radical or wall)
 constexpr int EV_NOT_COMPUTED = -2;   // atom not in the fix group
 
+// how a cell's rows came out
+enum : int {
+  CELL_UNTIED = 1,          // an untied row: the cell is computed exactly, outside the tracker
+  CELL_COINCIDENT = 2,      // a neighbour at the centre: no normal cell
+  CELL_WALL_UNKNOWN = 4,    // a wall-fix contact point at the centre: a wall without direction
+};
 
 inline int64_t wall_key(int wall, int sub)
 {
@@ -244,7 +256,10 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   last_eval_step = -1;
   image_keys = 0;
   newton_list = 0;
-  warned_incomplete = warned_fixwall_cutoff = 0;
+  warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
+  amax = 0.0;
+  now_overflow = now_coincident = now_wall_unknown = 0;
+  coincident_tag = 0;
   eps_sum = eps_max = 0.0;
   eps_count = 0;
   untied_evals = invalid_evals = steps_evaluated = 0;
@@ -547,57 +562,44 @@ void FixVoronoiTrack::unpack_reverse_comm(int n, int *list_in, double *buf)
 }
 
 /* ----------------------------------------------------------------------
-   one evaluation of every cell of the group (SPEC section 5 through the tracker)
+   one evaluation of every cell of the group (SPEC section 5 through the tracker): build
+   the rows, step the tracker, publish the per-atom outputs, then the accounting.  A silent
+   evaluation (of a step evaluated before) refreshes the per-atom outputs only.
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::evaluate(bool silent)
 {
-  using vorotrack::Evaluation;
-  const int nlocal = atom->nlocal;
-  double **x = atom->x;
-  const double *radius = atom->radius;
-  const int *mask = atom->mask;
-  const tagint *tag = atom->tag;
-
   const vorotrack::TrackerCounters saved = tracker->counters();
-  const bigint saved_untied = untied_evals, saved_invalid = invalid_evals;
-
   build_entries();
+  build_rows();
+  step_tracker();
+  publish_tracked(silent);
+  publish_untied(silent);
+  if (silent) {
+    tracker->set_counters(saved);
+    tracker->clear_records();
+  } else
+    account();
+  report_problems();
+  if (!silent) steps_evaluated++;
+  last_eval_step = update->ntimestep;
+  vector_step = -1;
+}
 
+/* ----------------------------------------------------------------------
+   building rows: every local atom of the group gets its cell's rows (particles, then
+   walls); tracked cells go to the CSR rows_* / offsets / cell_*, cells with an untied
+   row to untied_*, invalid cells and cells over the core's capacity are published at once
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::build_rows()
+{
   for (Region *r : regions) r->prematch();
+  amax = largest_group_radius();
 
-  // security radius (cutoff mode): a cell whose vertices all lie within it is complete
-  double amax = 0.0;
-  if (neighbor_mode == CUTOFF && radical) {
-    double local = 0.0;
-    for (int i = 0; i < nlocal; i++)
-      if (mask[i] & groupbit) local = std::max(local, radius[i]);
-    MPI_Allreduce(&local, &amax, 1, MPI_DOUBLE, MPI_MAX, world);
-  }
-  auto security_radius = [&](double ai) {
-    if (!radical) return 0.5 * cutoff;
-    return (cutoff * cutoff + ai * ai - amax * amax) / (2.0 * cutoff);
-  };
-
-  const int nregions = static_cast<int>(regions.size());
-  const int nwallfix = static_cast<int>(wallfixes.size());
-
-  // upper bound of the rows of this step: neighbours, remote entries, wall contacts
-  size_t bound = nbr_index.size();
-  for (int k : touched) bound += remote[k].size();
-  int wall_rows_max = nwallfix;
-  for (Region *r : regions) wall_rows_max += std::max(r->cmax, 1);
-  bound += static_cast<size_t>(wall_rows_max) * nlocal;
-  if (rows_key.size() < bound) {
-    rows_key.resize(bound);
-    rows_f.resize(bound);
-    rows_R.resize(3 * bound);
-  }
-  double *RR = rows_R.data();
-  double *FF = rows_f.data();
-  int64_t *KK = rows_key.data();
-  size_t pos = 0;
-
+  rows_R.clear();
+  rows_f.clear();
+  rows_key.clear();
   offsets.assign(1, 0);
   cell_ids.clear();
   cell_r0.clear();
@@ -609,128 +611,261 @@ void FixVoronoiTrack::evaluate(bool silent)
   untied_R.clear();
   untied_f.clear();
   untied_key.clear();
-  int overflow = 0;
+  leaving_ids.clear();
+  now_overflow = now_coincident = now_wall_unknown = 0;
+  coincident_tag = 0;
 
-  auto put_row = [&](const vorotrack::Row &row, int64_t key) {
-    RR[3 * pos] = row.r[0];
-    RR[3 * pos + 1] = row.r[1];
-    RR[3 * pos + 2] = row.r[2];
-    FF[pos] = row.f;
-    KK[pos] = key;
-    pos++;
-  };
-  auto image_key = [&](const double *d, int64_t key) {
-    // the same atom may appear with several periodic images: key = ID + image code
-    double dm[3] = {d[0], d[1], d[2]};
-    domain->minimum_image(FLERR, dm);
-    int64_t code = 0;
-    bool shifted = false;
-    for (int k = 0; k < 3; k++) {
-      long n = 0;
-      if (domain->periodicity[k]) n = std::lround((d[k] - dm[k]) / domain->prd[k]);
-      if (n < -4 || n > 4)
-        error->one(FLERR, "Fix voronoi/track: periodic box too small for the neighbour cutoff");
-      if (n != 0) shifted = true;
-      code = code * 9 + (n + 4);
-    }
-    return shifted ? key + ((code + 1) << 32) : key;
-  };
-
+  const int nlocal = atom->nlocal;
+  const int *mask = atom->mask;
   for (int i = 0; i < nlocal; i++) {
-    double *out = array_atom[i];
     if (!(mask[i] & groupbit)) {
-      out[0] = 0.0;
-      out[1] = ST_NOT_IN_GROUP;
-      out[2] = out[3] = out[4] = out[5] = 0.0;
-      out[6] = EV_NOT_COMPUTED;
-      out[7] = out[8] = out[9] = 0.0;
+      publish_not_in_group(i);
       continue;
     }
-    const double ai = radius[i];
-    const double xi[3] = {x[i][0], x[i][1], x[i][2]};
-    const size_t start = pos;
-    bool untied = false;
-    auto particle_row = [&](const double *d, double aj, tagint tj) {
-      vorotrack::Row row;
-      if (radical && aj != ai && (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) > 0.0) {
-        row = vorotrack::radical_row(d, ai, aj);    // SPEC E45, E46
-        if (!row.tied) untied = true;
-      } else {
-        row = vorotrack::bisector_row(d);    // SPEC section 1
-      }
-      const int64_t key = static_cast<int64_t>(tj);
-      put_row(row, image_keys ? image_key(d, key) : key);
-    };
-    for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
-      const int j = nbr_index[k];
-      const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
-      particle_row(d, radius[j], tag[j]);
-    }
-    for (const Entry &e : remote[i]) particle_row(e.d, e.radius, e.tag);
-
+    const size_t start = rows_key.size();
+    int flags = particle_rows(i);
     int nwall = 0;
-    if (nregions) {
-      const double wall_cut = neighbor_mode == CONTACT ? ai : security_radius(ai);
-      for (int w = 0; w < nregions; w++) {
-        Region *reg = regions[w];
-        if (!reg->match(xi[0], xi[1], xi[2])) continue;
-        const int nc = reg->surface(xi[0], xi[1], xi[2], wall_cut);
-        for (int c = 0; c < nc; c++) {
-          const auto &ct = reg->contact[c];
-          if (!(ct.r > 0.0)) continue;
-          // LAMMPS gives del = x - p for the closest surface point p.
-          const double p[3] = {xi[0] - ct.delx, xi[1] - ct.dely, xi[2] - ct.delz};
-          put_row(vorotrack::contact_point_row(p, xi), wall_key(w, ct.iwall));
-          nwall++;
-        }
-      }
+    flags |= region_wall_rows(i, nwall);
+    flags |= wallfix_rows(i, nwall);
+    file_cell(i, start, nwall, flags);
+  }
+}
+
+// the largest radius of the group over all ranks: the security radius of radical rows
+double FixVoronoiTrack::largest_group_radius() const
+{
+  if (!(neighbor_mode == CUTOFF && radical)) return 0.0;
+  double local = 0.0, global = 0.0;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (atom->mask[i] & groupbit) local = std::max(local, atom->radius[i]);
+  MPI_Allreduce(&local, &global, 1, MPI_DOUBLE, MPI_MAX, world);
+  return global;
+}
+
+// cutoff mode: a cell whose vertices all lie within this distance of its centre is complete
+double FixVoronoiTrack::security_radius(double ai) const
+{
+  if (!radical) return 0.5 * cutoff;
+  return (cutoff * cutoff + ai * ai - amax * amax) / (2.0 * cutoff);
+}
+
+void FixVoronoiTrack::put_row(const vorotrack::Row &row, int64_t key)
+{
+  rows_R.insert(rows_R.end(), row.r, row.r + 3);
+  rows_f.push_back(row.f);
+  rows_key.push_back(key);
+}
+
+// the same atom may appear with several periodic images: key = ID + image code
+int64_t FixVoronoiTrack::image_key(const double *d, int64_t key) const
+{
+  double dm[3] = {d[0], d[1], d[2]};
+  domain->minimum_image(FLERR, dm);
+  int64_t code = 0;
+  bool shifted = false;
+  for (int k = 0; k < 3; k++) {
+    long n = 0;
+    if (domain->periodicity[k]) n = std::lround((d[k] - dm[k]) / domain->prd[k]);
+    if (n < -4 || n > 4)
+      error->one(FLERR, "Fix voronoi/track: periodic box too small for the neighbour cutoff");
+    if (n != 0) shifted = true;
+    code = code * 9 + (n + 4);
+  }
+  return shifted ? key + ((code + 1) << 32) : key;
+}
+
+// rows of atom i's neighbours: bisectors, or radical planes for unequal radii; flags the
+// cell untied (a radical row with lambda <= 0) or coincident (a neighbour at its centre)
+int FixVoronoiTrack::particle_rows(int i)
+{
+  double **x = atom->x;
+  const double *radius = atom->radius;
+  const tagint *tag = atom->tag;
+  const double ai = radius[i];
+  const double xi[3] = {x[i][0], x[i][1], x[i][2]};
+  int flags = 0;
+  double nearest2 = std::numeric_limits<double>::infinity(), scale2 = 0.0;
+  auto add = [&](const double *d, double aj, tagint tj) {
+    const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    const double touch = vorotrack::coincident_tolerance * (ai + aj);
+    if (!(dd > touch * touch)) flags |= CELL_COINCIDENT;
+    nearest2 = std::min(nearest2, dd);
+    vorotrack::Row row;
+    if (radical && aj != ai && dd > 0.0) {
+      row = vorotrack::radical_row(d, ai, aj);    // SPEC E45, E46
+      if (!row.tied) flags |= CELL_UNTIED;
+    } else {
+      row = vorotrack::bisector_row(d);    // SPEC section 1
     }
-    for (int w = 0; w < nwallfix; w++) {
-      double **a = wallfixes[w]->array_atom;
-      if (!a || a[i][0] == 0.0) continue;
-      const double p[3] = {a[i][4], a[i][5], a[i][6]};  // the contact point of fix wall/gran
-      put_row(vorotrack::contact_point_row(p, xi), wall_key(nregions + w, 0));
+    scale2 = std::max(scale2, row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]);
+    const int64_t key = static_cast<int64_t>(tj);
+    put_row(row, image_keys ? image_key(d, key) : key);
+  };
+  for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
+    const int j = nbr_index[k];
+    const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
+    add(d, radius[j], tag[j]);
+  }
+  for (const Entry &e : remote[i]) add(e.d, e.radius, e.tag);
+  // the same test as ParticleCells: |d| <= coincident_tolerance * max(cell scale, a_i + a_j)
+  const double near = vorotrack::coincident_tolerance * std::sqrt(scale2);
+  if (nearest2 <= near * near) flags |= CELL_COINCIDENT;
+  return flags;
+}
+
+// rows of the region walls near atom i: the tangent plane at each closest surface point
+// (tied); a wall through the centre keeps its row in the untied form R = n, f = 0 (SPEC
+// section 3.6), which takes the cell out of the tracker
+int FixVoronoiTrack::region_wall_rows(int i, int &nwall)
+{
+  if (regions.empty()) return 0;
+  const double *xi = atom->x[i];
+  const double ai = atom->radius[i];
+  const double wall_cut = neighbor_mode == CONTACT ? ai : security_radius(ai);
+  int flags = 0;
+  for (int w = 0; w < static_cast<int>(regions.size()); w++) {
+    Region *reg = regions[w];
+    // a centre on the surface of a 'side out' region is not matched: look for it too
+    const bool inside = reg->match(xi[0], xi[1], xi[2]) != 0;
+    const int nc = reg->surface(xi[0], xi[1], xi[2], wall_cut);
+    region_contacts.clear();
+    for (int c = 0; c < nc; c++) {
+      const auto &ct = reg->contact[c];
+      region_contacts.push_back({ct.r, {ct.delx, ct.dely, ct.delz}, ct.iwall});
+    }
+    for (const WallContact &ct : region_contacts) {
+      if (ct.r > 0.0) {
+        if (!inside) continue;
+        // LAMMPS gives del = x - p for the closest surface point p
+        const double p[3] = {xi[0] - ct.del[0], xi[1] - ct.del[1], xi[2] - ct.del[2]};
+        put_row(vorotrack::contact_point_row(p, xi), wall_key(w, ct.iwall));
+      } else {
+        vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, false};
+        if (!region_normal_on_surface(reg, ct.iwall, xi, ai, row.r))
+          error->one(FLERR, "Fix voronoi/track: the centre of atom {} lies on the surface of "
+                            "region {}, whose outward normal there cannot be determined",
+                     atom->tag[i], reg->id);
+        put_row(row, wall_key(w, ct.iwall));
+        flags |= CELL_UNTIED;
+      }
       nwall++;
     }
-
-    const int n = static_cast<int>(pos - start);
-    if (n > vorotrack::max_rows) {
-      overflow++;
-      pos = start;
-      out[0] = std::numeric_limits<double>::quiet_NaN();
-      out[1] = ST_TOO_MANY_ROWS;
-      out[2] = n;
-      out[3] = 0.0;
-      out[6] = static_cast<int>(Evaluation::invalid);
-      out[7] = 0.0;
-      out[8] = nwall;
-      out[9] = 0.0;
-      continue;
-    }
-    if (untied) {
-      // the cell leaves the tracker: its centre is outside its power cell (SPEC E48)
-      untied_atoms.push_back(i);
-      untied_walls.push_back(nwall);
-      untied_R.insert(untied_R.end(), RR + 3 * start, RR + 3 * pos);
-      untied_f.insert(untied_f.end(), FF + start, FF + pos);
-      untied_key.insert(untied_key.end(), KK + start, KK + pos);
-      untied_first.push_back(static_cast<int>(untied_key.size()));
-      pos = start;
-      continue;
-    }
-    offsets.push_back(static_cast<int64_t>(pos));
-    cell_ids.push_back(static_cast<int64_t>(tag[i]));
-    cell_r0.push_back(r0_value > 0.0 ? r0_value : ai);
-    cell_atom.push_back(i);
-    cell_walls.push_back(nwall);
   }
+  return flags;
+}
 
-  if (!untied_atoms.empty()) {
-    std::vector<int64_t> ids;
-    for (int i : untied_atoms) ids.push_back(static_cast<int64_t>(tag[i]));
-    tracker->remove(ids.data(), static_cast<int64_t>(ids.size()));
+// The outward unit normal of wall iwall of a region at a point xi on its surface, where
+// LAMMPS reports the contact without a direction (del = 0).  A probe point just inside
+// the region has its closest surface point at a distance > 0 and gives the normal there;
+// moving the probe inward along the estimate makes it exact for planes and converges
+// quadratically (error ~ (h / curvature radius)^2 per round) for curved walls.
+bool FixVoronoiTrack::region_normal_on_surface(Region *reg, int iwall, const double *xi, double ai,
+                                               double n[3])
+{
+  const double length = ai > 0.0 ? ai : std::max({domain->prd[0], domain->prd[1], domain->prd[2]});
+  const double h = WALL_PROBE_DISTANCE * length;
+  auto probe = [&](const double dir[3]) {
+    const double q[3] = {xi[0] + h * dir[0], xi[1] + h * dir[1], xi[2] + h * dir[2]};
+    if (!reg->match(q[0], q[1], q[2])) return false;
+    const int nc = reg->surface(q[0], q[1], q[2], 2.0 * h);
+    for (int c = 0; c < nc; c++) {
+      const auto &ct = reg->contact[c];
+      if (ct.iwall != iwall || !(ct.r > 0.0)) continue;
+      n[0] = -ct.delx / ct.r;
+      n[1] = -ct.dely / ct.r;
+      n[2] = -ct.delz / ct.r;
+      return true;
+    }
+    return false;
+  };
+  bool found = false;
+  for (int k = 0; k < 6 && !found; k++) {
+    double dir[3] = {0.0, 0.0, 0.0};
+    dir[k / 2] = k % 2 ? -1.0 : 1.0;
+    found = probe(dir);
   }
+  for (int round = 0; found && round < WALL_PROBE_ROUNDS; round++) {
+    const double inward[3] = {-n[0], -n[1], -n[2]};
+    if (!probe(inward)) break;
+  }
+  return found;
+}
 
+// rows of the wall fixes (fix wall/gran ... contacts) touching atom i: r = p - x for the
+// contact point p; a contact point at the centre gives no normal, the cell is invalid
+int FixVoronoiTrack::wallfix_rows(int i, int &nwall)
+{
+  const double *xi = atom->x[i];
+  const int nregions = static_cast<int>(regions.size());
+  int flags = 0;
+  for (int w = 0; w < static_cast<int>(wallfixes.size()); w++) {
+    double **a = wallfixes[w]->array_atom;
+    if (!a || a[i][0] == 0.0) continue;
+    const double p[3] = {a[i][4], a[i][5], a[i][6]};    // the contact point of fix wall/gran
+    const vorotrack::Row row = vorotrack::contact_point_row(p, xi);
+    if (!(row.f > 0.0)) flags |= CELL_WALL_UNKNOWN;
+    put_row(row, wall_key(nregions + w, 0));
+    nwall++;
+  }
+  return flags;
+}
+
+// the rows of atom i (from `start` on) make a tracked cell, an untied cell, or an invalid
+// one (published here)
+void FixVoronoiTrack::file_cell(int i, size_t start, int nwall, int flags)
+{
+  const int n = static_cast<int>(rows_key.size() - start);
+  const int64_t id = static_cast<int64_t>(atom->tag[i]);
+  auto drop_rows = [&]() {
+    rows_R.resize(3 * start);
+    rows_f.resize(start);
+    rows_key.resize(start);
+  };
+  if (flags & (CELL_COINCIDENT | CELL_WALL_UNKNOWN)) {
+    // no normal cell: a neighbour's row (or a wall's) would be zero and dropped
+    if (flags & CELL_COINCIDENT) {
+      now_coincident++;
+      if (!coincident_tag || atom->tag[i] < coincident_tag) coincident_tag = atom->tag[i];
+    } else
+      now_wall_unknown++;
+    drop_rows();
+    leaving_ids.push_back(id);
+    publish_unevaluated(i, ST_INVALID, n, nwall);
+    return;
+  }
+  if (n > vorotrack::max_rows) {
+    now_overflow++;
+    drop_rows();
+    publish_unevaluated(i, ST_TOO_MANY_ROWS, n, nwall);
+    return;
+  }
+  if (flags & CELL_UNTIED) {
+    // the cell leaves the tracker: it has an untied row (SPEC E48, section 3.6)
+    untied_atoms.push_back(i);
+    untied_walls.push_back(nwall);
+    untied_R.insert(untied_R.end(), rows_R.begin() + 3 * start, rows_R.end());
+    untied_f.insert(untied_f.end(), rows_f.begin() + start, rows_f.end());
+    untied_key.insert(untied_key.end(), rows_key.begin() + start, rows_key.end());
+    untied_first.push_back(static_cast<int>(untied_key.size()));
+    drop_rows();
+    leaving_ids.push_back(id);
+    return;
+  }
+  offsets.push_back(static_cast<int64_t>(rows_key.size()));
+  cell_ids.push_back(id);
+  cell_r0.push_back(r0_value > 0.0 ? r0_value : atom->radius[i]);
+  cell_atom.push_back(i);
+  cell_walls.push_back(nwall);
+}
+
+/* ----------------------------------------------------------------------
+   stepping the tracker: the tracked cells, in one call
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::step_tracker()
+{
+  if (!leaving_ids.empty())
+    tracker->remove(leaving_ids.data(), static_cast<int64_t>(leaving_ids.size()));
   const int64_t m = static_cast<int64_t>(cell_ids.size());
   out_volume.resize(m);
   out_eval.resize(m);
@@ -745,76 +880,20 @@ void FixVoronoiTrack::evaluate(bool silent)
     out_face_area.resize(static_cast<size_t>(offsets[m]));
     outs.face_areas = out_face_area.data();    // written for the cells updated exactly
   }
-  tracker->step(RR, KK, offsets.data(), m, cell_ids.data(), cell_r0.data(), outs, 1,
-                static_cast<int64_t>(update->ntimestep));
-
+  tracker->step(rows_R.data(), rows_key.data(), offsets.data(), m, cell_ids.data(), cell_r0.data(),
+                outs, 1, static_cast<int64_t>(update->ntimestep));
   now_cells = static_cast<int>(m + untied_atoms.size());
   now_unbounded = now_incomplete = 0;
-  // completeness margin between exact updates: twice the rule's bound on the displacement
-  // of any row, 2 sqrt(3) eps r0 (paper: each component <= eps r0) or 2 Delta (tolerance:
-  // ||dR||_F <= Delta bounds every row's |dr|)
-  const double margin_factor = 2.0 * std::sqrt(3.0) * epsilon;
-  const double inf = std::numeric_limits<double>::infinity();
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  const double third4pi = 4.0 * M_PI / 3.0;
+}
 
-  auto publish = [&](int i, double V, int ev, double vr, int n, int nwall, bool exact_now,
-                     double thr) {
-    const double ai = radius[i];
-    int status;
-    if (ev == static_cast<int>(Evaluation::invalid)) {
-      status = ST_INVALID;
-      if (!silent) invalid_evals++;
-    } else if (std::isinf(V))
-      status = ST_UNBOUNDED;
-    else if (std::isnan(V))
-      status = ST_INVALID;
-    else if (V == 0.0)
-      status = ST_EMPTY;
-    else
-      status = ST_BOUNDED;
-    if (status == ST_UNBOUNDED) now_unbounded++;
-    if (neighbor_mode == CUTOFF && status == ST_BOUNDED) {
-      const double r0i = r0_value > 0.0 ? r0_value : ai;
-      const double bound = rule_tolerance ? 2.0 * thr : margin_factor * r0i;
-      const double margin = (exact_mode || exact_now) ? 0.0 : bound;
-      if (vr + margin > security_radius(ai)) {
-        status = ST_INCOMPLETE;
-        now_incomplete++;
-      }
-    }
-    double Vrep = V;
-    if (status == ST_UNBOUNDED)
-      Vrep = unbounded_policy == UNB_ZERO ? 0.0 : unbounded_policy == UNB_INF ? inf : nan;
-    double *out = array_atom[i];
-    out[0] = Vrep;
-    out[1] = status;
-    out[2] = n;
-    out[3] = (std::isfinite(V) && V > 0.0) ? third4pi * ai * ai * ai / V : 0.0;
-    out[4] = face_particles[i];
-    out[5] = face_walls[i];
-    out[6] = ev;
-    out[7] = vr;
-    out[8] = nwall;
-    out[9] = thr;
-  };
+/* ----------------------------------------------------------------------
+   publishing the per-atom outputs
+------------------------------------------------------------------------- */
 
-  // untied (radical, lambda <= 0) cells are computed here, exactly, every step
-  auto faces_of = [&](const double *R, const double *f, const int64_t *keys, int n, double &fp,
-                      double &fw, double *vr) {
-    face_area_scratch.resize(4 * static_cast<size_t>(std::max(n, 1)));
-    vorotrack::CellOutputs co;
-    co.face_areas = face_area_scratch.data();
-    if (vr) co.face_centroids = face_area_scratch.data() + n;
-    const vorotrack::CellSummary cs =
-        vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
-    fp = fw = 0.0;
-    if (cs.status == vorotrack::Status::bounded)
-      for (int k = 0; k < n; k++) (keys[k] < 0 ? fw : fp) += face_area_scratch[k];
-    if (vr) *vr = cs.max_vertex_distance;
-    return cs;
-  };
-
+void FixVoronoiTrack::publish_tracked(bool silent)
+{
+  using vorotrack::Evaluation;
+  const int64_t m = static_cast<int64_t>(cell_ids.size());
   for (int64_t c = 0; c < m; c++) {
     const int i = cell_atom[c];
     const int ev = out_eval[c];
@@ -825,59 +904,149 @@ void FixVoronoiTrack::evaluate(bool silent)
       // face areas from the tracker's exact update, split into particle and wall faces
       double fp = 0.0, fw = 0.0;
       if (std::isfinite(out_volume[c]))
-        for (int k = 0; k < n; k++) (KK[offsets[c] + k] < 0 ? fw : fp) += out_face_area[offsets[c] + k];
+        for (int64_t k = offsets[c]; k < offsets[c + 1]; k++)
+          (rows_key[k] < 0 ? fw : fp) += out_face_area[k];
       face_particles[i] = fp;    // open (or invalid) cell: no faces
       face_walls[i] = fw;
     }
-    // column 10: the cell's threshold (0 when not tracked: invalid, or mode exact)
+    // the cell's threshold (0 when not tracked: invalid, or mode exact)
     const double thr = (exact_mode || !std::isfinite(out_threshold[c])) ? 0.0 : out_threshold[c];
-    publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now, thr);
+    publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now, thr, silent);
   }
+}
 
+// untied cells are computed here, exactly, every step
+void FixVoronoiTrack::publish_untied(bool silent)
+{
   for (size_t u = 0; u < untied_atoms.size(); u++) {
     const int i = untied_atoms[u];
     const int first = untied_first[u], n = untied_first[u + 1] - first;
-    double vr = 0.0;
-    const vorotrack::CellSummary cs =
-        faces_of(untied_R.data() + 3 * first, untied_f.data() + first, untied_key.data() + first,
-                 n, face_particles[i], face_walls[i], &vr);
+    face_area_scratch.resize(4 * static_cast<size_t>(std::max(n, 1)));
+    vorotrack::CellOutputs co;
+    co.face_areas = face_area_scratch.data();
+    co.face_centroids = face_area_scratch.data() + n;
+    const vorotrack::CellSummary cs = vorotrack::compute_cell(
+        vorotrack::Engine::automatic, untied_R.data() + 3 * first, untied_f.data() + first, n, co);
+    double fp = 0.0, fw = 0.0;
+    if (cs.status == vorotrack::Status::bounded)
+      for (int k = 0; k < n; k++) (untied_key[first + k] < 0 ? fw : fp) += face_area_scratch[k];
+    face_particles[i] = fp;
+    face_walls[i] = fw;
     if (!silent) untied_evals++;
-    publish(i, cs.volume, EV_UNTIED, vr, n, untied_walls[u], true, 0.0);
+    publish(i, cs.volume, EV_UNTIED, cs.max_vertex_distance, n, untied_walls[u], true, 0.0, silent);
   }
+}
 
+void FixVoronoiTrack::publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now,
+                              double thr, bool silent)
+{
+  using namespace VoronoiTrackColumns;
+  const double ai = atom->radius[i];
+  int status;
+  if (ev == static_cast<int>(vorotrack::Evaluation::invalid)) {
+    status = ST_INVALID;
+    if (!silent) invalid_evals++;
+  } else if (std::isinf(V))
+    status = ST_UNBOUNDED;
+  else if (std::isnan(V))
+    status = ST_INVALID;
+  else if (V == 0.0)
+    status = ST_EMPTY;
+  else
+    status = ST_BOUNDED;
+  if (status == ST_UNBOUNDED) now_unbounded++;
+  if (neighbor_mode == CUTOFF && status == ST_BOUNDED && !complete(ai, vr, exact_now, thr)) {
+    status = ST_INCOMPLETE;
+    now_incomplete++;
+  }
+  double Vrep = V;
+  if (status == ST_UNBOUNDED)
+    Vrep = unbounded_policy == UNB_ZERO ? 0.0
+        : unbounded_policy == UNB_INF   ? std::numeric_limits<double>::infinity()
+                                        : std::numeric_limits<double>::quiet_NaN();
+  double *out = array_atom[i];
+  out[VOLUME] = Vrep;
+  out[STATUS] = status;
+  out[ROWS] = n;
+  out[SOLID_FRACTION] = (std::isfinite(V) && V > 0.0) ? (4.0 * M_PI / 3.0) * ai * ai * ai / V : 0.0;
+  out[FACE_AREA_PARTICLES] = face_particles[i];
+  out[FACE_AREA_WALLS] = face_walls[i];
+  out[EVALUATION] = ev;
+  out[VERTEX_RADIUS] = vr;
+  out[WALL_ROWS] = nwall;
+  out[THRESHOLD] = thr;
+}
+
+// Completeness (cutoff mode): every vertex within the security radius, with a margin
+// between exact updates of twice the rule's bound on any row's displacement: 2 sqrt(3)
+// eps r0 (paper: each component <= eps r0) or 2 Delta (tolerance: ||dR||_F <= Delta
+// bounds every row's |dr|)
+bool FixVoronoiTrack::complete(double ai, double vr, bool exact_now, double thr) const
+{
+  const double r0i = r0_value > 0.0 ? r0_value : ai;
+  const double bound = rule_tolerance ? 2.0 * thr : 2.0 * std::sqrt(3.0) * epsilon * r0i;
+  const double margin = (exact_mode || exact_now) ? 0.0 : bound;
+  return vr + margin <= security_radius(ai);
+}
+
+void FixVoronoiTrack::publish_not_in_group(int i)
+{
+  using namespace VoronoiTrackColumns;
+  double *out = array_atom[i];
+  for (int k = 0; k < NUM_PER_ATOM; k++) out[k] = 0.0;
+  out[STATUS] = ST_NOT_IN_GROUP;
+  out[EVALUATION] = EV_NOT_COMPUTED;
+}
+
+// a cell that is not computed: invalid input, or more rows than the core's capacity
+void FixVoronoiTrack::publish_unevaluated(int i, int status, int n, int nwall)
+{
+  using namespace VoronoiTrackColumns;
+  double *out = array_atom[i];
+  out[VOLUME] = std::numeric_limits<double>::quiet_NaN();
+  out[STATUS] = status;
+  out[ROWS] = n;
+  out[SOLID_FRACTION] = 0.0;
+  out[EVALUATION] = static_cast<int>(vorotrack::Evaluation::invalid);
+  out[VERTEX_RADIUS] = 0.0;
+  out[WALL_ROWS] = nwall;
+  out[THRESHOLD] = 0.0;
+}
+
+/* ----------------------------------------------------------------------
+   accounting: check N, the threshold-update records and |eps_Delta| (SPEC E35)
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::account()
+{
+  invalid_evals += now_coincident + now_wall_unknown;
   // measured |eps_V| against exact volumes (check N): a measurement, outside every counter
-  if (!silent && check_every > 0 && update->ntimestep % check_every == 0) check_volumes();
-
-  // threshold-update records and |eps_Delta| (SPEC E35)
-  if (!silent) {
-    for (const auto &rec : tracker->records()) {
-      const double dV = rec.V_exact - rec.V0;
-      if (dV != 0.0 && std::isfinite(dV) && std::isfinite(rec.V_approx)) {
-        const double e = std::fabs((rec.V_approx - rec.V_exact) / dV);
-        eps_sum += e;
-        eps_max = std::max(eps_max, e);
-        eps_count++;
-      }
-      if (!records_file.empty()) {
-        records_buffer.push_back(static_cast<double>(rec.step));
-        records_buffer.push_back(static_cast<double>(rec.cell_id));
-        records_buffer.push_back(rec.V0);
-        records_buffer.push_back(rec.V_exact);
-        records_buffer.push_back(rec.V_approx);
-      }
+  if (check_every > 0 && update->ntimestep % check_every == 0) check_volumes();
+  for (const auto &rec : tracker->records()) {
+    const double dV = rec.V_exact - rec.V0;
+    if (dV != 0.0 && std::isfinite(dV) && std::isfinite(rec.V_approx)) {
+      const double e = std::fabs((rec.V_approx - rec.V_exact) / dV);
+      eps_sum += e;
+      eps_max = std::max(eps_max, e);
+      eps_count++;
+    }
+    if (!records_file.empty()) {
+      records_buffer.push_back(static_cast<double>(rec.step));
+      records_buffer.push_back(static_cast<double>(rec.cell_id));
+      records_buffer.push_back(rec.V0);
+      records_buffer.push_back(rec.V_exact);
+      records_buffer.push_back(rec.V_approx);
     }
   }
   tracker->clear_records();
+}
 
-  if (silent) {
-    tracker->set_counters(saved);
-    untied_evals = saved_untied;
-    invalid_evals = saved_invalid;
-  }
-
-  // capacity: every rank must learn of an overflow anywhere, to stop with error->all
-  int flags[2] = {overflow, now_incomplete};
-  if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, flags, 2, MPI_INT, MPI_SUM, world);
+// every rank learns of a problem anywhere: too many rows stops the run (error->all),
+// incomplete and invalid cells are warned about once
+void FixVoronoiTrack::report_problems()
+{
+  int flags[4] = {now_overflow, now_incomplete, now_coincident, now_wall_unknown};
+  if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, flags, 4, MPI_INT, MPI_SUM, world);
   if (flags[0] > 0)
     error->all(FLERR, "Fix voronoi/track: {} cell(s) have more than {} rows, the capacity of the "
                       "vorotrack core (vorotrack::max_rows); use a smaller neighbors cutoff",
@@ -889,12 +1058,25 @@ void FixVoronoiTrack::evaluate(bool silent)
                      flags[1], update->ntimestep, cutoff);
     warned_incomplete = 1;
   }
-
-  if (!silent) steps_evaluated++;
-  last_eval_step = update->ntimestep;
-  vector_step = -1;
+  if (flags[2] > 0 && !warned_coincident) {
+    tagint first = coincident_tag ? coincident_tag : MAXTAGINT;
+    if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, &first, 1, MPI_LMP_TAGINT, MPI_MIN, world);
+    if (comm->me == 0)
+      error->warning(FLERR, "Fix voronoi/track: {} cell(s) at step {} have a neighbour at the same "
+                            "position (first: atom {}): such cells get status 4 (invalid) and "
+                            "volume NaN while the atoms coincide", flags[2], update->ntimestep,
+                     first);
+    warned_coincident = 1;
+  }
+  if (flags[3] > 0 && !warned_wall_unknown) {
+    if (comm->me == 0)
+      error->warning(FLERR, "Fix voronoi/track: {} cell(s) at step {} have a wall-fix contact point "
+                            "at their centre, which gives the wall no direction: such cells get "
+                            "status 4 (invalid) and volume NaN (use 'wall region' for this wall)",
+                     flags[3], update->ntimestep);
+    warned_wall_unknown = 1;
+  }
 }
-
 /* ----------------------------------------------------------------------
    check N: |eps_V| = |V_tracked - V_exact| / V_exact of this step's tracked cells.  The
    exact volume is computed from the same rows as the tracker's, by the core's free
@@ -933,8 +1115,9 @@ void FixVoronoiTrack::check_volumes()
     }
   }
   for (int i : untied_atoms) {
-    const double V = array_atom[i][0];
-    if (std::isfinite(V) && V > 0.0 && array_atom[i][1] == ST_BOUNDED) add(i, V, 0.0);
+    const double V = array_atom[i][VoronoiTrackColumns::VOLUME];
+    if (std::isfinite(V) && V > 0.0 && array_atom[i][VoronoiTrackColumns::STATUS] == ST_BOUNDED)
+      add(i, V, 0.0);
   }
 }
 
@@ -944,54 +1127,61 @@ void FixVoronoiTrack::check_volumes()
 
 void FixVoronoiTrack::reduce_vector()
 {
+  using namespace VoronoiTrackColumns;
   const auto &c = tracker->counters();
-  double loc[13] = {static_cast<double>(c.new_cell),
-                    static_cast<double>(c.contact_change),
-                    static_cast<double>(c.threshold),
-                    static_cast<double>(c.unbounded_reference),
-                    static_cast<double>(c.every_step),
-                    static_cast<double>(c.approximate),
-                    static_cast<double>(now_unbounded),
-                    static_cast<double>(c.unbounded),
-                    static_cast<double>(now_incomplete),
-                    static_cast<double>(invalid_evals),
-                    static_cast<double>(untied_evals),
-                    static_cast<double>(now_cells),
-                    eps_sum};
-  double glob[13];
-  MPI_Allreduce(loc, glob, 13, MPI_DOUBLE, MPI_SUM, world);
-  double cnt_loc[5] = {static_cast<double>(eps_count), check_sum[0],
-                       static_cast<double>(check_count[0]), check_sum[1],
-                       static_cast<double>(check_count[1])};
-  double cnt[5];
-  MPI_Allreduce(cnt_loc, cnt, 5, MPI_DOUBLE, MPI_SUM, world);
-  const double count = cnt[0];
+  // summed over ranks
+  enum { NEW, CONTACT, THRESH, OPEN_REF, EXACT, APPROX, OPEN_NOW, OPEN_STEPS, INCOMPLETE, INVALID,
+         UNTIED_EVALS, CELLS_NOW, COINCIDENT_NOW, EPS_SUM, EPS_COUNT, CHECK_SUM, CHECK_COUNT,
+         CHECK_COMPACT_SUM, CHECK_COMPACT_COUNT, NSUM };
+  double loc[NSUM] = {static_cast<double>(c.new_cell),
+                      static_cast<double>(c.contact_change),
+                      static_cast<double>(c.threshold),
+                      static_cast<double>(c.unbounded_reference),
+                      static_cast<double>(c.every_step),
+                      static_cast<double>(c.approximate),
+                      static_cast<double>(now_unbounded),
+                      static_cast<double>(c.unbounded),
+                      static_cast<double>(now_incomplete),
+                      static_cast<double>(invalid_evals),
+                      static_cast<double>(untied_evals),
+                      static_cast<double>(now_cells),
+                      static_cast<double>(now_coincident),
+                      eps_sum,
+                      static_cast<double>(eps_count),
+                      check_sum[0],
+                      static_cast<double>(check_count[0]),
+                      check_sum[1],
+                      static_cast<double>(check_count[1])};
+  double sum[NSUM];
+  MPI_Allreduce(loc, sum, NSUM, MPI_DOUBLE, MPI_SUM, world);
   double max_loc[3] = {eps_max, check_max[0], check_max[1]}, maxes[3];
   MPI_Allreduce(max_loc, maxes, 3, MPI_DOUBLE, MPI_MAX, world);
-  const double emax = maxes[0];
+  auto mean = [](double total, double count) { return count > 0.0 ? total / count : 0.0; };
   double *v = vector_cache;
-  v[1] = glob[0];
-  v[2] = glob[1];
-  v[3] = glob[2];
-  v[4] = glob[3];
-  v[5] = glob[4];
-  v[0] = v[1] + v[2] + v[3] + v[4] + v[5] + glob[10];
-  v[6] = glob[5];
-  v[7] = glob[6];
-  v[8] = glob[7];
-  v[9] = emax;
-  v[10] = count > 0.0 ? glob[12] / count : 0.0;
-  v[11] = glob[8];
-  v[12] = glob[9];
-  v[13] = glob[10];
-  v[14] = glob[11];
-  v[15] = static_cast<double>(steps_evaluated);
-  v[16] = maxes[1];
-  v[17] = cnt[2] > 0.0 ? cnt[1] / cnt[2] : 0.0;
-  v[18] = cnt[2];
-  v[19] = maxes[2];
-  v[20] = cnt[4] > 0.0 ? cnt[3] / cnt[4] : 0.0;
-  v[21] = cnt[4];
+  v[NEW_CELL] = sum[NEW];
+  v[CONTACT_CHANGE] = sum[CONTACT];
+  v[THRESHOLD_UPDATES] = sum[THRESH];
+  v[OPEN_REFERENCE] = sum[OPEN_REF];
+  v[MODE_EXACT] = sum[EXACT];
+  v[EXACT_UPDATES] = sum[NEW] + sum[CONTACT] + sum[THRESH] + sum[OPEN_REF] + sum[EXACT] +
+      sum[UNTIED_EVALS];
+  v[APPROXIMATE] = sum[APPROX];
+  v[OPEN_CELLS] = sum[OPEN_NOW];
+  v[OPEN_CELL_STEPS] = sum[OPEN_STEPS];
+  v[EPS_DELTA_MAX] = maxes[0];
+  v[EPS_DELTA_MEAN] = mean(sum[EPS_SUM], sum[EPS_COUNT]);
+  v[INCOMPLETE_CELLS] = sum[INCOMPLETE];
+  v[INVALID_CELL_STEPS] = sum[INVALID];
+  v[UNTIED] = sum[UNTIED_EVALS];
+  v[CELLS] = sum[CELLS_NOW];
+  v[STEPS] = static_cast<double>(steps_evaluated);
+  v[CHECK_MAX_EPS_V] = maxes[1];
+  v[CHECK_MEAN_EPS_V] = mean(sum[CHECK_SUM], sum[CHECK_COUNT]);
+  v[CHECK_CELL_STEPS] = sum[CHECK_COUNT];
+  v[CHECK_COMPACT_MAX_EPS_V] = maxes[2];
+  v[CHECK_COMPACT_MEAN_EPS_V] = mean(sum[CHECK_COMPACT_SUM], sum[CHECK_COMPACT_COUNT]);
+  v[CHECK_COMPACT_CELL_STEPS] = sum[CHECK_COMPACT_COUNT];
+  v[COINCIDENT_CELLS] = sum[COINCIDENT_NOW];
   vector_step = update->ntimestep;
 }
 
@@ -1070,9 +1260,7 @@ void FixVoronoiTrack::copy_arrays(int i, int j, int /*delflag*/)
 
 void FixVoronoiTrack::set_arrays(int i)
 {
-  for (int k = 0; k < NCOLS; k++) array_atom[i][k] = 0.0;
-  array_atom[i][1] = ST_NOT_IN_GROUP;
-  array_atom[i][6] = EV_NOT_COMPUTED;
+  publish_not_in_group(i);
   face_particles[i] = face_walls[i] = 0.0;
 }
 

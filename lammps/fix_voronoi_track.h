@@ -18,6 +18,7 @@
 
 namespace vorotrack {
 class VolumeTracker;
+struct Row;
 }
 
 namespace LAMMPS_NS {
@@ -107,7 +108,18 @@ class FixVoronoiTrack : public Fix {
   bigint last_eval_step;
   int image_keys;      // 1 if a neighbour may appear with several periodic images
   int newton_list;     // 1 if the half list stores a local-ghost pair on one proc only
-  int warned_incomplete, warned_fixwall_cutoff;
+  int warned_incomplete, warned_fixwall_cutoff, warned_coincident, warned_wall_unknown;
+
+  // this step's evaluation
+  double amax;                             // largest radius of the group (radical rows)
+  std::vector<int64_t> leaving_ids;        // cells taken out of the tracker (untied, invalid)
+  struct WallContact {
+    double r, del[3];
+    int iwall;
+  };
+  std::vector<WallContact> region_contacts;    // copied: probing overwrites Region::contact
+  int now_overflow, now_coincident, now_wall_unknown;
+  tagint coincident_tag;                   // smallest ID of a cell with a coincident neighbour
 
   // global counters (besides the tracker's own), local to this rank
   double eps_sum, eps_max;
@@ -122,9 +134,35 @@ class FixVoronoiTrack : public Fix {
 
   // cached global vector
   bigint vector_step;
-  double vector_cache[22];
+  double vector_cache[23];
 
+  // one step's evaluation (evaluate), in its stages
   void evaluate(bool silent);
+  // building rows
+  void build_rows();
+  double largest_group_radius() const;
+  double security_radius(double ai) const;
+  void put_row(const vorotrack::Row &row, int64_t key);
+  int64_t image_key(const double *d, int64_t key) const;
+  int particle_rows(int i);
+  int region_wall_rows(int i, int &nwall);
+  bool region_normal_on_surface(class Region *reg, int iwall, const double *xi, double ai,
+                                double n[3]);
+  int wallfix_rows(int i, int &nwall);
+  void file_cell(int i, size_t start, int nwall, int flags);
+  // stepping the tracker
+  void step_tracker();
+  // publishing the per-atom outputs
+  void publish_tracked(bool silent);
+  void publish_untied(bool silent);
+  void publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now, double thr,
+               bool silent);
+  bool complete(double ai, double vr, bool exact_now, double thr) const;
+  void publish_not_in_group(int i);
+  void publish_unevaluated(int i, int status, int n, int nwall);
+  // accounting
+  void account();
+  void report_problems();
   void check_volumes();
   void build_entries();
   void remove_departed();

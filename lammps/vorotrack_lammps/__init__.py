@@ -14,8 +14,10 @@ work of LAMMPS); the vorotrack core it is built from is BSD-3-Clause.
 
 import os
 
+from .columns import GLOBAL_VECTOR, PER_ATOM_COLUMNS, reference
+
 __all__ = ["plugin_dir", "plugin_path", "mpi_library_dir", "lammps_library_dir",
-           "environment", "setup_environment"]
+           "environment", "setup_environment", "PER_ATOM_COLUMNS", "GLOBAL_VECTOR", "reference"]
 
 PLUGIN_NAME = "voronoitrackplugin.so"
 
