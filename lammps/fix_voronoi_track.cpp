@@ -311,8 +311,10 @@ FixVoronoiTrack::~FixVoronoiTrack()
 
 int FixVoronoiTrack::setmask()
 {
+  // post_force: positions, ghost atoms and the box agree there (they do not at end_of_step
+  // after fix deform ... remap x), and a force term needs the cells there
   int mask = 0;
-  mask |= END_OF_STEP;
+  mask |= POST_FORCE;
   return mask;
 }
 
@@ -413,7 +415,7 @@ void FixVoronoiTrack::setup(int /*vflag*/)
 
 /* ---------------------------------------------------------------------- */
 
-void FixVoronoiTrack::end_of_step()
+void FixVoronoiTrack::post_force(int /*vflag*/)
 {
   if (update->ntimestep == last_eval_step) return;
   if (neighbor->ago == 0) remove_departed();

@@ -31,7 +31,7 @@ class FixVoronoiTrack : public Fix {
   void init() override;
   void init_list(int, class NeighList *) override;
   void setup(int) override;
-  void end_of_step() override;
+  void post_force(int) override;
   void post_run() override;
   double compute_vector(int) override;
   double memory_usage() override;
