@@ -83,17 +83,12 @@ enum : int {
   CELL_WALL_UNKNOWN = 4,    // a wall-fix contact point at the centre: a wall without direction
 };
 
-inline int64_t wall_key(int wall, int sub)
-{
-  return -(1 + (static_cast<int64_t>(wall) << 20) + static_cast<int64_t>(sub));
-}
-
 }    // namespace
 
 /* ---------------------------------------------------------------------- */
 
 FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), records_fp(nullptr), list(nullptr), face_particles(nullptr),
+    Fix(lmp, narg, arg), list(nullptr), face_particles(nullptr),
     face_walls(nullptr)
 {
   if (!atom->radius_flag)
@@ -200,7 +195,11 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
       iarg += 3;
     } else if (kw == "records") {
       need(1);
-      records_file = arg[iarg + 1];
+      records.name = arg[iarg + 1];
+      iarg += 2;
+    } else if (kw == "cell_rows") {
+      need(1);
+      cell_rows.name = arg[iarg + 1];
       iarg += 2;
     } else if (kw == "radical") {
       need(1);
@@ -257,7 +256,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   image_keys = 0;
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
-  amax = 0.0;
+  amax = cell_nearest = cell_scale = 0.0;
   now_overflow = now_coincident = now_wall_unknown = 0;
   coincident_tag = 0;
   eps_sum = eps_max = 0.0;
@@ -275,21 +274,9 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   atom->add_callback(Atom::RESTART);
   for (int i = 0; i < atom->nlocal; i++) FixVoronoiTrack::set_arrays(i);
 
-  if (!records_file.empty()) {
-    int ok = 1;
-    if (comm->me == 0) {
-      records_fp = fopen(records_file.c_str(), "w");
-      if (!records_fp)
-        ok = 0;
-      else
-        fprintf(records_fp, "# fix voronoi/track %s threshold-update records\n"
-                            "# step id V0 V_exact V_approx\n", id);
-    }
-    MPI_Bcast(&ok, 1, MPI_INT, 0, world);
-    if (!ok)
-      error->all(FLERR, "Fix voronoi/track cannot open records file {}: {}", records_file,
-                 utils::getsyserror());
-  }
+  open_gathered(records, "records", "threshold-update records\n# step id V0 V_exact V_approx");
+  open_gathered(cell_rows, "cell_rows",
+                "rows of every cell\n# step id key r_x r_y r_z f tied face_area");
 }
 
 /* ---------------------------------------------------------------------- */
@@ -297,9 +284,11 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
 FixVoronoiTrack::~FixVoronoiTrack()
 {
   if (copymode) return;
-  // records are flushed collectively at the end of each run; a lone rank may flush here
-  if (comm->nprocs == 1) flush_records(true);
-  if (records_fp) fclose(records_fp);
+  // the files are flushed collectively at the end of each run; a lone rank may flush here
+  for (GatheredFile *file : {&records, &cell_rows}) {
+    if (comm->nprocs == 1) flush_gathered(*file);
+    if (file->fp) fclose(file->fp);
+  }
   atom->delete_callback(id, Atom::GROW);
   atom->delete_callback(id, Atom::RESTART);
   memory->destroy(array_atom);
@@ -420,14 +409,18 @@ void FixVoronoiTrack::post_force(int /*vflag*/)
   if (update->ntimestep == last_eval_step) return;
   if (neighbor->ago == 0) remove_departed();
   evaluate(false);
-  if (!records_file.empty() && steps_evaluated % RECORD_FLUSH_EVERY == 0) flush_records(false);
+  if (steps_evaluated % RECORD_FLUSH_EVERY == 0) {
+    flush_gathered(records);
+    flush_gathered(cell_rows);
+  }
 }
 
 /* ---------------------------------------------------------------------- */
 
 void FixVoronoiTrack::post_run()
 {
-  flush_records(true);
+  flush_gathered(records);
+  flush_gathered(cell_rows);
 }
 
 /* ----------------------------------------------------------------------
@@ -625,10 +618,13 @@ void FixVoronoiTrack::build_rows()
       continue;
     }
     const size_t start = rows_key.size();
+    cell_nearest = std::numeric_limits<double>::infinity();
+    cell_scale = 0.0;
     int flags = particle_rows(i);
     int nwall = 0;
     flags |= region_wall_rows(i, nwall);
     flags |= wallfix_rows(i, nwall);
+    if (near_coincident(atom->radius[i])) flags |= CELL_COINCIDENT;
     file_cell(i, start, nwall, flags);
   }
 }
@@ -644,11 +640,11 @@ double FixVoronoiTrack::largest_group_radius() const
   return global;
 }
 
-// cutoff mode: a cell whose vertices all lie within this distance of its centre is complete
+// cutoff mode: a neighbour beyond the cutoff has its plane at least this far from the
+// centre (the row policy's security bound), so a cell within this radius is complete
 double FixVoronoiTrack::security_radius(double ai) const
 {
-  if (!radical) return 0.5 * cutoff;
-  return (cutoff * cutoff + ai * ai - amax * amax) / (2.0 * cutoff);
+  return vorotrack::plane_distance_bound(cutoff, ai, amax, radical != 0);
 }
 
 void FixVoronoiTrack::put_row(const vorotrack::Row &row, int64_t key)
@@ -658,26 +654,29 @@ void FixVoronoiTrack::put_row(const vorotrack::Row &row, int64_t key)
   rows_key.push_back(key);
 }
 
-// the same atom may appear with several periodic images: key = ID + image code
-int64_t FixVoronoiTrack::image_key(const double *d, int64_t key) const
+// the tracker's key of a neighbour (the row policy's scheme): its ID, plus the code of its
+// periodic image relative to the minimum image when one atom can appear with several images
+int64_t FixVoronoiTrack::neighbor_key(const double *d, tagint id) const
 {
-  double dm[3] = {d[0], d[1], d[2]};
-  domain->minimum_image(FLERR, dm);
-  int64_t code = 0;
-  bool shifted = false;
-  for (int k = 0; k < 3; k++) {
-    long n = 0;
-    if (domain->periodicity[k]) n = std::lround((d[k] - dm[k]) / domain->prd[k]);
-    if (n < -4 || n > 4)
-      error->one(FLERR, "Fix voronoi/track: periodic box too small for the neighbour cutoff");
-    if (n != 0) shifted = true;
-    code = code * 9 + (n + 4);
+  int32_t image[3] = {0, 0, 0};
+  if (image_keys) {
+    double dm[3] = {d[0], d[1], d[2]};
+    domain->minimum_image(FLERR, dm);
+    for (int k = 0; k < 3; k++)
+      if (domain->periodicity[k])
+        image[k] = static_cast<int32_t>(std::lround((d[k] - dm[k]) / domain->prd[k]));
   }
-  return shifted ? key + ((code + 1) << 32) : key;
+  int64_t key = 0;
+  if (!vorotrack::neighbor_key(static_cast<int64_t>(id), image, key))
+    error->one(FLERR, "Fix voronoi/track: atom {} has no key (IDs must be below 2^32, and the "
+                      "periodic box must hold at least 1/{} of the neighbour cutoff)", id,
+               vorotrack::image_key_range);
+  return key;
 }
 
-// rows of atom i's neighbours: bisectors, or radical planes for unequal radii; flags the
-// cell untied (a radical row with lambda <= 0) or coincident (a neighbour at its centre)
+// rows of atom i's neighbours (the row policy: bisectors, or radical planes for unequal
+// radii); flags the cell untied (a row in untied form) or coincident (a neighbour at its
+// centre, which has no plane)
 int FixVoronoiTrack::particle_rows(int i)
 {
   double **x = atom->x;
@@ -686,22 +685,16 @@ int FixVoronoiTrack::particle_rows(int i)
   const double ai = radius[i];
   const double xi[3] = {x[i][0], x[i][1], x[i][2]};
   int flags = 0;
-  double nearest2 = std::numeric_limits<double>::infinity(), scale2 = 0.0;
   auto add = [&](const double *d, double aj, tagint tj) {
-    const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    const double touch = vorotrack::coincident_tolerance * (ai + aj);
-    if (!(dd > touch * touch)) flags |= CELL_COINCIDENT;
-    nearest2 = std::min(nearest2, dd);
-    vorotrack::Row row;
-    if (radical && aj != ai && dd > 0.0) {
-      row = vorotrack::radical_row(d, ai, aj);    // SPEC E45, E46
-      if (!row.tied) flags |= CELL_UNTIED;
-    } else {
-      row = vorotrack::bisector_row(d);    // SPEC section 1
-    }
-    scale2 = std::max(scale2, row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]);
-    const int64_t key = static_cast<int64_t>(tj);
-    put_row(row, image_keys ? image_key(d, key) : key);
+    vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};    // stays zero for a coincident neighbour
+    const double dist = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::coincident ||
+        dist <= vorotrack::coincident_tolerance * (ai + aj))
+      flags |= CELL_COINCIDENT;
+    if (!row.tied) flags |= CELL_UNTIED;
+    cell_nearest = std::min(cell_nearest, dist);
+    cell_scale = std::max(cell_scale, std::sqrt(row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]));
+    put_row(row, neighbor_key(d, tj));
   };
   for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
     const int j = nbr_index[k];
@@ -709,15 +702,32 @@ int FixVoronoiTrack::particle_rows(int i)
     add(d, radius[j], tag[j]);
   }
   for (const Entry &e : remote[i]) add(e.d, e.radius, e.tag);
-  // the same test as ParticleCells: |d| <= coincident_tolerance * max(cell scale, a_i + a_j)
-  const double near = vorotrack::coincident_tolerance * std::sqrt(scale2);
-  if (nearest2 <= near * near) flags |= CELL_COINCIDENT;
   return flags;
 }
 
-// rows of the region walls near atom i: the tangent plane at each closest surface point
-// (tied); a wall through the centre keeps its row in the untied form R = n, f = 0 (SPEC
-// section 3.6), which takes the cell out of the tracker
+// The coincidence test of ParticleCells, once the cell's rows are known: a neighbour
+// closer than coincident_tolerance times the cell's scale (its longest particle row or
+// largest wall gap) would give a row the core takes for zero.
+bool FixVoronoiTrack::near_coincident(double ai) const
+{
+  const double scale = cell_scale > 0.0 ? cell_scale : std::max(1.0, ai);
+  return cell_nearest <= vorotrack::coincident_tolerance * scale;
+}
+
+// one wall row of atom i (the row policy: tied, or untied near the centre) from the wall's
+// tangent plane at its closest point p with outward normal n
+int FixVoronoiTrack::put_wall_row(int i, const double p[3], const double n[3], int64_t key)
+{
+  const vorotrack::Wall wall = vorotrack::Wall::tangent_plane(p, n, -1);
+  vorotrack::Row row;
+  vorotrack::wall_row(wall, atom->x[i], atom->radius[i], row);    // SPEC E44, E44a, section 3.6
+  cell_scale = std::max(cell_scale, vorotrack::wall_contact(wall, atom->x[i]).gap);
+  put_row(row, key);
+  return row.tied ? 0 : CELL_UNTIED;
+}
+
+// rows of the region walls near atom i: the tangent plane at each closest surface point;
+// a wall through the centre (LAMMPS: distance 0, no direction) gets its normal by probing
 int FixVoronoiTrack::region_wall_rows(int i, int &nwall)
 {
   if (regions.empty()) return 0;
@@ -735,21 +745,16 @@ int FixVoronoiTrack::region_wall_rows(int i, int &nwall)
       const auto &ct = reg->contact[c];
       region_contacts.push_back({ct.r, {ct.delx, ct.dely, ct.delz}, ct.iwall});
     }
-    for (const WallContact &ct : region_contacts) {
-      if (ct.r > 0.0) {
-        if (!inside) continue;
-        // LAMMPS gives del = x - p for the closest surface point p
-        const double p[3] = {xi[0] - ct.del[0], xi[1] - ct.del[1], xi[2] - ct.del[2]};
-        put_row(vorotrack::contact_point_row(p, xi), wall_key(w, ct.iwall));
-      } else {
-        vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, false};
-        if (!region_normal_on_surface(reg, ct.iwall, xi, ai, row.r))
-          error->one(FLERR, "Fix voronoi/track: the centre of atom {} lies on the surface of "
-                            "region {}, whose outward normal there cannot be determined",
-                     atom->tag[i], reg->id);
-        put_row(row, wall_key(w, ct.iwall));
-        flags |= CELL_UNTIED;
-      }
+    for (const RegionContact &ct : region_contacts) {
+      if (ct.r > 0.0 && !inside) continue;
+      // LAMMPS gives del = x - p for the closest surface point p
+      const double p[3] = {xi[0] - ct.del[0], xi[1] - ct.del[1], xi[2] - ct.del[2]};
+      double n[3] = {-ct.del[0] / ct.r, -ct.del[1] / ct.r, -ct.del[2] / ct.r};
+      if (!(ct.r > 0.0) && !region_normal_on_surface(reg, ct.iwall, xi, ai, n))
+        error->one(FLERR, "Fix voronoi/track: the centre of atom {} lies on the surface of "
+                          "region {}, whose outward normal there cannot be determined",
+                   atom->tag[i], reg->id);
+      flags |= put_wall_row(i, p, n, vorotrack::wall_key(w, ct.iwall));
       nwall++;
     }
   }
@@ -793,8 +798,9 @@ bool FixVoronoiTrack::region_normal_on_surface(Region *reg, int iwall, const dou
   return found;
 }
 
-// rows of the wall fixes (fix wall/gran ... contacts) touching atom i: r = p - x for the
-// contact point p; a contact point at the centre gives no normal, the cell is invalid
+// rows of the wall fixes (fix wall/gran ... contacts) touching atom i: the tangent plane at
+// the contact point p, normal along p - x; a contact point at the centre gives no normal,
+// the cell is invalid
 int FixVoronoiTrack::wallfix_rows(int i, int &nwall)
 {
   const double *xi = atom->x[i];
@@ -804,9 +810,16 @@ int FixVoronoiTrack::wallfix_rows(int i, int &nwall)
     double **a = wallfixes[w]->array_atom;
     if (!a || a[i][0] == 0.0) continue;
     const double p[3] = {a[i][4], a[i][5], a[i][6]};    // the contact point of fix wall/gran
-    const vorotrack::Row row = vorotrack::contact_point_row(p, xi);
-    if (!(row.f > 0.0)) flags |= CELL_WALL_UNKNOWN;
-    put_row(row, wall_key(nregions + w, 0));
+    const double r[3] = {p[0] - xi[0], p[1] - xi[1], p[2] - xi[2]};
+    const double gap = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+    const int64_t key = vorotrack::wall_key(nregions + w, 0);
+    if (gap > 0.0) {
+      const double n[3] = {r[0] / gap, r[1] / gap, r[2] / gap};
+      flags |= put_wall_row(i, p, n, key);
+    } else {
+      flags |= CELL_WALL_UNKNOWN;
+      put_row(vorotrack::Row{{0.0, 0.0, 0.0}, 0.0, true}, key);
+    }
     nwall++;
   }
   return flags;
@@ -1032,15 +1045,13 @@ void FixVoronoiTrack::account()
       eps_max = std::max(eps_max, e);
       eps_count++;
     }
-    if (!records_file.empty()) {
-      records_buffer.push_back(static_cast<double>(rec.step));
-      records_buffer.push_back(static_cast<double>(rec.cell_id));
-      records_buffer.push_back(rec.V0);
-      records_buffer.push_back(rec.V_exact);
-      records_buffer.push_back(rec.V_approx);
-    }
+    if (!records.name.empty())
+      records.buffer.insert(records.buffer.end(),
+                            {static_cast<double>(rec.step), static_cast<double>(rec.cell_id), rec.V0,
+                             rec.V_exact, rec.V_approx});
   }
   tracker->clear_records();
+  if (!cell_rows.name.empty()) collect_cell_rows();
 }
 
 // every rank learns of a problem anywhere: too many rows stops the run (error->all),
@@ -1195,13 +1206,32 @@ double FixVoronoiTrack::compute_vector(int n)
 }
 
 /* ----------------------------------------------------------------------
-   records: gathered on rank 0, sorted by (step, id), appended to the file
+   files written on rank 0 (records, cell_rows): lines of `width` values gathered from every
+   rank, sorted by (step, atom ID), each cell's lines in their order
 ------------------------------------------------------------------------- */
 
-void FixVoronoiTrack::flush_records(bool /*final_flush*/)
+void FixVoronoiTrack::open_gathered(GatheredFile &file, const char *keyword, const char *header)
 {
-  if (records_file.empty()) return;
-  int nloc = static_cast<int>(records_buffer.size());
+  if (file.name.empty()) return;
+  int ok = 1;
+  if (comm->me == 0) {
+    file.fp = fopen(file.name.c_str(), "w");
+    if (!file.fp)
+      ok = 0;
+    else
+      fprintf(file.fp, "# fix voronoi/track %s %s\n", id, header);
+  }
+  MPI_Bcast(&ok, 1, MPI_INT, 0, world);
+  if (!ok)
+    error->all(FLERR, "Fix voronoi/track cannot open {} file {}: {}", keyword, file.name,
+               utils::getsyserror());
+}
+
+void FixVoronoiTrack::flush_gathered(GatheredFile &file)
+{
+  if (file.name.empty()) return;
+  const int width = static_cast<int>(file.columns.size());
+  int nloc = static_cast<int>(file.buffer.size());
   const int nprocs = comm->nprocs;
   std::vector<int> counts(nprocs, 0), displs(nprocs, 0);
   MPI_Gather(&nloc, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, world);
@@ -1214,21 +1244,51 @@ void FixVoronoiTrack::flush_records(bool /*final_flush*/)
     }
     all.resize(std::max(total, 1));
   }
-  MPI_Gatherv(records_buffer.data(), nloc, MPI_DOUBLE, all.data(), counts.data(), displs.data(),
+  MPI_Gatherv(file.buffer.data(), nloc, MPI_DOUBLE, all.data(), counts.data(), displs.data(),
               MPI_DOUBLE, 0, world);
-  records_buffer.clear();
-  if (comm->me == 0 && records_fp) {
-    const size_t nrec = (displs.empty() ? 0 : (displs[nprocs - 1] + counts[nprocs - 1])) / 5;
-    std::vector<size_t> order(nrec);
-    for (size_t k = 0; k < nrec; k++) order[k] = k;
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      if (all[5 * a] != all[5 * b]) return all[5 * a] < all[5 * b];
-      return all[5 * a + 1] < all[5 * b + 1];
+  file.buffer.clear();
+  if (comm->me == 0 && file.fp) {
+    const size_t nline = (displs[nprocs - 1] + counts[nprocs - 1]) / width;
+    std::vector<size_t> order(nline);
+    for (size_t k = 0; k < nline; k++) order[k] = k;
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      if (all[width * a] != all[width * b]) return all[width * a] < all[width * b];
+      return all[width * a + 1] < all[width * b + 1];
     });
     for (size_t k : order)
-      fprintf(records_fp, "%.0f %.0f %.17g %.17g %.17g\n", all[5 * k], all[5 * k + 1],
-              all[5 * k + 2], all[5 * k + 3], all[5 * k + 4]);
-    fflush(records_fp);
+      for (int c = 0; c < width; c++)
+        fprintf(file.fp, file.columns[c] == 'i' ? "%.0f%c" : "%.17g%c", all[width * k + c],
+                c + 1 < width ? ' ' : '\n');
+    fflush(file.fp);
+  }
+}
+
+// cell_rows: every cell's rows at this step with their face areas, from the core on the
+// rows as they are (a verification output: one exact evaluation per cell)
+void FixVoronoiTrack::collect_cell_rows()
+{
+  const double step = static_cast<double>(update->ntimestep);
+  auto add_cell = [&](int i, const double *R, const double *f, const int64_t *key, int n) {
+    face_area_scratch.resize(static_cast<size_t>(std::max(n, 1)));
+    vorotrack::CellOutputs co;
+    co.face_areas = face_area_scratch.data();
+    vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
+    for (int k = 0; k < n; k++) {
+      const double *r = R + 3 * k;
+      const double rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+      const double fk = f ? f[k] : rr;
+      cell_rows.buffer.insert(cell_rows.buffer.end(),
+                              {step, static_cast<double>(atom->tag[i]), static_cast<double>(key[k]),
+                               r[0], r[1], r[2], fk, fk == rr ? 1.0 : 0.0, face_area_scratch[k]});
+    }
+  };
+  for (size_t c = 0; c + 1 < offsets.size(); c++)
+    add_cell(cell_atom[c], rows_R.data() + 3 * offsets[c], nullptr, rows_key.data() + offsets[c],
+             static_cast<int>(offsets[c + 1] - offsets[c]));
+  for (size_t u = 0; u < untied_atoms.size(); u++) {
+    const int first = untied_first[u];
+    add_cell(untied_atoms[u], untied_R.data() + 3 * first, untied_f.data() + first,
+             untied_key.data() + first, untied_first[u + 1] - first);
   }
 }
 

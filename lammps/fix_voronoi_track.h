@@ -79,8 +79,16 @@ class FixVoronoiTrack : public Fix {
   std::vector<std::string> region_ids, wallfix_ids;
   std::vector<class Region *> regions;
   std::vector<class Fix *> wallfixes;
-  std::string records_file;
-  FILE *records_fp;
+  // a text file written on rank 0; columns: 'i' an integer, 'g' a double to full precision
+  struct GatheredFile {
+    explicit GatheredFile(const char *kinds) : columns(kinds) {}
+    std::string columns;
+    std::string name;    // empty: not written
+    FILE *fp = nullptr;
+    std::vector<double> buffer;
+  };
+  GatheredFile records{"iiggg"};          // step, id, V0, V_exact, V_approx
+  GatheredFile cell_rows{"iiiggggig"};    // step, id, key, r (3), f, tied, face area
 
   class NeighList *list;
   std::unique_ptr<vorotrack::VolumeTracker> tracker;
@@ -112,12 +120,13 @@ class FixVoronoiTrack : public Fix {
 
   // this step's evaluation
   double amax;                             // largest radius of the group (radical rows)
+  double cell_nearest, cell_scale;         // the cell being built: nearest neighbour, scale
   std::vector<int64_t> leaving_ids;        // cells taken out of the tracker (untied, invalid)
-  struct WallContact {
+  struct RegionContact {
     double r, del[3];
     int iwall;
   };
-  std::vector<WallContact> region_contacts;    // copied: probing overwrites Region::contact
+  std::vector<RegionContact> region_contacts;    // copied: probing overwrites Region::contact
   int now_overflow, now_coincident, now_wall_unknown;
   tagint coincident_tag;                   // smallest ID of a cell with a coincident neighbour
 
@@ -130,7 +139,6 @@ class FixVoronoiTrack : public Fix {
   // check_compact_volumes particle volumes)
   double check_sum[2], check_max[2];
   bigint check_count[2];
-  std::vector<double> records_buffer;    // step, id, V0, V_exact, V_approx
 
   // cached global vector
   bigint vector_step;
@@ -143,8 +151,10 @@ class FixVoronoiTrack : public Fix {
   double largest_group_radius() const;
   double security_radius(double ai) const;
   void put_row(const vorotrack::Row &row, int64_t key);
-  int64_t image_key(const double *d, int64_t key) const;
+  int64_t neighbor_key(const double *d, tagint id) const;
   int particle_rows(int i);
+  bool near_coincident(double ai) const;
+  int put_wall_row(int i, const double p[3], const double n[3], int64_t key);
   int region_wall_rows(int i, int &nwall);
   bool region_normal_on_surface(class Region *reg, int iwall, const double *xi, double ai,
                                 double n[3]);
@@ -167,7 +177,9 @@ class FixVoronoiTrack : public Fix {
   void build_entries();
   void remove_departed();
   void reduce_vector();
-  void flush_records(bool final_flush);
+  void open_gathered(GatheredFile &file, const char *keyword, const char *header);
+  void flush_gathered(GatheredFile &file);
+  void collect_cell_rows();
   void resolve_walls();
   int state_size_of(tagint) const;
 };

@@ -1,0 +1,95 @@
+"""The fix builds its rows with the core's row policy, like ParticleCells: on one snapshot
+the fix's rows (its `cell_rows` output: every cell's keys, rows and face areas) are the
+rows of the closed forms (bisector d/2, radical plane lambda d, SPEC E46) from the dumped
+positions within 1e-14 relative, and their keys, face areas and volumes are those of
+`vorotrack.ParticleCells` on the same snapshot (the keys of the faces identical, the
+areas and volumes within 1e-12), monodisperse and radical, on 1 and 2 ranks."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import vorotrack
+from _lmp import read_dump, run_lmp
+
+L = 7.0
+DECK = """
+units lj
+atom_style sphere
+boundary p p p
+region box block 0 7 0 7 0 7
+create_box 1 box
+create_atoms 1 random 300 8812 NULL overlap 0.6 maxtry 2000
+set type 1 diameter 1.0
+variable d atom 0.7+0.6*random(0,1,4477)
+${radii}
+pair_style zero 1.0
+pair_coeff * *
+neighbor 0.3 bin
+comm_modify cutoff 3.4
+fix vt all voronoi/track neighbors cutoff 2.8 mode exact cell_rows rows.txt
+dump d all custom 1 vt.dump id x y z radius f_vt[1] f_vt[2]
+dump_modify d format float %.17g sort id
+run 0
+"""
+
+
+def read_cell_rows(path):
+    """{atom id: (keys, R, f, tied, area)} of step 0."""
+    data = np.loadtxt(path, comments="#", ndmin=2)
+    assert np.all(data[:, 0] == 0)
+    cells = {}
+    ids = data[:, 1].astype(np.int64)
+    for i in np.unique(ids):
+        rows = data[ids == i]
+        cells[int(i)] = (rows[:, 2].astype(np.int64), rows[:, 3:6], rows[:, 6], rows[:, 7] == 1,
+                         rows[:, 8])
+    return cells
+
+
+def closed_form_row(d, a_i, a_j, radical):
+    """The tied row of neighbour d (SPEC E46; lambda = 1/2 for equal radii or bisectors)."""
+    lam = 0.5 + (0.5 * (a_i - a_j) * (a_i + a_j) / (d @ d) if radical else 0.0)
+    return lam * d
+
+
+@pytest.mark.parametrize("np_", [1, 2])
+@pytest.mark.parametrize("radii", ["equal", "polydisperse"])
+def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path, np_, radii):
+    setting = "set group all diameter v_d" if radii == "polydisperse" else ""
+    run_lmp(DECK.replace("${radii}", setting), tmp_path, np_=np_)
+    (_, cols, d), = read_dump(tmp_path / "vt.dump")
+    ids, x, a, V, status = d[:, 0].astype(np.int64), d[:, 1:4], d[:, 4], d[:, 5], d[:, 6]
+    assert np.all(status == 0)
+    radical = radii == "polydisperse"
+    cells = read_cell_rows(tmp_path / "rows.txt")
+    assert sorted(cells) == ids.tolist()
+    ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, derivatives=False)
+    assert (np.abs(V - ref.volumes) / ref.volumes).max() <= 1e-12
+    faces = ref.faces
+    worst_row = worst_area = 0.0
+    for c, i in enumerate(ids):
+        keys, R, f, tied, area = cells[int(i)]
+        # every candidate within the cutoff is a row, keyed by its atom ID (box > 2 x cutoff)
+        dd = x - x[c]
+        dd -= L * np.round(dd / L)
+        dist = np.linalg.norm(dd, axis=1)
+        within = (dist < 2.8) & (ids != i)
+        assert sorted(keys.tolist()) == sorted(ids[within].tolist())
+        assert np.all(tied)
+        for k, key in enumerate(keys):
+            j = int(np.searchsorted(ids, key))
+            want = closed_form_row(dd[j], a[c], a[j], radical)
+            worst_row = max(worst_row, np.abs(R[k] - want).max() / np.linalg.norm(want))
+            assert f[k] == R[k] @ R[k]
+        # the faces: the same keys and areas as ParticleCells'
+        lo, hi = faces.offsets[c], faces.offsets[c + 1]
+        total = faces.area[lo:hi].sum()
+        theirs = {int(ids[j]): A for j, A in zip(faces.neighbor[lo:hi], faces.area[lo:hi])
+                  if A > 1e-9 * total}
+        ours = {int(kk): A for kk, A in zip(keys, area) if A > 1e-9 * total}
+        assert sorted(ours) == sorted(theirs), f"atom {i}: face keys differ"
+        for kk, A in ours.items():
+            worst_area = max(worst_area, abs(A - theirs[kk]) / total)
+    assert worst_row <= 1e-14, f"max relative row difference {worst_row:.3e}"
+    assert worst_area <= 1e-12, f"max face-area difference {worst_area:.3e} of the cell's area"
