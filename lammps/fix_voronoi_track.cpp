@@ -304,6 +304,7 @@ int FixVoronoiTrack::setmask()
   // after fix deform ... remap x), and a force term needs the cells there
   int mask = 0;
   mask |= POST_FORCE;
+  mask |= MIN_POST_FORCE;
   return mask;
 }
 
@@ -413,6 +414,21 @@ void FixVoronoiTrack::post_force(int /*vflag*/)
     flush_gathered(records);
     flush_gathered(cell_rows);
   }
+}
+
+/* ---------------------------------------------------------------------- */
+
+void FixVoronoiTrack::min_setup(int vflag)
+{
+  setup(vflag);
+}
+
+// The minimizer evaluates several configurations per iteration (its line search), all at
+// one step: each is evaluated, so the outputs belong to the last one, counted once per step.
+void FixVoronoiTrack::min_post_force(int /*vflag*/)
+{
+  if (neighbor->ago == 0) remove_departed();
+  evaluate(update->ntimestep == last_eval_step);
 }
 
 /* ---------------------------------------------------------------------- */

@@ -32,6 +32,8 @@ class FixVoronoiTrack : public Fix {
   void init_list(int, class NeighList *) override;
   void setup(int) override;
   void post_force(int) override;
+  void min_setup(int) override;
+  void min_post_force(int) override;
   void post_run() override;
   double compute_vector(int) override;
   double memory_usage() override;

@@ -107,3 +107,38 @@ def test_moving_atoms_volumes_belong_to_the_dumped_positions(lammps_plugin, tmp_
         ref = true_volumes(lo, hi, x)
         rel = np.abs(V - ref) / ref
         assert rel.max() <= 1e-12, f"step {step}: max relative difference {rel.max():.3e}"
+
+
+MINIMIZE = """
+units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+region box block 0 6 0 6 0 6
+create_box 1 box
+create_atoms 1 random 200 9151 NULL overlap 0.5 maxtry 2000
+set type 1 diameter 1.0
+pair_style soft 1.0
+pair_coeff * * 10.0
+neighbor 0.3 bin
+neigh_modify delay 0 every 1 check yes
+comm_modify cutoff 3.1
+fix vt all voronoi/track neighbors cutoff 2.4 mode exact
+write_dump all custom start.dump id x y z f_vt[1] f_vt[2] modify format float %.17g sort id
+thermo_style custom step pe f_vt[16]
+minimize 0 0 8 80
+write_dump all custom final.dump id x y z f_vt[1] f_vt[2] modify format float %.17g sort id
+"""
+
+
+def test_minimize_volumes_belong_to_the_final_positions(lammps_plugin, tmp_path):
+    res = run_lmp(MINIMIZE, tmp_path)
+    (step0, lo0, hi0, _, x0, _, _), = read_frames(tmp_path / "start.dump")
+    (step, lo, hi, _, x, V, status), = read_frames(tmp_path / "final.dump")
+    assert step > 0 and np.abs(x - x0).max() > 1e-3, "the minimizer moved the atoms"
+    assert np.all(status == 0)
+    ref = true_volumes(lo, hi, x)
+    rel = np.abs(V - ref) / ref
+    assert rel.max() <= 1e-12, f"max relative difference {rel.max():.3e}"
+    # each minimizer iteration is one evaluated step (and the setup)
+    assert res.thermo()[-1]["f_vt[16]"] == step + 1
