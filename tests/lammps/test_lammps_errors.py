@@ -73,6 +73,14 @@ CASES = {
                        "Fix voronoi/track check must be >= 0 (steps between checks, 0: off), got -5"),
     "check not an integer": ({"args": "check 2.5"}, "2.5"),
     "check missing value": ({"args": "check"}, "Fix voronoi/track keyword check needs 1 value(s)"),
+    "records file cannot be opened": ({"args": "records no/such/dir/records.txt"},
+                                      "Fix voronoi/track cannot open records file "
+                                      "no/such/dir/records.txt"),
+    "cell_rows missing value": ({"args": "cell_rows"},
+                                "Fix voronoi/track keyword cell_rows needs 1 value(s)"),
+    "cell_rows file cannot be opened": ({"args": "cell_rows no/such/dir/rows.txt"},
+                                        "Fix voronoi/track cannot open cell_rows file "
+                                        "no/such/dir/rows.txt"),
 }
 
 
