@@ -5,9 +5,9 @@
    licensed under the GNU General Public License version 2 (see LICENSE in this folder).
 
    The fix is a thin layer over the vorotrack core (../include/vorotrack, BSD-3-Clause):
-   it turns LAMMPS neighbours and walls into cell rows (vorotrack/particles.hpp), hands them
-   to vorotrack::VolumeTracker (SPEC section 5) and publishes the results.  It computes no
-   cell geometry of its own.  See README.md in this folder for the syntax and the outputs.
+   it turns LAMMPS neighbours and walls into cell rows with the core's row policy
+   (vorotrack/particle_rows.hpp), hands them to vorotrack::VolumeTracker (SPEC section 5)
+   and publishes the results.  It computes no cell geometry of its own.  See README.md in this folder for the syntax and the outputs.
 ------------------------------------------------------------------------- */
 
 #include "fix_voronoi_track.h"
