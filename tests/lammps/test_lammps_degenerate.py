@@ -180,3 +180,41 @@ def test_centre_on_a_cylinder_wall(lammps_plugin, tmp_path, mode):
     ref = vorotrack.ParticleCells(d[:, 1:4], 0.25, box=box, walls=[wall], radical=False,
                                   faces=False, derivatives=False).volumes
     _compare_on_wall(d, ref, d[:, 0] <= 4)
+
+
+# a cube obstacle (a 'side out' region) and a particle centre on one of its faces
+ON_OBSTACLE = """
+units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+region box block 0 5 0 5 0 5
+create_box 1 box
+region cube block 2 3 2 3 2 3 side out units box
+create_atoms 1 single 2.0 2.5 2.5 units box
+region away block 1.6 3.4 1.6 3.4 1.6 3.4 side out units box
+create_atoms 1 random 110 6161 away overlap 0.6 maxtry 5000
+set type 1 diameter 0.6
+pair_style zero 1.0
+pair_coeff * *
+comm_modify cutoff 3.4
+fix vt all voronoi/track neighbors cutoff 2.8 mode exact wall region cube
+dump d all custom 1 vt.dump id x y z f_vt[1] f_vt[2] f_vt[7] f_vt[9]
+dump_modify d format float %.17g sort id
+run 0
+"""
+
+
+def test_centre_on_the_surface_of_a_side_out_region(lammps_plugin, tmp_path):
+    run_lmp(ON_OBSTACLE, tmp_path)
+    (_, _, d), = read_dump(tmp_path / "vt.dump")
+    assert d[0, 0] == 1 and d[0, 5] == 0 and d[0, 6] == 6 and d[0, 7] == 1
+    # reference: the bisectors of every neighbour (minimum image) and the cube's face
+    # x <= 2 through the centre, untied (SPEC section 3.6), by the core's exact volume
+    x = d[:, 1:4]
+    dd = x[1:] - x[0]
+    dd -= 5.0 * np.round(dd / 5.0)
+    R = np.vstack([0.5 * dd, [[1.0, 0.0, 0.0]]])
+    f = np.concatenate([np.einsum("ij,ij->i", R[:-1], R[:-1]), [0.0]])
+    ref = vorotrack.cell_volume(R, f)
+    assert abs(d[0, 4] - ref) <= 1e-12 * ref, (d[0, 4], ref)
