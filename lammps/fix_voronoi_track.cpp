@@ -341,6 +341,9 @@ void FixVoronoiTrack::init()
   if (!atom->radius_flag)
     error->all(FLERR, "Fix voronoi/track requires atom attribute radius (use e.g. atom_style sphere)");
   resolve_walls();
+  if (utils::strmatch(update->integrate_style, "^respa"))
+    error->all(FLERR, "Fix voronoi/track does not support run_style {}: it is evaluated in "
+                      "post_force, which rRESPA replaces by per-level calls", update->integrate_style);
 
   // wall fixes fill their contact arrays in post_force(); in setup() they must come first
   int me_index = modify->find_fix(id);
@@ -684,9 +687,9 @@ int64_t FixVoronoiTrack::neighbor_key(const double *d, tagint id) const
   }
   int64_t key = 0;
   if (!vorotrack::neighbor_key(static_cast<int64_t>(id), image, key))
-    error->one(FLERR, "Fix voronoi/track: atom {} has no key (IDs must be below 2^32, and the "
-                      "periodic box must hold at least 1/{} of the neighbour cutoff)", id,
-               vorotrack::image_key_range);
+    error->one(FLERR, "Fix voronoi/track: no key for neighbour atom {}: IDs must be below 2^32 "
+                      "and a neighbour at most {} periodic images away (periodic box too small "
+                      "for the neighbour cutoff)", id, vorotrack::image_key_range);
   return key;
 }
 
@@ -931,15 +934,10 @@ void FixVoronoiTrack::publish_tracked(bool silent)
     const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
     const bool exact_now = ev != static_cast<int>(Evaluation::approximate) &&
         ev != static_cast<int>(Evaluation::invalid);
-    if (exact_now && faces) {
-      // face areas from the tracker's exact update, split into particle and wall faces
-      double fp = 0.0, fw = 0.0;
-      if (std::isfinite(out_volume[c]))
-        for (int64_t k = offsets[c]; k < offsets[c + 1]; k++)
-          (rows_key[k] < 0 ? fw : fp) += out_face_area[k];
-      face_particles[i] = fp;    // open (or invalid) cell: no faces
-      face_walls[i] = fw;
-    }
+    // face areas from the tracker's exact update; an open (or invalid) cell has no faces
+    if (exact_now && faces)
+      store_face_areas(i, rows_key.data() + offsets[c], out_face_area.data() + offsets[c], n,
+                       std::isfinite(out_volume[c]));
     // the cell's threshold (0 when not tracked: invalid, or mode exact)
     const double thr = (exact_mode || !std::isfinite(out_threshold[c])) ? 0.0 : out_threshold[c];
     publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now, thr, silent);
@@ -958,14 +956,23 @@ void FixVoronoiTrack::publish_untied(bool silent)
     co.face_centroids = face_area_scratch.data() + n;
     const vorotrack::CellSummary cs = vorotrack::compute_cell(
         vorotrack::Engine::automatic, untied_R.data() + 3 * first, untied_f.data() + first, n, co);
-    double fp = 0.0, fw = 0.0;
-    if (cs.status == vorotrack::Status::bounded)
-      for (int k = 0; k < n; k++) (untied_key[first + k] < 0 ? fw : fp) += face_area_scratch[k];
-    face_particles[i] = fp;
-    face_walls[i] = fw;
+    store_face_areas(i, untied_key.data() + first, face_area_scratch.data(), n,
+                     cs.status == vorotrack::Status::bounded);
     if (!silent) untied_evals++;
     publish(i, cs.volume, EV_UNTIED, cs.max_vertex_distance, n, untied_walls[u], true, 0.0, silent);
   }
+}
+
+// the face areas of atom i's cell, split into faces shared with particles and wall faces
+// (negative keys); none when the cell has no faces
+void FixVoronoiTrack::store_face_areas(int i, const int64_t *keys, const double *areas, int n,
+                                       bool has_faces)
+{
+  double fp = 0.0, fw = 0.0;
+  if (has_faces)
+    for (int k = 0; k < n; k++) (keys[k] < 0 ? fw : fp) += areas[k];
+  face_particles[i] = fp;
+  face_walls[i] = fw;
 }
 
 void FixVoronoiTrack::publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now,

@@ -167,6 +167,7 @@ class FixVoronoiTrack : public Fix {
   // publishing the per-atom outputs
   void publish_tracked(bool silent);
   void publish_untied(bool silent);
+  void store_face_areas(int i, const int64_t *keys, const double *areas, int n, bool has_faces);
   void publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now, double thr,
                bool silent);
   bool complete(double ai, double vr, bool exact_now, double thr) const;

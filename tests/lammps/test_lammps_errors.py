@@ -76,6 +76,8 @@ CASES = {
     "records file cannot be opened": ({"args": "records no/such/dir/records.txt"},
                                       "Fix voronoi/track cannot open records file "
                                       "no/such/dir/records.txt"),
+    "run_style respa": ({"args": "epsilon 1e-3", "extra": "run_style respa 2 2"},
+                        "Fix voronoi/track does not support run_style respa"),
     "cell_rows missing value": ({"args": "cell_rows"},
                                 "Fix voronoi/track keyword cell_rows needs 1 value(s)"),
     "cell_rows file cannot be opened": ({"args": "cell_rows no/such/dir/rows.txt"},
