@@ -256,7 +256,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   image_keys = 0;
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
-  amax = cell_nearest = cell_scale = 0.0;
+  amax = cell_nearest2 = cell_scale2 = 0.0;
   now_overflow = now_coincident = now_wall_unknown = 0;
   coincident_tag = 0;
   eps_sum = eps_max = 0.0;
@@ -611,9 +611,19 @@ void FixVoronoiTrack::build_rows()
   for (Region *r : regions) r->prematch();
   amax = largest_group_radius();
 
+  // an upper bound of this step's rows (neighbours, remote entries, wall contacts), so
+  // that appending a row never reallocates
+  size_t bound = nbr_index.size();
+  for (int k : touched) bound += remote[k].size();
+  size_t walls_per_atom = wallfixes.size();
+  for (Region *r : regions) walls_per_atom += std::max(r->cmax, 1);
+  bound += walls_per_atom * static_cast<size_t>(atom->nlocal);
   rows_R.clear();
   rows_f.clear();
   rows_key.clear();
+  rows_R.reserve(3 * bound);
+  rows_f.reserve(bound);
+  rows_key.reserve(bound);
   offsets.assign(1, 0);
   cell_ids.clear();
   cell_r0.clear();
@@ -637,8 +647,8 @@ void FixVoronoiTrack::build_rows()
       continue;
     }
     const size_t start = rows_key.size();
-    cell_nearest = std::numeric_limits<double>::infinity();
-    cell_scale = 0.0;
+    cell_nearest2 = std::numeric_limits<double>::infinity();
+    cell_scale2 = 0.0;
     int flags = particle_rows(i);
     int nwall = 0;
     flags |= region_wall_rows(i, nwall);
@@ -704,15 +714,17 @@ int FixVoronoiTrack::particle_rows(int i)
   const double ai = radius[i];
   const double xi[3] = {x[i][0], x[i][1], x[i][2]};
   int flags = 0;
+  // squared lengths: the coincidence test needs no square root per row
   auto add = [&](const double *d, double aj, tagint tj) {
     vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};    // stays zero for a coincident neighbour
-    const double dist = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    const double touch = vorotrack::coincident_tolerance * (ai + aj);
     if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::coincident ||
-        dist <= vorotrack::coincident_tolerance * (ai + aj))
+        dd <= touch * touch)
       flags |= CELL_COINCIDENT;
     if (!row.tied) flags |= CELL_UNTIED;
-    cell_nearest = std::min(cell_nearest, dist);
-    cell_scale = std::max(cell_scale, std::sqrt(row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]));
+    cell_nearest2 = std::min(cell_nearest2, dd);
+    cell_scale2 = std::max(cell_scale2, row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]);
     put_row(row, neighbor_key(d, tj));
   };
   for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
@@ -729,8 +741,9 @@ int FixVoronoiTrack::particle_rows(int i)
 // largest wall gap) would give a row the core takes for zero.
 bool FixVoronoiTrack::near_coincident(double ai) const
 {
-  const double scale = cell_scale > 0.0 ? cell_scale : std::max(1.0, ai);
-  return cell_nearest <= vorotrack::coincident_tolerance * scale;
+  const double scale = cell_scale2 > 0.0 ? std::sqrt(cell_scale2) : std::max(1.0, ai);
+  const double near = vorotrack::coincident_tolerance * scale;
+  return cell_nearest2 <= near * near;
 }
 
 // one wall row of atom i (the row policy: tied, or untied near the centre) from the wall's
@@ -740,7 +753,8 @@ int FixVoronoiTrack::put_wall_row(int i, const double p[3], const double n[3], i
   const vorotrack::Wall wall = vorotrack::Wall::tangent_plane(p, n, -1);
   vorotrack::Row row;
   vorotrack::wall_row(wall, atom->x[i], atom->radius[i], row);    // SPEC E44, E44a, section 3.6
-  cell_scale = std::max(cell_scale, vorotrack::wall_contact(wall, atom->x[i]).gap);
+  const double gap = vorotrack::wall_contact(wall, atom->x[i]).gap;
+  cell_scale2 = std::max(cell_scale2, gap * gap);
   put_row(row, key);
   return row.tied ? 0 : CELL_UNTIED;
 }

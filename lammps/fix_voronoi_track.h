@@ -122,7 +122,7 @@ class FixVoronoiTrack : public Fix {
 
   // this step's evaluation
   double amax;                             // largest radius of the group (radical rows)
-  double cell_nearest, cell_scale;         // the cell being built: nearest neighbour, scale
+  double cell_nearest2, cell_scale2;       // the cell being built: squared nearest distance, scale
   std::vector<int64_t> leaving_ids;        // cells taken out of the tracker (untied, invalid)
   struct RegionContact {
     double r, del[3];
