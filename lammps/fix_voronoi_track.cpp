@@ -256,7 +256,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   image_keys = 0;
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
-  amax = cell_nearest2 = cell_scale2 = 0.0;
+  amax = coincident_distance2 = 0.0;
   now_overflow = now_coincident = now_wall_unknown = 0;
   coincident_tag = 0;
   eps_sum = eps_max = 0.0;
@@ -609,7 +609,7 @@ void FixVoronoiTrack::evaluate(bool silent)
 void FixVoronoiTrack::build_rows()
 {
   for (Region *r : regions) r->prematch();
-  amax = largest_group_radius();
+  group_scales();
 
   // an upper bound of this step's rows (neighbours, remote entries, wall contacts), so
   // that appending a row never reallocates
@@ -647,26 +647,32 @@ void FixVoronoiTrack::build_rows()
       continue;
     }
     const size_t start = rows_key.size();
-    cell_nearest2 = std::numeric_limits<double>::infinity();
-    cell_scale2 = 0.0;
     int flags = particle_rows(i);
     int nwall = 0;
     flags |= region_wall_rows(i, nwall);
     flags |= wallfix_rows(i, nwall);
-    if (near_coincident(atom->radius[i])) flags |= CELL_COINCIDENT;
     file_cell(i, start, nwall, flags);
   }
 }
 
-// the largest radius of the group over all ranks: the security radius of radical rows
-double FixVoronoiTrack::largest_group_radius() const
+// Over all ranks: the largest radius of the group (the security radius of radical rows),
+// and the coincidence distance of ParticleCells, coincident_tolerance times the system's
+// mean spacing (the cube root of the box volume per atom of the group; not the radii,
+// which may be huge).
+void FixVoronoiTrack::group_scales()
 {
-  if (!(neighbor_mode == CUTOFF && radical)) return 0.0;
-  double local = 0.0, global = 0.0;
+  double local[2] = {0.0, 0.0}, global[2];
   for (int i = 0; i < atom->nlocal; i++)
-    if (atom->mask[i] & groupbit) local = std::max(local, atom->radius[i]);
-  MPI_Allreduce(&local, &global, 1, MPI_DOUBLE, MPI_MAX, world);
-  return global;
+    if (atom->mask[i] & groupbit) {
+      local[0] = std::max(local[0], atom->radius[i]);
+      local[1] += 1.0;
+    }
+  MPI_Allreduce(&local[0], &global[0], 1, MPI_DOUBLE, MPI_MAX, world);
+  MPI_Allreduce(&local[1], &global[1], 1, MPI_DOUBLE, MPI_SUM, world);
+  amax = (neighbor_mode == CUTOFF && radical) ? global[0] : 0.0;
+  const double spacing = std::cbrt(domain->xprd * domain->yprd * domain->zprd / std::max(global[1], 1.0));
+  const double near = vorotrack::coincident_tolerance * spacing;
+  coincident_distance2 = near * near;
 }
 
 // cutoff mode: a neighbour beyond the cutoff has its plane at least this far from the
@@ -714,17 +720,13 @@ int FixVoronoiTrack::particle_rows(int i)
   const double ai = radius[i];
   const double xi[3] = {x[i][0], x[i][1], x[i][2]};
   int flags = 0;
-  // squared lengths: the coincidence test needs no square root per row
   auto add = [&](const double *d, double aj, tagint tj) {
     vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};    // stays zero for a coincident neighbour
     const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    const double touch = vorotrack::coincident_tolerance * (ai + aj);
     if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::coincident ||
-        dd <= touch * touch)
+        dd <= coincident_distance2)
       flags |= CELL_COINCIDENT;
     if (!row.tied) flags |= CELL_UNTIED;
-    cell_nearest2 = std::min(cell_nearest2, dd);
-    cell_scale2 = std::max(cell_scale2, row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]);
     put_row(row, neighbor_key(d, tj));
   };
   for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
@@ -736,16 +738,6 @@ int FixVoronoiTrack::particle_rows(int i)
   return flags;
 }
 
-// The coincidence test of ParticleCells, once the cell's rows are known: a neighbour
-// closer than coincident_tolerance times the cell's scale (its longest particle row or
-// largest wall gap) would give a row the core takes for zero.
-bool FixVoronoiTrack::near_coincident(double ai) const
-{
-  const double scale = cell_scale2 > 0.0 ? std::sqrt(cell_scale2) : std::max(1.0, ai);
-  const double near = vorotrack::coincident_tolerance * scale;
-  return cell_nearest2 <= near * near;
-}
-
 // one wall row of atom i (the row policy: tied, or untied near the centre) from the wall's
 // tangent plane at its closest point p with outward normal n
 int FixVoronoiTrack::put_wall_row(int i, const double p[3], const double n[3], int64_t key)
@@ -753,8 +745,6 @@ int FixVoronoiTrack::put_wall_row(int i, const double p[3], const double n[3], i
   const vorotrack::Wall wall = vorotrack::Wall::tangent_plane(p, n, -1);
   vorotrack::Row row;
   vorotrack::wall_row(wall, atom->x[i], atom->radius[i], row);    // SPEC E44, E44a, section 3.6
-  const double gap = vorotrack::wall_contact(wall, atom->x[i]).gap;
-  cell_scale2 = std::max(cell_scale2, gap * gap);
   put_row(row, key);
   return row.tied ? 0 : CELL_UNTIED;
 }

@@ -122,7 +122,7 @@ class FixVoronoiTrack : public Fix {
 
   // this step's evaluation
   double amax;                             // largest radius of the group (radical rows)
-  double cell_nearest2, cell_scale2;       // the cell being built: squared nearest distance, scale
+  double coincident_distance2;             // neighbours closer than its root coincide
   std::vector<int64_t> leaving_ids;        // cells taken out of the tracker (untied, invalid)
   struct RegionContact {
     double r, del[3];
@@ -150,12 +150,11 @@ class FixVoronoiTrack : public Fix {
   void evaluate(bool silent);
   // building rows
   void build_rows();
-  double largest_group_radius() const;
+  void group_scales();
   double security_radius(double ai) const;
   void put_row(const vorotrack::Row &row, int64_t key);
   int64_t neighbor_key(const double *d, tagint id) const;
   int particle_rows(int i);
-  bool near_coincident(double ai) const;
   int put_wall_row(int i, const double p[3], const double n[3], int64_t key);
   int region_wall_rows(int i, int &nwall);
   bool region_normal_on_surface(class Region *reg, int iwall, const double *xi, double ai,
