@@ -18,6 +18,7 @@
 
 namespace vorotrack {
 class VolumeTracker;
+struct Row;
 }
 
 namespace LAMMPS_NS {
@@ -30,7 +31,9 @@ class FixVoronoiTrack : public Fix {
   void init() override;
   void init_list(int, class NeighList *) override;
   void setup(int) override;
-  void end_of_step() override;
+  void post_force(int) override;
+  void min_setup(int) override;
+  void min_post_force(int) override;
   void post_run() override;
   double compute_vector(int) override;
   double memory_usage() override;
@@ -78,8 +81,16 @@ class FixVoronoiTrack : public Fix {
   std::vector<std::string> region_ids, wallfix_ids;
   std::vector<class Region *> regions;
   std::vector<class Fix *> wallfixes;
-  std::string records_file;
-  FILE *records_fp;
+  // a text file written on rank 0; columns: 'i' an integer, 'g' a double to full precision
+  struct GatheredFile {
+    explicit GatheredFile(const char *kinds) : columns(kinds) {}
+    std::string columns;
+    std::string name;    // empty: not written
+    FILE *fp = nullptr;
+    std::vector<double> buffer;
+  };
+  GatheredFile records{"iiggg"};          // step, id, V0, V_exact, V_approx
+  GatheredFile cell_rows{"iiiggggig"};    // step, id, key, r (3), f, tied, face area
 
   class NeighList *list;
   std::unique_ptr<vorotrack::VolumeTracker> tracker;
@@ -107,7 +118,19 @@ class FixVoronoiTrack : public Fix {
   bigint last_eval_step;
   int image_keys;      // 1 if a neighbour may appear with several periodic images
   int newton_list;     // 1 if the half list stores a local-ghost pair on one proc only
-  int warned_incomplete, warned_fixwall_cutoff;
+  int warned_incomplete, warned_fixwall_cutoff, warned_coincident, warned_wall_unknown;
+
+  // this step's evaluation
+  double amax;                             // largest radius of the group (radical rows)
+  double coincident_distance2;             // neighbours closer than its root coincide
+  std::vector<int64_t> leaving_ids;        // cells taken out of the tracker (untied, invalid)
+  struct RegionContact {
+    double r, del[3];
+    int iwall;
+  };
+  std::vector<RegionContact> region_contacts;    // copied: probing overwrites Region::contact
+  int now_overflow, now_coincident, now_wall_unknown;
+  tagint coincident_tag;                   // smallest ID of a cell with a coincident neighbour
 
   // global counters (besides the tracker's own), local to this rank
   double eps_sum, eps_max;
@@ -118,18 +141,47 @@ class FixVoronoiTrack : public Fix {
   // check_compact_volumes particle volumes)
   double check_sum[2], check_max[2];
   bigint check_count[2];
-  std::vector<double> records_buffer;    // step, id, V0, V_exact, V_approx
 
   // cached global vector
   bigint vector_step;
-  double vector_cache[22];
+  double vector_cache[23];
 
+  // one step's evaluation (evaluate), in its stages
   void evaluate(bool silent);
+  // building rows
+  void build_rows();
+  void group_scales();
+  double security_radius(double ai) const;
+  void put_row(const vorotrack::Row &row, int64_t key);
+  int64_t neighbor_key(const double *d, tagint id) const;
+  int particle_rows(int i);
+  int put_wall_row(int i, const double p[3], const double n[3], int64_t key);
+  int region_wall_rows(int i, int &nwall);
+  bool region_normal_on_surface(class Region *reg, int iwall, const double *xi, double ai,
+                                double n[3]);
+  int wallfix_rows(int i, int &nwall);
+  void file_cell(int i, size_t start, int nwall, int flags);
+  // stepping the tracker
+  void step_tracker();
+  // publishing the per-atom outputs
+  void publish_tracked(bool silent);
+  void publish_untied(bool silent);
+  void store_face_areas(int i, const int64_t *keys, const double *areas, int n, bool has_faces);
+  void publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now, double thr,
+               bool silent);
+  bool complete(double ai, double vr, bool exact_now, double thr) const;
+  void publish_not_in_group(int i);
+  void publish_unevaluated(int i, int status, int n, int nwall);
+  // accounting
+  void account();
+  void report_problems();
   void check_volumes();
   void build_entries();
   void remove_departed();
   void reduce_vector();
-  void flush_records(bool final_flush);
+  void open_gathered(GatheredFile &file, const char *keyword, const char *header);
+  void flush_gathered(GatheredFile &file);
+  void collect_cell_rows();
   void resolve_walls();
   int state_size_of(tagint) const;
 };
