@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "tolerance.hpp"
@@ -24,6 +26,8 @@ enum class Status : int {
     empty = 2,          // P has no interior (empty or flat): volume = 0 (SPEC §3.2)
     too_many_rows = 3,  // n > max_rows: nothing computed
     non_finite = 4,     // a row or offset is NaN/inf: nothing computed
+    underflow = 5,      // bounded, but V < the smallest normal double: volume is 0 or subnormal
+    overflow = 6,       // bounded, but V > the largest double: volume = +inf
 };
 
 inline const char* status_name(Status s) noexcept {
@@ -33,8 +37,15 @@ inline const char* status_name(Status s) noexcept {
         case Status::empty: return "empty";
         case Status::too_many_rows: return "too_many_rows";
         case Status::non_finite: return "non_finite";
+        case Status::underflow: return "underflow";
+        case Status::overflow: return "overflow";
     }
     return "unknown";
+}
+
+// Bounded, whether or not its volume is representable: every per-row output is computed.
+inline bool has_geometry(Status s) noexcept {
+    return s == Status::bounded || s == Status::underflow || s == Status::overflow;
 }
 
 // Per-row outputs, each optional (null = not wanted).  Shapes: n, n x 3, n x 3, n x 3, n.
@@ -63,20 +74,24 @@ struct CellSummary {
 };
 
 // The cell after removing zero rows and normalising: row a (active) is input row index[a],
-// with unit normal normal[a] and offset offset[a] = (f - r.origin) / (|r| * length_scale),
-// i.e. coordinates y = (x - origin) / length_scale.  The origin is 0 unless a general-f cell
-// had to be moved to an interior point (see solve_cell).
+// with unit normal normal[a] and offset offset[a] = (f - r.origin) / (|r| L), i.e. in the
+// coordinates y = x / L - shift, where the length scale L = 2^scale_exp is an exact power
+// of two (so normalising and mapping back are exact, and results scale-covariant bit for
+// bit).  The origin, L * shift, is 0 unless a general-f cell had to be moved to an
+// interior point (see normalise_cell and solve_cell).
 struct NormalisedCell {
     int n_input = 0;
     int n_active = 0;
-    double length_scale = 1.0;
-    double origin[3] = {0.0, 0.0, 0.0};  // input units
-    double shift[3] = {0.0, 0.0, 0.0};   // origin / length_scale: vertex v (normalised) is at v + shift
+    int scale_exp = 0;                   // L = 2^scale_exp
+    double shift[3] = {0.0, 0.0, 0.0};   // the origin / L: vertex v (normalised) is at v + shift
     int index[max_rows];
     int partner[max_rows];      // the kept antiparallel row of the same direction, or -1
     double normal[max_rows][3];
     double offset[max_rows];
-    double row_norm[max_rows];  // |r_k| of the input row
+    // Input row k: |r_k| = row_norm[k] * 2^row_exp[k] (row_exp = 0 unless the row had to be
+    // scaled to be squared safely).
+    double row_norm[max_rows];
+    int row_exp[max_rows];
 };
 
 // What an engine produces, in the normalised frame, per active row.
@@ -87,22 +102,79 @@ struct FaceSums {
     double moment[max_rows][3];   // integral of x over face a
 };
 
-// Divide the offsets by a length scale of the cell: the largest offset, but at most twice
-// the smallest one when the origin is strictly inside (a far redundant row, e.g. a distant
-// wall, must not shrink the cell in normalised units, where every test compares with
-// `tolerance`).  A cone through the origin (all offsets 0) keeps its scale.
-inline void rescale(NormalisedCell& cell) noexcept {
-    double lo = std::numeric_limits<double>::infinity(), hi = 0.0;
-    for (int a = 0; a < cell.n_active; ++a) {
-        lo = std::min(lo, cell.offset[a]);
-        hi = std::max(hi, std::fabs(cell.offset[a]));
-    }
-    double scale = lo > 0.0 ? std::min(hi, 2.0 * lo) : hi;
-    if (!(scale > 0.0)) scale = 1.0;
-    for (int a = 0; a < cell.n_active; ++a) cell.offset[a] /= scale;
-    cell.length_scale *= scale;
-    for (int l = 0; l < 3; ++l) cell.shift[l] = cell.origin[l] / cell.length_scale;
+namespace detail {
+
+// 2^k for k in the normal range [-1022, 1023].
+inline double pow2(int k) noexcept {
+    const std::uint64_t bits = static_cast<std::uint64_t>(k + 1023) << 52;
+    double x;
+    std::memcpy(&x, &bits, sizeof x);
+    return x;
 }
+
+// x 2^k, as std::ldexp (exact unless the result leaves the normal range), but inline.
+inline double times_pow2(double x, int k) noexcept {
+    return (k >= -1022 && k <= 1023) ? x * pow2(k) : std::ldexp(x, k);
+}
+
+// floor(log2 |x|) for finite x != 0.
+inline int binary_exponent(double x) noexcept {
+    std::uint64_t bits;
+    std::memcpy(&bits, &x, sizeof bits);
+    const int biased = static_cast<int>((bits >> 52) & 0x7ff);
+    return biased != 0 ? biased - 1023 : std::ilogb(x);
+}
+
+// The exponent of the power of two nearest to s > 0 (geometrically).
+inline int nearest_pow2_exponent(double s) noexcept {
+    const int e = binary_exponent(s);
+    return times_pow2(s, -e) >= 1.4142135623730951 ? e + 1 : e;
+}
+
+inline bool in_safe_range(double m) noexcept {
+    return m >= 0x1p-480 && m <= 0x1p480;
+}
+static_assert(safe_row_exponent == 480, "in_safe_range spells the range out");
+
+// A length scale for plane distances h[0..m) (any common unit): twice the smallest when
+// the origin is strictly inside (a far redundant row, e.g. a distant wall, must not shrink
+// the cell in normalised units, where every test compares with `tolerance`), but at least
+// 2^-length_scale_floor_exponent times the fourth smallest (tolerance.hpp) and at most the
+// largest; the largest |h| when the origin is not strictly inside; 1 for a cone through
+// the origin (all h = 0).
+inline double length_scale_of(const double* h, int m) noexcept {
+    double lo = std::numeric_limits<double>::infinity(), hi = 0.0;
+    for (int a = 0; a < m; ++a) {
+        lo = std::min(lo, h[a]);
+        hi = std::max(hi, std::fabs(h[a]));
+    }
+    if (!(hi > 0.0)) return 1.0;
+    if (!(lo > 0.0)) return hi;
+    double scale = 2.0 * lo;
+    const double floor_factor = pow2(-length_scale_floor_exponent);
+    if (scale < floor_factor * hi) {  // rare: a plane very close to the origin
+        double four[4] = {hi, hi, hi, hi};  // the four smallest, ascending
+        for (int a = 0; a < m; ++a) {
+            double v = h[a];
+            for (int i = 0; i < 4; ++i)
+                if (v < four[i]) std::swap(v, four[i]);
+        }
+        scale = std::max(scale, floor_factor * four[3]);
+    }
+    return std::min(scale, hi);
+}
+
+// Divide the offsets (and the shift) by a new power of two chosen by length_scale_of.
+inline void rescale(NormalisedCell& cell) noexcept {
+    const int e = nearest_pow2_exponent(length_scale_of(cell.offset, cell.n_active));
+    if (e == 0) return;
+    for (int a = 0; a < cell.n_active; ++a)
+        cell.offset[a] = std::min(times_pow2(cell.offset[a], -e), max_normalised_offset);
+    for (int l = 0; l < 3; ++l) cell.shift[l] = times_pow2(cell.shift[l], -e);
+    cell.scale_exp += e;
+}
+
+}  // namespace detail
 
 // SPEC §3.2 once per cell, shared by the engines: rows whose unit normals are parallel or
 // antiparallel within `tolerance` (|n_a x n_b| <= tolerance) form a group, closed
@@ -176,55 +248,6 @@ inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
     return Status::bounded;
 }
 
-// Validate and normalise.  Returns Status::bounded when the cell is ready for an engine;
-// otherwise the final status (non_finite, too_many_rows, empty from an infeasible zero
-// row, unbounded when no row is left: P = R^3).  SPEC §3.1.
-inline Status normalise_cell(const double* R, const double* f, int n, NormalisedCell& cell,
-                             int& bad_row) noexcept {
-    bad_row = -1;
-    cell.n_input = n;
-    cell.n_active = 0;
-    if (n > max_rows || n < 0) {
-        bad_row = n > max_rows ? max_rows : 0;
-        return Status::too_many_rows;
-    }
-    double max_norm = 0.0, max_abs_f = 0.0;
-    for (int k = 0; k < n; ++k) {
-        const double* r = R + 3 * k;
-        if (!std::isfinite(r[0]) || !std::isfinite(r[1]) || !std::isfinite(r[2]) ||
-            (f && !std::isfinite(f[k]))) {
-            bad_row = k;
-            return Status::non_finite;
-        }
-        const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
-        cell.row_norm[k] = norm;
-        if (norm > max_norm) max_norm = norm;
-        if (f && std::fabs(f[k]) > max_abs_f) max_abs_f = std::fabs(f[k]);
-    }
-    double max_offset = 0.0;
-    for (int k = 0; k < n; ++k) {
-        const double norm = cell.row_norm[k];
-        const double fk = f ? f[k] : norm * norm;
-        // SPEC §3.1: a zero row reads 0 <= f_k.  Tied f: two coincident centres, ignored.
-        if (norm == 0.0 || is_zero(norm, max_norm)) {
-            if (f && fk < 0.0 && !is_zero(fk, max_abs_f)) return Status::empty;
-            continue;
-        }
-        const int a = cell.n_active++;
-        cell.index[a] = k;
-        const double* r = R + 3 * k;
-        for (int l = 0; l < 3; ++l) cell.normal[a][l] = r[l] / norm;
-        cell.offset[a] = fk / norm;
-        if (std::fabs(cell.offset[a]) > max_offset) max_offset = std::fabs(cell.offset[a]);
-    }
-    if (cell.n_active == 0) return Status::unbounded;  // no constraint left: P = R^3
-    for (int l = 0; l < 3; ++l) cell.origin[l] = cell.shift[l] = 0.0;
-    cell.length_scale = 1.0;
-    (void)max_offset;
-    rescale(cell);
-    return merge_dependent_rows(cell);
-}
-
 // Is the (current) origin strictly inside every half-space?  Always true for tied f.
 inline bool origin_strictly_inside(const NormalisedCell& cell) noexcept {
     for (int a = 0; a < cell.n_active; ++a)
@@ -238,21 +261,141 @@ inline void shift_origin(NormalisedCell& cell, const double t[3]) noexcept {
         const double* nk = cell.normal[a];
         cell.offset[a] -= nk[0] * t[0] + nk[1] * t[1] + nk[2] * t[2];
     }
-    for (int l = 0; l < 3; ++l) cell.origin[l] += t[l] * cell.length_scale;
-    rescale(cell);
+    for (int l = 0; l < 3; ++l) cell.shift[l] += t[l];
+    detail::rescale(cell);
+}
+
+// The point nearest to all planes in the least-squares sense, sum_k (n_k.t - h_k)^2 ->
+// min: translation-covariant, so a cell far from the origin (general f, |origin| >> L)
+// is brought to within a few cell sizes of it in one step, whatever the ratio.  A tiny
+// ridge keeps directions without normals (slabs) at t = 0.  Normalised units.
+inline void least_squares_point(const NormalisedCell& cell, double t[3]) noexcept {
+    double A[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}, b[3] = {0, 0, 0};
+    for (int a = 0; a < cell.n_active; ++a) {
+        const double* nk = cell.normal[a];
+        for (int i = 0; i < 3; ++i) {
+            b[i] += nk[i] * cell.offset[a];
+            for (int j = 0; j < 3; ++j) A[i][j] += nk[i] * nk[j];
+        }
+    }
+    const double ridge = 1e-12 * (A[0][0] + A[1][1] + A[2][2]);
+    for (int i = 0; i < 3; ++i) A[i][i] += ridge;
+    const double c00 = A[1][1] * A[2][2] - A[1][2] * A[2][1];
+    const double c01 = A[1][2] * A[2][0] - A[1][0] * A[2][2];
+    const double c02 = A[1][0] * A[2][1] - A[1][1] * A[2][0];
+    const double det = A[0][0] * c00 + A[0][1] * c01 + A[0][2] * c02;
+    t[0] = t[1] = t[2] = 0.0;
+    if (!(det > 0.0)) return;
+    // Cramer's rule on the symmetric system (the adjugate's rows are its columns).
+    const double c11 = A[0][0] * A[2][2] - A[0][2] * A[2][0];
+    const double c12 = A[0][2] * A[1][0] - A[0][0] * A[1][2];
+    const double c22 = A[0][0] * A[1][1] - A[0][1] * A[1][0];
+    t[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det;
+    t[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det;
+    t[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det;
+}
+
+// Validate and normalise.  Returns Status::bounded when the cell is ready for an engine;
+// otherwise the final status (non_finite, too_many_rows, empty from an infeasible zero
+// row or a flat slab, unbounded when no row is left: P = R^3).  SPEC §3.1, §3.2.
+//
+// Only exactly zero rows are dropped: a row r, however short, is the plane
+// r/|r| . x <= f/|r| (tied: <= |r|).  Each row is scaled by a power of two before it is
+// squared when it lies outside the safe range (tolerance.hpp), so that every finite input
+// is normalised without overflow or underflow.  A general-f cell whose origin is not
+// strictly inside is first moved to the least-squares point of its planes, so that the
+// slab tests of merge_dependent_rows see the cell's own scale, not its distance.
+inline Status normalise_cell(const double* R, const double* f, int n, NormalisedCell& cell,
+                             int& bad_row) noexcept {
+    bad_row = -1;
+    cell.n_input = n;
+    cell.n_active = 0;
+    if (n > max_rows || n < 0) {
+        bad_row = n > max_rows ? max_rows : 0;
+        return Status::too_many_rows;
+    }
+    // Plane distances h_a = mant[a] 2^expo[a], expo = 0 for rows in the safe range.
+    double mant[max_rows];
+    int expo[max_rows];
+    bool scaled = false, infeasible = false;
+    for (int k = 0; k < n; ++k) {
+        const double* r = R + 3 * k;
+        if (!std::isfinite(r[0]) || !std::isfinite(r[1]) || !std::isfinite(r[2]) ||
+            (f && !std::isfinite(f[k]))) {
+            bad_row = k;
+            return Status::non_finite;
+        }
+        const double m = std::max(std::fabs(r[0]), std::max(std::fabs(r[1]), std::fabs(r[2])));
+        if (m == 0.0) {
+            // SPEC §3.1: a zero row reads 0 <= f_k.  Tied f: two coincident centres, ignored.
+            if (f && f[k] < 0.0) infeasible = true;
+            continue;
+        }
+        double x = r[0], y = r[1], z = r[2];
+        int e = 0;
+        if (!detail::in_safe_range(m)) {
+            e = detail::binary_exponent(m) + 1;
+            x = detail::times_pow2(x, -e), y = detail::times_pow2(y, -e), z = detail::times_pow2(z, -e);
+            scaled = true;
+        }
+        const double norm = std::sqrt(x * x + y * y + z * z);
+        cell.row_norm[k] = norm;
+        cell.row_exp[k] = e;
+        const int a = cell.n_active++;
+        cell.index[a] = k;
+        cell.normal[a][0] = x / norm, cell.normal[a][1] = y / norm, cell.normal[a][2] = z / norm;
+        if (!f) {
+            mant[a] = norm, expo[a] = e;
+        } else if (f[k] == 0.0 || detail::in_safe_range(std::fabs(f[k]))) {
+            mant[a] = f[k] / norm, expo[a] = -e;
+        } else {
+            const int fe = detail::binary_exponent(f[k]) + 1;
+            mant[a] = detail::times_pow2(f[k], -fe) / norm, expo[a] = fe - e;
+            scaled = true;
+        }
+    }
+    if (infeasible) return Status::empty;
+    if (cell.n_active == 0) return Status::unbounded;  // no constraint left: P = R^3
+    // The length scale, from the distances in a common unit 2^top (top = 0 unless a row
+    // was scaled; then distances below 2^-1074 of the largest read as 0).
+    int top = 0;
+    if (scaled) {
+        top = std::numeric_limits<int>::min();
+        for (int a = 0; a < cell.n_active; ++a)
+            if (mant[a] != 0.0) top = std::max(top, expo[a] + detail::binary_exponent(mant[a]));
+        if (top == std::numeric_limits<int>::min()) top = 0;
+        for (int a = 0; a < cell.n_active; ++a) cell.offset[a] = detail::times_pow2(mant[a], expo[a] - top);
+    } else {
+        for (int a = 0; a < cell.n_active; ++a) cell.offset[a] = mant[a];
+    }
+    const int E = top + detail::nearest_pow2_exponent(detail::length_scale_of(cell.offset, cell.n_active));
+    cell.scale_exp = E;
+    for (int a = 0; a < cell.n_active; ++a)
+        cell.offset[a] = std::min(detail::times_pow2(mant[a], expo[a] - E), max_normalised_offset);
+    for (int l = 0; l < 3; ++l) cell.shift[l] = 0.0;
+    if (f && !origin_strictly_inside(cell)) {
+        double t[3];
+        least_squares_point(cell, t);
+        shift_origin(cell, t);
+    }
+    return merge_dependent_rows(cell);
 }
 
 // Map an engine's normalised face sums back to input units and fill the outputs.
-// SPEC (E5) for the volume, (E20)-(E21) for the gradients.
+// SPEC (E5) for the volume, (E20)-(E21) for the gradients.  Every factor of L is an exact
+// power of two, applied last, so a result is exact whenever it is a normal double; a
+// bounded cell whose volume is not one says so (underflow, overflow) and still gets its
+// per-row outputs.
 inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cell,
                                       const FaceSums& sums, Status status,
                                       const CellOutputs& out) noexcept {
+    using detail::times_pow2;
     CellSummary summary;
-    summary.status = status;
     const int n = cell.n_input;
     const double nan = std::numeric_limits<double>::quiet_NaN();
     if (status != Status::bounded) {
         // Unbounded: faces may be infinite, derivatives undefined.  Empty: all zero.
+        summary.status = status;
         const double fill = status == Status::empty ? 0.0 : nan;
         summary.max_vertex_distance = status == Status::unbounded ? std::numeric_limits<double>::infinity() : 0.0;
         summary.volume = status == Status::unbounded ? std::numeric_limits<double>::infinity()
@@ -269,9 +412,12 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
         }
         return summary;
     }
-    const double L = cell.length_scale;
-    summary.volume = sums.volume * L * L * L;
-    summary.max_vertex_distance = std::sqrt(sums.max_vertex_norm2) * L;
+    const int E = cell.scale_exp;
+    summary.volume = times_pow2(sums.volume, 3 * E);
+    summary.status = !(summary.volume <= std::numeric_limits<double>::max()) ? Status::overflow
+                     : summary.volume < std::numeric_limits<double>::min()   ? Status::underflow
+                                                                             : Status::bounded;
+    summary.max_vertex_distance = times_pow2(std::sqrt(sums.max_vertex_norm2), E);
     if (!out.wants_faces()) {
         for (int a = 0; a < cell.n_active; ++a)
             if (is_face(sums.area[a])) ++summary.n_faces;
@@ -288,22 +434,33 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
     }
     for (int a = 0; a < cell.n_active; ++a) {
         // Areas at the level of rounding noise (vertex or edge contact) are not faces.
-        if (!is_face(sums.area[a])) continue;
+        const double area_n = sums.area[a];
+        if (!is_face(area_n)) continue;
         ++summary.n_faces;
         const int k = cell.index[a];
-        const double area = sums.area[a] * L * L;
-        const double norm = cell.row_norm[k];
-        const double gf = area / norm;  // dV/df_k = A_k / |r_k|   SPEC (E21)
-        if (out.face_areas) out.face_areas[k] = area;
-        if (out.gradient_f) out.gradient_f[k] = gf;
+        const double norm = cell.row_norm[k];  // |r_k| = norm 2^e
+        const int e = cell.row_exp[k];
+        if (out.face_areas) out.face_areas[k] = times_pow2(area_n, 2 * E);
+        if (out.gradient_f) out.gradient_f[k] = times_pow2(area_n / norm, 2 * E - e);  // A_k / |r_k|   SPEC (E21)
+        if (!(out.face_centroids || out.gradient || out.gradient_R)) continue;
+        // |r_k| r_hat = r_k: the unit normal of the input row, not the engine's frame.
+        const double* r = R + 3 * k;
+        // G = G^R + 2 (A_k / |r_k|) r_k, the second term as 2 A_k r_hat_k (SPEC E20): both in
+        // units of L^2 when L / |r_k| is representable, so that they cancel before scaling
+        // (tied f: G ~ A, G^R ~ A |c| / |r| may each be out of range while G is not).
+        const int d = E - e;
+        const bool joint = d >= -1022 && d <= 1023;
         for (int l = 0; l < 3; ++l) {
             // First moment about the input origin: about the normalised origin, plus the
             // shift times the area.
-            const double moment = sums.moment[a][l] * L * L * L + cell.origin[l] * area;
-            const double gR = -moment / norm;  // SPEC (E21)
-            if (out.face_centroids) out.face_centroids[3 * k + l] = moment / area;
-            if (out.gradient_R) out.gradient_R[3 * k + l] = gR;
-            if (out.gradient) out.gradient[3 * k + l] = gR + 2.0 * gf * R[3 * k + l];
+            const double moment_n = sums.moment[a][l] + cell.shift[l] * area_n;
+            const double gR_n = -(moment_n / norm);  // G^R / (L^3 / 2^e)   SPEC (E21)
+            const double twice_A_rhat = 2.0 * area_n * (times_pow2(r[l], -e) / norm);
+            if (out.face_centroids) out.face_centroids[3 * k + l] = times_pow2(moment_n / area_n, E);
+            if (out.gradient_R) out.gradient_R[3 * k + l] = times_pow2(gR_n, 3 * E - e);
+            if (out.gradient)
+                out.gradient[3 * k + l] = joint ? times_pow2(gR_n * detail::pow2(d) + twice_A_rhat, 2 * E)
+                                                : times_pow2(gR_n, 3 * E - e) + times_pow2(twice_A_rhat, 2 * E);
         }
     }
     return summary;
@@ -311,10 +468,10 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
 
 // Run an engine, `face_sums(const NormalisedCell&, FaceSums&, bool with_moments) -> Status`,
 // on the cell {x : R x <= f} and fill the outputs.  A general-f cell whose origin is not
-// strictly inside is first moved to an interior point: with the origin far outside, the
-// signed pyramids of (E5) cancel and the offsets lose the cell's scale.  The point is the
-// area-weighted mean of the face centroids (a convex combination of boundary points, so
-// inside P up to rounding), refined by at most `origin_passes` passes.
+// strictly inside (even after normalise_cell's least-squares point) is moved to an
+// interior point first: with the origin outside, the signed pyramids of (E5) cancel.  The
+// point is the area-weighted mean of the face centroids (a convex combination of boundary
+// points, so inside P up to rounding), refined by at most `origin_passes` passes.
 template <class FaceSumsFn>
 CellSummary solve_cell(const double* R, const double* f, int n, const CellOutputs& out,
                        FaceSumsFn&& face_sums) noexcept {

@@ -33,4 +33,21 @@ inline constexpr double face_area_tolerance = tolerance;
 
 inline bool is_face(double normalised_area) noexcept { return normalised_area > face_area_tolerance; }
 
+// Range (SPEC §3.8).  Rows are scaled by exact powers of two before squaring, so that no
+// input the double range holds overflows or underflows on the way; rows whose largest
+// component lies within 2^(+-safe_row_exponent), and offsets f within the same range, need
+// no scaling (their squares and quotients stay normal), which is the common case.
+inline constexpr int safe_row_exponent = 480;
+
+// The length scale is at least 2^-length_scale_floor_exponent times the fourth smallest
+// plane distance (a lower bound on the size of any bounded cell around the origin, which
+// needs four faces): a very short row (a centre almost on a face) must not put the rest
+// of the cell at an astronomical normalised distance, while thin slabs keep a scale of
+// their thickness up to aspect ratios 2^64 / tolerance.
+inline constexpr int length_scale_floor_exponent = 64;
+
+// Normalised plane distances are clamped to this: squares of coordinates stay finite,
+// and a plane farther than 2^500 length scales cannot touch a cell of that scale.
+inline constexpr double max_normalised_offset = 0x1p500;
+
 }  // namespace vorotrack

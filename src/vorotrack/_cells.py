@@ -15,7 +15,7 @@ from . import _core
 from ._validate import as_csr_offsets, as_offsets_f, as_rows
 
 #: Status names, indexed by the core's status code.
-STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite")
+STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite", "underflow", "overflow")
 #: The exact engines; "auto" picks the fastest one that is exact for the input.
 ENGINES = {"auto": 0, "lasserre": 1, "clip": 2}
 #: The core's one geometric tolerance (relative zero tests, SPEC §3.8).
@@ -129,7 +129,7 @@ def _run(R, offsets, f, engine, threads, with_faces):
         faces = (np.empty(N), np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3)), np.empty(N))
     _core.compute_cells(R, f, offs, _engine_code(engine), _threads(threads), volumes, status,
                         n_faces, bad_row, *(faces if faces else (None,) * 5))
-    bad = np.flatnonzero(status >= 3)
+    bad = np.flatnonzero((status == 3) | (status == 4))  # too_many_rows, non_finite
     if bad.size:  # validation above should make this unreachable; never return garbage
         c = int(bad[0])
         raise ValueError(f"cell {c}, row {int(bad_row[c])}: {STATUS_NAMES[status[c]]}")
