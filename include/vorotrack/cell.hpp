@@ -13,6 +13,7 @@
 #include <cstring>
 #include <limits>
 
+#include "chebyshev.hpp"
 #include "tolerance.hpp"
 
 namespace vorotrack {
@@ -84,6 +85,10 @@ struct NormalisedCell {
     int n_active = 0;
     int scale_exp = 0;                   // L = 2^scale_exp
     double shift[3] = {0.0, 0.0, 0.0};   // the origin / L: vertex v (normalised) is at v + shift
+    // The engines' frame: normals, offsets, shift and vertices are rotated by the
+    // reflection `frame` (symmetric, its own inverse) when `rotated` (see align_thin_slab).
+    bool rotated = false;
+    double frame[3][3];
     int index[max_rows];
     int partner[max_rows];      // the kept antiparallel row of the same direction, or -1
     double normal[max_rows][3];
@@ -295,6 +300,47 @@ inline void least_squares_point(const NormalisedCell& cell, double t[3]) noexcep
     t[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det;
 }
 
+// A thin slab (two kept antiparallel rows closer than 1/slab_alignment_aspect of the
+// farthest plane) in a general frame loses its width to the rounding of coordinates of
+// the cell's size: u L / width relative.  Reflect the frame so that the slab's normal is
+// exactly a coordinate axis (the pair's normals set to +-e exactly, which they are up to
+// rounding): then the engines form the slab's faces and edges from the offsets alone, and
+// its width h_a + h_b is kept exactly.  Other rows turn by a reflection exact to ~u.
+inline void align_thin_slab(NormalisedCell& cell) noexcept {
+    int thin = -1;
+    double width = std::numeric_limits<double>::infinity(), hi = 0.0;
+    for (int a = 0; a < cell.n_active; ++a) {
+        hi = std::max(hi, std::fabs(cell.offset[a]));
+        const int b = cell.partner[a];
+        if (b > a && cell.offset[a] + cell.offset[b] < width) width = cell.offset[a] + cell.offset[b], thin = a;
+    }
+    if (thin < 0 || !(width * slab_alignment_aspect < hi)) return;
+    const double* n = cell.normal[thin];
+    int g = 0;
+    if (std::fabs(n[1]) > std::fabs(n[g])) g = 1;
+    if (std::fabs(n[2]) > std::fabs(n[g])) g = 2;
+    const double sign = n[g] > 0.0 ? 1.0 : -1.0;
+    if (n[g] == sign && n[(g + 1) % 3] == 0.0 && n[(g + 2) % 3] == 0.0) return;  // already an axis
+    // Householder: H = I - 2 v v^T / v.v with v = n + sign e_g maps n to -sign e_g.
+    double v[3] = {n[0], n[1], n[2]};
+    v[g] += sign;
+    const double c = 2.0 / (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) cell.frame[i][j] = (i == j ? 1.0 : 0.0) - c * v[i] * v[j];
+    auto reflect = [&](double* x) {
+        double y[3];
+        for (int i = 0; i < 3; ++i) y[i] = cell.frame[i][0] * x[0] + cell.frame[i][1] * x[1] + cell.frame[i][2] * x[2];
+        for (int i = 0; i < 3; ++i) x[i] = y[i];
+    };
+    const int partner = cell.partner[thin];
+    for (int a = 0; a < cell.n_active; ++a) reflect(cell.normal[a]);
+    for (int i = 0; i < 3; ++i) cell.normal[thin][i] = cell.normal[partner][i] = 0.0;
+    cell.normal[thin][g] = -sign;
+    cell.normal[partner][g] = sign;
+    reflect(cell.shift);
+    cell.rotated = true;
+}
+
 // Validate and normalise.  Returns Status::bounded when the cell is ready for an engine;
 // otherwise the final status (non_finite, too_many_rows, empty from an infeasible zero
 // row or a flat slab, unbounded when no row is left: P = R^3).  SPEC §3.1, §3.2.
@@ -303,8 +349,9 @@ inline void least_squares_point(const NormalisedCell& cell, double t[3]) noexcep
 // r/|r| . x <= f/|r| (tied: <= |r|).  Each row is scaled by a power of two before it is
 // squared when it lies outside the safe range (tolerance.hpp), so that every finite input
 // is normalised without overflow or underflow.  A general-f cell whose origin is not
-// strictly inside is first moved to the least-squares point of its planes, so that the
-// slab tests of merge_dependent_rows see the cell's own scale, not its distance.
+// strictly inside is first moved to its Chebyshev centre (chebyshev.hpp; the
+// least-squares point of its planes if that fails), so that the slab tests of
+// merge_dependent_rows see the cell's own scale, not its distance.
 inline Status normalise_cell(const double* R, const double* f, int n, NormalisedCell& cell,
                              int& bad_row) noexcept {
     bad_row = -1;
@@ -373,12 +420,16 @@ inline Status normalise_cell(const double* R, const double* f, int n, Normalised
     for (int a = 0; a < cell.n_active; ++a)
         cell.offset[a] = std::min(detail::times_pow2(mant[a], expo[a] - E), max_normalised_offset);
     for (int l = 0; l < 3; ++l) cell.shift[l] = 0.0;
+    cell.rotated = false;
     if (f && !origin_strictly_inside(cell)) {
-        double t[3];
-        least_squares_point(cell, t);
+        double t[3], rho;
+        if (detail::chebyshev_centre(cell.normal, cell.offset, cell.n_active, t, rho) != detail::CentreOutcome::found)
+            least_squares_point(cell, t);
         shift_origin(cell, t);
     }
-    return merge_dependent_rows(cell);
+    const Status status = merge_dependent_rows(cell);
+    if (status == Status::bounded) align_thin_slab(cell);
+    return status;
 }
 
 // Map an engine's normalised face sums back to input units and fill the outputs.
@@ -450,10 +501,16 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
         // (tied f: G ~ A, G^R ~ A |c| / |r| may each be out of range while G is not).
         const int d = E - e;
         const bool joint = d >= -1022 && d <= 1023;
+        // First moment about the input origin: about the normalised origin, plus the
+        // shift times the area; back in the input frame.
+        double moment[3];
+        for (int l = 0; l < 3; ++l) moment[l] = sums.moment[a][l] + cell.shift[l] * area_n;
+        if (cell.rotated) {
+            const double m0 = moment[0], m1 = moment[1], m2 = moment[2];
+            for (int l = 0; l < 3; ++l) moment[l] = cell.frame[l][0] * m0 + cell.frame[l][1] * m1 + cell.frame[l][2] * m2;
+        }
         for (int l = 0; l < 3; ++l) {
-            // First moment about the input origin: about the normalised origin, plus the
-            // shift times the area.
-            const double moment_n = sums.moment[a][l] + cell.shift[l] * area_n;
+            const double moment_n = moment[l];
             const double gR_n = -(moment_n / norm);  // G^R / (L^3 / 2^e)   SPEC (E21)
             const double twice_A_rhat = 2.0 * area_n * (times_pow2(r[l], -e) / norm);
             if (out.face_centroids) out.face_centroids[3 * k + l] = times_pow2(moment_n / area_n, E);
@@ -468,7 +525,7 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
 
 // Run an engine, `face_sums(const NormalisedCell&, FaceSums&, bool with_moments) -> Status`,
 // on the cell {x : R x <= f} and fill the outputs.  A general-f cell whose origin is not
-// strictly inside (even after normalise_cell's least-squares point) is moved to an
+// strictly inside (even after normalise_cell moved it to its Chebyshev centre) is moved to an
 // interior point first: with the origin outside, the signed pyramids of (E5) cancel.  The
 // point is the area-weighted mean of the face centroids (a convex combination of boundary
 // points, so inside P up to rounding), refined by at most `origin_passes` passes.

@@ -46,6 +46,11 @@ inline constexpr int safe_row_exponent = 480;
 // their thickness up to aspect ratios 2^64 / tolerance.
 inline constexpr int length_scale_floor_exponent = 64;
 
+// A slab (two antiparallel rows) thinner than 1/8 of the farthest plane is computed in a
+// frame where its normal is an axis (cell.hpp, align_thin_slab): in a general frame its
+// width carries the rounding of the cell's coordinates, u * 8 relative at this aspect.
+inline constexpr double slab_alignment_aspect = 8.0;
+
 // Normalised plane distances are clamped to this: squares of coordinates stay finite,
 // and a plane farther than 2^500 length scales cannot touch a cell of that scale.
 inline constexpr double max_normalised_offset = 0x1p500;
