@@ -48,7 +48,7 @@ set(VOROTRACK_TEST_ENV
 
 # The core's tests, one ctest test per group (test_core runs every group without argument).
 vorotrack_test_executable(test_core test_core.cpp)
-foreach(group known_cells degenerate gradient batch limits no_allocation tracker)
+foreach(group known_cells degenerate gradient batch limits no_allocation tracker range)
   add_test(NAME core.${group} COMMAND test_core ${group})
   set_tests_properties(core.${group} PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 300)
 endforeach()

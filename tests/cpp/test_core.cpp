@@ -4,7 +4,7 @@
 // (both update rules, save/restore, cell states).
 //
 //   test_core            # every group
-//   test_core GROUP      # one group: known_cells degenerate gradient batch limits no_allocation tracker
+//   test_core GROUP      # one group: known_cells degenerate gradient batch limits no_allocation tracker range
 //
 // Exit status 0 iff every check passed.  Expected values come from geometry.
 #include <vorotrack/vorotrack.hpp>
@@ -676,6 +676,174 @@ void test_limits() {
     CHECK_NEAR(volume(b), 4.0, 1e-13);
 }
 
+// ---------------------------------------------------------------- range and normalisation
+// Zero rows (only exactly zero ones are dropped), the double range (power-of-two scaling,
+// the underflow and overflow statuses), far general-f cells and thin slabs, against closed
+// forms; the Chebyshev centre and least-squares point directly.
+constexpr vt::Engine all_engines[] = {vt::Engine::lasserre, vt::Engine::clip, vt::Engine::automatic};
+
+bool close_rel(double a, double b, double rel) { return std::fabs(a - b) <= rel * std::fabs(b); }
+
+void test_range() {
+    // A tied row of any length is the plane r_hat . x <= |r|: the cube cut at x = t.
+    for (int k = 2; k <= 1070; k += 17) {
+        const double t = std::ldexp(1.0, -k);
+        Cell c = cube();
+        c.add(t, 0, 0);
+        for (vt::Engine e : all_engines) {
+            const Result r = run(c, nullptr, e);
+            CHECK(r.s.status == vt::Status::bounded);
+            CHECK_NEAR(r.s.volume, 0.5 + t, 2e-16);
+            CHECK_NEAR(r.A[6], 1.0, 1e-15);  // the short row owns the face, the cube's +x row none
+            CHECK(r.A[0] == 0.0);
+        }
+    }
+    // A far row (tied: a plane at |r| along it), in any direction, changes nothing.
+    {
+        Rng rng(41);
+        for (int k = 20; k <= 1000; k += 7) {
+            double u[3];
+            rng.unit(u);
+            const double D = std::ldexp(1.0, k);
+            Cell c = cube();
+            c.add(D * u[0], D * u[1], D * u[2]);
+            for (vt::Engine e : all_engines) {
+                const Result r = run(c, nullptr, e);
+                CHECK(r.s.status == vt::Status::bounded);
+                CHECK_NEAR(r.s.volume, 1.0, 4e-16);
+                CHECK(r.A[6] == 0.0);
+            }
+        }
+    }
+    // Exactly zero rows with general f: 0 <= f_k, infeasible only if f_k < 0, however small.
+    {
+        Cell c = cube();
+        c.add(0, 0, 0);
+        double f[7] = {0.25, 0.25, 0.25, 0.25, 0.25, 0.25, 0.0};  // tied, but for the zero row
+        for (vt::Engine e : all_engines) CHECK_NEAR(run(c, f, e).s.volume, 1.0, 4e-16);
+        f[6] = -std::numeric_limits<double>::denorm_min();
+        for (vt::Engine e : all_engines) CHECK(run(c, f, e).s.status == vt::Status::empty);
+    }
+    // The cube scaled by 2^k: V = 2^3k exactly while representable, G_k = 2^2k r_hat_k;
+    // beyond the normal range an explicit underflow / overflow status, never "unbounded".
+    for (int k = -1070; k <= 1020; k += 3) {
+        Cell c = cube();
+        for (double& x : c.R) x = std::ldexp(x, k);
+        for (vt::Engine e : all_engines) {
+            const Result r = run(c, nullptr, e);
+            const int e3 = 3 * k;
+            if (e3 >= -1022 && e3 <= 1023) {
+                CHECK(r.s.status == vt::Status::bounded);
+                CHECK_NEAR(r.s.volume / std::ldexp(1.0, e3), 1.0, 4e-16);
+            } else {
+                CHECK(r.s.status == (e3 < 0 ? vt::Status::underflow : vt::Status::overflow));
+                CHECK(e3 < 0 ? r.s.volume < std::numeric_limits<double>::min() : std::isinf(r.s.volume));
+            }
+            if (2 * k >= -1022 && 2 * k <= 1023) {
+                CHECK_NEAR(r.G[0] / std::ldexp(1.0, 2 * k), 1.0, 4e-16);
+                CHECK_NEAR(r.G[3] / std::ldexp(1.0, 2 * k), -1.0, 4e-16);
+                CHECK_NEAR(r.A[2] / std::ldexp(1.0, 2 * k), 1.0, 4e-16);
+            }
+            CHECK_NEAR(r.C[0] / std::ldexp(1.0, k), 0.5, 4e-16);
+        }
+    }
+    // Decimal scales of the reproducers: 1e-170 (V = 1e-510), 1e154 (1e462), 1e110 (G = 1e220).
+    for (vt::Engine e : all_engines) {
+        Cell c = cube();
+        for (double& x : c.R) x *= 1e-170;
+        CHECK(run(c, nullptr, e).s.status == vt::Status::underflow);
+        c = cube();
+        for (double& x : c.R) x *= 1e154;
+        const Result big = run(c, nullptr, e);
+        CHECK(big.s.status == vt::Status::overflow && std::isinf(big.s.volume));
+        c = cube();
+        for (double& x : c.R) x *= 1e110;
+        const Result r = run(c, nullptr, e);
+        CHECK(r.s.status == vt::Status::overflow);
+        CHECK(close_rel(r.G[0], 1e220, 1e-15) && close_rel(r.G[5 * 3 + 2], -1e220, 1e-15));
+        CHECK(close_rel(r.A[0], 1e220, 1e-15));
+        c = cube();
+        for (double& x : c.R) x *= 1e100;
+        const Result ok = run(c, nullptr, e);
+        CHECK(ok.s.status == vt::Status::bounded && close_rel(ok.s.volume, 1e300, 1e-15));
+    }
+    // The far cube, exactly representable: x in [X - 1/2, X + 1/2], |y|, |z| <= 1/2, V = 1.
+    for (double X : {3e9, 1e10, 1e12, 1e15, 4e15}) {
+        Cell c = cube();
+        for (double& x : c.R) x *= 2.0;  // unit normals
+        const double f[6] = {X + 0.5, -(X - 0.5), 0.5, 0.5, 0.5, 0.5};
+        for (vt::Engine e : all_engines) {
+            const Result r = run(c, f, e);
+            CHECK(r.s.status == vt::Status::bounded);
+            CHECK_NEAR(r.s.volume, 1.0, 1e-14);
+            CHECK(close_rel(r.C[0], X + 0.5, 1e-15) && close_rel(r.C[3], X - 0.5, 1e-15));
+            CHECK_NEAR(r.Gf[0], 1.0, 1e-14);
+        }
+    }
+    // Rotated thin slabs, tied and general f (origin outside), aspect 1e3 .. 1e12:
+    // V = 8 w to the rounding of the rotation, not u * aspect.
+    {
+        Rng rng(43);
+        for (double aspect = 1e3; aspect <= 1.01e12; aspect *= 10.0) {
+            const double w = 1.0 / aspect;
+            const Rot q = random_rotation(rng);
+            Cell tied, unit;
+            for (int a = 0; a < 3; ++a)
+                for (int s = 1; s >= -1; s -= 2) {
+                    double r[3] = {q.m[0][a] * s, q.m[1][a] * s, q.m[2][a] * s};
+                    unit.add(r[0], r[1], r[2]);
+                    const double len = a == 0 ? w : 1.0;
+                    tied.add(r[0] * len, r[1] * len, r[2] * len);
+                }
+            const double shift = 0.3;  // the slab at n . x in [shift - w, shift + w]: origin outside
+            const double f[6] = {shift + w, w - shift, 1.0, 1.0, 1.0, 1.0};
+            const double exact_f = 4.0 * ((shift + w) + (w - shift));  // its width, exactly as given
+            for (vt::Engine e : all_engines) {
+                const Result rt = run(tied, nullptr, e);
+                CHECK(rt.s.status == vt::Status::bounded);
+                CHECK(close_rel(rt.s.volume, 8.0 * w, 1e-14));
+                const Result rf = run(unit, f, e);
+                CHECK(rf.s.status == vt::Status::bounded);
+                CHECK(close_rel(rf.s.volume, exact_f, 1e-14));
+            }
+        }
+    }
+    // The Chebyshev centre of a translated box: its centre, the half of its thinnest side.
+    {
+        const double normal[6][3] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+        const double t[3] = {0.3, -0.7, 0.2}, half[3] = {0.25, 0.5, 0.125};
+        double h[6];
+        for (int a = 0; a < 3; ++a) h[2 * a] = t[a] + half[a], h[2 * a + 1] = half[a] - t[a];
+        double x[3], rho = -1.0;
+        CHECK(vt::detail::chebyshev_centre(normal, h, 6, x, rho) == vt::detail::CentreOutcome::found);
+        CHECK_NEAR(rho, 0.125, 1e-15);
+        CHECK_NEAR(x[2], 0.2, 1e-15);
+        CHECK(x[0] >= t[0] - 0.125 - 1e-15 && x[0] <= t[0] + 0.125 + 1e-15);  // any x-slice of width 1/4
+        // An octant: balls of any size fit.
+        const double octant[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+        CHECK(vt::detail::chebyshev_centre(octant, h, 3, x, rho) == vt::detail::CentreOutcome::unbounded);
+        // An empty box (x >= 0.3 and x <= 0.2): rho < 0.
+        const double he[6] = {0.2, -0.3, 1, 1, 1, 1};
+        CHECK(vt::detail::chebyshev_centre(normal, he, 6, x, rho) == vt::detail::CentreOutcome::found);
+        CHECK_NEAR(rho, -0.05, 1e-15);
+    }
+    // The least-squares point of a translated box (the fallback) is its centre.
+    {
+        Cell c = cube();
+        for (double& x : c.R) x *= 2.0;
+        const double f[6] = {5.5, -4.5, 0.5, 0.5, -1.5, 2.5};  // centre (5, 0, -2)
+        vt::NormalisedCell cell;
+        int bad = -1;
+        CHECK(vt::normalise_cell(c.R.data(), nullptr, 6, cell, bad) == vt::Status::bounded);
+        for (int a = 0; a < 6; ++a) cell.offset[a] = f[cell.index[a]];
+        double t[3];
+        vt::least_squares_point(cell, t);
+        CHECK_NEAR(t[0], 5.0, 1e-10);  // up to the ridge, 1e-12 relative
+        CHECK_NEAR(t[1], 0.0, 1e-10);
+        CHECK_NEAR(t[2], -2.0, 1e-10);
+    }
+}
+
 // ---------------------------------------------------------------- no heap allocation
 void test_no_allocation() {
     Rng rng(6);
@@ -773,7 +941,7 @@ struct Group {
 const Group groups[] = {
     {"known_cells", test_known_cells}, {"degenerate", test_degenerate}, {"gradient", test_gradient},
     {"batch", test_batch},             {"limits", test_limits},         {"no_allocation", test_no_allocation},
-    {"tracker", test_tracker},
+    {"tracker", test_tracker},         {"range", test_range},
 };
 
 }  // namespace
