@@ -799,6 +799,66 @@ int main(int argc, char**) {
         st.print();
     }
 
+    // ---------------- the normalisation's edges: rows of any length, the double range,
+    // cells far from the origin, thin slabs (clip = Lasserre, and the known volume)
+    {
+        Stats st{"edges (short/far rows, range, far, thin)"};
+        Rng rng(11);
+        const int reps = quick ? 20 : 200;
+        for (int rep = 0; rep < reps; ++rep) {
+            Cell c;
+            fibonacci(rng, 8 + rep % 12, c);
+            const double V = run_lasserre(c).s.volume;
+            // A tied row 2^-5 .. 2^-1000 of the cell's size, in a random direction.
+            double u[3];
+            rng.unit(u);
+            Cell s = c;
+            const double t = std::ldexp(0.5, -5 - static_cast<int>(rng.next() % 996));
+            s.add(t * u[0], t * u[1], t * u[2]);
+            compare(s, st, 1e-12, 1e-9, "short row");
+            // A far redundant row, 2^30 .. 2^1000 of the cell.
+            Cell far = c;
+            const double D = std::ldexp(1.0, 30 + static_cast<int>(rng.next() % 971));
+            far.add(D * u[0], D * u[1], D * u[2]);
+            compare(far, st, 1e-12, 1e-9, "far row", V);
+            // Scaled by 2^k, |k| <= 330: V exactly 2^3k V.
+            const int k = static_cast<int>(rng.next() % 661) - 330;
+            Cell scaled = c;
+            for (double& x : scaled.R) x = std::ldexp(x, k);
+            compare(scaled, st, 1e-12, 1e-9, "scaled");
+            // ... bit for bit, each engine against itself.
+            if (run_clip(scaled).s.volume != std::ldexp(run_clip(c).s.volume, 3 * k) ||
+                run_lasserre(scaled).s.volume != std::ldexp(V, 3 * k)) {
+                ++st.failures, ++g_failures;
+                std::printf("    FAIL %s: 2^%d scaling not exact\n", st.name, k);
+            }
+            // Translated by 1e3 .. 1e10 of its size (general f): V to the input's resolution.
+            Cell moved = c;
+            const double dist = std::pow(10.0, rng.uniform(3.0, 10.0));
+            make_general(rng, moved, dist, 0.0);
+            const Result a = run_clip(moved), b = run_lasserre(moved);
+            const double resolution = 100 * std::ldexp(1.0, -53) * dist / 0.45;
+            if (a.s.status != vt::Status::bounded || b.s.status != vt::Status::bounded ||
+                !(std::fabs(a.s.volume - V) <= resolution * V + 1e-12 * V) ||
+                !(std::fabs(b.s.volume - V) <= resolution * V + 1e-12 * V)) {
+                ++st.failures, ++g_failures;
+                std::printf("    FAIL %s: moved by %.3g: clip %s %.17g, lasserre %s %.17g, V %.17g\n", st.name, dist,
+                            vt::status_name(a.s.status), a.s.volume, vt::status_name(b.s.status), b.s.volume, V);
+            }
+            // A rotated tied slab of aspect 10 .. 1e12: V = 8 w.
+            const double w = std::pow(10.0, -rng.uniform(1.0, 12.0));
+            const Rot q = random_rotation(rng);
+            Cell slab;
+            for (int axis = 0; axis < 3; ++axis)
+                for (int sign = 1; sign >= -1; sign -= 2) {
+                    const double len = axis == 0 ? w : 1.0;
+                    slab.add(q.m[0][axis] * sign * len, q.m[1][axis] * sign * len, q.m[2][axis] * sign * len);
+                }
+            expect(slab, st, vt::Status::bounded, 8.0 * w, "thin slab", 1e-14);
+        }
+        st.print();
+    }
+
     std::printf("  structure: %ld polytopes checked, %ld bad; %ld cells rebuilt in the large box, "
                 "%ld sent to Lasserre\n",
                 g_structure_checked, g_structure_bad, g_retries, g_fallbacks);
