@@ -89,6 +89,7 @@ struct NormalisedCell {
     // reflection `frame` (symmetric, its own inverse) when `rotated` (see align_thin_slab).
     bool rotated = false;
     double frame[3][3];
+    bool has_slab = false;  // merge_dependent_rows kept an antiparallel pair (partner >= 0)
     int index[max_rows];
     int partner[max_rows];      // the kept antiparallel row of the same direction, or -1
     double normal[max_rows][3];
@@ -122,6 +123,15 @@ inline double times_pow2(double x, int k) noexcept {
     return (k >= -1022 && k <= 1023) ? x * pow2(k) : std::ldexp(x, k);
 }
 
+// Multiplication by 2^k, the factor built once (for the outputs of one cell).
+struct Pow2Scale {
+    int k;
+    bool plain;  // 2^k is a normal double: one exact multiplication
+    double factor;
+    explicit Pow2Scale(int k_) noexcept : k(k_), plain(k_ >= -1022 && k_ <= 1023), factor(plain ? pow2(k_) : 0.0) {}
+    double operator()(double x) const noexcept { return plain ? x * factor : std::ldexp(x, k); }
+};
+
 // floor(log2 |x|) for finite x != 0.
 inline int binary_exponent(double x) noexcept {
     std::uint64_t bits;
@@ -130,10 +140,11 @@ inline int binary_exponent(double x) noexcept {
     return biased != 0 ? biased - 1023 : std::ilogb(x);
 }
 
-// The exponent of the power of two nearest to s > 0 (geometrically).
-inline int nearest_pow2_exponent(double s) noexcept {
+// The exponent of the smallest power of two >= s > 0: normalised lengths are then at
+// most what s would give, so a cell that fits the clip engine's box with s still does.
+inline int pow2_exponent_above(double s) noexcept {
     const int e = binary_exponent(s);
-    return times_pow2(s, -e) >= 1.4142135623730951 ? e + 1 : e;
+    return times_pow2(s, -e) > 1.0 ? e + 1 : e;
 }
 
 inline bool in_safe_range(double m) noexcept {
@@ -171,7 +182,7 @@ inline double length_scale_of(const double* h, int m) noexcept {
 
 // Divide the offsets (and the shift) by a new power of two chosen by length_scale_of.
 inline void rescale(NormalisedCell& cell) noexcept {
-    const int e = nearest_pow2_exponent(length_scale_of(cell.offset, cell.n_active));
+    const int e = pow2_exponent_above(length_scale_of(cell.offset, cell.n_active));
     if (e == 0) return;
     for (int a = 0; a < cell.n_active; ++a)
         cell.offset[a] = std::min(times_pow2(cell.offset[a], -e), max_normalised_offset);
@@ -213,6 +224,7 @@ inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
         }
     }
     for (int a = 0; a < m; ++a) cell.partner[a] = -1;
+    cell.has_slab = false;
     if (!any) return Status::bounded;
     // Innermost row of each orientation (relative to the group's root) per group.
     int best_same[max_rows], best_opposite[max_rows];
@@ -231,6 +243,7 @@ inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
         if (!(width > tolerance)) return Status::empty;  // empty, or flat: P has no interior
         cell.partner[best_same[g]] = best_opposite[g];
         cell.partner[best_opposite[g]] = best_same[g];
+        cell.has_slab = true;
     }
     // Keep the chosen rows, in input order.
     int kept = 0, new_index[max_rows];
@@ -307,6 +320,7 @@ inline void least_squares_point(const NormalisedCell& cell, double t[3]) noexcep
 // rounding): then the engines form the slab's faces and edges from the offsets alone, and
 // its width h_a + h_b is kept exactly.  Other rows turn by a reflection exact to ~u.
 inline void align_thin_slab(NormalisedCell& cell) noexcept {
+    if (!cell.has_slab) return;
     int thin = -1;
     double width = std::numeric_limits<double>::infinity(), hi = 0.0;
     for (int a = 0; a < cell.n_active; ++a) {
@@ -415,10 +429,15 @@ inline Status normalise_cell(const double* R, const double* f, int n, Normalised
     } else {
         for (int a = 0; a < cell.n_active; ++a) cell.offset[a] = mant[a];
     }
-    const int E = top + detail::nearest_pow2_exponent(detail::length_scale_of(cell.offset, cell.n_active));
+    const int E = top + detail::pow2_exponent_above(detail::length_scale_of(cell.offset, cell.n_active));
     cell.scale_exp = E;
-    for (int a = 0; a < cell.n_active; ++a)
-        cell.offset[a] = std::min(detail::times_pow2(mant[a], expo[a] - E), max_normalised_offset);
+    if (!scaled && E >= -1023 && E <= 1022) {  // one factor for all rows
+        const double inv_L = detail::pow2(-E);
+        for (int a = 0; a < cell.n_active; ++a) cell.offset[a] = std::min(mant[a] * inv_L, max_normalised_offset);
+    } else {
+        for (int a = 0; a < cell.n_active; ++a)
+            cell.offset[a] = std::min(detail::times_pow2(mant[a], expo[a] - E), max_normalised_offset);
+    }
     for (int l = 0; l < 3; ++l) cell.shift[l] = 0.0;
     cell.rotated = false;
     if (f && !origin_strictly_inside(cell)) {
@@ -483,41 +502,43 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
             if (out.gradient_R) out.gradient_R[3 * k + l] = 0.0;
         }
     }
+    const detail::Pow2Scale L1(E), L2(2 * E), L3(3 * E);
     for (int a = 0; a < cell.n_active; ++a) {
         // Areas at the level of rounding noise (vertex or edge contact) are not faces.
         const double area_n = sums.area[a];
         if (!is_face(area_n)) continue;
         ++summary.n_faces;
         const int k = cell.index[a];
-        const double norm = cell.row_norm[k];  // |r_k| = norm 2^e
-        const int e = cell.row_exp[k];
-        if (out.face_areas) out.face_areas[k] = times_pow2(area_n, 2 * E);
-        if (out.gradient_f) out.gradient_f[k] = times_pow2(area_n / norm, 2 * E - e);  // A_k / |r_k|   SPEC (E21)
+        const int e = cell.row_exp[k];  // |r_k| = norm 2^e
+        const double inv_norm = 1.0 / cell.row_norm[k];
+        const detail::Pow2Scale per_r2(2 * E - e), per_r3(3 * E - e);
+        if (out.face_areas) out.face_areas[k] = L2(area_n);
+        if (out.gradient_f) out.gradient_f[k] = per_r2(area_n * inv_norm);  // A_k / |r_k|   SPEC (E21)
         if (!(out.face_centroids || out.gradient || out.gradient_R)) continue;
-        // |r_k| r_hat = r_k: the unit normal of the input row, not the engine's frame.
-        const double* r = R + 3 * k;
+        // First moment about the input origin: about the normalised origin, plus the shift
+        // times the area; back in the input frame.
+        double moment[3];
+        for (int l = 0; l < 3; ++l) moment[l] = sums.moment[a][l] + cell.shift[l] * area_n;
+        // r_hat_k of the input row: the engines' normal unless the frame was reflected.
+        double rhat[3] = {cell.normal[a][0], cell.normal[a][1], cell.normal[a][2]};
+        if (cell.rotated) {
+            const double m0 = moment[0], m1 = moment[1], m2 = moment[2];
+            for (int l = 0; l < 3; ++l) {
+                moment[l] = cell.frame[l][0] * m0 + cell.frame[l][1] * m1 + cell.frame[l][2] * m2;
+                rhat[l] = detail::times_pow2(R[3 * k + l], -e) * inv_norm;
+            }
+        }
         // G = G^R + 2 (A_k / |r_k|) r_k, the second term as 2 A_k r_hat_k (SPEC E20): both in
         // units of L^2 when L / |r_k| is representable, so that they cancel before scaling
         // (tied f: G ~ A, G^R ~ A |c| / |r| may each be out of range while G is not).
-        const int d = E - e;
-        const bool joint = d >= -1022 && d <= 1023;
-        // First moment about the input origin: about the normalised origin, plus the
-        // shift times the area; back in the input frame.
-        double moment[3];
-        for (int l = 0; l < 3; ++l) moment[l] = sums.moment[a][l] + cell.shift[l] * area_n;
-        if (cell.rotated) {
-            const double m0 = moment[0], m1 = moment[1], m2 = moment[2];
-            for (int l = 0; l < 3; ++l) moment[l] = cell.frame[l][0] * m0 + cell.frame[l][1] * m1 + cell.frame[l][2] * m2;
-        }
+        const detail::Pow2Scale per_r1(E - e);
         for (int l = 0; l < 3; ++l) {
-            const double moment_n = moment[l];
-            const double gR_n = -(moment_n / norm);  // G^R / (L^3 / 2^e)   SPEC (E21)
-            const double twice_A_rhat = 2.0 * area_n * (times_pow2(r[l], -e) / norm);
-            if (out.face_centroids) out.face_centroids[3 * k + l] = times_pow2(moment_n / area_n, E);
-            if (out.gradient_R) out.gradient_R[3 * k + l] = times_pow2(gR_n, 3 * E - e);
+            const double gR_n = -moment[l] * inv_norm;  // G^R in units of L^3 / 2^e   SPEC (E21)
+            if (out.face_centroids) out.face_centroids[3 * k + l] = L1(moment[l] / area_n);
+            if (out.gradient_R) out.gradient_R[3 * k + l] = per_r3(gR_n);
             if (out.gradient)
-                out.gradient[3 * k + l] = joint ? times_pow2(gR_n * detail::pow2(d) + twice_A_rhat, 2 * E)
-                                                : times_pow2(gR_n, 3 * E - e) + times_pow2(twice_A_rhat, 2 * E);
+                out.gradient[3 * k + l] = per_r1.plain ? L2(per_r1(gR_n) + 2.0 * area_n * rhat[l])
+                                                       : per_r3(gR_n) + L2(2.0 * area_n * rhat[l]);
         }
     }
     return summary;

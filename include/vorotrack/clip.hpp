@@ -234,8 +234,6 @@ struct ClipPolytope {
             }
         }
         if (n_new < 3) return false;  // a cut face has three vertices at least (cannot happen)
-        const int axis = std::fabs(nx) == 1.0 ? 0 : std::fabs(ny) == 1.0 ? 1 : std::fabs(nz) == 1.0 ? 2 : -1;
-        const double axis_value = axis >= 0 ? h * nrm[axis] : 0.0;  // n_axis = +-1
         if (n_new > n_free + (clip_max_vertices - used)) return false;  // storage (cannot happen)
 
         // New vertex e goes to a free slot (taken from the top of the stack) or a fresh one.
@@ -255,9 +253,6 @@ struct ClipPolytope {
             x[u] = x[w] + t * (x[v] - x[w]);
             y[u] = y[w] + t * (y[v] - y[w]);
             z[u] = z[w] + t * (z[v] - z[w]);
-            // On a plane whose normal is an axis (a slab aligned by align_thin_slab, a
-            // lattice face) the coordinate along it is the offset itself, not its rounding.
-            if (axis >= 0 && t != 0.0) (axis == 0 ? x[u] : axis == 1 ? y[u] : z[u]) = axis_value;
             // u is v with plane i replaced by p: same orientation, since both planes are
             // the one left when walking the edge from v (or u) towards w.
             const int s1 = next(i), s2 = next(s1);
@@ -270,6 +265,18 @@ struct ClipPolytope {
             const int c1 = link(q1, u, s2), c2 = link(q2, u, s1);
             n_pairs += (c1 == 2) + (c2 == 2);
             pinched |= (c1 > 2) | (c2 > 2);
+        }
+        // On a plane whose normal is an axis (a slab aligned by align_thin_slab, a lattice
+        // face) an interpolated vertex gets the offset itself as that coordinate, not its
+        // rounding (copies of vertices on the plane stay exact copies).
+        const int axis = std::fabs(nx) == 1.0 ? 0 : std::fabs(ny) == 1.0 ? 1 : std::fabs(nz) == 1.0 ? 2 : -1;
+        if (axis >= 0) {
+            double* coordinate = axis == 0 ? x : axis == 1 ? y : z;
+            const double value = h * nrm[axis];  // n_axis = +-1
+            for (int e = 0; e < n_new; ++e) {
+                const int v = boundary[e] >> 2, i = boundary[e] & 3;
+                if (d[adj[v][i]] < -clip_snap_tolerance) coordinate[slot_for(e)] = value;
+            }
         }
         if (n_new <= n_free) {
             n_free -= n_new;
