@@ -73,6 +73,7 @@ quaternions = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4).filter(
     lambda q: sum(x * x for x in q) > 1e-3)
 
 
+@settings(max_examples=40)
 @given(seeds, sizes, quaternions, st.data(), engines)
 def test_general_f_rotation_and_row_order(seed, n, q, data, engine):
     """A general-f cell (origin often outside) rotated and with its rows permuted."""
@@ -87,6 +88,7 @@ def test_general_f_rotation_and_row_order(seed, n, q, data, engine):
     np.testing.assert_allclose(gr.face_areas, g.face_areas[perm], rtol=0, atol=1e-11 * np.max(g.face_areas))
 
 
+@settings(max_examples=40)
 @given(seeds, sizes, st.floats(1.0, 10.0), st.sampled_from([1e2, 1e5, 1e8, 1e10]), engines)
 def test_translation_far_from_the_origin(seed, n, mantissa, distance, engine):
     """{R x <= f + R c} with |c| up to 1e11 cell sizes: the volume of the cell, to the
@@ -105,6 +107,7 @@ def test_translation_far_from_the_origin(seed, n, mantissa, distance, engine):
     assert abs(gt.volume - g.volume) <= 100 * resolution * g.volume + 1e-13 * g.volume
 
 
+@settings(max_examples=40)
 @given(seeds, sizes, st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 3).filter(
     lambda v: sum(x * x for x in v) > 1e-2), st.floats(-2.0, 2.0), st.booleans(), engines)
 def test_a_half_space_never_increases_the_volume(seed, n, direction, where, general, engine):

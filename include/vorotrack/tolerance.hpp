@@ -51,8 +51,9 @@ inline constexpr int length_scale_floor_exponent = 64;
 // width carries the rounding of the cell's coordinates, u * 8 relative at this aspect.
 inline constexpr double slab_alignment_aspect = 8.0;
 
-// Normalised plane distances are clamped to this: squares of coordinates stay finite,
-// and a plane farther than 2^500 length scales cannot touch a cell of that scale.
+// Normalised plane distances are clamped to this, so that squares of coordinates stay
+// finite; only a cell reaching beyond 2^500 of its own length scales (an aspect ratio no
+// double computation resolves) could tell the difference.
 inline constexpr double max_normalised_offset = 0x1p500;
 
 }  // namespace vorotrack
