@@ -266,6 +266,18 @@ struct ClipPolytope {
             n_pairs += (c1 == 2) + (c2 == 2);
             pinched |= (c1 > 2) | (c2 > 2);
         }
+        // On a plane whose normal is an axis (a slab aligned by align_thin_slab, a lattice
+        // face) an interpolated vertex gets the offset itself as that coordinate, not its
+        // rounding (copies of vertices on the plane stay exact copies).
+        const int axis = std::fabs(nx) == 1.0 ? 0 : std::fabs(ny) == 1.0 ? 1 : std::fabs(nz) == 1.0 ? 2 : -1;
+        if (axis >= 0) {
+            double* coordinate = axis == 0 ? x : axis == 1 ? y : z;
+            const double value = h * nrm[axis];  // n_axis = +-1
+            for (int e = 0; e < n_new; ++e) {
+                const int v = boundary[e] >> 2, i = boundary[e] & 3;
+                if (d[adj[v][i]] < -clip_snap_tolerance) coordinate[slot_for(e)] = value;
+            }
+        }
         if (n_new <= n_free) {
             n_free -= n_new;
         } else {
