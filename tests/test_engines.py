@@ -6,14 +6,25 @@ import pytest
 import vorotrack as vt
 from _reference import bcc, cube, exact_volume, fcc, hcp, qhull_volume, random_cell, rotation, sc26, sc_second_shell, tied
 
-ENGINES = ("lasserre", "clip")
+ENGINES = ("lasserre", "clip", "fast")
+PER_CELL = ("face_areas", "face_centroids", "gradient", "gradient_R", "gradient_f")
 
 
 def _both(R, f=None):
-    return [vt.cell_geometry(R, f, engine=e) for e in ENGINES]
+    return [vt.cell_geometry(R, f, engine=e) for e in ENGINES[:2]]
+
+
+def _assert_fast_is_clip(R, f=None):
+    """The filtered engine builds clip's polytope or hands the cell to clip: same bits."""
+    c, q = (vt.cell_geometry(R, f, engine=e) for e in ("clip", "fast"))
+    assert c.status == q.status and c.n_faces == q.n_faces
+    assert np.array_equal(c.volume, q.volume, equal_nan=True)
+    for name in PER_CELL:
+        assert np.array_equal(getattr(c, name), getattr(q, name), equal_nan=True), name
 
 
 def _assert_engines_agree(R, f=None, vol_rtol=1e-12, grad_rtol=1e-10):
+    _assert_fast_is_clip(R, f)
     a, b = _both(R, f)
     assert a.status == b.status
     if a.status != "bounded":
@@ -88,6 +99,7 @@ def test_jitter_near_the_tolerance(name, jitter):
         R = make() @ rotation(seed).T
         R = R * (1 + jitter * rng.uniform(-1, 1, size=R.shape))
         ref = exact_volume(R)
+        _assert_fast_is_clip(R)
         a, b = _both(R)
         assert a.status == b.status == "bounded"
         for g in (a, b):
@@ -107,6 +119,7 @@ def test_touching_planes_and_special_statuses():
     ]
     for R, f, volume in cases:
         for Q in (np.eye(3), rotation(3)):
+            _assert_fast_is_clip(R @ Q.T, f)
             a, b = _both(R @ Q.T, f)
             assert a.status == b.status
             assert a.volume == pytest.approx(volume, rel=1e-12) if np.isfinite(volume) else np.isinf(a.volume)

@@ -3,6 +3,7 @@
 
 #include "cell.hpp"
 #include "clip.hpp"
+#include "convex_cell.hpp"
 #include "lasserre.hpp"
 
 namespace vorotrack {
@@ -12,6 +13,8 @@ enum class Engine : int {
                     // hands the cells it cannot settle (unbounded, empty, flat, huge) to Lasserre
     lasserre = 1,   // Lasserre's recursive projection (the reference, SPEC §2)
     clip = 2,       // incremental plane clipping (clip.hpp)
+    fast = 3,       // filtered clipping with a local search (convex_cell.hpp); hands the
+                    // cells it cannot settle to clip, and from there to Lasserre
 };
 
 inline const char* engine_name(Engine e) noexcept {
@@ -19,6 +22,7 @@ inline const char* engine_name(Engine e) noexcept {
         case Engine::automatic: return "auto";
         case Engine::lasserre: return "lasserre";
         case Engine::clip: return "clip";
+        case Engine::fast: return "fast";
     }
     return "unknown";
 }
@@ -28,6 +32,7 @@ inline CellSummary compute_cell(Engine engine, const double* R, const double* f,
                                 const CellOutputs& out = {}) noexcept {
     switch (engine) {
         case Engine::lasserre: return lasserre_cell(R, f, n, out);
+        case Engine::fast: return convex_cell_cell(R, f, n, out);
         case Engine::automatic:
         case Engine::clip:
         default: return clip_cell(R, f, n, out);

@@ -17,7 +17,7 @@ from ._validate import as_csr_offsets, as_offsets_f, as_rows
 #: Status names, indexed by the core's status code.
 STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite")
 #: The exact engines; "auto" picks the fastest one that is exact for the input.
-ENGINES = {"auto": 0, "lasserre": 1, "clip": 2}
+ENGINES = {"auto": 0, "lasserre": 1, "clip": 2, "fast": 3}
 #: The core's one geometric tolerance (relative zero tests, SPEC §3.8).
 TOLERANCE: float = float(_core.TOLERANCE)
 

@@ -58,6 +58,12 @@ vorotrack_test_executable(fcc_example fcc_example.cpp)
 add_test(NAME fcc_example COMMAND fcc_example)
 set_tests_properties(fcc_example PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 60)
 
+# The filtered engine's incremental interface (its outputs are checked against clip's, bit
+# for bit, by test_clip).
+vorotrack_test_executable(test_convex_cell test_convex_cell.cpp)
+add_test(NAME convex_cell COMMAND test_convex_cell)
+set_tests_properties(convex_cell PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 120)
+
 # The clipping engine's cross-check (written separately; optional here).
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_clip.cpp)
   vorotrack_test_executable(test_clip test_clip.cpp)

@@ -14,6 +14,7 @@
 // mixtures jittered by 1e-14 .. 1e-6: V within 1e-8 of the exact value.  Structural
 // invariants of every polytope the engine builds.  A small timing table (print only).
 #include <vorotrack/clip.hpp>
+#include <vorotrack/convex_cell.hpp>
 #include <vorotrack/lasserre.hpp>
 
 #include <algorithm>
@@ -22,6 +23,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <vector>
 
 #include "test_random.hpp"
@@ -281,7 +283,37 @@ Result run(Engine engine, const Cell& c) {
     return r;
 }
 
-Result run_clip(const Cell& c) { return run(vt::clip_cell, c); }
+int g_failures = 0;
+
+// The filtered engine (convex_cell.hpp) builds clip's polytope where it settles a cell and
+// hands every other cell to clip, so all its outputs must equal clip's bit for bit: every
+// cell this program gives to clip is checked (all outputs, and the volume-only path).
+long g_fast_checked = 0, g_fast_bad = 0;
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+    return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0);
+}
+
+Result run_clip(const Cell& c) {
+    Result a = run(vt::clip_cell, c);
+    const Result f = run(vt::convex_cell_cell, c);
+    const vt::CellSummary v = vt::convex_cell_cell(c.R.data(), c.fptr(), c.n());
+    const vt::CellSummary w = vt::clip_cell(c.R.data(), c.fptr(), c.n());
+    ++g_fast_checked;
+    const bool same = f.s.status == a.s.status && f.s.n_faces == a.s.n_faces && same_bits(f.s.volume, a.s.volume) &&
+                      same_bits(f.s.max_vertex_distance, a.s.max_vertex_distance) && same_bits(f.A, a.A) &&
+                      same_bits(f.C, a.C) && same_bits(f.G, a.G) && same_bits(f.GR, a.GR) && same_bits(f.Gf, a.Gf) &&
+                      v.status == w.status && same_bits(v.volume, w.volume) && v.n_faces == w.n_faces;
+    if (!same) {
+        ++g_fast_bad;
+        ++g_failures;
+        if (g_fast_bad <= 5)
+            std::printf("    FAIL fast engine differs from clip, n=%d: %s V=%.17g vs %s V=%.17g\n", c.n(),
+                        vt::status_name(f.s.status), f.s.volume, vt::status_name(a.s.status), a.s.volume);
+    }
+    return a;
+}
 Result run_lasserre(const Cell& c) { return run(vt::lasserre_cell, c); }
 
 struct Stats {
@@ -297,8 +329,6 @@ struct Stats {
                     failures ? "FAIL" : "ok");
     }
 };
-
-int g_failures = 0;
 
 // Structural invariants of the polytope built by the clipping engine (no fallback case).
 long g_structure_checked = 0, g_structure_bad = 0, g_fallbacks = 0, g_retries = 0;
@@ -803,6 +833,8 @@ int main(int argc, char**) {
                 "%ld sent to Lasserre\n",
                 g_structure_checked, g_structure_bad, g_retries, g_fallbacks);
     if (g_structure_bad) ++g_failures;
+    std::printf("  fast engine (convex_cell.hpp) bitwise equal to clip on %ld cells, %ld differ: %s\n",
+                g_fast_checked, g_fast_bad, g_fast_bad ? "FAIL" : "ok");
 
     // ---------------- timing (print only)
     {

@@ -1,0 +1,350 @@
+// vorotrack — the filtered fast engine: a convex cell clipped plane by plane, with no
+// decision taken near rounding.
+//
+// Same polytope as the clip engine (clip.hpp), built the same way — a box cut by each
+// plane, vertices stored as counter-clockwise triangles of plane indices with their
+// coordinates, new vertices interpolated along the cut edges — but only on the cells where
+// no choice can depend on rounding.  Every cut first computes the signed distance of
+// every vertex to the plane in one branch-free pass (four doubles per vertex, SoA, a loop
+// the compiler vectorises) that also counts the vertices outside and the vertices within
+// `convex_cell_band` of the plane.  A plane that misses the cell costs only that pass.
+// When a vertex lies in the band (touching, duplicated or nearly parallel planes,
+// lattice cells: the cases that clip.hpp and Lasserre settle by their rules), the cut
+// stops and the cell is *unsettled*: the caller hands it to the clip engine, which hands
+// its own hard cases to Lasserre.  Outside the band the signs of all vertex distances are
+// those of exact arithmetic (stored vertices carry ~1e-15 of rounding), so the removed
+// region is a disk, the faces are the exact polytope's, and V, A_k and the face moments
+// agree with clip's to rounding.
+//
+// Differences from clip.hpp that make it faster: the side test needs no stores beyond the
+// distances (clip builds the removed list in the same loop), the removed list is built
+// only for planes that cut, the cell's rows are cut nearest first (fewer vertices made and
+// then cut away again; the order is free because no tie-break by index is ever needed
+// here: a tie is in the band), no near-plane slow paths, and one pass over the edges
+// gives V (pyramids, SPEC E5), the areas and the first moments together.
+//
+// Incremental use (a per-particle search adding neighbours in distance order):
+//     ConvexCell c; c.start_box(B);
+//     for each plane: if (c.clip(normal, offset, id) == ConvexCell::unsettled) -> clip engine
+//     c.max_vertex_norm2()           // the security radius test
+//     c.finish(sums, n_ids)          // false -> clip engine
+// Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).
+#pragma once
+
+#include <cmath>
+#include <limits>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+#include "cell.hpp"
+#include "clip.hpp"
+#include "tolerance.hpp"
+
+namespace vorotrack {
+
+// A vertex closer than this to a cut plane (normalised units) makes the cell unsettled.
+// It must exceed every rounding error of a stored vertex (~1e-15 in the tight box) by a
+// wide margin, and it is clip's clip_near_tolerance, so that every cell on which clip
+// would apply a rule of its own (snapping, SPEC §3.2 pairs, flat cuts, slivers) is left
+// to clip.  Random cells meet it about once in 10^4 cuts.
+inline constexpr double convex_cell_band = detail::clip_near_tolerance;
+
+namespace detail {
+
+inline constexpr int cc_box_planes = 6;
+inline constexpr int cc_max_planes = max_rows + cc_box_planes;
+inline constexpr int cc_max_vertices = 3 * cc_max_planes;  // Euler bound, as clip.hpp
+
+class ConvexCell {
+public:
+    enum Outcome { missed = 0, cut = 1, unsettled = 2 };
+
+    // The box [-B, B]^3 (planes 0..5); cell planes get indices 6, 7, ... in clip order.
+    void start_box(double half_width) noexcept {
+        box_ = half_width;
+        n_planes_ = cc_box_planes;
+        used_ = 8;
+        n_free_ = 0;
+        cut_id_ = 0;
+        for (int p = 0; p < cc_box_planes; ++p) {
+            const int axis = p >> 1;
+            const double s = (p & 1) ? -1.0 : 1.0;
+            nx_[p] = axis == 0 ? s : 0.0;
+            ny_[p] = axis == 1 ? s : 0.0;
+            nz_[p] = axis == 2 ? s : 0.0;
+            h_[p] = half_width;
+            id_[p] = -1;
+            tag_[p] = 0;
+        }
+        for (int v = 0; v < 8; ++v) {
+            const int ix = v & 1, iy = (v >> 1) & 1, iz = (v >> 2) & 1;
+            x_[v] = ix ? box_ : -box_;
+            y_[v] = iy ? box_ : -box_;
+            z_[v] = iz ? box_ : -box_;
+            const int X = ix ? 0 : 1, Y = iy ? 2 : 3, Z = iz ? 4 : 5;
+            // Outward normals s_x e_x, s_y e_y, s_z e_z: det = s_x s_y s_z; swap Y and Z
+            // when negative, to keep every triangle counter-clockwise.
+            int* pl = plane_[v];
+            int* ad = adj_[v];
+            if ((ix ^ iy ^ iz) == 1) {
+                pl[0] = X, pl[1] = Y, pl[2] = Z;
+                ad[0] = v ^ 1, ad[1] = v ^ 2, ad[2] = v ^ 4;
+            } else {
+                pl[0] = X, pl[1] = Z, pl[2] = Y;
+                ad[0] = v ^ 1, ad[1] = v ^ 4, ad[2] = v ^ 2;
+            }
+        }
+        pad();
+    }
+
+    // Cut by {x : n . x <= h} (|n| = 1), remembered as plane `id` for finish().
+    Outcome clip(double nx, double ny, double nz, double h, int id) noexcept {
+        const int p = n_planes_;
+        if (p >= cc_max_planes) return unsettled;
+        // One branch-free pass: distances, the vertices outside (listed), any within the
+        // band.  Dead and padding slots hold NaN and fail both tests.
+        const int n_removed = side_test(nx, ny, nz, h);
+        if (n_removed < 0) return unsettled;
+        if (n_removed == 0) return missed;
+        nx_[p] = nx, ny_[p] = ny, nz_[p] = nz, h_[p] = h, id_[p] = id, tag_[p] = 0;
+        n_planes_ = p + 1;
+        if (n_removed == alive_count()) return unsettled;  // nothing left: empty
+        // Every edge from a removed vertex to a kept one gets a new vertex.
+        int n_new = 0;
+        for (int c = 0; c < n_removed; ++c) {
+            const int v = removed_[c];
+            for (int i = 0; i < 3; ++i) {
+                boundary_[n_new] = 4 * v + i;
+                n_new += !(d_[adj_[v][i]] > 0.0);
+            }
+        }
+        if (n_new > n_free_ + (cc_max_vertices - 2 - used_)) return unsettled;  // storage (Euler: cannot happen)
+        ++cut_id_;
+        int n_pairs = 0;
+        const int base = 4 * cut_id_;
+        for (int e = 0; e < n_new; ++e) {
+            const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
+            const int w = adj_[v][i];
+            const int fresh = -(e >= n_free_);  // all ones: a fresh slot, else the free stack's top
+            const int u = (free_[(n_free_ - 1 - e) & ~fresh] & ~fresh) | ((used_ + e - n_free_) & fresh);
+            const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
+            x_[u] = x_[w] + t * (x_[v] - x_[w]);
+            y_[u] = y_[w] + t * (y_[v] - y_[w]);
+            z_[u] = z_[w] + t * (z_[v] - z_[w]);
+            // u is v with plane i replaced by p (same orientation).
+            const int s1 = next(i), s2 = next(s1);
+            const int q1 = plane_[v][s1], q2 = plane_[v][s2];
+            int* pu = plane_[u];
+            int* au = adj_[u];
+            pu[i] = p, pu[s1] = q1, pu[s2] = q2;
+            au[i] = w;
+            int* aw = adj_[w];
+            aw[(aw[1] == v) + 2 * (aw[2] == v)] = u;
+            // The new face's edges: (p, q1) is opposite q2, (p, q2) opposite q1; each
+            // plane on the boundary meets exactly two new vertices (a disk).
+            n_pairs += link(q1, u, s2, base) + link(q2, u, s1, base);
+        }
+        if (n_new <= n_free_) {
+            n_free_ -= n_new;
+        } else {
+            used_ += n_new - n_free_;
+            n_free_ = 0;
+        }
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        for (int c = 0; c < n_removed; ++c) {
+            const int v = removed_[c];
+            x_[v] = y_[v] = z_[v] = nan;
+            plane_[v][0] = -1;
+            free_[n_free_++] = v;
+        }
+        pad();
+        // Outside the band the cut of the exact polytope is a disk; check it anyway.
+        return n_pairs == n_new ? cut : unsettled;
+    }
+
+    // Largest |v|^2 over the vertices (the security-radius test of a cell search).
+    double max_vertex_norm2() const noexcept {
+        double m = 0.0;
+        for (int v = 0; v < used_padded(); ++v) {
+            const double r2 = x_[v] * x_[v] + y_[v] * y_[v] + z_[v] * z_[v];
+            m = r2 > m ? r2 : m;  // NaN (dead slot) never wins
+        }
+        return m;
+    }
+
+    // Volume, areas and first moments (sums.area / sums.moment indexed by plane id,
+    // entries 0..n_ids-1), in one pass over the directed edges.  The edge from v along face
+    // p = plane[v][s] goes to adj[v][next(s)]; with c = h n the foot of plane p, the
+    // triangle (c, a, b) has twice the signed area n . (a x b), so
+    // A = (1/2) sum n . (a x b) and  int_F x = (A/3) c + (1/6) sum n . (a x b) (a + b).
+    // V = (1/3) sum h A, SPEC (E5).  false: a box face is left (unbounded, or beyond the
+    // box), or a face is too small or inverted (clip decides slivers) — unsettled.
+    // `shift` is added to the vertices for max_vertex_norm2 (the input origin).
+    template <bool WithMoments>
+    bool finish(FaceSums& sums, int n_ids, const double shift[3]) noexcept {
+        double* area = sums.area;
+        for (int k = 0; k < n_ids; ++k) {
+            area[k] = 0.0;
+            if constexpr (WithMoments) sums.moment[k][0] = sums.moment[k][1] = sums.moment[k][2] = 0.0;
+        }
+        double max_r2 = 0.0;
+        for (int v = 0; v < used_; ++v) {
+            const int* pl = plane_[v];
+            if (pl[0] < 0) continue;
+            const double ax = x_[v], ay = y_[v], az = z_[v];
+            if constexpr (WithMoments) {
+                const double vx = ax + shift[0], vy = ay + shift[1], vz = az + shift[2];
+                const double r2 = vx * vx + vy * vy + vz * vz;
+                max_r2 = r2 > max_r2 ? r2 : max_r2;
+            }
+            const int* ad = adj_[v];
+            for (int s = 0; s < 3; ++s) {
+                const int p = pl[s];
+                if (p < cc_box_planes) return false;
+                const int w = ad[next(s)];
+                const double bx = x_[w], by = y_[w], bz = z_[w];
+                const double t2 = nx_[p] * (ay * bz - az * by) + ny_[p] * (az * bx - ax * bz) + nz_[p] * (ax * by - ay * bx);
+                const int k = id_[p];
+                area[k] += t2;
+                if constexpr (WithMoments) {
+                    sums.moment[k][0] += t2 * (ax + bx);
+                    sums.moment[k][1] += t2 * (ay + by);
+                    sums.moment[k][2] += t2 * (az + bz);
+                }
+            }
+        }
+        sums.max_vertex_norm2 = max_r2;
+        double volume = 0.0;
+        const double small = tolerance * clip_perimeter_per_box * box_;  // clip's sliver candidates
+        for (int p = cc_box_planes; p < n_planes_; ++p) {
+            const int k = id_[p];
+            const double a = 0.5 * area[k];
+            // 0 exactly: the face was cut away.  Small or inverted: clip's rules decide.
+            if (a != 0.0 && !(a > small)) return false;
+            area[k] = a;
+            volume += h_[p] * a;
+            if constexpr (WithMoments) {
+                const double ch = h_[p] * a / 3.0;
+                sums.moment[k][0] = ch * nx_[p] + sums.moment[k][0] / 6.0;
+                sums.moment[k][1] = ch * ny_[p] + sums.moment[k][1] / 6.0;
+                sums.moment[k][2] = ch * nz_[p] + sums.moment[k][2] / 6.0;
+            }
+        }
+        sums.volume = volume / 3.0;  // SPEC (E5)
+        return n_planes_ > cc_box_planes;
+    }
+
+    int vertex_count() const noexcept { return alive_count(); }
+    int plane_count() const noexcept { return n_planes_ - cc_box_planes; }  // planes that cut
+
+private:
+    // 0 -> 1 -> 2 -> 0 without a branch (a data-dependent slot would be mispredicted).
+    static int next(int s) noexcept { return (0x9 >> (2 * s)) & 3; }
+    int alive_count() const noexcept { return used_ - n_free_; }
+    int used_padded() const noexcept { return (used_ + 1) & ~1; }
+    // The slot after the last one used holds NaN, so that the side test may run over
+    // pairs of slots.
+    void pad() noexcept {
+        if (used_ & 1) x_[used_] = y_[used_] = z_[used_] = std::numeric_limits<double>::quiet_NaN();
+    }
+
+    // d_[v] = n . v - h for every slot; lists the vertices with d > 0 in removed_ and
+    // returns their count, or -1 when a vertex lies within the band.  The distance is
+    // evaluated as ((nx x + ny y) + nz z) - h in both paths (no contraction under ISO C++).
+    int side_test(double nx, double ny, double nz, double h) noexcept {
+        int n_removed = 0;
+        const int end = used_padded();
+#if defined(__SSE2__)
+        const __m128d vnx = _mm_set1_pd(nx), vny = _mm_set1_pd(ny), vnz = _mm_set1_pd(nz), vh = _mm_set1_pd(h);
+        const __m128d zero = _mm_setzero_pd(), band = _mm_set1_pd(convex_cell_band);
+        const __m128d abs_mask = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL));
+        __m128d in_band = zero;
+        for (int v = 0; v < end; v += 2) {
+            const __m128d dv = _mm_sub_pd(_mm_add_pd(_mm_add_pd(_mm_mul_pd(vnx, _mm_loadu_pd(x_ + v)),
+                                                                _mm_mul_pd(vny, _mm_loadu_pd(y_ + v))),
+                                                     _mm_mul_pd(vnz, _mm_loadu_pd(z_ + v))),
+                                          vh);
+            _mm_storeu_pd(d_ + v, dv);
+            in_band = _mm_or_pd(in_band, _mm_cmplt_pd(_mm_and_pd(dv, abs_mask), band));
+            const int out = _mm_movemask_pd(_mm_cmpgt_pd(dv, zero));
+            removed_[n_removed] = v;
+            n_removed += out & 1;
+            removed_[n_removed] = v + 1;
+            n_removed += out >> 1;
+        }
+        if (_mm_movemask_pd(in_band)) return -1;
+#else
+        bool in_band = false;
+        for (int v = 0; v < end; ++v) {
+            const double dv = nx * x_[v] + ny * y_[v] + nz * z_[v] - h;
+            d_[v] = dv;
+            in_band |= std::fabs(dv) < convex_cell_band;
+            removed_[n_removed] = v;
+            n_removed += dv > 0.0;
+        }
+        if (in_band) return -1;
+#endif
+        return n_removed;
+    }
+
+    // New vertex u meets plane q (edge slot s of u); links it to the other new vertex on
+    // q.  Branch-free: the first visit leaves u as a placeholder that the second one
+    // overwrites.  Returns 1 on the second visit (a pair closed), 0 otherwise; a third
+    // visit (not a disk) leaves the pair count short.
+    int link(int q, int u, int s, int base) noexcept {
+        const int t = tag_[q], pv = pend_v_[q], ps = pend_s_[q];  // loaded unconditionally: selects, not branches
+        const int seen = t == base + 1;
+        const int mask = -seen;  // all ones on the second visit; a select the compiler keeps branch-free
+        const int u2 = (pv & mask) | (u & ~mask);
+        const int s2 = (ps & mask) | (s & ~mask);
+        adj_[u][s] = u2;
+        adj_[u2][s2] = u;
+        tag_[q] = base + 1 + seen + (t == base + 2) * 2;
+        pend_v_[q] = u;
+        pend_s_[q] = s;
+        return seen;
+    }
+
+    double box_ = 0.0;
+    int n_planes_ = 0, used_ = 0, n_free_ = 0, cut_id_ = 0;
+    // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
+    double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
+    int id_[cc_max_planes];
+    int tag_[cc_max_planes], pend_v_[cc_max_planes], pend_s_[cc_max_planes];
+    // Vertices (uninitialised on purpose: only slots below used_padded() are read).
+    double x_[cc_max_vertices], y_[cc_max_vertices], z_[cc_max_vertices], d_[cc_max_vertices];
+    int plane_[cc_max_vertices][3];  // plane_[v][0] < 0: dead slot
+    int adj_[cc_max_vertices][3];    // adj_[v][i]: the vertex across the edge opposite plane_[v][i]
+    int removed_[cc_max_vertices + 1], free_[cc_max_vertices];
+    int boundary_[3 * cc_max_vertices];
+};
+
+}  // namespace detail
+
+// Face areas, first moments and volume of a normalised cell, as clip_face_sums, for the
+// cells the filtered engine settles; the others go to clip_face_sums (and from there, its
+// hard cases, to Lasserre).  The rows are cut nearest first.
+template <bool WithMoments>
+Status convex_cell_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
+    const int m = cell.n_active;
+    detail::ConvexCell poly;
+    poly.start_box(detail::clip_box);
+    bool settled = true;
+    for (int a = 0; a < m && settled; ++a) {
+        const double* nrm = cell.normal[a];
+        settled = poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) != detail::ConvexCell::unsettled;
+    }
+    if (settled && poly.finish<WithMoments>(sums, m, cell.shift)) return Status::bounded;
+    return clip_face_sums<WithMoments>(cell, sums);
+}
+
+// Volume (and whatever `out` asks for) of {x : R x <= f}, as clip_cell, with this engine.
+inline CellSummary convex_cell_cell(const double* R, const double* f, int n, const CellOutputs& out = {}) noexcept {
+    return solve_cell(R, f, n, out, [](const NormalisedCell& cell, FaceSums& sums, bool moments) {
+        return moments ? convex_cell_face_sums<true>(cell, sums) : convex_cell_face_sums<false>(cell, sums);
+    });
+}
+
+}  // namespace vorotrack
