@@ -125,7 +125,7 @@ inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
         for (int b = a + 1; b < m; ++b) {
             const double* nb = cell.normal[b];
             const double dot = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
-            if (std::fabs(dot) < 0.5) continue;  // cheap: far from (anti)parallel
+            if (std::fabs(dot) < 0.99) continue;  // cheap, and rarely taken (predictable): far from (anti)parallel
             const double cx = na[1] * nb[2] - na[2] * nb[1];
             const double cy = na[2] * nb[0] - na[0] * nb[2];
             const double cz = na[0] * nb[1] - na[1] * nb[0];
