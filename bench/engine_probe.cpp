@@ -1,0 +1,153 @@
+// vorotrack bench — the exact engines' per-cell cost against voro++ on the same cells.
+//
+//   engine_probe time CELLS REPEATS      medians (thread CPU time) of every code, one run
+//   engine_probe only CODE CELLS         one pass of one code (for valgrind --tool=callgrind)
+//
+// CELLS is the binary file of bench/run.py (int64 m, int64 offsets[m+1], double R[3N]).
+// voro++ is used as its own loops and LAMMPS use it: one reused `voronoicell`, init() per
+// cell.  Ours: V + G (face areas and the gradient) through compute_cell, as a DEM code
+// calls it.  Also prints the largest volume difference to voro++ and between our engines.
+#include <voro++/voro++.hh>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <vorotrack/vorotrack.hpp>
+
+namespace vt = vorotrack;
+
+namespace {
+
+double thread_seconds() {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+struct Cells {
+    int64_t m = 0;
+    std::vector<int64_t> offsets;
+    std::vector<double> R;
+    int n(int64_t c) const { return static_cast<int>(offsets[c + 1] - offsets[c]); }
+    const double* rows(int64_t c) const { return R.data() + 3 * offsets[c]; }
+};
+
+Cells read_cells(const char* path) {
+    Cells c;
+    std::ifstream in(path, std::ios::binary);
+    in.read(reinterpret_cast<char*>(&c.m), sizeof c.m);
+    c.offsets.resize(static_cast<size_t>(c.m + 1));
+    in.read(reinterpret_cast<char*>(c.offsets.data()), sizeof(int64_t) * (c.m + 1));
+    c.R.resize(static_cast<size_t>(3 * c.offsets[c.m]));
+    in.read(reinterpret_cast<char*>(c.R.data()), sizeof(double) * c.R.size());
+    if (!in) {
+        std::fprintf(stderr, "engine_probe: cannot read %s\n", path);
+        std::exit(2);
+    }
+    return c;
+}
+
+// Box for voro++: every vertex of these cells is within it (|r| <= 0.5, vertices <= ~2).
+constexpr double voro_box = 4.0;
+
+struct Codes {
+    const Cells& cells;
+    std::vector<double> volume, A, G;
+    voro::voronoicell vcell;  // reused, as voro++'s containers and LAMMPS do
+    explicit Codes(const Cells& c) : cells(c), volume(c.m), A(vt::max_rows), G(3 * vt::max_rows) {}
+
+    void voro_volume() {
+        for (int64_t c = 0; c < cells.m; ++c) {
+            const double* R = cells.rows(c);
+            vcell.init(-voro_box, voro_box, -voro_box, voro_box, -voro_box, voro_box);
+            for (int k = 0; k < cells.n(c); ++k) {
+                const double* r = R + 3 * k;
+                // voro++ cuts at p.x <= rsq / 2: r.x <= |r|^2 is the plane (r, 2|r|^2).
+                vcell.plane(r[0], r[1], r[2], 2.0 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]));
+            }
+            volume[c] = vcell.volume();
+        }
+    }
+    void ours(vt::Engine e, bool gradient) {
+        vt::CellOutputs o;
+        if (gradient) o.face_areas = A.data(), o.gradient = G.data();
+        for (int64_t c = 0; c < cells.m; ++c) volume[c] = vt::compute_cell(e, cells.rows(c), nullptr, cells.n(c), o).volume;
+    }
+    // Parts of the V + G path: normalisation alone, and normalisation + the fast engine.
+    void parts(bool engine) {
+        vt::NormalisedCell cell;
+        vt::FaceSums sums;
+        int bad = -1;
+        for (int64_t c = 0; c < cells.m; ++c) {
+            vt::normalise_cell(cells.rows(c), nullptr, cells.n(c), cell, bad);
+            volume[c] = engine ? (vt::convex_cell_face_sums<true>(cell, sums), sums.volume) : cell.offset[0];
+        }
+    }
+    // name -> run once
+    bool run(const std::string& code) {
+        if (code == "voro++") voro_volume();
+        else if (code == "clip-V") ours(vt::Engine::clip, false);
+        else if (code == "clip-VG") ours(vt::Engine::clip, true);
+        else if (code == "fast-V") ours(vt::Engine::fast, false);
+        else if (code == "fast-VG") ours(vt::Engine::fast, true);
+        else if (code == "normalise") parts(false);
+        else if (code == "norm+fast") parts(true);
+        else if (code == "lasserre-VG") ours(vt::Engine::lasserre, true);
+        else return false;
+        return true;
+    }
+};
+
+double max_rel_diff(const std::vector<double>& a, const std::vector<double>& b) {
+    double d = 0.0;
+    for (size_t i = 0; i < a.size(); ++i) d = std::max(d, std::fabs(a[i] - b[i]) / std::fabs(b[i]));
+    return d;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc == 4 && std::strcmp(argv[1], "only") == 0) {
+        const Cells cells = read_cells(argv[3]);
+        Codes codes(cells);
+        if (!codes.run(argv[2])) return 2;
+        double s = 0;
+        for (double v : codes.volume) s += v;
+        std::printf("%s sum V %.17g\n", argv[2], s);
+        return 0;
+    }
+    if (argc != 4 || std::strcmp(argv[1], "time") != 0) {
+        std::fprintf(stderr, "usage: engine_probe time CELLS REPEATS | engine_probe only CODE CELLS\n");
+        return 2;
+    }
+    const Cells cells = read_cells(argv[2]);
+    const int repeats = std::atoi(argv[3]);
+    std::vector<std::string> names = {"voro++", "clip-V", "clip-VG", "fast-V", "fast-VG"};
+    if (std::getenv("PROBE_PARTS")) names.push_back("normalise"), names.push_back("norm+fast");
+    Codes codes(cells);
+    std::vector<std::vector<double>> t(names.size());
+    std::vector<std::vector<double>> vols(names.size());
+    for (int r = 0; r < repeats; ++r)
+        for (size_t i = 0; i < names.size(); ++i) {  // interleaved: the same load on every code
+            const double t0 = thread_seconds();
+            codes.run(names[i]);
+            t[i].push_back((thread_seconds() - t0) / cells.m);
+            vols[i] = codes.volume;
+        }
+    for (auto& x : t) std::sort(x.begin(), x.end());
+    const double ref = t[0][repeats / 2];
+    for (size_t i = 0; i < names.size(); ++i)
+        std::printf("%-10s %8.3f us  %6.3fx voro++   (min %.3f max %.3f)\n", names[i].c_str(), t[i][repeats / 2] * 1e6,
+                    t[i][repeats / 2] / ref, t[i].front() * 1e6, t[i].back() * 1e6);
+    std::printf("max rel |V - V_voro++|: clip %.2e fast %.2e; fast vs clip %.2e\n", max_rel_diff(vols[2], vols[0]),
+                max_rel_diff(vols[4], vols[0]), max_rel_diff(vols[4], vols[2]));
+    return 0;
+}
