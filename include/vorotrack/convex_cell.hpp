@@ -32,6 +32,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #if defined(__SSE2__)
@@ -57,46 +58,36 @@ inline constexpr int cc_box_planes = 6;
 inline constexpr int cc_max_planes = max_rows + cc_box_planes;
 inline constexpr int cc_max_vertices = 3 * cc_max_planes;  // Euler bound, as clip.hpp
 
+// Corner v = ix + 2 iy + 4 iz (1 = + side) of the box lies on planes +-x, +-y, +-z (0..5),
+// listed counter-clockwise seen from outside (det of the outward normals > 0: swap the y
+// and z planes of corners with an even number of + signs); box_adjacency[v][i] is the
+// corner across the edge opposite box_planes[v][i].  The same box as clip.hpp's.
+inline constexpr int box_planes[8][3] = {{1, 5, 3}, {0, 3, 5}, {1, 2, 5}, {0, 5, 2},
+                                         {1, 3, 4}, {0, 4, 3}, {1, 4, 2}, {0, 2, 4}};
+inline constexpr int box_adjacency[8][3] = {{1, 4, 2}, {0, 3, 5}, {3, 0, 6}, {2, 7, 1},
+                                            {5, 6, 0}, {4, 1, 7}, {7, 2, 4}, {6, 5, 3}};
+
 class ConvexCell {
 public:
     enum Outcome { missed = 0, cut = 1, unsettled = 2 };
 
-    // The box [-B, B]^3 (planes 0..5); cell planes get indices 6, 7, ... in clip order.
+    // The box [-B, B]^3 (planes 0..5: +x, -x, +y, -y, +z, -z); cell planes get indices
+    // 6, 7, ... in clip order.  The box planes' equations are never needed again: a cell
+    // that still has a box face at the end is handed over.
     void start_box(double half_width) noexcept {
         box_ = half_width;
         n_planes_ = cc_box_planes;
         used_ = 8;
         n_free_ = 0;
         cut_id_ = 0;
-        for (int p = 0; p < cc_box_planes; ++p) {
-            const int axis = p >> 1;
-            const double s = (p & 1) ? -1.0 : 1.0;
-            nx_[p] = axis == 0 ? s : 0.0;
-            ny_[p] = axis == 1 ? s : 0.0;
-            nz_[p] = axis == 2 ? s : 0.0;
-            h_[p] = half_width;
-            id_[p] = -1;
-            tag_[p] = 0;
-        }
+        for (int p = 0; p < cc_box_planes; ++p) tag_[p] = 0;
         for (int v = 0; v < 8; ++v) {
-            const int ix = v & 1, iy = (v >> 1) & 1, iz = (v >> 2) & 1;
-            x_[v] = ix ? box_ : -box_;
-            y_[v] = iy ? box_ : -box_;
-            z_[v] = iz ? box_ : -box_;
-            const int X = ix ? 0 : 1, Y = iy ? 2 : 3, Z = iz ? 4 : 5;
-            // Outward normals s_x e_x, s_y e_y, s_z e_z: det = s_x s_y s_z; swap Y and Z
-            // when negative, to keep every triangle counter-clockwise.
-            int* pl = plane_[v];
-            int* ad = adj_[v];
-            if ((ix ^ iy ^ iz) == 1) {
-                pl[0] = X, pl[1] = Y, pl[2] = Z;
-                ad[0] = v ^ 1, ad[1] = v ^ 2, ad[2] = v ^ 4;
-            } else {
-                pl[0] = X, pl[1] = Z, pl[2] = Y;
-                ad[0] = v ^ 1, ad[1] = v ^ 4, ad[2] = v ^ 2;
-            }
+            x_[v] = (v & 1) ? half_width : -half_width;
+            y_[v] = (v & 2) ? half_width : -half_width;
+            z_[v] = (v & 4) ? half_width : -half_width;
         }
-        pad();
+        std::memcpy(plane_, box_planes, sizeof box_planes);
+        std::memcpy(adj_, box_adjacency, sizeof box_adjacency);
     }
 
     // Cut by {x : n . x <= h} (|n| = 1), remembered as plane `id` for finish().
@@ -123,12 +114,13 @@ public:
         if (n_new > n_free_ + (cc_max_vertices - 2 - used_)) return unsettled;  // storage (Euler: cannot happen)
         ++cut_id_;
         int n_pairs = 0;
-        const int base = 4 * cut_id_;
+        const int base = 2 * cut_id_;  // tags of older cuts are below base + 1
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
-            const int fresh = -(e >= n_free_);  // all ones: a fresh slot, else the free stack's top
-            const int u = (free_[(n_free_ - 1 - e) & ~fresh] & ~fresh) | ((used_ + e - n_free_) & fresh);
+            const int top = n_free_ - 1 - e;  // the free stack's top first, then fresh slots (as clip)
+            const int from_stack = free_[top < 0 ? 0 : top];
+            const int u = top < 0 ? used_ + e - n_free_ : from_stack;
             const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
             x_[u] = x_[w] + t * (x_[v] - x_[w]);
             y_[u] = y_[w] + t * (y_[v] - y_[w]);
@@ -290,21 +282,21 @@ private:
     }
 
     // New vertex u meets plane q (edge slot s of u); links it to the other new vertex on
-    // q.  Branch-free: the first visit leaves u as a placeholder that the second one
-    // overwrites.  Returns 1 on the second visit (a pair closed), 0 otherwise; a third
-    // visit (not a disk) leaves the pair count short.
+    // q.  Branch-free (first and second visits alternate at random): the first visit
+    // leaves u as a placeholder that the second one overwrites.  Returns 1 when it closes
+    // a pair.  A plane met three times leaves the pair count short; four times cannot
+    // happen outside the band (the cut of a convex polytope is a disk).
     int link(int q, int u, int s, int base) noexcept {
-        const int t = tag_[q], pv = pend_v_[q], ps = pend_s_[q];  // loaded unconditionally: selects, not branches
-        const int seen = t == base + 1;
-        const int mask = -seen;  // all ones on the second visit; a select the compiler keeps branch-free
-        const int u2 = (pv & mask) | (u & ~mask);
-        const int s2 = (ps & mask) | (s & ~mask);
+        const int t = tag_[q], pv = pend_v_[q], ps = pend_s_[q];  // loaded first: the selects stay cmovs
+        const int second = t == base + 1;
+        const int u2 = second ? pv : u;
+        const int s2 = second ? ps : s;
         adj_[u][s] = u2;
         adj_[u2][s2] = u;
-        tag_[q] = base + 1 + seen + (t == base + 2) * 2;
+        tag_[q] = base + 1 + second;
         pend_v_[q] = u;
         pend_s_[q] = s;
-        return seen;
+        return second;
     }
 
     double box_ = 0.0;
