@@ -178,9 +178,10 @@ inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
 
 // Validate and normalise.  Returns Status::bounded when the cell is ready for an engine;
 // otherwise the final status (non_finite, too_many_rows, empty from an infeasible zero
-// row, unbounded when no row is left: P = R^3).  SPEC §3.1.
+// row, unbounded when no row is left: P = R^3).  SPEC §3.1.  merge_rows = false skips
+// merge_dependent_rows (no partners): for an engine that detects such rows by itself.
 inline Status normalise_cell(const double* R, const double* f, int n, NormalisedCell& cell,
-                             int& bad_row) noexcept {
+                             int& bad_row, bool merge_rows = true) noexcept {
     bad_row = -1;
     cell.n_input = n;
     cell.n_active = 0;
@@ -222,6 +223,10 @@ inline Status normalise_cell(const double* R, const double* f, int n, Normalised
     cell.length_scale = 1.0;
     (void)max_offset;
     rescale(cell);
+    if (!merge_rows) {
+        for (int a = 0; a < cell.n_active; ++a) cell.partner[a] = -1;
+        return Status::bounded;
+    }
     return merge_dependent_rows(cell);
 }
 

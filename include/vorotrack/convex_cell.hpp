@@ -102,12 +102,15 @@ public:
         nx_[p] = nx, ny_[p] = ny, nz_[p] = nz, h_[p] = h, id_[p] = id, tag_[p] = 0;
         n_planes_ = p + 1;
         if (n_removed == alive_count()) return unsettled;  // nothing left: empty
-        // Every edge from a removed vertex to a kept one gets a new vertex.
+        // Every edge from a removed vertex to a kept one gets a new vertex, in the slot
+        // free_[stack + n_free - 1 - e]: the free stack's top first, then fresh slots
+        // (clip's order, so that both engines sum the faces in the same order).
         int n_new = 0;
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
             for (int i = 0; i < 3; ++i) {
                 boundary_[n_new] = 4 * v + i;
+                free_[stack - 1 - n_new] = used_ + n_new;  // fresh slots below the free stack
                 n_new += !(d_[adj_[v][i]] > 0.0);
             }
         }
@@ -118,9 +121,7 @@ public:
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
-            const int top = n_free_ - 1 - e;  // the free stack's top first, then fresh slots (as clip)
-            const int from_stack = free_[top < 0 ? 0 : top];
-            const int u = top < 0 ? used_ + e - n_free_ : from_stack;
+            const int u = free_[stack + n_free_ - 1 - e];
             const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
             x_[u] = x_[w] + t * (x_[v] - x_[w]);
             y_[u] = y_[w] + t * (y_[v] - y_[w]);
@@ -149,7 +150,7 @@ public:
             const int v = removed_[c];
             x_[v] = y_[v] = z_[v] = nan;
             plane_[v][0] = -1;
-            free_[n_free_++] = v;
+            free_[stack + n_free_++] = v;
         }
         pad();
         // Outside the band the cut of the exact polytope is a disk; check it anyway.
@@ -309,34 +310,85 @@ private:
     double x_[cc_max_vertices], y_[cc_max_vertices], z_[cc_max_vertices], d_[cc_max_vertices];
     int plane_[cc_max_vertices][3];  // plane_[v][0] < 0: dead slot
     int adj_[cc_max_vertices][3];    // adj_[v][i]: the vertex across the edge opposite plane_[v][i]
-    int removed_[cc_max_vertices + 1], free_[cc_max_vertices];
+    int removed_[cc_max_vertices + 1];
+    static constexpr int stack = cc_max_vertices + 1;  // free_[stack ..): the free slots (a stack)
+    int free_[stack + cc_max_vertices];
     int boundary_[3 * cc_max_vertices];
 };
 
 }  // namespace detail
 
-// Face areas, first moments and volume of a normalised cell, as clip_face_sums, for the
-// cells the filtered engine settles; the others go to clip_face_sums (and from there, its
-// hard cases, to Lasserre).  The rows are cut nearest first.
+namespace detail {
+
+// Settle a normalised cell with the filtered engine, rows cut in index order; false: left
+// to clip.  Works on cells with or without merge_dependent_rows: a row parallel to another
+// within `tolerance` either misses the cell (the outer of two: zero area, as if merged
+// away) or has vertices in the band.
+template <bool WithMoments>
+bool convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
+    ConvexCell poly;
+    poly.start_box(clip_box);
+    for (int a = 0; a < cell.n_active; ++a) {
+        const double* nrm = cell.normal[a];
+        if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return false;
+    }
+    return poly.finish<WithMoments>(sums, cell.n_active, cell.shift);
+}
+
+// clip_face_sums on an unmerged cell: merge a copy, run clip on it, and give the sums back
+// by the unmerged cell's rows (both keep the input order; rows merged away get zeros).
+template <bool WithMoments>
+Status clip_face_sums_unmerged(const NormalisedCell& cell, FaceSums& sums) noexcept {
+    NormalisedCell merged = cell;
+    FaceSums got;
+    Status status = merge_dependent_rows(merged);
+    if (status == Status::bounded) status = clip_face_sums<WithMoments>(merged, got);
+    sums.volume = got.volume;
+    sums.max_vertex_norm2 = got.max_vertex_norm2;
+    for (int a = 0, b = 0; a < cell.n_active; ++a) {
+        const bool kept = b < merged.n_active && merged.index[b] == cell.index[a];
+        sums.area[a] = kept ? got.area[b] : 0.0;
+        for (int l = 0; l < 3; ++l) sums.moment[a][l] = kept ? got.moment[b][l] : 0.0;
+        b += kept;
+    }
+    return status;
+}
+
+}  // namespace detail
+
+// Face areas, first moments and volume of a normalised cell, as clip_face_sums: the cells
+// the filtered engine settles, and the others by clip_face_sums (whose own hard cases go
+// to Lasserre).
 template <bool WithMoments>
 Status convex_cell_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
-    const int m = cell.n_active;
-    detail::ConvexCell poly;
-    poly.start_box(detail::clip_box);
-    bool settled = true;
-    for (int a = 0; a < m && settled; ++a) {
-        const double* nrm = cell.normal[a];
-        settled = poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) != detail::ConvexCell::unsettled;
-    }
-    if (settled && poly.finish<WithMoments>(sums, m, cell.shift)) return Status::bounded;
+    if (detail::convex_cell_settle<WithMoments>(cell, sums)) return Status::bounded;
     return clip_face_sums<WithMoments>(cell, sums);
 }
 
 // Volume (and whatever `out` asks for) of {x : R x <= f}, as clip_cell, with this engine.
+// Tied f (the common case) skips merge_dependent_rows, O(n^2), unless the cell goes to
+// clip: this engine needs it only for the cells in its band.
 inline CellSummary convex_cell_cell(const double* R, const double* f, int n, const CellOutputs& out = {}) noexcept {
-    return solve_cell(R, f, n, out, [](const NormalisedCell& cell, FaceSums& sums, bool moments) {
-        return moments ? convex_cell_face_sums<true>(cell, sums) : convex_cell_face_sums<false>(cell, sums);
-    });
+    if (f) {
+        return solve_cell(R, f, n, out, [](const NormalisedCell& cell, FaceSums& sums, bool moments) {
+            return moments ? convex_cell_face_sums<true>(cell, sums) : convex_cell_face_sums<false>(cell, sums);
+        });
+    }
+    NormalisedCell cell;
+    FaceSums sums;
+    int bad_row = -1;
+    Status status = normalise_cell(R, nullptr, n, cell, bad_row, /*merge_rows=*/false);
+    if (status == Status::bounded) {
+        const bool moments = out.wants_moments();
+        const bool settled = moments ? detail::convex_cell_settle<true>(cell, sums)
+                                     : detail::convex_cell_settle<false>(cell, sums);
+        if (!settled)
+            status = moments ? detail::clip_face_sums_unmerged<true>(cell, sums)
+                             : detail::clip_face_sums_unmerged<false>(cell, sums);
+    }
+    CellSummary summary = write_cell_outputs(R, cell, sums, status, out);
+    summary.bad_row = bad_row;
+    return summary;
 }
 
 }  // namespace vorotrack
