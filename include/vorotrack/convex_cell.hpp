@@ -31,6 +31,7 @@
 // Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -104,30 +105,33 @@ public:
         if (n_removed == alive_count()) return unsettled;  // nothing left: empty
         // Every edge from a removed vertex to a kept one gets a new vertex, in the slot
         // free_[stack + n_free - 1 - e]: the free stack's top first, then fresh slots
-        // (clip's order, so that both engines sum the faces in the same order).
-        int n_new = 0;
+        // (clip's order, so that both engines sum the faces in the same order).  The
+        // counters live in locals: the int stores below could alias members.
+        const int used = used_;
+        int n_free = n_free_, n_new = 0;
+        int* const slots = free_ + stack;
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
+            const int* av = adj_[v];
             for (int i = 0; i < 3; ++i) {
                 boundary_[n_new] = 4 * v + i;
-                free_[stack - 1 - n_new] = used_ + n_new;  // fresh slots below the free stack
-                n_new += !(d_[adj_[v][i]] > 0.0);
+                slots[-1 - n_new] = used + n_new;  // fresh slots below the free stack
+                n_new += !(d_[av[i]] > 0.0);
             }
         }
-        if (n_new > n_free_ + (cc_max_vertices - 2 - used_)) return unsettled;  // storage (Euler: cannot happen)
-        ++cut_id_;
+        if (n_new > n_free + (cc_max_vertices - 2 - used)) return unsettled;  // storage (Euler: cannot happen)
+        const int base = 2 * ++cut_id_;  // tags of older cuts are below base + 1
         int n_pairs = 0;
-        const int base = 2 * cut_id_;  // tags of older cuts are below base + 1
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
-            const int u = free_[stack + n_free_ - 1 - e];
+            const int u = slots[n_free - 1 - e];
             const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
             x_[u] = x_[w] + t * (x_[v] - x_[w]);
             y_[u] = y_[w] + t * (y_[v] - y_[w]);
             z_[u] = z_[w] + t * (z_[v] - z_[w]);
             // u is v with plane i replaced by p (same orientation).
-            const int s1 = next(i), s2 = next(s1);
+            const int s1 = next_slot[i], s2 = next_slot[s1];
             const int q1 = plane_[v][s1], q2 = plane_[v][s2];
             int* pu = plane_[u];
             int* au = adj_[u];
@@ -139,19 +143,20 @@ public:
             // plane on the boundary meets exactly two new vertices (a disk).
             n_pairs += link(q1, u, s2, base) + link(q2, u, s1, base);
         }
-        if (n_new <= n_free_) {
-            n_free_ -= n_new;
+        if (n_new <= n_free) {
+            n_free -= n_new;
         } else {
-            used_ += n_new - n_free_;
-            n_free_ = 0;
+            used_ = used + n_new - n_free;
+            n_free = 0;
         }
         const double nan = std::numeric_limits<double>::quiet_NaN();
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
             x_[v] = y_[v] = z_[v] = nan;
             plane_[v][0] = -1;
-            free_[stack + n_free_++] = v;
+            slots[n_free++] = v;
         }
+        n_free_ = n_free;
         pad();
         // Outside the band the cut of the exact polytope is a disk; check it anyway.
         return n_pairs == n_new ? cut : unsettled;
@@ -177,15 +182,14 @@ public:
     // `shift` is added to the vertices for max_vertex_norm2 (the input origin).
     template <bool WithMoments>
     bool finish(FaceSums& sums, int n_ids, const double shift[3]) noexcept {
-        double* area = sums.area;
-        for (int k = 0; k < n_ids; ++k) {
-            area[k] = 0.0;
-            if constexpr (WithMoments) sums.moment[k][0] = sums.moment[k][1] = sums.moment[k][2] = 0.0;
-        }
+        // Sums by plane into the cell's own arrays (no aliasing with the vertices), handed
+        // to `sums` by id at the end.
+        for (int p = cc_box_planes; p < n_planes_; ++p) fa_[p] = fm_[p][0] = fm_[p][1] = fm_[p][2] = 0.0;
         double max_r2 = 0.0;
         for (int v = 0; v < used_; ++v) {
             const int* pl = plane_[v];
             if (pl[0] < 0) continue;
+            if (std::min(pl[0], std::min(pl[1], pl[2])) < cc_box_planes) return false;
             const double ax = x_[v], ay = y_[v], az = z_[v];
             if constexpr (WithMoments) {
                 const double vx = ax + shift[0], vy = ay + shift[1], vz = az + shift[2];
@@ -195,34 +199,36 @@ public:
             const int* ad = adj_[v];
             for (int s = 0; s < 3; ++s) {
                 const int p = pl[s];
-                if (p < cc_box_planes) return false;
                 const int w = ad[next(s)];
                 const double bx = x_[w], by = y_[w], bz = z_[w];
                 const double t2 = nx_[p] * (ay * bz - az * by) + ny_[p] * (az * bx - ax * bz) + nz_[p] * (ax * by - ay * bx);
-                const int k = id_[p];
-                area[k] += t2;
+                fa_[p] += t2;
                 if constexpr (WithMoments) {
-                    sums.moment[k][0] += t2 * (ax + bx);
-                    sums.moment[k][1] += t2 * (ay + by);
-                    sums.moment[k][2] += t2 * (az + bz);
+                    fm_[p][0] += t2 * (ax + bx);
+                    fm_[p][1] += t2 * (ay + by);
+                    fm_[p][2] += t2 * (az + bz);
                 }
             }
         }
         sums.max_vertex_norm2 = max_r2;
+        for (int k = 0; k < n_ids; ++k) {
+            sums.area[k] = 0.0;
+            if constexpr (WithMoments) sums.moment[k][0] = sums.moment[k][1] = sums.moment[k][2] = 0.0;
+        }
         double volume = 0.0;
         const double small = tolerance * clip_perimeter_per_box * box_;  // clip's sliver candidates
         for (int p = cc_box_planes; p < n_planes_; ++p) {
             const int k = id_[p];
-            const double a = 0.5 * area[k];
+            const double a = 0.5 * fa_[p];
             // 0 exactly: the face was cut away.  Small or inverted: clip's rules decide.
             if (a != 0.0 && !(a > small)) return false;
-            area[k] = a;
+            sums.area[k] = a;
             volume += h_[p] * a;
             if constexpr (WithMoments) {
                 const double ch = h_[p] * a / 3.0;
-                sums.moment[k][0] = ch * nx_[p] + sums.moment[k][0] / 6.0;
-                sums.moment[k][1] = ch * ny_[p] + sums.moment[k][1] / 6.0;
-                sums.moment[k][2] = ch * nz_[p] + sums.moment[k][2] / 6.0;
+                sums.moment[k][0] = ch * nx_[p] + fm_[p][0] / 6.0;
+                sums.moment[k][1] = ch * ny_[p] + fm_[p][1] / 6.0;
+                sums.moment[k][2] = ch * nz_[p] + fm_[p][2] / 6.0;
             }
         }
         sums.volume = volume / 3.0;  // SPEC (E5)
@@ -234,7 +240,8 @@ public:
 
 private:
     // 0 -> 1 -> 2 -> 0 without a branch (a data-dependent slot would be mispredicted).
-    static int next(int s) noexcept { return (0x9 >> (2 * s)) & 3; }
+    static constexpr int next_slot[3] = {1, 2, 0};
+    static int next(int s) noexcept { return next_slot[s]; }
     int alive_count() const noexcept { return used_ - n_free_; }
     int used_padded() const noexcept { return (used_ + 1) & ~1; }
     // The slot after the last one used holds NaN, so that the side test may run over
@@ -305,6 +312,7 @@ private:
     // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
     double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
     int id_[cc_max_planes];
+    double fa_[cc_max_planes], fm_[cc_max_planes][3];  // finish(): twice the areas, six times the moments
     int tag_[cc_max_planes], pend_v_[cc_max_planes], pend_s_[cc_max_planes];
     // Vertices (uninitialised on purpose: only slots below used_padded() are read).
     double x_[cc_max_vertices], y_[cc_max_vertices], z_[cc_max_vertices], d_[cc_max_vertices];
