@@ -55,19 +55,31 @@ Cells read_cells(const char* path) {
     return c;
 }
 
-// Box for voro++: every vertex of these cells is within it (|r| <= 0.5, vertices <= ~2).
-constexpr double voro_box = 4.0;
+// voro++'s box per cell: 4, or twice the cell's farthest vertex (from Lasserre, outside
+// the timing) for the long cells of the iso family, so that no box face is left.
+std::vector<double> voro_boxes(const Cells& cells) {
+    std::vector<double> box(cells.m);
+    std::vector<double> A(vt::max_rows), G(3 * vt::max_rows);
+    vt::CellOutputs o;
+    o.gradient = G.data();  // asks for the moments, which give max_vertex_distance
+    for (int64_t c = 0; c < cells.m; ++c) {
+        const vt::CellSummary s = vt::lasserre_cell(cells.rows(c), nullptr, cells.n(c), o);
+        box[c] = std::max(4.0, 2.0 * s.max_vertex_distance);
+    }
+    return box;
+}
 
 struct Codes {
     const Cells& cells;
-    std::vector<double> volume, A, G;
+    std::vector<double> volume, A, G, box;
     voro::voronoicell vcell;  // reused, as voro++'s containers and LAMMPS do
-    explicit Codes(const Cells& c) : cells(c), volume(c.m), A(vt::max_rows), G(3 * vt::max_rows) {}
+    explicit Codes(const Cells& c) : cells(c), volume(c.m), A(vt::max_rows), G(3 * vt::max_rows), box(voro_boxes(c)) {}
 
     void voro_volume() {
         for (int64_t c = 0; c < cells.m; ++c) {
             const double* R = cells.rows(c);
-            vcell.init(-voro_box, voro_box, -voro_box, voro_box, -voro_box, voro_box);
+            const double b = box[c];
+            vcell.init(-b, b, -b, b, -b, b);
             for (int k = 0; k < cells.n(c); ++k) {
                 const double* r = R + 3 * k;
                 // voro++ cuts at p.x <= rsq / 2: r.x <= |r|^2 is the plane (r, 2|r|^2).

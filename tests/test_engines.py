@@ -126,13 +126,15 @@ def test_touching_planes_and_special_statuses():
             assert b.volume == pytest.approx(volume, rel=1e-12) if np.isfinite(volume) else np.isinf(b.volume)
 
 
-def test_auto_is_clip_bitwise():
+@pytest.mark.parametrize("other", ["clip", "fast"])
+def test_auto_is_fast_and_clip_bitwise(other):
+    """auto runs the filtered engine, which gives clip's outputs bit for bit."""
     rng = np.random.default_rng(5)
     cells = [random_cell(rng, n) for n in range(4, 30)]
     R = np.vstack(cells)
     offsets = np.concatenate([[0], np.cumsum([len(c) for c in cells])])
     a = vt.cell_geometries(R, offsets, engine="auto")
-    b = vt.cell_geometries(R, offsets, engine="clip")
+    b = vt.cell_geometries(R, offsets, engine=other)
     for name in ("volumes", "face_areas", "face_centroids", "gradient", "gradient_R", "gradient_f"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 

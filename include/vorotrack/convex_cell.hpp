@@ -42,6 +42,7 @@
 
 #include "cell.hpp"
 #include "clip.hpp"
+#include "lasserre.hpp"
 #include "tolerance.hpp"
 
 namespace vorotrack {
@@ -182,6 +183,7 @@ public:
     // `shift` is added to the vertices for max_vertex_norm2 (the input origin).
     template <bool WithMoments>
     bool finish(FaceSums& sums, int n_ids, const double shift[3]) noexcept {
+        reached_box_ = false;
         // Sums by plane into the cell's own arrays (no aliasing with the vertices), handed
         // to `sums` by id at the end.
         for (int p = cc_box_planes; p < n_planes_; ++p) fa_[p] = fm_[p][0] = fm_[p][1] = fm_[p][2] = 0.0;
@@ -189,7 +191,7 @@ public:
         for (int v = 0; v < used_; ++v) {
             const int* pl = plane_[v];
             if (pl[0] < 0) continue;
-            if (std::min(pl[0], std::min(pl[1], pl[2])) < cc_box_planes) return false;
+            if (std::min(pl[0], std::min(pl[1], pl[2])) < cc_box_planes) return reached_box_ = true, false;
             const double ax = x_[v], ay = y_[v], az = z_[v];
             if constexpr (WithMoments) {
                 const double vx = ax + shift[0], vy = ay + shift[1], vz = az + shift[2];
@@ -235,6 +237,8 @@ public:
         return n_planes_ > cc_box_planes;
     }
 
+    // After a false finish(): was it for a box face (the cell reaches the box)?
+    bool reached_box() const noexcept { return reached_box_; }
     int vertex_count() const noexcept { return alive_count(); }
     int plane_count() const noexcept { return n_planes_ - cc_box_planes; }  // planes that cut
 
@@ -308,6 +312,7 @@ private:
     }
 
     double box_ = 0.0;
+    bool reached_box_ = false;
     int n_planes_ = 0, used_ = 0, n_free_ = 0, cut_id_ = 0;
     // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
     double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
@@ -332,25 +337,37 @@ namespace detail {
 // to clip.  Works on cells with or without merge_dependent_rows: a row parallel to another
 // within `tolerance` either misses the cell (the outer of two: zero area, as if merged
 // away) or has vertices in the band.
+enum class Settled { yes, to_clip, to_lasserre };
+
 template <bool WithMoments>
-bool convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
+Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
     ConvexCell poly;
-    poly.start_box(clip_box);
-    for (int a = 0; a < cell.n_active; ++a) {
-        const double* nrm = cell.normal[a];
-        if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return false;
+    // As clip: the tight box, then, for a cell that reaches it, the large one.  Both
+    // engines then build the same polytope in the same box; a cell that reaches the large
+    // box too is one that clip gives to Lasserre.
+    for (const double box : {clip_box, clip_box_retry}) {
+        poly.start_box(box);
+        for (int a = 0; a < cell.n_active; ++a) {
+            const double* nrm = cell.normal[a];
+            if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
+        }
+        if (poly.finish<WithMoments>(sums, cell.n_active, cell.shift)) return Settled::yes;
+        if (!poly.reached_box()) return Settled::to_clip;
     }
-    return poly.finish<WithMoments>(sums, cell.n_active, cell.shift);
+    return Settled::to_lasserre;
 }
 
-// clip_face_sums on an unmerged cell: merge a copy, run clip on it, and give the sums back
-// by the unmerged cell's rows (both keep the input order; rows merged away get zeros).
+// clip_face_sums (or, to_lasserre, lasserre_face_sums) on an unmerged cell: merge a copy,
+// run the engine on it, and give the sums back by the unmerged cell's rows (both keep the
+// input order; rows merged away get zeros).
 template <bool WithMoments>
-Status clip_face_sums_unmerged(const NormalisedCell& cell, FaceSums& sums) noexcept {
+Status face_sums_unmerged(const NormalisedCell& cell, FaceSums& sums, Settled how) noexcept {
     NormalisedCell merged = cell;
     FaceSums got;
     Status status = merge_dependent_rows(merged);
-    if (status == Status::bounded) status = clip_face_sums<WithMoments>(merged, got);
+    if (status == Status::bounded)
+        status = how == Settled::to_lasserre ? lasserre_face_sums<WithMoments>(merged, got)
+                                             : clip_face_sums<WithMoments>(merged, got);
     sums.volume = got.volume;
     sums.max_vertex_norm2 = got.max_vertex_norm2;
     for (int a = 0, b = 0; a < cell.n_active; ++a) {
@@ -369,8 +386,11 @@ Status clip_face_sums_unmerged(const NormalisedCell& cell, FaceSums& sums) noexc
 // to Lasserre).
 template <bool WithMoments>
 Status convex_cell_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
-    if (detail::convex_cell_settle<WithMoments>(cell, sums)) return Status::bounded;
-    return clip_face_sums<WithMoments>(cell, sums);
+    switch (detail::convex_cell_settle<WithMoments>(cell, sums)) {
+        case detail::Settled::yes: return Status::bounded;
+        case detail::Settled::to_lasserre: return lasserre_face_sums<WithMoments>(cell, sums);
+        default: return clip_face_sums<WithMoments>(cell, sums);
+    }
 }
 
 // Volume (and whatever `out` asks for) of {x : R x <= f}, as clip_cell, with this engine.
@@ -388,11 +408,11 @@ inline CellSummary convex_cell_cell(const double* R, const double* f, int n, con
     Status status = normalise_cell(R, nullptr, n, cell, bad_row, /*merge_rows=*/false);
     if (status == Status::bounded) {
         const bool moments = out.wants_moments();
-        const bool settled = moments ? detail::convex_cell_settle<true>(cell, sums)
-                                     : detail::convex_cell_settle<false>(cell, sums);
-        if (!settled)
-            status = moments ? detail::clip_face_sums_unmerged<true>(cell, sums)
-                             : detail::clip_face_sums_unmerged<false>(cell, sums);
+        const detail::Settled how = moments ? detail::convex_cell_settle<true>(cell, sums)
+                                            : detail::convex_cell_settle<false>(cell, sums);
+        if (how != detail::Settled::yes)
+            status = moments ? detail::face_sums_unmerged<true>(cell, sums, how)
+                             : detail::face_sums_unmerged<false>(cell, sums, how);
     }
     CellSummary summary = write_cell_outputs(R, cell, sums, status, out);
     summary.bad_row = bad_row;

@@ -9,12 +9,13 @@
 namespace vorotrack {
 
 enum class Engine : int {
-    automatic = 0,  // the fastest engine that is exact for the input: clip, which itself
-                    // hands the cells it cannot settle (unbounded, empty, flat, huge) to Lasserre
+    automatic = 0,  // the fastest engine that is exact for the input: fast, which hands the
+                    // cells with a vertex near a cut plane to clip, and clip its own hard
+                    // cases (unbounded, empty, flat, huge) to Lasserre
     lasserre = 1,   // Lasserre's recursive projection (the reference, SPEC §2)
     clip = 2,       // incremental plane clipping (clip.hpp)
-    fast = 3,       // filtered clipping with a local search (convex_cell.hpp); hands the
-                    // cells it cannot settle to clip, and from there to Lasserre
+    fast = 3,       // filtered clipping (convex_cell.hpp): clip's polytope, bit for bit, on
+                    // the cells where no decision is near rounding; the others go to clip
 };
 
 inline const char* engine_name(Engine e) noexcept {
@@ -32,10 +33,10 @@ inline CellSummary compute_cell(Engine engine, const double* R, const double* f,
                                 const CellOutputs& out = {}) noexcept {
     switch (engine) {
         case Engine::lasserre: return lasserre_cell(R, f, n, out);
-        case Engine::fast: return convex_cell_cell(R, f, n, out);
+        case Engine::clip: return clip_cell(R, f, n, out);
         case Engine::automatic:
-        case Engine::clip:
-        default: return clip_cell(R, f, n, out);
+        case Engine::fast:
+        default: return convex_cell_cell(R, f, n, out);
     }
 }
 

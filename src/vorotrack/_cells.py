@@ -154,10 +154,12 @@ def cell_volume(R, f=None, *, engine: str = "auto") -> float:
         Rows r_k (length).  Zero rows are ignored with tied f (coincident centres).
     f : array_like, shape (n,), optional
         Offsets f_k (length^2).  Default: tied, f_k = |r_k|^2.
-    engine : {"auto", "lasserre", "clip"}
+    engine : {"auto", "lasserre", "clip", "fast"}
         Exact engine: "lasserre" is Lasserre's recursive projection (the reference),
-        "clip" incremental plane clipping (fast); "auto" is clip, which hands the cells it
-        cannot settle (unbounded, empty, flat, huge) to Lasserre.
+        "clip" incremental plane clipping, "fast" the same clipping filtered (clip's
+        outputs bit for bit; cells with a vertex near a cut plane go to clip); "auto" is
+        fast.  Clip hands the cells it cannot settle (unbounded, empty, flat, huge) to
+        Lasserre.
 
     Returns
     -------
@@ -188,7 +190,7 @@ def cell_volumes(R, offsets, f=None, *, engine: str = "auto", threads=None) -> n
         Cell c owns rows offsets[c] .. offsets[c+1] - 1; offsets[0] = 0, offsets[m] = N.
     f : array_like, shape (N,), optional
         Offsets f_k (length^2); default tied.
-    engine : {"auto", "lasserre", "clip"}
+    engine : {"auto", "lasserre", "clip", "fast"}
     threads : int, optional
         Worker threads (default: all cores).  Results do not depend on it.
 

@@ -92,7 +92,21 @@ int main() {
         // Not closed: a box face is left, so finish hands the cell over.
         c.start_box(vt::detail::clip_box);
         for (int k = 0; k < 5; ++k) c.clip(n[k][0], n[k][1], n[k][2], 0.5, k);
-        check(!c.finish<true>(sums, 6, no_shift), "open cell: finish refuses");
+        check(!c.finish<true>(sums, 6, no_shift) && c.reached_box(), "open cell: finish refuses, box reached");
+    }
+
+    // A long cell (vertices out to |v| = 20, beyond the tight box): settled in the large
+    // box, as clip does, with Lasserre's volume.
+    {
+        std::vector<double> R = {10, 0, 0, -10, 0, 0, 0, 0.5, 0, 0, -0.5, 0, 0, 0, 0.5, 0, 0, -0.5,
+                                 6, 0.3, 0.1, -6, 0.1, -0.3};
+        vt::NormalisedCell cell;
+        int bad = -1;
+        check(vt::normalise_cell(R.data(), nullptr, 8, cell, bad) == vt::Status::bounded, "long cell: normalised");
+        check(vt::detail::convex_cell_settle<true>(cell, sums) == vt::detail::Settled::yes, "long cell: settled in the large box");
+        check(vt::lasserre_face_sums<true>(cell, ref) == vt::Status::bounded &&
+                  std::fabs(sums.volume - ref.volume) <= 1e-13 * ref.volume,
+              "long cell: Lasserre's volume");
     }
 
     // Random cells: planes in random order (as a cell search adds them, by caller ids);
