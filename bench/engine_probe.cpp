@@ -1,7 +1,8 @@
 // vorotrack bench — the exact engines' per-cell cost against voro++ on the same cells.
 //
 //   engine_probe time CELLS REPEATS      medians (thread CPU time) of every code, one run
-//   engine_probe only CODE CELLS         one pass of one code (for valgrind --tool=callgrind)
+//   engine_probe only CODE CELLS         one pass of one code (for valgrind --tool=callgrind;
+//                                        CODE none gives the fixed cost to subtract)
 //
 // CELLS is the binary file of bench/run.py (int64 m, int64 offsets[m+1], double R[3N]).
 // voro++ is used as its own loops and LAMMPS use it: one reused `voronoicell`, init() per
@@ -105,7 +106,8 @@ struct Codes {
     }
     // name -> run once
     bool run(const std::string& code) {
-        if (code == "voro++") voro_volume();
+        if (code == "none") return true;  // the fixed cost of `only` (reading, voro++ boxes)
+        else if (code == "voro++") voro_volume();
         else if (code == "clip-V") ours(vt::Engine::clip, false);
         else if (code == "clip-VG") ours(vt::Engine::clip, true);
         else if (code == "fast-V") ours(vt::Engine::fast, false);
