@@ -2,33 +2,34 @@
 // decision taken near rounding.
 //
 // Same polytope as the clip engine (clip.hpp), built the same way — a box cut by each
-// plane, vertices stored as counter-clockwise triangles of plane indices with their
-// coordinates, new vertices interpolated along the cut edges — but only on the cells where
-// no choice can depend on rounding.  Every cut first computes the signed distance of
-// every vertex to the plane in one branch-free pass (four doubles per vertex, SoA, a loop
-// the compiler vectorises) that also counts the vertices outside and the vertices within
-// `convex_cell_band` of the plane.  A plane that misses the cell costs only that pass.
-// When a vertex lies in the band (touching, duplicated or nearly parallel planes,
-// lattice cells: the cases that clip.hpp and Lasserre settle by their rules), the cut
-// stops and the cell is *unsettled*: the caller hands it to the clip engine, which hands
-// its own hard cases to Lasserre.  Outside the band the signs of all vertex distances are
+// row in index order, vertices stored as counter-clockwise triangles of plane indices
+// with their coordinates, new vertices interpolated along the cut edges, the same slots
+// and boxes — but only on the cells where no choice can depend on rounding.  Every cut
+// first computes the signed distance of every vertex to the plane in one branch-free pass
+// (coordinates in SoA, two vertices per SSE2 instruction) that also lists the vertices
+// outside and notes any within `convex_cell_band` of the plane.  A plane that misses the
+// cell costs only that pass.  When a vertex lies in the band (touching, duplicated or
+// nearly parallel planes, lattice cells: the cases clip.hpp and Lasserre settle by their
+// rules), the cell is *unsettled* and goes to the clip engine unchanged, which hands its
+// own hard cases to Lasserre.  Outside the band the signs of all vertex distances are
 // those of exact arithmetic (stored vertices carry ~1e-15 of rounding), so the removed
-// region is a disk, the faces are the exact polytope's, and V, A_k and the face moments
-// agree with clip's to rounding.
+// region is a disk, clip takes exactly the same decisions, and every output equals clip's
+// bit for bit (tests/cpp/test_clip.cpp checks it on every cell of its suite).
 //
-// Differences from clip.hpp that make it faster: the side test needs no stores beyond the
-// distances (clip builds the removed list in the same loop), the removed list is built
-// only for planes that cut, the cell's rows are cut nearest first (fewer vertices made and
-// then cut away again; the order is free because no tie-break by index is ever needed
-// here: a tie is in the band), no near-plane slow paths, and one pass over the edges
-// gives V (pyramids, SPEC E5), the areas and the first moments together.
+// What makes it faster than clip.hpp: no near-plane slow paths on the common path, data-
+// dependent selects kept branch-free (slots, pairing of the new face's vertices), counters
+// in locals, face sums in the cell's own arrays, and, for tied f, no O(n^2) pair test in
+// the normalisation (merge_dependent_rows runs only for the cells handed to clip).
+// docs/engine.md has the measurements.
 //
 // Incremental use (a per-particle search adding neighbours in distance order):
-//     ConvexCell c; c.start_box(B);
-//     for each plane: if (c.clip(normal, offset, id) == ConvexCell::unsettled) -> clip engine
-//     c.max_vertex_norm2()           // the security radius test
-//     c.finish(sums, n_ids)          // false -> clip engine
-// Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).
+//     detail::ConvexCell c; c.start_box(detail::clip_box);
+//     for each plane: if (c.clip(nx, ny, nz, h, id) == ConvexCell::unsettled) -> clip engine
+//     c.max_vertex_norm2()                 // the security radius test
+//     c.finish<true>(sums, n_ids, shift)   // false -> clip engine (reached_box(): the
+//                                          // large box first, as clip does)
+// Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).  After
+// `unsettled` the cell must be started again.
 #pragma once
 
 #include <algorithm>
