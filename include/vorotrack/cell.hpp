@@ -213,7 +213,7 @@ inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
         for (int b = a + 1; b < m; ++b) {
             const double* nb = cell.normal[b];
             const double dot = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
-            if (std::fabs(dot) < 0.5) continue;  // cheap: far from (anti)parallel
+            if (std::fabs(dot) < 0.99) continue;  // cheap, and rarely taken (predictable): far from (anti)parallel
             const double cx = na[1] * nb[2] - na[2] * nb[1];
             const double cy = na[2] * nb[0] - na[0] * nb[2];
             const double cz = na[0] * nb[1] - na[1] * nb[0];
@@ -367,7 +367,7 @@ inline void align_thin_slab(NormalisedCell& cell) noexcept {
 // least-squares point of its planes if that fails), so that the slab tests of
 // merge_dependent_rows see the cell's own scale, not its distance.
 inline Status normalise_cell(const double* R, const double* f, int n, NormalisedCell& cell,
-                             int& bad_row) noexcept {
+                             int& bad_row, bool merge_rows = true) noexcept {
     bad_row = -1;
     cell.n_input = n;
     cell.n_active = 0;
@@ -445,6 +445,10 @@ inline Status normalise_cell(const double* R, const double* f, int n, Normalised
         if (detail::chebyshev_centre(cell.normal, cell.offset, cell.n_active, t, rho) != detail::CentreOutcome::found)
             least_squares_point(cell, t);
         shift_origin(cell, t);
+    }
+    if (!merge_rows) {  // for an engine that detects (anti)parallel rows by itself
+        for (int a = 0; a < cell.n_active; ++a) cell.partner[a] = -1;
+        return Status::bounded;
     }
     const Status status = merge_dependent_rows(cell);
     if (status == Status::bounded) align_thin_slab(cell);

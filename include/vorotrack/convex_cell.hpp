@@ -1,0 +1,423 @@
+// vorotrack — the filtered fast engine: a convex cell clipped plane by plane, with no
+// decision taken near rounding.
+//
+// Same polytope as the clip engine (clip.hpp), built the same way — a box cut by each
+// row in index order, vertices stored as counter-clockwise triangles of plane indices
+// with their coordinates, new vertices interpolated along the cut edges, the same slots
+// and boxes — but only on the cells where no choice can depend on rounding.  Every cut
+// first computes the signed distance of every vertex to the plane in one branch-free pass
+// (coordinates in SoA, two vertices per SSE2 instruction) that also lists the vertices
+// outside and notes any within `convex_cell_band` of the plane.  A plane that misses the
+// cell costs only that pass.  When a vertex lies in the band (touching, duplicated or
+// nearly parallel planes, lattice cells: the cases clip.hpp and Lasserre settle by their
+// rules), the cell is *unsettled* and goes to the clip engine unchanged, which hands its
+// own hard cases to Lasserre.  Outside the band the signs of all vertex distances are
+// those of exact arithmetic (stored vertices carry ~1e-15 of rounding), so the removed
+// region is a disk, clip takes exactly the same decisions, and every output equals clip's
+// bit for bit (tests/cpp/test_clip.cpp checks it on every cell of its suite).
+//
+// What makes it faster than clip.hpp: no near-plane slow paths on the common path, data-
+// dependent selects kept branch-free (slots, pairing of the new face's vertices), counters
+// in locals, face sums in the cell's own arrays, and, for tied f, no O(n^2) pair test in
+// the normalisation (merge_dependent_rows runs only for the cells handed to clip).
+// docs/engine.md has the measurements.
+//
+// Incremental use (a per-particle search adding neighbours in distance order):
+//     detail::ConvexCell c; c.start_box(detail::clip_box);
+//     for each plane: if (c.clip(nx, ny, nz, h, id) == ConvexCell::unsettled) -> clip engine
+//     c.max_vertex_norm2()                 // the security radius test
+//     c.finish<true>(sums, n_ids, shift)   // false -> clip engine (reached_box(): the
+//                                          // large box first, as clip does)
+// Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).  After
+// `unsettled` the cell must be started again.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+#include "cell.hpp"
+#include "clip.hpp"
+#include "lasserre.hpp"
+#include "tolerance.hpp"
+
+namespace vorotrack {
+
+// A vertex closer than this to a cut plane (normalised units) makes the cell unsettled.
+// It must exceed every rounding error of a stored vertex (~1e-15 in the tight box) by a
+// wide margin, and it is clip's clip_near_tolerance, so that every cell on which clip
+// would apply a rule of its own (snapping, SPEC §3.2 pairs, flat cuts, slivers) is left
+// to clip.  Random cells meet it about once in 10^4 cuts.
+inline constexpr double convex_cell_band = detail::clip_near_tolerance;
+
+namespace detail {
+
+inline constexpr int cc_box_planes = 6;
+inline constexpr int cc_max_planes = max_rows + cc_box_planes;
+inline constexpr int cc_max_vertices = 3 * cc_max_planes;  // Euler bound, as clip.hpp
+
+// Corner v = ix + 2 iy + 4 iz (1 = + side) of the box lies on planes +-x, +-y, +-z (0..5),
+// listed counter-clockwise seen from outside (det of the outward normals > 0: swap the y
+// and z planes of corners with an even number of + signs); box_adjacency[v][i] is the
+// corner across the edge opposite box_planes[v][i].  The same box as clip.hpp's.
+inline constexpr int box_planes[8][3] = {{1, 5, 3}, {0, 3, 5}, {1, 2, 5}, {0, 5, 2},
+                                         {1, 3, 4}, {0, 4, 3}, {1, 4, 2}, {0, 2, 4}};
+inline constexpr int box_adjacency[8][3] = {{1, 4, 2}, {0, 3, 5}, {3, 0, 6}, {2, 7, 1},
+                                            {5, 6, 0}, {4, 1, 7}, {7, 2, 4}, {6, 5, 3}};
+
+class ConvexCell {
+public:
+    enum Outcome { missed = 0, cut = 1, unsettled = 2 };
+
+    // The box [-B, B]^3 (planes 0..5: +x, -x, +y, -y, +z, -z); cell planes get indices
+    // 6, 7, ... in clip order.  The box planes' equations are never needed again: a cell
+    // that still has a box face at the end is handed over.
+    void start_box(double half_width) noexcept {
+        box_ = half_width;
+        n_planes_ = cc_box_planes;
+        used_ = 8;
+        n_free_ = 0;
+        cut_id_ = 0;
+        for (int p = 0; p < cc_box_planes; ++p) tag_[p] = 0;
+        for (int v = 0; v < 8; ++v) {
+            x_[v] = (v & 1) ? half_width : -half_width;
+            y_[v] = (v & 2) ? half_width : -half_width;
+            z_[v] = (v & 4) ? half_width : -half_width;
+        }
+        std::memcpy(plane_, box_planes, sizeof box_planes);
+        std::memcpy(adj_, box_adjacency, sizeof box_adjacency);
+    }
+
+    // Cut by {x : n . x <= h} (|n| = 1), remembered as plane `id` for finish().
+    Outcome clip(double nx, double ny, double nz, double h, int id) noexcept {
+        const int p = n_planes_;
+        if (p >= cc_max_planes) return unsettled;
+        // One branch-free pass: distances, the vertices outside (listed), any within the
+        // band.  Dead and padding slots hold NaN and fail both tests.
+        const int n_removed = side_test(nx, ny, nz, h);
+        if (n_removed < 0) return unsettled;
+        if (n_removed == 0) return missed;
+        nx_[p] = nx, ny_[p] = ny, nz_[p] = nz, h_[p] = h, id_[p] = id, tag_[p] = 0;
+        n_planes_ = p + 1;
+        if (n_removed == alive_count()) return unsettled;  // nothing left: empty
+        // Every edge from a removed vertex to a kept one gets a new vertex, in the slot
+        // free_[stack + n_free - 1 - e]: the free stack's top first, then fresh slots
+        // (clip's order, so that both engines sum the faces in the same order).  The
+        // counters live in locals: the int stores below could alias members.
+        const int used = used_;
+        int n_free = n_free_, n_new = 0;
+        int* const slots = free_ + stack;
+        for (int c = 0; c < n_removed; ++c) {
+            const int v = removed_[c];
+            const int* av = adj_[v];
+            for (int i = 0; i < 3; ++i) {
+                boundary_[n_new] = 4 * v + i;
+                slots[-1 - n_new] = used + n_new;  // fresh slots below the free stack
+                n_new += !(d_[av[i]] > 0.0);
+            }
+        }
+        if (n_new > n_free + (cc_max_vertices - 2 - used)) return unsettled;  // storage (Euler: cannot happen)
+        const int base = 2 * ++cut_id_;  // tags of older cuts are below base + 1
+        int n_pairs = 0;
+        for (int e = 0; e < n_new; ++e) {
+            const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
+            const int w = adj_[v][i];
+            const int u = slots[n_free - 1 - e];
+            const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
+            x_[u] = x_[w] + t * (x_[v] - x_[w]);
+            y_[u] = y_[w] + t * (y_[v] - y_[w]);
+            z_[u] = z_[w] + t * (z_[v] - z_[w]);
+            // u is v with plane i replaced by p (same orientation).
+            const int s1 = next_slot[i], s2 = next_slot[s1];
+            const int q1 = plane_[v][s1], q2 = plane_[v][s2];
+            int* pu = plane_[u];
+            int* au = adj_[u];
+            pu[i] = p, pu[s1] = q1, pu[s2] = q2;
+            au[i] = w;
+            int* aw = adj_[w];
+            aw[(aw[1] == v) + 2 * (aw[2] == v)] = u;
+            // The new face's edges: (p, q1) is opposite q2, (p, q2) opposite q1; each
+            // plane on the boundary meets exactly two new vertices (a disk).
+            n_pairs += link(q1, u, s2, base) + link(q2, u, s1, base);
+        }
+        if (n_new <= n_free) {
+            n_free -= n_new;
+        } else {
+            used_ = used + n_new - n_free;
+            n_free = 0;
+        }
+        const double nan = std::numeric_limits<double>::quiet_NaN();
+        for (int c = 0; c < n_removed; ++c) {
+            const int v = removed_[c];
+            x_[v] = y_[v] = z_[v] = nan;
+            plane_[v][0] = -1;
+            slots[n_free++] = v;
+        }
+        n_free_ = n_free;
+        pad();
+        // Outside the band the cut of the exact polytope is a disk; check it anyway.
+        return n_pairs == n_new ? cut : unsettled;
+    }
+
+    // Largest |v|^2 over the vertices (the security-radius test of a cell search).
+    double max_vertex_norm2() const noexcept {
+        double m = 0.0;
+        for (int v = 0; v < used_padded(); ++v) {
+            const double r2 = x_[v] * x_[v] + y_[v] * y_[v] + z_[v] * z_[v];
+            m = r2 > m ? r2 : m;  // NaN (dead slot) never wins
+        }
+        return m;
+    }
+
+    // Volume, areas and first moments (sums.area / sums.moment indexed by plane id,
+    // entries 0..n_ids-1), in one pass over the directed edges.  The edge from v along face
+    // p = plane[v][s] goes to adj[v][next(s)]; with c = h n the foot of plane p, the
+    // triangle (c, a, b) has twice the signed area n . (a x b), so
+    // A = (1/2) sum n . (a x b) and  int_F x = (A/3) c + (1/6) sum n . (a x b) (a + b).
+    // V = (1/3) sum h A, SPEC (E5).  false: a box face is left (unbounded, or beyond the
+    // box), or a face is too small or inverted (clip decides slivers) — unsettled.
+    // `shift` is added to the vertices for max_vertex_norm2 (the input origin).
+    template <bool WithMoments>
+    bool finish(FaceSums& sums, int n_ids, const double shift[3]) noexcept {
+        reached_box_ = false;
+        // Sums by plane into the cell's own arrays (no aliasing with the vertices), handed
+        // to `sums` by id at the end.
+        for (int p = cc_box_planes; p < n_planes_; ++p) fa_[p] = fm_[p][0] = fm_[p][1] = fm_[p][2] = 0.0;
+        double max_r2 = 0.0;
+        for (int v = 0; v < used_; ++v) {
+            const int* pl = plane_[v];
+            if (pl[0] < 0) continue;
+            if (std::min(pl[0], std::min(pl[1], pl[2])) < cc_box_planes) return reached_box_ = true, false;
+            const double ax = x_[v], ay = y_[v], az = z_[v];
+            if constexpr (WithMoments) {
+                const double vx = ax + shift[0], vy = ay + shift[1], vz = az + shift[2];
+                const double r2 = vx * vx + vy * vy + vz * vz;
+                max_r2 = r2 > max_r2 ? r2 : max_r2;
+            }
+            const int* ad = adj_[v];
+            for (int s = 0; s < 3; ++s) {
+                const int p = pl[s];
+                const int w = ad[next(s)];
+                const double bx = x_[w], by = y_[w], bz = z_[w];
+                const double t2 = nx_[p] * (ay * bz - az * by) + ny_[p] * (az * bx - ax * bz) + nz_[p] * (ax * by - ay * bx);
+                fa_[p] += t2;
+                if constexpr (WithMoments) {
+                    fm_[p][0] += t2 * (ax + bx);
+                    fm_[p][1] += t2 * (ay + by);
+                    fm_[p][2] += t2 * (az + bz);
+                }
+            }
+        }
+        sums.max_vertex_norm2 = max_r2;
+        for (int k = 0; k < n_ids; ++k) {
+            sums.area[k] = 0.0;
+            if constexpr (WithMoments) sums.moment[k][0] = sums.moment[k][1] = sums.moment[k][2] = 0.0;
+        }
+        double volume = 0.0;
+        const double small = tolerance * clip_perimeter_per_box * box_;  // clip's sliver candidates
+        for (int p = cc_box_planes; p < n_planes_; ++p) {
+            const int k = id_[p];
+            const double a = 0.5 * fa_[p];
+            // 0 exactly: the face was cut away.  Small or inverted: clip's rules decide.
+            if (a != 0.0 && !(a > small)) return false;
+            sums.area[k] = a;
+            volume += h_[p] * a;
+            if constexpr (WithMoments) {
+                const double ch = h_[p] * a / 3.0;
+                sums.moment[k][0] = ch * nx_[p] + fm_[p][0] / 6.0;
+                sums.moment[k][1] = ch * ny_[p] + fm_[p][1] / 6.0;
+                sums.moment[k][2] = ch * nz_[p] + fm_[p][2] / 6.0;
+            }
+        }
+        sums.volume = volume / 3.0;  // SPEC (E5)
+        return n_planes_ > cc_box_planes;
+    }
+
+    // After a false finish(): was it for a box face (the cell reaches the box)?
+    bool reached_box() const noexcept { return reached_box_; }
+    int vertex_count() const noexcept { return alive_count(); }
+    int plane_count() const noexcept { return n_planes_ - cc_box_planes; }  // planes that cut
+
+private:
+    // 0 -> 1 -> 2 -> 0 without a branch (a data-dependent slot would be mispredicted).
+    static constexpr int next_slot[3] = {1, 2, 0};
+    static int next(int s) noexcept { return next_slot[s]; }
+    int alive_count() const noexcept { return used_ - n_free_; }
+    int used_padded() const noexcept { return (used_ + 1) & ~1; }
+    // The slot after the last one used holds NaN, so that the side test may run over
+    // pairs of slots.
+    void pad() noexcept {
+        if (used_ & 1) x_[used_] = y_[used_] = z_[used_] = std::numeric_limits<double>::quiet_NaN();
+    }
+
+    // d_[v] = n . v - h for every slot; lists the vertices with d > 0 in removed_ and
+    // returns their count, or -1 when a vertex lies within the band.  The distance is
+    // evaluated as ((nx x + ny y) + nz z) - h in both paths (no contraction under ISO C++).
+    int side_test(double nx, double ny, double nz, double h) noexcept {
+        int n_removed = 0;
+        const int end = used_padded();
+#if defined(__SSE2__)
+        const __m128d vnx = _mm_set1_pd(nx), vny = _mm_set1_pd(ny), vnz = _mm_set1_pd(nz), vh = _mm_set1_pd(h);
+        const __m128d zero = _mm_setzero_pd(), band = _mm_set1_pd(convex_cell_band);
+        const __m128d abs_mask = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL));
+        __m128d in_band = zero;
+        for (int v = 0; v < end; v += 2) {
+            const __m128d dv = _mm_sub_pd(_mm_add_pd(_mm_add_pd(_mm_mul_pd(vnx, _mm_loadu_pd(x_ + v)),
+                                                                _mm_mul_pd(vny, _mm_loadu_pd(y_ + v))),
+                                                     _mm_mul_pd(vnz, _mm_loadu_pd(z_ + v))),
+                                          vh);
+            _mm_storeu_pd(d_ + v, dv);
+            in_band = _mm_or_pd(in_band, _mm_cmplt_pd(_mm_and_pd(dv, abs_mask), band));
+            const int out = _mm_movemask_pd(_mm_cmpgt_pd(dv, zero));
+            removed_[n_removed] = v;
+            n_removed += out & 1;
+            removed_[n_removed] = v + 1;
+            n_removed += out >> 1;
+        }
+        if (_mm_movemask_pd(in_band)) return -1;
+#else
+        bool in_band = false;
+        for (int v = 0; v < end; ++v) {
+            const double dv = nx * x_[v] + ny * y_[v] + nz * z_[v] - h;
+            d_[v] = dv;
+            in_band |= std::fabs(dv) < convex_cell_band;
+            removed_[n_removed] = v;
+            n_removed += dv > 0.0;
+        }
+        if (in_band) return -1;
+#endif
+        return n_removed;
+    }
+
+    // New vertex u meets plane q (edge slot s of u); links it to the other new vertex on
+    // q.  Branch-free (first and second visits alternate at random): the first visit
+    // leaves u as a placeholder that the second one overwrites.  Returns 1 when it closes
+    // a pair.  A plane met three times leaves the pair count short; four times cannot
+    // happen outside the band (the cut of a convex polytope is a disk).
+    int link(int q, int u, int s, int base) noexcept {
+        const int t = tag_[q], pv = pend_v_[q], ps = pend_s_[q];  // loaded first: the selects stay cmovs
+        const int second = t == base + 1;
+        const int u2 = second ? pv : u;
+        const int s2 = second ? ps : s;
+        adj_[u][s] = u2;
+        adj_[u2][s2] = u;
+        tag_[q] = base + 1 + second;
+        pend_v_[q] = u;
+        pend_s_[q] = s;
+        return second;
+    }
+
+    double box_ = 0.0;
+    bool reached_box_ = false;
+    int n_planes_ = 0, used_ = 0, n_free_ = 0, cut_id_ = 0;
+    // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
+    double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
+    int id_[cc_max_planes];
+    double fa_[cc_max_planes], fm_[cc_max_planes][3];  // finish(): twice the areas, six times the moments
+    int tag_[cc_max_planes], pend_v_[cc_max_planes], pend_s_[cc_max_planes];
+    // Vertices (uninitialised on purpose: only slots below used_padded() are read).
+    double x_[cc_max_vertices], y_[cc_max_vertices], z_[cc_max_vertices], d_[cc_max_vertices];
+    int plane_[cc_max_vertices][3];  // plane_[v][0] < 0: dead slot
+    int adj_[cc_max_vertices][3];    // adj_[v][i]: the vertex across the edge opposite plane_[v][i]
+    int removed_[cc_max_vertices + 1];
+    static constexpr int stack = cc_max_vertices + 1;  // free_[stack ..): the free slots (a stack)
+    int free_[stack + cc_max_vertices];
+    int boundary_[3 * cc_max_vertices];
+};
+
+}  // namespace detail
+
+namespace detail {
+
+// Settle a normalised cell with the filtered engine, rows cut in index order; false: left
+// to clip.  Works on cells with or without merge_dependent_rows: a row parallel to another
+// within `tolerance` either misses the cell (the outer of two: zero area, as if merged
+// away) or has vertices in the band.
+enum class Settled { yes, to_clip, to_lasserre };
+
+template <bool WithMoments>
+Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
+    ConvexCell poly;
+    // As clip: the tight box, then, for a cell that reaches it, the large one.  Both
+    // engines then build the same polytope in the same box; a cell that reaches the large
+    // box too is one that clip gives to Lasserre.
+    for (const double box : {clip_box, clip_box_retry}) {
+        poly.start_box(box);
+        for (int a = 0; a < cell.n_active; ++a) {
+            const double* nrm = cell.normal[a];
+            if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
+        }
+        if (poly.finish<WithMoments>(sums, cell.n_active, cell.shift)) return Settled::yes;
+        if (!poly.reached_box()) return Settled::to_clip;
+    }
+    return Settled::to_lasserre;
+}
+
+// clip_face_sums (or, to_lasserre, lasserre_face_sums) on an unmerged cell: merge a copy,
+// run the engine on it, and give the sums back by the unmerged cell's rows (both keep the
+// input order; rows merged away get zeros).
+template <bool WithMoments>
+Status face_sums_unmerged(const NormalisedCell& cell, FaceSums& sums, Settled how) noexcept {
+    NormalisedCell merged = cell;
+    FaceSums got;
+    Status status = merge_dependent_rows(merged);
+    if (status == Status::bounded)
+        status = how == Settled::to_lasserre ? lasserre_face_sums<WithMoments>(merged, got)
+                                             : clip_face_sums<WithMoments>(merged, got);
+    sums.volume = got.volume;
+    sums.max_vertex_norm2 = got.max_vertex_norm2;
+    for (int a = 0, b = 0; a < cell.n_active; ++a) {
+        const bool kept = b < merged.n_active && merged.index[b] == cell.index[a];
+        sums.area[a] = kept ? got.area[b] : 0.0;
+        for (int l = 0; l < 3; ++l) sums.moment[a][l] = kept ? got.moment[b][l] : 0.0;
+        b += kept;
+    }
+    return status;
+}
+
+}  // namespace detail
+
+// Face areas, first moments and volume of a normalised cell, as clip_face_sums: the cells
+// the filtered engine settles, and the others by clip_face_sums (whose own hard cases go
+// to Lasserre).
+template <bool WithMoments>
+Status convex_cell_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
+    switch (detail::convex_cell_settle<WithMoments>(cell, sums)) {
+        case detail::Settled::yes: return Status::bounded;
+        case detail::Settled::to_lasserre: return lasserre_face_sums<WithMoments>(cell, sums);
+        default: return clip_face_sums<WithMoments>(cell, sums);
+    }
+}
+
+// Volume (and whatever `out` asks for) of {x : R x <= f}, as clip_cell, with this engine.
+// Tied f (the common case) skips merge_dependent_rows, O(n^2), unless the cell goes to
+// clip: this engine needs it only for the cells in its band.
+inline CellSummary convex_cell_cell(const double* R, const double* f, int n, const CellOutputs& out = {}) noexcept {
+    if (f) {
+        return solve_cell(R, f, n, out, [](const NormalisedCell& cell, FaceSums& sums, bool moments) {
+            return moments ? convex_cell_face_sums<true>(cell, sums) : convex_cell_face_sums<false>(cell, sums);
+        });
+    }
+    NormalisedCell cell;
+    FaceSums sums;
+    int bad_row = -1;
+    Status status = normalise_cell(R, nullptr, n, cell, bad_row, /*merge_rows=*/false);
+    if (status == Status::bounded) {
+        const bool moments = out.wants_moments();
+        const detail::Settled how = moments ? detail::convex_cell_settle<true>(cell, sums)
+                                            : detail::convex_cell_settle<false>(cell, sums);
+        if (how != detail::Settled::yes)
+            status = moments ? detail::face_sums_unmerged<true>(cell, sums, how)
+                             : detail::face_sums_unmerged<false>(cell, sums, how);
+    }
+    CellSummary summary = write_cell_outputs(R, cell, sums, status, out);
+    summary.bad_row = bad_row;
+    return summary;
+}
+
+}  // namespace vorotrack
