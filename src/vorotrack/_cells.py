@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from ._validate import as_csr_offsets, as_offsets_f, as_rows
+from ._validate import InputTypeError, as_csr_offsets, as_int64, as_offsets_f, as_rows, offset_integers
 
 #: Status names, indexed by the core's status code.
 STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite")
@@ -29,11 +29,17 @@ def _engine_code(engine: str) -> int:
         raise ValueError(f"engine must be one of {sorted(ENGINES)}, got {engine!r}") from None
 
 
+#: More worker threads than this are refused (each is an OS thread; the work is split per cell).
+MAX_THREADS = 1024
+
+
 def _threads(threads) -> int:
     if threads is None:
         return 0
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
-        raise ValueError(f"threads must be a positive integer or None (all cores), got {threads!r}")
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)):
+        raise InputTypeError(f"threads must be a positive integer or None (all cores), got {threads!r}")
+    if not 1 <= threads <= MAX_THREADS:
+        raise ValueError(f"threads must be a positive integer (at most {MAX_THREADS}) or None (all cores), got {threads!r}")
     return int(threads)
 
 
@@ -105,7 +111,12 @@ class CellGeometries:
         return len(self.volumes)
 
     def cell(self, c: int) -> CellGeometry:
-        """The geometry of cell c alone."""
+        """The geometry of cell c alone; c indexes like a Python sequence (-1 is the last cell)."""
+        m = len(self.volumes)
+        c = as_int64(c, "c (the cell index)")
+        if not -m <= c < m:
+            raise IndexError(f"cell index {c} out of range for {m} cells")
+        c %= m
         a, b = int(self.offsets[c]), int(self.offsets[c + 1])
         return CellGeometry(float(self.volumes[c]), self.face_areas[a:b], self.face_centroids[a:b],
                             self.gradient[a:b], self.gradient_R[a:b], self.gradient_f[a:b],
@@ -114,8 +125,7 @@ class CellGeometries:
 
 def _run(R, offsets, f, engine, threads, with_faces):
     """Validate, allocate, call the core once; returns the raw arrays."""
-    offs = None if offsets is None else np.asarray(offsets)
-    R = as_rows(R, offsets=None if offs is None else _safe_offsets(offs))
+    R = as_rows(R, offsets=None if offsets is None else _safe_offsets(offsets))
     # A single cell is the batch [0, n]: the capacity check there names cell 0 and its row.
     offs = as_csr_offsets(np.array([0, len(R)]) if offsets is None else offsets, len(R))
     f = as_offsets_f(f, len(R), offs)
@@ -136,13 +146,13 @@ def _run(R, offsets, f, engine, threads, with_faces):
     return offs, volumes, status, n_faces, faces
 
 
-def _safe_offsets(offs: np.ndarray):
-    """Offsets usable for naming cells in row errors (before they are validated)."""
+def _safe_offsets(offsets):
+    """Offsets usable for naming cells in row errors (before they are validated), or None."""
     try:
-        o = np.asarray(offs, dtype=np.int64)
-        return o if o.ndim == 1 and o.size >= 1 and np.all(np.diff(o) >= 0) else None
-    except (TypeError, ValueError):
+        o = offset_integers(offsets)
+    except ValueError:
         return None
+    return o if np.all(np.diff(o) >= 0) else None
 
 
 def cell_volume(R, f=None, *, engine: str = "auto") -> float:
