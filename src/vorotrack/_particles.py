@@ -57,6 +57,28 @@ def _vec3(v, name: str) -> np.ndarray:
     return a
 
 
+def periodic_flags(value, name: str = "periodic") -> tuple:
+    """Periodicity per axis as 3 bools, from True/False (all axes), 3 bools, or a LAMMPS-style
+    string of one letter per axis, p (periodic) or f (fixed), e.g. "ppf" (case and spaces
+    ignored).  Anything else is a ValueError naming `name`; the CLI's --periodic uses this too."""
+    if isinstance(value, (bool, np.bool_)):
+        return (bool(value),) * 3
+    if isinstance(value, str):
+        letters = "".join(value.split()).lower()
+        if len(letters) == 3 and set(letters) <= {"p", "f"}:
+            return tuple(c == "p" for c in letters)
+        raise ValueError(f"{name} takes three letters p (periodic) or f (fixed), one per axis, e.g. 'ppp' or "
+                         f"'ppf'; got {value!r}")
+    try:
+        flags = tuple(value)
+    except TypeError:
+        flags = None
+    if flags is None or len(flags) != 3 or not all(isinstance(v, (bool, np.bool_)) for v in flags):
+        raise ValueError(f"{name} must be a bool, 3 bools or a string such as 'ppf' (p periodic, f fixed per "
+                         f"axis), got {value!r}")
+    return tuple(bool(v) for v in flags)
+
+
 class Box:
     """A simulation box: orthorhombic or triclinic with LAMMPS's tilt factors.
 
@@ -72,8 +94,9 @@ class Box:
         The corner xlo, ylo, zlo (default the origin).
     tilt : 3 floats
         xy, xz, yz (length), as in LAMMPS (default 0: orthorhombic).
-    periodic : bool or 3 bools
-        Periodicity per axis (default all periodic).
+    periodic : bool, 3 bools or str
+        Periodicity per axis (default all periodic): True/False for all axes, one bool per
+        axis, or a LAMMPS-style string with p (periodic) or f (fixed) per axis, e.g. "ppf".
     """
 
     def __init__(self, lengths, *, lo=(0.0, 0.0, 0.0), tilt=(0.0, 0.0, 0.0), periodic=True):
@@ -88,12 +111,7 @@ class Box:
         self.lengths = L
         self.lo = _vec3(lo, "box lo")
         self.tilt = _vec3(tilt, "box tilt (xy, xz, yz)")
-        if isinstance(periodic, (bool, np.bool_)):
-            periodic = (bool(periodic),) * 3
-        p = tuple(bool(v) for v in periodic)
-        if len(p) != 3:
-            raise ValueError(f"periodic must be a bool or 3 bools, got {periodic!r}")
-        self.periodic = p
+        self.periodic = periodic_flags(periodic)
 
     @classmethod
     def from_bounds(cls, lo, hi, *, tilt=(0.0, 0.0, 0.0), periodic=True) -> "Box":

@@ -30,10 +30,9 @@ def _box_from_args(text: str, periodic: str):
 
 
 def _periodic(text: str):
-    t = text.replace(" ", "").lower()
-    if len(t) != 3 or any(c not in "pf" for c in t):
-        raise ValueError(f"--periodic takes three letters p (periodic) or f (fixed), e.g. ppp or ppf; got {text!r}")
-    return tuple(c == "p" for c in t)
+    from ._particles import periodic_flags
+
+    return periodic_flags(text, "--periodic")
 
 
 def _histogram(path: Path, volumes, phi, title: str):
