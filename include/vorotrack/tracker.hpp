@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <cstring>
 #include <limits>
+#include <string>
 #include <unordered_map>
 #include <vector>
 
@@ -228,33 +229,84 @@ public:
         return out;
     }
     // Install a state made by export_cell (replacing any state of that id).  Returns false
-    // (and changes nothing) when the buffer is malformed.
-    bool import_cell(int64_t id, const double* state, int64_t size) {
-        if (size < 5) return false;
-        const double nd = state[0];
-        if (!(nd >= 0 && nd <= max_rows && nd == std::floor(nd))) return false;
-        const int n = static_cast<int>(nd);
-        if (size != state_size(n)) return false;
-        const double threshold = state[4];  // > 0, or -1: not set yet
-        if (!(threshold > 0 || threshold == -1.0)) return false;
+    // (and changes nothing) when the buffer is not a state an exact update could have made
+    // (state_problem); *why, if given, then says what is wrong.
+    bool import_cell(int64_t id, const double* state, int64_t size, std::string* why = nullptr) {
+        const std::string problem = state_problem(state, size);
+        if (!problem.empty()) {
+            if (why) *why = problem;
+            return false;
+        }
+        const int n = static_cast<int>(state[0]);
         const int32_t slot = ensure_slot(id, n);
         Slot& s = slots_[slot];
         s.n = n;
         s.V0 = state[1];
         s.status = static_cast<int32_t>(state[2]);
         s.vertex_radius = state[3];
-        s.threshold = threshold;
+        s.threshold = state[4];
         s.has_reference = true;
         std::memcpy(keys_.data() + s.row, state + 5, sizeof(int64_t) * n);
         std::memcpy(ref_.data() + 6 * s.row, state + 5 + n, sizeof(double) * 6 * n);
         return true;
     }
+    // Why `state` (export_cell's layout) is not one an exact update could have stored, or
+    // empty if it is: n a whole number in 0..max_rows and 5 + 7 n values; a status an exact
+    // update stores, with the volume and vertex radius that status has (bounded: finite,
+    // >= 0, n >= 4 rows, finite G0; unbounded: both +inf; empty: both 0); unique keys;
+    // finite R0; a threshold > 0 and finite, or -1 (not set).  Every double that becomes an
+    // integer is range-checked before the conversion.
+    static std::string state_problem(const double* state, int64_t size) {
+        if (size < 5) return "a cell state has at least 5 values, got " + std::to_string(size);
+        if (!whole_in_range(state[0], 0.0, max_rows))
+            return "its row count n is not a whole number in 0.." + std::to_string(max_rows);
+        const int n = static_cast<int>(state[0]);
+        if (size != state_size(n))
+            return "a state of n = " + std::to_string(n) + " rows has " + std::to_string(state_size(n)) +
+                   " values, got " + std::to_string(size);
+        const double V0 = state[1], vertex_radius = state[3], threshold = state[4];
+        if (!whole_in_range(state[2], 0.0, std::numeric_limits<int32_t>::max()) ||
+            !stored_status(static_cast<Status>(static_cast<int32_t>(state[2]))))
+            return "its status is not bounded, unbounded or empty";
+        const double inf = std::numeric_limits<double>::infinity();
+        const double* ref = state + 5 + n;
+        switch (static_cast<Status>(static_cast<int32_t>(state[2]))) {
+            case Status::bounded:
+                if (!(std::isfinite(V0) && V0 >= 0.0)) return "a bounded state needs a finite volume V0 >= 0";
+                if (!(std::isfinite(vertex_radius) && vertex_radius >= 0.0))
+                    return "a bounded state needs a finite vertex radius >= 0";
+                if (n < 4) return "a bounded state needs at least 4 rows";
+                for (int i = 0; i < n; ++i)
+                    for (int l = 3; l < 6; ++l)
+                        if (!std::isfinite(ref[6 * i + l])) return "a bounded state needs a finite gradient G0";
+                break;
+            case Status::unbounded:
+                if (!(V0 == inf && vertex_radius == inf)) return "an unbounded state has V0 and vertex radius +inf";
+                break;
+            case Status::empty:
+                if (!(V0 == 0.0 && vertex_radius == 0.0)) return "an empty state has V0 and vertex radius 0";
+                break;
+            case Status::too_many_rows:
+            case Status::non_finite:
+                break;  // refused by stored_status above
+        }
+        for (int i = 0; i < n; ++i)
+            for (int l = 0; l < 3; ++l)
+                if (!std::isfinite(ref[6 * i + l])) return "its reference rows R0 are not all finite";
+        if (!(threshold == -1.0 || (threshold > 0.0 && std::isfinite(threshold))))
+            return "its threshold is neither > 0 and finite nor -1 (not set)";
+        int64_t keys[max_rows];
+        std::memcpy(keys, state + 5, sizeof(int64_t) * n);
+        if (has_duplicate_key(keys, n)) return "a contact key repeats";
+        return {};
+    }
     // A cell state of the earlier layout (4 + 7 n values: no threshold; save format 2, fix
     // voronoi/track restart format 1) in the current one, with the threshold not set (the
-    // tolerance rule then starts the cell from r0 sqrt(tol)); empty if malformed.
+    // tolerance rule then starts the cell from r0 sqrt(tol)); empty if it is not of that size.
     static std::vector<double> state_from_format2(const double* state, int64_t size) {
         std::vector<double> out;
-        if (size < 4 || !(state[0] >= 0 && state[0] <= max_rows) || size != state_size(static_cast<int>(state[0])) - 1)
+        if (size < 4 || !whole_in_range(state[0], 0.0, max_rows) ||
+            size != state_size(static_cast<int>(state[0])) - 1)
             return out;
         out.assign(state, state + size);
         out.insert(out.begin() + 4, -1.0);
@@ -292,48 +344,136 @@ public:
         return out;
     }
     // Replace everything by a saved tracker (format 3, or format 2 of the paper-rule-only
-    // tracker).  Returns false (tracker unchanged) when the buffer is not a valid save.
-    bool restore(const double* data, int64_t size) {
-        if (size < 2 || data[0] != save_magic || (data[1] != 2.0 && data[1] != 3.0)) return false;
-        const int params = data[1] == 3.0 ? 8 : 6;
-        const int64_t header = params + 8 + 1;
-        if (size < header) return false;
-        const double rule = params == 8 ? data[6] : 0.0, tol = params == 8 ? data[7] : 1e-5;
-        if (rule != 0.0 && rule != 1.0) return false;
-        if (rule == 1.0 && !(tol > 0.0 && tol < 1.0)) return false;
-        VolumeTracker t(data[2], data[3], static_cast<TrackMode>(static_cast<int>(data[4])),
-                        static_cast<Engine>(static_cast<int>(data[5])), static_cast<UpdateRule>(static_cast<int>(rule)),
-                        tol);
-        TrackerCounters& c = t.counters_;
-        int64_t* fields[] = {&c.new_cell, &c.contact_change, &c.threshold, &c.unbounded_reference,
-                             &c.every_step, &c.approximate, &c.unbounded, &c.steps};
-        for (int i = 0; i < 8; ++i) *fields[i] = static_cast<int64_t>(data[params + i]);
-        const int64_t cells = static_cast<int64_t>(data[params + 8]);
-        const bool format2 = params == 6;  // its cell states have no threshold
-        int64_t pos = header;
-        for (int64_t i = 0; i < cells; ++i) {
-            if (pos + 4 > size) return false;
-            int64_t id;
-            std::memcpy(&id, data + pos, sizeof id);
-            const double nd = data[pos + 1];
-            if (!(nd >= 0 && nd <= max_rows)) return false;
-            const int64_t len = state_size(static_cast<int>(nd)) - (format2 ? 1 : 0);
-            if (pos + 1 + len > size) return false;
-            if (format2) {
-                const std::vector<double> state = state_from_format2(data + pos + 1, len);
-                if (state.empty() || !t.import_cell(id, state.data(), static_cast<int64_t>(state.size()))) return false;
-            } else if (!t.import_cell(id, data + pos + 1, len)) {
-                return false;
-            }
-            pos += 1 + len;
+    // tracker).  Returns false (tracker unchanged) when the buffer is not a valid save; *why,
+    // if given, then says what is wrong.  Everything is checked (parameters as the
+    // constructor's callers require them, counters whole and >= 0, each cell's state as
+    // import_cell requires, no id twice) into a new tracker, which then replaces this one
+    // at once, so a bad save never leaves a half-restored tracker.
+    bool restore(const double* data, int64_t size, std::string* why = nullptr) {
+        std::string problem;
+        VolumeTracker t;
+        if (!restore_into(t, data, size, problem)) {
+            if (why) *why = "not a valid saved tracker: " + problem;
+            return false;
         }
-        if (pos != size) return false;
         *this = std::move(t);
         return true;
     }
 
 private:
     static constexpr double save_magic = 5653298.0;  // "VT" + format tag
+
+    // x is a whole number in [lo, hi] (false for NaN): the test before any double -> integer
+    // conversion of a value read from a buffer (out of range, the conversion is undefined).
+    static bool whole_in_range(double x, double lo, double hi) { return x >= lo && x <= hi && x == std::floor(x); }
+
+    // The statuses an exact update stores in a reference (the others store nothing).
+    static bool stored_status(Status s) {
+        switch (s) {
+            case Status::bounded:
+            case Status::unbounded:
+            case Status::empty: return true;
+            case Status::too_many_rows:
+            case Status::non_finite: return false;
+        }
+        return false;  // not a status code at all
+    }
+    static bool known_engine(double code) {
+        if (!whole_in_range(code, 0.0, 255.0)) return false;
+        switch (static_cast<Engine>(static_cast<int>(code))) {
+            case Engine::automatic:
+            case Engine::lasserre:
+            case Engine::clip: return true;
+        }
+        return false;
+    }
+
+    // restore()'s work: the save in data[0, size) into t (a default tracker), or false with
+    // the reason in `why`.
+    static bool restore_into(VolumeTracker& t, const double* data, int64_t size, std::string& why) {
+        if (size < 2 || data[0] != save_magic || (data[1] != 2.0 && data[1] != 3.0)) {
+            why = "it does not start with the save marker and format 2 or 3";
+            return false;
+        }
+        const bool format2 = data[1] == 2.0;  // no rule and tol; its cell states have no threshold
+        const int params = format2 ? 6 : 8;
+        const int64_t header = params + 8 + 1;
+        if (size < header) {
+            why = "it ends inside the header (" + std::to_string(size) + " values)";
+            return false;
+        }
+        const double epsilon = data[2], r0 = data[3], mode = data[4], engine = data[5];
+        const double rule = format2 ? 0.0 : data[6], tol = format2 ? 1e-5 : data[7];
+        if (!(std::isfinite(epsilon) && epsilon > 0.0)) why = "epsilon is not a finite number > 0";
+        else if (!(std::isfinite(r0) && r0 > 0.0)) why = "r0 is not a finite length > 0";
+        else if (!whole_in_range(mode, 0.0, 1.0)) why = "the mode code is neither 0 (approx) nor 1 (exact)";
+        else if (!known_engine(engine)) why = "the engine code is not one of the engines";
+        else if (!whole_in_range(rule, 0.0, 1.0)) why = "the rule code is neither 0 (paper) nor 1 (tolerance)";
+        else if (!(tol > 0.0 && tol < 1.0)) why = "tol is not in (0, 1)";
+        if (!why.empty()) return false;
+        t = VolumeTracker(epsilon, r0, static_cast<TrackMode>(static_cast<int>(mode)),
+                          static_cast<Engine>(static_cast<int>(engine)), static_cast<UpdateRule>(static_cast<int>(rule)),
+                          tol);
+        // Counters are int64 in the tracker; 2^63 is the first double past their range.
+        constexpr double counter_limit = 9223372036854775807.0;  // rounds to 2^63
+        TrackerCounters& c = t.counters_;
+        int64_t* fields[] = {&c.new_cell, &c.contact_change, &c.threshold, &c.unbounded_reference,
+                             &c.every_step, &c.approximate, &c.unbounded, &c.steps};
+        const char* names[] = {"new_cell", "contact_change", "threshold", "unbounded_reference",
+                               "every_step", "approximate", "unbounded", "steps"};
+        for (int i = 0; i < 8; ++i) {
+            const double v = data[params + i];
+            if (!(whole_in_range(v, 0.0, counter_limit) && v < counter_limit)) {
+                why = std::string("the counter ") + names[i] + " is not a whole number >= 0";
+                return false;
+            }
+            *fields[i] = static_cast<int64_t>(v);
+        }
+        // Each cell takes at least 5 values (its id and a state of n = 0), which bounds the loop.
+        const double cells_d = data[params + 8];
+        if (!whole_in_range(cells_d, 0.0, static_cast<double>((size - header) / 5))) {
+            why = "the cell count is not a whole number that fits the buffer";
+            return false;
+        }
+        const int64_t cells = static_cast<int64_t>(cells_d);
+        int64_t pos = header;
+        for (int64_t i = 0; i < cells; ++i) {
+            const std::string cell = "cell " + std::to_string(i);
+            if (pos + 1 >= size || !whole_in_range(data[pos + 1], 0.0, max_rows)) {
+                why = cell + ": the buffer ends, or its row count is not a whole number in 0.." + std::to_string(max_rows);
+                return false;
+            }
+            int64_t id;
+            std::memcpy(&id, data + pos, sizeof id);
+            if (t.contains(id)) {
+                why = cell + ": id " + std::to_string(id) + " appears twice";
+                return false;
+            }
+            const int64_t len = state_size(static_cast<int>(data[pos + 1])) - (format2 ? 1 : 0);
+            if (pos + 1 + len > size) {
+                why = cell + ": the buffer ends inside its state";
+                return false;
+            }
+            std::string problem;
+            bool ok;
+            if (format2) {
+                const std::vector<double> state = state_from_format2(data + pos + 1, len);
+                ok = t.import_cell(id, state.data(), static_cast<int64_t>(state.size()), &problem);
+            } else {
+                ok = t.import_cell(id, data + pos + 1, len, &problem);
+            }
+            if (!ok) {
+                why = cell + " (id " + std::to_string(id) + "): " + problem;
+                return false;
+            }
+            pos += 1 + len;
+        }
+        if (pos != size) {
+            why = std::to_string(size - pos) + " values after the last cell";
+            return false;
+        }
+        return true;
+    }
 
     struct Slot {
         int64_t id = 0;

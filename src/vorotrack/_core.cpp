@@ -4,10 +4,12 @@
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 #include <nanobind/stl/optional.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include <cstdint>
 #include <optional>
+#include <string>
 
 #include <vorotrack/vorotrack.hpp>
 
@@ -134,12 +136,17 @@ NB_MODULE(_core, m) {
         .def("cell_ids", [](const VolumeTracker& t) { return to_numpy(t.cell_ids()); })
         .def("remove", [](VolumeTracker& t, InKeys ids) { return t.remove(ids.data(), static_cast<int64_t>(ids.shape(0))); })
         .def("export_cell", [](const VolumeTracker& t, int64_t id) { return to_numpy(t.export_cell(id)); })
+        // import_cell and restore return why the buffer was refused ("" when it was taken).
         .def("import_cell", [](VolumeTracker& t, int64_t id, InVec state) {
-            return t.import_cell(id, state.data(), static_cast<int64_t>(state.shape(0)));
+            std::string why;
+            t.import_cell(id, state.data(), static_cast<int64_t>(state.shape(0)), &why);
+            return why;
         })
         .def("save", [](const VolumeTracker& t) { return to_numpy(t.save()); })
         .def("restore", [](VolumeTracker& t, InVec data) {
-            return t.restore(data.data(), static_cast<int64_t>(data.shape(0)));
+            std::string why;
+            t.restore(data.data(), static_cast<int64_t>(data.shape(0)), &why);
+            return why;
         });
     bind_particles(m);
 }

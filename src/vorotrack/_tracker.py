@@ -7,7 +7,7 @@ import numpy as np
 
 from . import _cells, _core
 from ._cells import _engine_code, _threads
-from ._validate import MAX_ROWS, as_csr_offsets
+from ._validate import MAX_ROWS, as_csr_offsets, as_int64, as_int64_array, as_real, as_real_array
 
 #: Names of the per-cell evaluation codes returned by :meth:`VolumeTracker.step`.
 EVALUATIONS = {0: "approximate", 1: "new_cell", 2: "contact_change", 3: "threshold",
@@ -47,10 +47,38 @@ class UpdateErrors:
 
 
 def _r0_value(r0) -> float:
-    r = float(r0)
+    r = as_real(r0, "r0")
     if not np.isfinite(r) or r <= 0:
         raise ValueError(f"r0 must be a positive finite length, got {r0!r}")
     return r
+
+
+def _choice(value, options: dict, name: str):
+    """The code of `value`, one of the string keys of `options`, or ValueError naming `name`."""
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name} must be one of {', '.join(repr(k) for k in options)}, got {value!r}")
+    return options[value]
+
+
+def _name_of(options: dict, code: float, name: str) -> str:
+    """The key of `options` whose code a save holds, or ValueError naming `name`."""
+    for key, value in options.items():
+        if code == value:
+            return key
+    raise ValueError(f"not a valid saved tracker: the {name} code {float(code)!r} is not one of "
+                     f"{sorted(options.values())}")
+
+
+def _saved_parameters(saved: np.ndarray) -> tuple:
+    """(mode, engine, rule) of a save (the layout of VolumeTracker::save in tracker.hpp;
+    format 2, of the paper-rule-only tracker, has no rule and tol), decoded before anything
+    is replaced; the C++ side checks everything else."""
+    if len(saved) < 8 or saved[1] not in (2.0, 3.0):
+        raise ValueError("not a valid saved tracker: too short, or not format 2 or 3")
+    mode = _name_of(MODES, saved[4], "mode")
+    engine = _name_of(_cells.ENGINES, saved[5], "engine")
+    rule = _name_of(RULES, saved[6], "rule") if saved[1] == 3 else "paper"
+    return mode, engine, rule
 
 
 class VolumeTracker:
@@ -93,13 +121,12 @@ class VolumeTracker:
 
     def __init__(self, epsilon: float | None = None, r0: float = 1.0, mode: str = "approx",
                  engine: str = "auto", rule: str = "paper", tol: float | None = None):
-        if rule not in RULES:
-            raise ValueError(f"rule must be 'paper' or 'tolerance', got {rule!r}")
+        rule_code = _choice(rule, RULES, "rule")
         if rule == "paper":
             if tol is not None:
                 raise ValueError("tol is the tolerance rule's parameter: pass rule='tolerance' "
                                  "(the paper rule takes epsilon)")
-            eps = 1e-3 if epsilon is None else float(epsilon)
+            eps = 1e-3 if epsilon is None else as_real(epsilon, "epsilon")
             if not np.isfinite(eps) or eps <= 0:
                 raise ValueError(f"epsilon must be a positive finite number, got {epsilon!r}")
             tol_value = 1e-5
@@ -108,15 +135,15 @@ class VolumeTracker:
                 raise ValueError("epsilon is the paper rule's parameter; the tolerance rule takes tol")
             if tol is None:
                 raise ValueError("rule='tolerance' needs tol, the target relative volume error (e.g. 1e-5)")
-            tol_value = float(tol)
+            tol_value = as_real(tol, "tol")
             if not (np.isfinite(tol_value) and 0 < tol_value < 1):
                 raise ValueError(f"tol must be a relative volume error in (0, 1), got {tol!r}")
             eps = 1e-3  # unused by the rule
-        if mode not in MODES:
-            raise ValueError(f"mode must be 'approx' or 'exact', got {mode!r}")
-        self._t = _core.Tracker(eps, _r0_value(r0), MODES[mode], _engine_code(engine), RULES[rule], tol_value)
+        mode_code = _choice(mode, MODES, "mode")
+        r0_value = _r0_value(r0)
+        self._t = _core.Tracker(eps, r0_value, mode_code, _engine_code(engine), rule_code, tol_value)
         self.mode, self.engine = mode, engine
-        self._set_parameters(eps, float(r0), rule, tol_value)
+        self._set_parameters(eps, r0_value, rule, tol_value)
         self.last_evaluations = np.empty(0, dtype=np.int32)
         self.last_vertex_radius = np.empty(0)
         self.last_update_threshold = np.empty(0)
@@ -165,28 +192,33 @@ class VolumeTracker:
             updated; an invalid cell loses its reference state, so its next valid step is
             an exact update (counted as ``new_cell``).
         """
-        R = np.ascontiguousarray(R, dtype=np.float64)
+        R = as_real_array(R, "R")  # non-finite rows are allowed: they make their cell invalid
         if R.ndim != 2 or R.shape[1] != 3:
             raise ValueError(f"R must have shape (N, 3), got {R.shape}")
         offs = as_csr_offsets(offsets, len(R))
-        keys = np.asarray(keys)
+        keys = as_int64_array(keys, "keys")
         if keys.shape != (len(R),):
             raise ValueError(f"keys must have shape ({len(R)},) (one per row of R), got {keys.shape}")
-        if keys.size and not np.issubdtype(keys.dtype, np.integer):
-            raise ValueError(f"keys must be integers, got dtype {keys.dtype}")
-        keys = np.ascontiguousarray(keys, dtype=np.int64)
         m = len(offs) - 1
         ids = None
         if cell_ids is not None:
-            ids = np.asarray(cell_ids)
-            if ids.shape != (m,) or (ids.size and not np.issubdtype(ids.dtype, np.integer)):
+            ids = as_int64_array(cell_ids, "cell_ids")
+            if ids.shape != (m,):
                 raise ValueError(f"cell_ids must be {m} integers (one per cell), got shape {ids.shape}")
-            ids = np.ascontiguousarray(ids, dtype=np.int64)
             if len(np.unique(ids)) != m:
                 raise ValueError("cell_ids must be unique within a step")
+        label = -1
+        if step_number is not None:
+            label = as_int64(step_number, "step_number")
+            if label < 0:
+                raise ValueError(f"step_number must be >= 0, got {label}")
         r0s = None
         if r0 is not None:
-            r0s = np.ascontiguousarray(np.broadcast_to(np.asarray(r0, dtype=np.float64), (m,)))
+            r0s = as_real_array(r0, "r0")
+            try:
+                r0s = np.ascontiguousarray(np.broadcast_to(r0s, (m,)))
+            except ValueError:
+                raise ValueError(f"r0 must be one number or {m} (one per cell), got shape {r0s.shape}") from None
             bad = np.flatnonzero(~(np.isfinite(r0s) & (r0s > 0)))
             if bad.size:
                 raise ValueError(f"cell {bad[0]}: r0 must be positive and finite, got {r0s[bad[0]]}")
@@ -195,7 +227,7 @@ class VolumeTracker:
         vertex_radius = np.empty(m)
         update_threshold = np.empty(m)
         self._t.step(R, keys, offs, ids, r0s, volumes, evaluations, vertex_radius, update_threshold,
-                     _threads(threads), -1 if step_number is None else int(step_number))
+                     _threads(threads), label)
         self.last_evaluations = evaluations
         self.last_vertex_radius = vertex_radius
         self.last_update_threshold = update_threshold
@@ -238,7 +270,7 @@ class VolumeTracker:
         return int(self._t.size())
 
     def __contains__(self, cell_id) -> bool:
-        return bool(self._t.contains(int(cell_id)))
+        return bool(self._t.contains(as_int64(cell_id, "cell_id")))
 
     @property
     def cell_ids(self) -> np.ndarray:
@@ -246,33 +278,47 @@ class VolumeTracker:
         return np.asarray(self._t.cell_ids())
 
     def remove(self, cell_ids) -> int:
-        """Forget cells by id (unknown ids are ignored); returns the number removed."""
-        ids = np.ascontiguousarray(np.atleast_1d(cell_ids), dtype=np.int64)
-        return int(self._t.remove(ids))
+        """Forget cells by id (an integer or integers; unknown ids are ignored); returns the
+        number removed."""
+        ids = as_int64_array(cell_ids, "cell_ids")
+        if ids.ndim > 1:
+            raise ValueError(f"cell_ids must be an integer or a 1-D array of them, got shape {ids.shape}")
+        return int(self._t.remove(np.ascontiguousarray(ids.reshape(-1))))
 
     def export_cell(self, cell_id) -> np.ndarray:
         """One cell's reference state as a float64 array (empty if the id is unknown):
         [n, V0, status, vertex radius, threshold, keys (int64 bits) x n, (R0, G0) x n]."""
-        return np.asarray(self._t.export_cell(int(cell_id)))
+        return np.asarray(self._t.export_cell(as_int64(cell_id, "cell_id")))
 
     def import_cell(self, cell_id, state) -> None:
-        """Install a state made by :meth:`export_cell` for cell ``cell_id``."""
-        state = np.ascontiguousarray(state, dtype=np.float64)
-        if state.ndim != 1 or not self._t.import_cell(int(cell_id), state):
-            raise ValueError(f"cell {cell_id}: not a valid exported cell state")
+        """Install a state made by :meth:`export_cell` for cell ``cell_id``.
+
+        Raises ValueError (and changes nothing) unless the state is one an exact update could
+        have made: its size, status, volume, rows, keys and threshold are all checked."""
+        cid = as_int64(cell_id, "cell_id")
+        state = as_real_array(state, "state")
+        if state.ndim != 1:
+            raise ValueError(f"cell {cid}: not a valid exported cell state: a 1-D array is needed, got shape "
+                             f"{state.shape}")
+        why = self._t.import_cell(cid, state)
+        if why:
+            raise ValueError(f"cell {cid}: not a valid exported cell state: {why}")
 
     def save(self) -> np.ndarray:
         """The whole tracker (parameters, counters, every cell's state) as a float64 array."""
         return np.asarray(self._t.save())
 
     def restore(self, saved) -> None:
-        """Replace everything by a :meth:`save` result."""
-        saved = np.ascontiguousarray(saved, dtype=np.float64)
-        if saved.ndim != 1 or not self._t.restore(saved):
-            raise ValueError("not a valid saved tracker")
-        # The save carries the parameters (layout of VolumeTracker::save in tracker.hpp;
-        # format 2, of the paper-rule-only tracker, has no rule and tol).
-        self.mode = {v: k for k, v in MODES.items()}[int(saved[4])]
-        self.engine = {v: k for k, v in _cells.ENGINES.items()}[int(saved[5])]
-        rule = {v: k for k, v in RULES.items()}[int(saved[6])] if saved[1] == 3 else "paper"
+        """Replace everything by a :meth:`save` result.
+
+        Raises ValueError, and changes nothing, unless the whole save is valid: parameters,
+        counters and every cell's state (as :meth:`import_cell` checks it), no id twice."""
+        saved = as_real_array(saved, "saved")
+        if saved.ndim != 1:
+            raise ValueError(f"not a valid saved tracker: a 1-D array is needed, got shape {saved.shape}")
+        mode, engine, rule = _saved_parameters(saved)
+        why = self._t.restore(saved)
+        if why:
+            raise ValueError(why)
+        self.mode, self.engine = mode, engine
         self._set_parameters(float(saved[2]), float(saved[3]), rule, float(saved[7]) if saved[1] == 3 else 1e-5)
