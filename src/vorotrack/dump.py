@@ -9,8 +9,14 @@ LAMMPS text dumps (``dump custom`` / ``write_dump ... custom``):
 * ``ITEM: ATOMS`` columns: ``id`` (optional), positions as ``x y z``, ``xu yu zu``
   (unwrapped), ``xs ys zs`` or ``xsu ysu zsu`` (scaled: x = lo + H s), and ``radius`` or
   ``diameter`` (optional; else a radius must be given);
-* several frames: ``frame`` picks one (default the last); other ``ITEM:`` sections
-  (``UNITS``, ``TIME``) are skipped.  Atoms are returned sorted by id.
+* several frames: ``frame`` picks one (default the last); ``UNITS`` and ``TIME`` items are
+  skipped.  Atoms are returned sorted by id.
+
+Reading is strict (docs/robustness.md): every frame must be complete (each of TIMESTEP,
+NUMBER OF ATOMS, BOX BOUNDS at most once, then ATOMS with exactly that many lines of
+exactly as many fields as it names columns); numbers must be finite, in plain decimal
+notation; ids whole and unique, radii >= 0.  Anything else raises
+:class:`FileFormatError` (a ``ValueError``) naming the file and line.
 
 CSV / text: a header line naming the columns (``id``, ``x``, ``y``, ``z``, ``radius`` or
 ``r`` or ``diameter``; fields separated by commas or whitespace; ``#`` lines are comments)
@@ -20,14 +26,18 @@ those field names.  CSV and NPY files carry no box.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ._particles import Box
+from ._readers import (FileFormatError, finite_columns, integer_ids, is_name_row, is_number_row, load_npy, number_table,
+                       read_lines, split_fields)
+from ._validate import InputTypeError
 
-__all__ = ["Snapshot", "read_lammps_dump", "read_particles", "lammps_box"]
+__all__ = ["Snapshot", "read_lammps_dump", "read_particles", "lammps_box", "FileFormatError"]
 
 
 @dataclass(frozen=True)
@@ -86,80 +96,150 @@ def lammps_box(bounds, flags, tilt_form: bool) -> Box:
     return Box.from_bounds((xlo, ylo, zlo), (xhi, yhi, zhi), tilt=tilt, periodic=tuple(periodic))
 
 
-def _frames(lines):
-    """Yield (timestep, box, column names, atom lines) per frame."""
-    k, n = 0, len(lines)
-    timestep, natoms, box = None, None, None
+_INT_TOKEN = re.compile(r"[+-]?[0-9]+")
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """One frame's header and where its atom lines are (index into the file's lines)."""
+
+    timestep: int | None
+    box: Box
+    names: list
+    first_atom: int
+    natoms: int
+
+
+def _value_line(lines, k: int, item: str, path) -> str:
+    """The line after an ``ITEM:`` line that must hold its value."""
+    if k + 1 >= len(lines) or not lines[k + 1].strip() or lines[k + 1].lstrip().startswith("ITEM:"):
+        raise FileFormatError(path, f"'ITEM: {item}' has no value on the next line", k + 1)
+    return lines[k + 1].strip()
+
+
+def _count(lines, k: int, item: str, path) -> int:
+    text = _value_line(lines, k, item, path)
+    if not _INT_TOKEN.fullmatch(text) or int(text) < 0:
+        raise FileFormatError(path, f"'ITEM: {item}' needs a whole number >= 0, got {text[:40]!r}", k + 2)
+    return int(text)
+
+
+def _box_item(lines, k: int, words, path) -> Box:
+    if "abc" in words:
+        raise FileFormatError(path, "general triclinic boxes ('BOX BOUNDS abc origin') are not supported; "
+                                    "write the dump with the restricted triclinic form", k + 1)
+    tilt_form = words[:3] == ["xy", "xz", "yz"]
+    flags = words[3:] if tilt_form else words
+    if not flags:
+        flags = ["pp", "pp", "pp"]  # very old dumps carry no flags
+    if k + 4 > len(lines):
+        raise FileFormatError(path, "the dump ends inside BOX BOUNDS (3 lines of bounds expected)", k + 1)
+    rows = [lines[k + 1 + a].split() for a in range(3)]
+    bounds = number_table(rows, [k + 2, k + 3, k + 4], path, "BOX BOUNDS line")
+    width = 3 if tilt_form else 2
+    if bounds.shape[1] != width:
+        form = "'lo_bound hi_bound tilt' (triclinic)" if tilt_form else "'lo hi' (orthogonal box)"
+        raise FileFormatError(path, f"BOX BOUNDS lines need {width} numbers each, {form}; got {bounds.shape[1]}",
+                              k + 2)
+    try:
+        return lammps_box(bounds, flags, tilt_form)
+    except ValueError as exc:
+        raise FileFormatError(path, f"BOX BOUNDS: {exc}", k + 1) from None
+
+
+def _frames(lines, path) -> list:
+    """Every frame of a dump.  A frame is TIMESTEP (optional), NUMBER OF ATOMS and BOX BOUNDS, each
+    at most once and in any order, then ATOMS; UNITS and TIME may appear anywhere.  Anything
+    else, a repeated item, a missing value or a frame cut short is an error naming the line."""
+    frames, k, n = [], 0, len(lines)
+    head, head_line = {}, None  # the current frame's items so far, the line it started at
     while k < n:
         line = lines[k].strip()
         if not line:
             k += 1
             continue
         if not line.startswith("ITEM:"):
-            raise ValueError(f"line {k + 1}: expected an 'ITEM:' line, got {line[:60]!r}")
-        item = line[5:].strip()
-        if item.startswith("TIMESTEP"):
-            timestep = int(lines[k + 1].split()[0])
+            raise FileFormatError(path, f"expected an 'ITEM:' line, got {line[:60]!r}", k + 1)
+        words = line[5:].split()
+        item = " ".join(words)
+        if item in ("UNITS", "TIME"):
+            value = _value_line(lines, k, item, path)
+            if item == "TIME" and not is_number_row([value]):
+                raise FileFormatError(path, f"'ITEM: TIME' needs a number, got {value[:40]!r}", k + 2)
             k += 2
-        elif item.startswith("NUMBER OF ATOMS"):
-            natoms = int(lines[k + 1].split()[0])
+            continue
+        key = "ATOMS" if words[:1] == ["ATOMS"] else "BOX BOUNDS" if words[:2] == ["BOX", "BOUNDS"] else item
+        if key not in ("TIMESTEP", "NUMBER OF ATOMS", "BOX BOUNDS", "ATOMS"):
+            raise FileFormatError(path, f"unknown item {line[:60]!r} (a dump custom file has TIMESTEP, NUMBER OF "
+                                        "ATOMS, BOX BOUNDS, ATOMS, UNITS and TIME)", k + 1)
+        if key in head:
+            raise FileFormatError(path, f"a second 'ITEM: {key}' in the frame that starts at line {head_line}", k + 1)
+        if head_line is None:
+            head_line = k + 1
+        if key == "TIMESTEP":
+            head[key] = _count(lines, k, key, path)
             k += 2
-        elif item.startswith("BOX BOUNDS"):
-            words = item.split()[2:]
-            if "abc" in words:
-                raise ValueError(f"line {k + 1}: general triclinic boxes ('BOX BOUNDS abc origin') are not "
-                                 "supported; write the dump with the restricted triclinic form")
-            tilt_form = words[:3] == ["xy", "xz", "yz"]
-            flags = words[3:] if tilt_form else words
-            if not flags:
-                flags = ["pp", "pp", "pp"]  # very old dumps carry no flags
-            try:
-                bounds = [[float(v) for v in lines[k + 1 + a].split()] for a in range(3)]
-            except (IndexError, ValueError):
-                raise ValueError(f"line {k + 2}: bad BOX BOUNDS values") from None
-            box = lammps_box(bounds, flags, tilt_form)
+        elif key == "NUMBER OF ATOMS":
+            head[key] = _count(lines, k, key, path)
+            k += 2
+        elif key == "BOX BOUNDS":
+            head[key] = _box_item(lines, k, words[2:], path)
             k += 4
-        elif item.startswith("ATOMS"):
-            names = item.split()[1:]
-            if natoms is None:
-                raise ValueError(f"line {k + 1}: ATOMS before NUMBER OF ATOMS")
-            atoms = lines[k + 1:k + 1 + natoms]
-            if len(atoms) < natoms:
-                raise ValueError(f"line {k + 1}: the dump ends after {len(atoms)} of {natoms} atoms")
-            yield timestep, box, names, atoms
+        else:
+            missing = [it for it in ("NUMBER OF ATOMS", "BOX BOUNDS") if it not in head]
+            if missing:
+                raise FileFormatError(path, f"'ITEM: ATOMS' without 'ITEM: {missing[0]}' before it in its frame",
+                                      k + 1)
+            names = words[1:]
+            if not names:
+                raise FileFormatError(path, "'ITEM: ATOMS' names no columns", k + 1)
+            dup = [c for c in names if names.count(c) > 1]
+            if dup:
+                raise FileFormatError(path, f"column {dup[0]!r} is named twice in 'ITEM: ATOMS'", k + 1)
+            natoms = head["NUMBER OF ATOMS"]
+            have = min(natoms, n - k - 1)
+            if have < natoms:
+                raise FileFormatError(path, f"the dump ends after {have} of the {natoms} atoms of this frame", k + 1)
+            frames.append(_Frame(head.get("TIMESTEP"), head["BOX BOUNDS"], names, k + 1, natoms))
             k += 1 + natoms
-        else:  # UNITS, TIME, ...: skip to the next ITEM
-            k += 1
-            while k < n and not lines[k].lstrip().startswith("ITEM:"):
-                k += 1
+            head, head_line = {}, None
+    if head:
+        raise FileFormatError(path, "the dump ends in a frame without 'ITEM: ATOMS'", head_line)
+    return frames
+
+
+def _frame_index(frame, count: int, path) -> int:
+    if isinstance(frame, bool) or not isinstance(frame, (int, np.integer)):
+        raise InputTypeError(f"frame must be an integer (a frame index; -1 is the last), got {frame!r}")
+    if not -count <= frame < count:
+        raise FileFormatError(path, f"frame {frame} out of range ({count} frames)")
+    return int(frame) % count
 
 
 def read_lammps_dump(path, *, frame: int = -1) -> Snapshot:
     """Read one frame (default the last) of a LAMMPS text dump.  See the module doc."""
-    text = Path(path).read_text()
-    frames = list(_frames(text.splitlines()))
+    return _read_dump_lines(read_lines(path), path, frame)
+
+
+def _read_dump_lines(lines, path, frame) -> Snapshot:
+    frames = _frames(lines, path)
     if not frames:
-        raise ValueError(f"{path}: no 'ITEM: ATOMS' section: not a LAMMPS dump")
-    try:
-        timestep, box, names, atoms = frames[frame]
-    except IndexError:
-        raise ValueError(f"{path}: frame {frame} out of range ({len(frames)} frames)") from None
-    if box is None:
-        raise ValueError(f"{path}: no 'ITEM: BOX BOUNDS' before the atoms")
-    ncol = len(names)
-    try:
-        data = np.array(" ".join(atoms).split(), dtype=np.float64)
-    except ValueError:
-        raise ValueError(f"{path}: non-numeric ATOMS values (only numeric columns are supported)") from None
-    if data.size != ncol * len(atoms):
-        raise ValueError(f"{path}: ATOMS rows do not all have {ncol} columns ({names})")
-    data = data.reshape(len(atoms), ncol)
+        raise FileFormatError(path, "no 'ITEM: ATOMS' section: not a LAMMPS dump")
+    fr = frames[_frame_index(frame, len(frames), path)]
+    names = fr.names
+    linenos = range(fr.first_atom + 1, fr.first_atom + 1 + fr.natoms)
+    rows = [line.split() for line in lines[fr.first_atom:fr.first_atom + fr.natoms]]
+    data = number_table(rows, linenos, path, f"atom line (ATOMS names {len(names)} columns)", len(names))
     cols = {name: data[:, c] for c, name in enumerate(names)}
-    ids = cols["id"].astype(np.int64) if "id" in cols else np.arange(1, len(atoms) + 1, dtype=np.int64)
+    if "id" in cols:
+        ids = integer_ids(cols["id"], path, "atom id", linenos)
+    else:
+        ids = np.arange(1, fr.natoms + 1, dtype=np.int64)
     order = np.argsort(ids, kind="stable")
     cols = {name: v[order] for name, v in cols.items()}
     ids = ids[order]
     pos = None
+    box = fr.box
     for trio, scaled in ((("x", "y", "z"), False), (("xu", "yu", "zu"), False),
                          (("xs", "ys", "zs"), True), (("xsu", "ysu", "zsu"), True)):
         if all(t in cols for t in trio):
@@ -167,35 +247,53 @@ def read_lammps_dump(path, *, frame: int = -1) -> Snapshot:
             pos = box.lo + p @ box.matrix.T if scaled else p
             break
     if pos is None:
-        raise ValueError(f"{path}: no position columns (x y z, xu yu zu, xs ys zs or xsu ysu zsu) in {names}")
-    radii = cols["radius"] if "radius" in cols else (0.5 * cols["diameter"] if "diameter" in cols else None)
-    return Snapshot(np.ascontiguousarray(pos), None if radii is None else np.ascontiguousarray(radii), ids, box,
-                    timestep, cols)
+        raise FileFormatError(path, f"no position columns (x y z, xu yu zu, xs ys zs or xsu ysu zsu) in {names}",
+                              fr.first_atom)
+    radii = _radii(cols, _DUMP_RADIUS_NAMES, path, [linenos[i] for i in order])
+    return Snapshot(np.ascontiguousarray(pos), radii, ids, box, fr.timestep, cols)
 
 
+def _radii(cols: dict, names, path, linenos) -> np.ndarray | None:
+    """The first of the radius columns `names` there is (a diameter halved), >= 0; None without one."""
+    for name in names:
+        if name in cols:
+            v = cols[name]
+            neg = np.flatnonzero(v < 0)
+            if neg.size:
+                i = int(neg[0])
+                raise FileFormatError(path, f"negative {name} {v[i]!r}", None if linenos is None else linenos[i])
+            return np.ascontiguousarray(v * (0.5 if name in ("diameter", "d") else 1.0))
+    return None
+
+
+#: Radius columns of a CSV/NPY table, in the order they are looked for ("diameter" and "d"
+#: are halved); a dump's are only "radius" and "diameter", LAMMPS's names.
 _RADIUS_NAMES = ("radius", "r", "diameter", "d")
+_DUMP_RADIUS_NAMES = ("radius", "diameter")
+_HEADER_WORDS = ("id", "x", "y", "z", *_RADIUS_NAMES, "type")
 
 
-def _from_table(data: np.ndarray, names, path) -> Snapshot:
+def _from_table(data: np.ndarray, names, path, linenos=None) -> Snapshot:
+    """A Snapshot from a finite table and its column names (``linenos[i]``: row i's line, if any)."""
     names = [str(n).strip().lower() for n in names]
     if len(names) != data.shape[1]:
-        raise ValueError(f"{path}: {len(names)} column names for {data.shape[1]} columns")
+        raise FileFormatError(path, f"{len(names)} column names ({' '.join(names)}) for {data.shape[1]} columns")
+    dup = [c for c in names if names.count(c) > 1]
+    if dup:
+        raise FileFormatError(path, f"column {dup[0]!r} is named twice")
+    if data.shape[0] == 0:
+        raise FileFormatError(path, "no particles")
     cols = {n: data[:, k] for k, n in enumerate(names)}
     missing = [c for c in ("x", "y", "z") if c not in cols]
     if missing:
-        raise ValueError(f"{path}: no column {missing[0]!r} (columns: {names})")
+        raise FileFormatError(path, f"no column {missing[0]!r} (columns: {names})")
     pos = np.column_stack([cols["x"], cols["y"], cols["z"]])
-    radii = None
-    for rn in _RADIUS_NAMES:
-        if rn in cols:
-            radii = cols[rn] * (0.5 if rn in ("diameter", "d") else 1.0)
-            break
+    radii = _radii(cols, _RADIUS_NAMES, path, linenos)
     if "id" in cols:
-        ids = cols["id"].astype(np.int64)
+        ids = integer_ids(cols["id"], path, "id", linenos)
     else:
         ids = np.arange(1, len(pos) + 1, dtype=np.int64)
-    return Snapshot(np.ascontiguousarray(pos), None if radii is None else np.ascontiguousarray(radii), ids,
-                    None, None, cols)
+    return Snapshot(np.ascontiguousarray(pos), radii, ids, None, None, cols)
 
 
 _DEFAULT_NAMES = {3: ("x", "y", "z"), 4: ("x", "y", "z", "radius"), 5: ("id", "x", "y", "z", "radius")}
@@ -205,66 +303,70 @@ def _default_names(ncol, path):
     try:
         return _DEFAULT_NAMES[ncol]
     except KeyError:
-        raise ValueError(f"{path}: {ncol} columns without a header; expected 3 (x y z), 4 (x y z radius) or "
-                         "5 (id x y z radius), or a header line naming them") from None
+        raise FileFormatError(path, f"{ncol} columns without a header; expected 3 (x y z), 4 (x y z radius) or "
+                                    "5 (id x y z radius), or a header line naming them") from None
 
 
-def _read_csv(path) -> Snapshot:
+def _read_csv_lines(lines, path) -> Snapshot:
     header = None
-    rows = []
-    for lineno, raw in enumerate(Path(path).read_text().splitlines(), 1):
+    rows, linenos = [], []
+    for lineno, raw in enumerate(lines, 1):
         line = raw.strip()
         if not line:
             continue
         if line.startswith("#"):
             words = line.lstrip("#").replace(",", " ").split()
-            if header is None and not rows and words and all(w.lower() in ("id", "x", "y", "z", *_RADIUS_NAMES, "type")
-                                                              for w in words):
+            if header is None and not rows and words and all(w.lower() in _HEADER_WORDS for w in words):
                 header = words
             continue
-        fields = line.replace(",", " ").split()
-        try:
-            rows.append([float(v) for v in fields])
-        except ValueError:
-            if header is None and not rows:
-                header = fields
-                continue
-            raise ValueError(f"{path}, line {lineno}: non-numeric value in {line[:60]!r}") from None
+        fields = split_fields(line, path, lineno)
+        if header is None and not rows and is_name_row(fields):
+            header = fields  # a header line without '#'
+            continue
+        rows.append(fields)
+        linenos.append(lineno)
     if not rows:
-        raise ValueError(f"{path}: no particles")
-    widths = {len(r) for r in rows}
-    if len(widths) != 1:
-        raise ValueError(f"{path}: rows have different numbers of columns {sorted(widths)}")
-    data = np.array(rows)
-    return _from_table(data, header if header is not None else _default_names(data.shape[1], path), path)
+        raise FileFormatError(path, "no particles (no rows of numbers)")
+    data = number_table(rows, linenos, path)
+    return _from_table(data, header if header is not None else _default_names(data.shape[1], path), path, linenos)
 
 
 def _read_npy(path) -> Snapshot:
-    arr = np.load(path, allow_pickle=False)
+    arr = load_npy(path)
     if arr.dtype.names:
+        if arr.ndim != 1:
+            raise FileFormatError(path, f"expected a 1-D structured array (one record per particle), got shape "
+                                        f"{arr.shape}")
         names = list(arr.dtype.names)
-        data = np.column_stack([np.asarray(arr[n], dtype=np.float64) for n in names])
-        return _from_table(data, names, path)
-    arr = np.asarray(arr, dtype=np.float64)
-    if arr.ndim != 2:
-        raise ValueError(f"{path}: expected a 2-D array (N, 3..5), got shape {arr.shape}")
-    return _from_table(arr, _default_names(arr.shape[1], path), path)
+        data = np.column_stack([np.asarray(arr[n], dtype=np.float64) for n in names]) if len(arr) else \
+            np.zeros((0, len(names)))
+    else:
+        if arr.ndim != 2:
+            raise FileFormatError(path, f"expected a 2-D array (N, 3..5), got shape {arr.shape}")
+        names = _default_names(arr.shape[1], path)
+        data = np.asarray(arr, dtype=np.float64)
+    finite_columns(data, names, path)
+    return _from_table(data, names, path)
 
 
 def read_particles(path, *, frame: int = -1) -> Snapshot:
     """Particles from a LAMMPS dump (recognised by its 'ITEM:' first line), a ``.npy``
-    file or a CSV/text table."""
+    file or a CSV/text table.
+
+    Raises
+    ------
+    FileFormatError
+        (a ValueError) naming the file, and the line where one is at fault, for anything
+        the file does not say plainly: a truncated frame, a wrong count, a missing or
+        repeated column, a field that is not a finite number, a repeated id, a bad box.
+    OSError
+        When the file cannot be read (a directory, no permission).
+    """
     p = Path(path)
-    if not p.exists():
-        raise ValueError(f"{path}: no such file")
     if p.suffix.lower() == ".npy":
         return _read_npy(p)
-    with open(p, "r", errors="replace") as fh:
-        first = ""
-        for line in fh:
-            if line.strip():
-                first = line.strip()
-                break
+    lines = read_lines(p)
+    first = next((line.strip() for line in lines if line.strip()), "")
     if first.startswith("ITEM:"):
-        return read_lammps_dump(p, frame=frame)
-    return _read_csv(p)
+        return _read_dump_lines(lines, path, frame)
+    return _read_csv_lines(lines, path)

@@ -11,6 +11,11 @@ line, as text/CSV or as a 2-D ``.npy`` array.  Columns:
 Three columns mean ``x y z`` and five ``cell x y z f``; four are ambiguous, so they need
 a header line (``# cell x y z`` / ``x,y,z,f``) or ``columns=``.  Lines starting with
 ``#`` are comments; fields are separated by whitespace or commas.
+
+Reading is strict: every row must have as many fields as the first, each a finite number
+in plain decimal notation (``nan``, ``inf``, ``1_0`` are refused), a cell id a whole
+number.  Anything else raises :class:`FileFormatError` (a ``ValueError``) naming the file
+and line (docs/robustness.md).
 """
 from __future__ import annotations
 
@@ -18,6 +23,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from ._readers import (MAX_EXACT_INTEGER, FileFormatError, finite_columns, load_npy, number_table, read_lines,
+                       split_fields)
+
+__all__ = ["CellFile", "read_cells", "FileFormatError"]
 
 _KNOWN = ("cell", "x", "y", "z", "f")
 _DEFAULT = {3: ("x", "y", "z"), 5: ("cell", "x", "y", "z", "f")}
@@ -34,40 +44,50 @@ class CellFile:
     labels: list
 
 
-def _parse_columns(spec) -> tuple[str, ...]:
-    cols = tuple(spec.replace(",", " ").split()) if isinstance(spec, str) else tuple(spec)
+def _parse_columns(spec, source=None) -> tuple[str, ...]:
+    try:
+        cols = tuple(spec.replace(",", " ").split()) if isinstance(spec, str) else tuple(spec)
+    except TypeError:
+        raise ValueError(f"columns must be a string such as 'cell x y z' or a sequence of names, got {spec!r}") from None
     if not {"x", "y", "z"} <= set(cols) or any(c not in _KNOWN for c in cols) or len(set(cols)) != len(cols):
-        raise ValueError(f"columns must name x, y, z and optionally cell and f, got {' '.join(cols)!r}")
+        message = f"columns must name x, y, z and optionally cell and f, each once, got {' '.join(map(str, cols))!r}"
+        raise ValueError(message) if source is None else FileFormatError(source, message)
     return cols
 
 
-def _header_columns(line: str):
+def _header_columns(line: str, path, lineno: int):
     words = line.lstrip("#").replace(",", " ").split()
     if words and all(w.lower() in _KNOWN for w in words):
-        return _parse_columns(" ".join(w.lower() for w in words))
+        try:
+            return _parse_columns(" ".join(w.lower() for w in words))
+        except ValueError as exc:
+            raise FileFormatError(path, f"header: {exc}", lineno) from None
     return None
 
 
-def _resolve_columns(width: int, header, columns, source: str) -> tuple[str, ...]:
+def _resolve_columns(width: int, header, columns, source) -> tuple[str, ...]:
     cols = _parse_columns(columns) if columns is not None else header
     if cols is None:
         if width not in _DEFAULT:
-            raise ValueError(f"{source}: {width} columns are ambiguous; add a header such as "
-                             "'# cell x y z' or '# x y z f', or pass columns=")
+            raise FileFormatError(source, f"{width} columns are ambiguous; add a header such as "
+                                          "'# cell x y z' or '# x y z f', or pass columns=")
         cols = _DEFAULT[width]
     if len(cols) != width:
-        raise ValueError(f"{source}: the columns {' '.join(cols)!r} do not match the {width} columns of the data")
+        raise FileFormatError(source, f"the columns {' '.join(cols)!r} do not match the {width} columns of the data")
     return cols
 
 
-def _assemble(table: np.ndarray, blocks: np.ndarray, cols, source: str) -> CellFile:
+def _assemble(table: np.ndarray, blocks: np.ndarray, cols, source, linenos=None) -> CellFile:
     idx = {c: i for i, c in enumerate(cols)}
     R = np.ascontiguousarray(table[:, [idx["x"], idx["y"], idx["z"]]], dtype=np.float64)
     f = np.ascontiguousarray(table[:, idx["f"]], dtype=np.float64) if "f" in idx else None
     if "cell" in idx:
         ids = table[:, idx["cell"]]
-        if not np.all(np.isfinite(ids)) or not np.all(ids == np.round(ids)):
-            raise ValueError(f"{source}: the cell column must hold integers")
+        bad = np.flatnonzero((ids != np.round(ids)) | (np.abs(ids) > MAX_EXACT_INTEGER))
+        if bad.size:
+            i = int(bad[0])
+            raise FileFormatError(source, f"the cell column must hold integers (at most 2**53 in magnitude), got "
+                                          f"{ids[i]!r}", None if linenos is None else linenos[i])
         ids = ids.astype(np.int64)
     else:
         ids = blocks
@@ -91,18 +111,30 @@ def read_cells(path, columns=None) -> CellFile:
     path : str or Path
     columns : str or sequence of str, optional
         Column names, e.g. ``"cell x y z"``; default from the header or the width.
+
+    Raises
+    ------
+    FileFormatError
+        (a ValueError) naming the file, and the line where one is at fault: a field that is
+        not a finite number, rows of different widths, ambiguous or repeated columns, a
+        non-integer cell id, a damaged ``.npy`` file.
+    OSError
+        When the file cannot be read (a directory, no permission).
     """
+    if columns is not None:
+        _parse_columns(columns)  # a bad option is named as such, before the file is read
     path = Path(path)
-    if not path.exists():
-        raise ValueError(f"{path}: no such file")
-    if path.suffix == ".npy":
-        table = np.load(path, allow_pickle=False)
-        if table.ndim != 2 or table.shape[0] == 0:
-            raise ValueError(f"{path}: expected a 2-D array with one row per r_k, got shape {table.shape}")
-        cols = _resolve_columns(table.shape[1], None, columns, str(path))
-        return _assemble(np.asarray(table, dtype=np.float64), np.zeros(len(table), np.int64), cols, str(path))
-    rows, blocks, header, block, width = [], [], None, 0, None
-    for lineno, raw in enumerate(path.read_text().splitlines(), start=1):
+    if path.suffix.lower() == ".npy":
+        table = load_npy(path)
+        if table.dtype.names or table.ndim != 2 or table.shape[0] == 0:
+            raise FileFormatError(path, f"expected a plain 2-D array with one row per r_k, got shape {table.shape}"
+                                        f"{' (a structured array)' if table.dtype.names else ''}")
+        cols = _resolve_columns(table.shape[1], None, columns, path)
+        table = np.asarray(table, dtype=np.float64)
+        finite_columns(table, cols, path)
+        return _assemble(table, np.zeros(len(table), np.int64), cols, path)
+    rows, linenos, blocks, header, block = [], [], [], None, 0
+    for lineno, raw in enumerate(read_lines(path), start=1):
         line = raw.strip()
         if not line:
             if rows and blocks[-1] == block:
@@ -110,23 +142,17 @@ def read_cells(path, columns=None) -> CellFile:
             continue
         if line.startswith("#"):
             if not rows and header is None:
-                header = _header_columns(line)
+                header = _header_columns(line, path, lineno)
             continue
-        if not rows and header is None and _header_columns(line) is not None:
-            header = _header_columns(line)  # a CSV header without '#'
-            continue
-        fields = line.replace(",", " ").split()
-        try:
-            values = [float(v) for v in fields]
-        except ValueError:
-            raise ValueError(f"{path}, line {lineno}: not a row of numbers: {raw!r}") from None
-        if width is None:
-            width = len(values)
-        elif len(values) != width:
-            raise ValueError(f"{path}, line {lineno}: {len(values)} columns, expected {width}")
-        rows.append(values)
+        if not rows and header is None:
+            header = _header_columns(line, path, lineno)  # a CSV header without '#'
+            if header is not None:
+                continue
+        rows.append(split_fields(line, path, lineno))
+        linenos.append(lineno)
         blocks.append(block)
     if not rows:
-        raise ValueError(f"{path}: no rows found")
-    cols = _resolve_columns(width, header, columns, str(path))
-    return _assemble(np.array(rows, dtype=np.float64), np.array(blocks, np.int64), cols, str(path))
+        raise FileFormatError(path, "no rows found")
+    table = number_table(rows, linenos, path)
+    cols = _resolve_columns(table.shape[1], header, columns, path)
+    return _assemble(table, np.array(blocks, np.int64), cols, path, linenos)
