@@ -224,8 +224,10 @@ public:
         out[2] = s.status;
         out[3] = s.vertex_radius;
         out[4] = s.threshold;
-        std::memcpy(out.data() + 5, keys_.data() + s.row, sizeof(int64_t) * s.n);
-        std::memcpy(out.data() + 5 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
+        if (s.n > 0) {  // as in import_cell: no block, no memcpy
+            std::memcpy(out.data() + 5, keys_.data() + s.row, sizeof(int64_t) * s.n);
+            std::memcpy(out.data() + 5 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
+        }
         return out;
     }
     // Install a state made by export_cell (replacing any state of that id).  Returns false
@@ -246,8 +248,10 @@ public:
         s.vertex_radius = state[3];
         s.threshold = state[4];
         s.has_reference = true;
-        std::memcpy(keys_.data() + s.row, state + 5, sizeof(int64_t) * n);
-        std::memcpy(ref_.data() + 6 * s.row, state + 5 + n, sizeof(double) * 6 * n);
+        if (n > 0) {  // a cell of no rows may own no block: memcpy must not see its null pointer
+            std::memcpy(keys_.data() + s.row, state + 5, sizeof(int64_t) * n);
+            std::memcpy(ref_.data() + 6 * s.row, state + 5 + n, sizeof(double) * 6 * n);
+        }
         return true;
     }
     // Why `state` (export_cell's layout) is not one an exact update could have stored, or
@@ -438,15 +442,19 @@ private:
         const int64_t cells = static_cast<int64_t>(cells_d);
         int64_t pos = header;
         for (int64_t i = 0; i < cells; ++i) {
-            const std::string cell = "cell " + std::to_string(i);
-            if (pos + 1 >= size || !whole_in_range(data[pos + 1], 0.0, max_rows)) {
-                why = cell + ": the buffer ends, or its row count is not a whole number in 0.." + std::to_string(max_rows);
+            if (pos + 1 >= size) {
+                why = "cell " + std::to_string(i) + ": the buffer ends before its state";
                 return false;
             }
             int64_t id;
             std::memcpy(&id, data + pos, sizeof id);
+            const std::string cell = "cell " + std::to_string(i) + " (id " + std::to_string(id) + ")";
+            if (!whole_in_range(data[pos + 1], 0.0, max_rows)) {
+                why = cell + ": its row count n is not a whole number in 0.." + std::to_string(max_rows);
+                return false;
+            }
             if (t.contains(id)) {
-                why = cell + ": id " + std::to_string(id) + " appears twice";
+                why = cell + ": the id appears twice";
                 return false;
             }
             const int64_t len = state_size(static_cast<int>(data[pos + 1])) - (format2 ? 1 : 0);
@@ -463,7 +471,7 @@ private:
                 ok = t.import_cell(id, data + pos + 1, len, &problem);
             }
             if (!ok) {
-                why = cell + " (id " + std::to_string(id) + "): " + problem;
+                why = cell + ": " + problem;
                 return false;
             }
             pos += 1 + len;
