@@ -1,5 +1,6 @@
 """Configure, build and run the C++ tests (tests/cpp, ctest) twice: plain -O2 and under
-AddressSanitizer + UndefinedBehaviorSanitizer, all compiled with -Wall -Wextra -Werror."""
+AddressSanitizer + UndefinedBehaviorSanitizer (with float-cast-overflow), all compiled with
+-Wall -Wextra -Werror."""
 from __future__ import annotations
 
 import os
@@ -41,6 +42,8 @@ def test_cpp_ctest(tmp_path, sanitize):
     out = _run("test", [ctest, "--test-dir", str(build), "--output-on-failure", "-j", jobs], tmp_path)
     # the suite really ran: the core's groups and the header-only FCC example
     for name in ("core.known_cells", "core.degenerate", "core.gradient", "core.batch",
-                 "core.limits", "core.no_allocation", "core.tracker", "fcc_example"):
+                 "core.limits", "core.no_allocation", "core.tracker", "fcc_example",
+                 "restore.header", "restore.cell_state", "restore.format2", "restore.mutations",
+                 "restore.batch_inputs"):
         assert name in out, f"ctest did not run {name}:\n{out}"
     assert "100% tests passed" in out, out

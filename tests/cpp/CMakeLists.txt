@@ -26,9 +26,11 @@ set(VOROTRACK_TEST_FLAGS -Wall -Wextra -Werror)
 set(VOROTRACK_TEST_LINK_FLAGS "")
 if(VOROTRACK_SANITIZE)
   # -fno-sanitize-recover=all: any undefined behaviour aborts, so the test fails.
-  list(APPEND VOROTRACK_TEST_FLAGS -O1 -g -fsanitize=address,undefined
+  # float-cast-overflow (a double out of an integer's range converted to it) is not part of
+  # GCC's "undefined" group.
+  list(APPEND VOROTRACK_TEST_FLAGS -O1 -g -fsanitize=address,undefined,float-cast-overflow
        -fno-omit-frame-pointer -fno-sanitize-recover=all)
-  list(APPEND VOROTRACK_TEST_LINK_FLAGS -fsanitize=address,undefined)
+  list(APPEND VOROTRACK_TEST_LINK_FLAGS -fsanitize=address,undefined,float-cast-overflow)
 else()
   list(APPEND VOROTRACK_TEST_FLAGS -O2)
 endif()
@@ -51,6 +53,13 @@ vorotrack_test_executable(test_core test_core.cpp)
 foreach(group known_cells degenerate gradient batch limits no_allocation tracker)
   add_test(NAME core.${group} COMMAND test_core ${group})
   set_tests_properties(core.${group} PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 300)
+endforeach()
+
+# The tracker's restore and import paths on damaged buffers, one ctest test per group.
+vorotrack_test_executable(test_restore test_restore.cpp)
+foreach(group header cell_state format2 mutations batch_inputs)
+  add_test(NAME restore.${group} COMMAND test_restore ${group})
+  set_tests_properties(restore.${group} PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 600)
 endforeach()
 
 # A DEM code's view: only the public header, the FCC cell's volume and gradient.
