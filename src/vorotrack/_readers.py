@@ -9,12 +9,15 @@ finite.  Python's and numpy's own conversions would also take ``1_000``, non-ASC
 """
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 
 #: Characters a numeric field may hold (anything else makes it non-numeric).
 NUMBER_CHARS = frozenset("0123456789.eE+-")
+_NOT_A_NUMBER_CHAR = re.compile(r"[^0-9.eE+\-]")
+_NOT_IN_NUMBER_LINES = re.compile(r"[^0-9.eE+\- \t\r\n]")
 #: Integers up to this magnitude are exact in a float64 (ids read as numbers).
 MAX_EXACT_INTEGER = 2**53
 
@@ -57,7 +60,9 @@ def read_lines(path) -> list[str]:
     lines = text.split("\n")
     if lines[-1] == "":  # the newline that ends the last line starts no line
         lines.pop()
-    return [line[:-1] if line.endswith("\r") else line for line in lines]
+    if "\r" in text:
+        lines = [line[:-1] if line.endswith("\r") else line for line in lines]
+    return lines
 
 
 def split_fields(line: str, path, lineno: int) -> list[str]:
@@ -92,6 +97,30 @@ def is_name_row(fields) -> bool:
     return bool(fields) and not any(_is_number(f) for f in fields)
 
 
+def number_lines(lines, first_lineno: int, width: int, path, what: str = "row") -> np.ndarray:
+    """Lines of `width` whitespace-separated numbers (a dump's atom lines) as a finite float64
+    table, like number_table but checked in a few passes over the text in C: a LAMMPS dump
+    may have millions of lines.  Anything unusual goes through number_table, which names
+    the first bad line."""
+    n = len(lines)
+    block = "\n".join(lines)
+    if n and _NOT_IN_NUMBER_LINES.search(block) is None:
+        text = np.frombuffer(block.encode("ascii"), dtype=np.uint8)
+        space = (text == 32) | (text == 9) | (text == 13) | (text == 10)
+        starts = np.flatnonzero(~space & np.concatenate([[True], space[:-1]]))
+        fields = np.bincount(np.searchsorted(np.flatnonzero(text == 10), starts), minlength=n)
+        if np.all(fields == width):
+            try:
+                table = np.array(list(map(float, block.split())), dtype=np.float64).reshape(n, width)
+            except ValueError:
+                pass
+            else:
+                if np.all(np.isfinite(table)):
+                    return table
+    return number_table([line.split() for line in lines], range(first_lineno, first_lineno + n), path, what,
+                        width)
+
+
 def number_table(rows, linenos, path, what: str = "row", width: int | None = None) -> np.ndarray:
     """rows (lists of fields, all of one length: `width`, default the first row's) as a
     finite float64 (len(rows), width) table.
@@ -104,7 +133,7 @@ def number_table(rows, linenos, path, what: str = "row", width: int | None = Non
         if len(r) != width:
             raise FileFormatError(path, f"{len(r)} fields in this {what}, expected {width}", linenos[i])
     flat = [f for r in rows for f in r]
-    if not NUMBER_CHARS.issuperset("".join(flat)):
+    if _NOT_A_NUMBER_CHAR.search("".join(flat)):
         _raise_first_bad(rows, linenos, path)
     try:
         table = np.array(flat, dtype=np.float64).reshape(len(rows), width)
@@ -192,5 +221,5 @@ def finite_columns(table: np.ndarray, names, path) -> None:
         raise FileFormatError(path, f"row {i}, column {names[j]!r}: {table[i, j]} is not a finite number")
 
 
-__all__ = ["FileFormatError", "read_lines", "split_fields", "is_number_row", "is_name_row", "number_table", "integer_ids",
-           "load_npy", "finite_columns", "NUMBER_CHARS", "MAX_EXACT_INTEGER"]
+__all__ = ["FileFormatError", "read_lines", "split_fields", "is_number_row", "is_name_row", "number_lines",
+           "number_table", "integer_ids", "load_npy", "finite_columns", "NUMBER_CHARS", "MAX_EXACT_INTEGER"]

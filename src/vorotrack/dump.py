@@ -33,8 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from ._particles import Box
-from ._readers import (FileFormatError, finite_columns, integer_ids, is_name_row, is_number_row, load_npy, number_table,
-                       read_lines, split_fields)
+from ._readers import (FileFormatError, finite_columns, integer_ids, is_name_row, is_number_row, load_npy,
+                       number_lines, number_table, read_lines, split_fields)
 from ._validate import InputTypeError
 
 __all__ = ["Snapshot", "read_lammps_dump", "read_particles", "lammps_box", "FileFormatError"]
@@ -228,8 +228,8 @@ def _read_dump_lines(lines, path, frame) -> Snapshot:
     fr = frames[_frame_index(frame, len(frames), path)]
     names = fr.names
     linenos = range(fr.first_atom + 1, fr.first_atom + 1 + fr.natoms)
-    rows = [line.split() for line in lines[fr.first_atom:fr.first_atom + fr.natoms]]
-    data = number_table(rows, linenos, path, f"atom line (ATOMS names {len(names)} columns)", len(names))
+    data = number_lines(lines[fr.first_atom:fr.first_atom + fr.natoms], fr.first_atom + 1, len(names), path,
+                        f"atom line (ATOMS names {len(names)} columns)")
     cols = {name: data[:, c] for c, name in enumerate(names)}
     if "id" in cols:
         ids = integer_ids(cols["id"], path, "atom id", linenos)
