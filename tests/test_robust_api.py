@@ -67,7 +67,7 @@ def test_offsets_f_must_be_real(kind):
 
 
 @pytest.mark.parametrize("offsets", [TWO_OFFSETS + 0j, TWO_OFFSETS.astype(bool), TWO_OFFSETS.astype(str),
-                                     TWO_OFFSETS.astype(object), np.array([0, 6.5, 12]),
+                                     np.array([0, 6, 12.0], dtype=object), np.array([0, 6.5, 12]),
                                      np.array([0.0, 6.0, 1e300]), np.array([0, 6, np.nan])],
                          ids=["complex", "bool", "str", "object", "fraction", "huge float", "nan"])
 def test_csr_offsets_must_be_integers(offsets):
@@ -110,6 +110,13 @@ def test_any_real_layout_works(layout):
     f = np.sum(np.asarray(TWO_CELLS, float) ** 2, axis=1)
     if layout != "int (scaled)":
         np.testing.assert_array_equal(vt.cell_volumes(stacked, TWO_OFFSETS, LAYOUTS[layout](f)), want2)
+
+
+def test_object_arrays_of_python_ints_are_integers():
+    t = vt.VolumeTracker()
+    v = t.step(np.arange(6).astype(object), CUBE, np.array([0, 6], dtype=object), cell_ids=np.array([9], dtype=object))
+    assert v.tolist() == [1.0] and 9 in t
+    _raises_naming(TypeError, "cell_ids", t.remove, np.array([9, 1.5], dtype=object))
 
 
 def test_big_endian_offsets_and_keys():

@@ -68,8 +68,13 @@ def as_int64(x, name: str) -> int:
 def as_int64_array(x, name: str) -> np.ndarray:
     """x as a C-contiguous int64 array of integers (integer dtype, values within int64)."""
     arr = _array(x, name)
-    if arr.dtype == object and arr.size and all(isinstance(v, int) and not isinstance(v, bool) for v in arr.flat):
-        raise ValueError(f"{name} must fit in signed 64-bit integers, got {max(arr.flat, key=abs)}")
+    if arr.dtype == object and arr.size and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+                                                for v in arr.flat):
+        # Python ints: numpy makes an object array of them when one is beyond (u)int64.
+        big = [int(v) for v in arr.flat if not _INT64.min <= int(v) <= _INT64.max]
+        if big:
+            raise ValueError(f"{name} must fit in signed 64-bit integers, got {big[0]}")
+        return np.ascontiguousarray(arr.astype(np.int64))
     if arr.size and arr.dtype.kind not in "iu":
         raise InputTypeError(f"{name} must be integers, got dtype {arr.dtype}")
     if arr.dtype.kind == "u" and arr.size and int(arr.max()) > _INT64.max:
