@@ -254,7 +254,7 @@ def _npy(tmp_path, arr, name="a.npy"):
 def test_bad_npy_arrays(tmp_path, make, match):
     p = _npy(tmp_path, make())
     for reader in (read_particles, read_cells):
-        with pytest.raises(FileFormatError, match=match if reader is read_particles or "field" not in match else "."):
+        with pytest.raises(FileFormatError, match=match):
             reader(p)
 
 
