@@ -284,7 +284,7 @@ def _floats(line):
 
 def _check_dump_says(text, snap):
     """The snapshot is the last frame as its lines say: count, columns, values, box, timestep."""
-    lines = [ln.rstrip("\r") for ln in text.split("\n")]
+    lines = [" ".join(ln.split()) for ln in text.split("\n")]  # "ITEM:  ATOMS" is "ITEM: ATOMS"
     a = max(i for i, ln in enumerate(lines) if ln.strip().startswith("ITEM: ATOMS"))
     names = lines[a].split()[2:]
     head = [i for i in range(a) if lines[i].strip().startswith("ITEM:")]
@@ -454,3 +454,27 @@ def test_mutated_npy(tmp_path_factory, pos, byte, cut):
         np.testing.assert_array_equal(snap.positions, np.asarray(arr, float)[:, :3])
     if cells is not None:
         np.testing.assert_array_equal(cells.R, np.asarray(arr, float)[:, :3])
+
+
+def test_damage_that_still_says_something_valid_is_read_as_it_says(tmp_path):
+    """The fuzz tests accept errors; here damage that leaves a valid file must be read, and
+    read as the damaged text says (so the readers do not simply refuse everything)."""
+    edits = {
+        "a digit changed": GOOD_DUMP.replace("1.875", "1.375"),
+        "spaces doubled": GOOD_DUMP.replace(" ", "  "),
+        "CRLF line ends": GOOD_DUMP.replace("\n", "\r\n"),
+        "blank lines between items": GOOD_DUMP.replace("ITEM:", "\nITEM:"),
+        "an exponent": GOOD_DUMP.replace(" 0.375 ", " 3.75e-1 "),
+        "the second frame cut off": GOOD_DUMP[:len(F)],
+        "units added": "ITEM: UNITS\nlj\n" + GOOD_DUMP,
+    }
+    for name, text in edits.items():
+        snap = _read_or_error(read_particles, _write(tmp_path, text))
+        assert snap is not None, name
+        _check_dump_says(text, snap)
+    snap = read_particles(_write(tmp_path, edits["a digit changed"]))
+    assert 1.375 in snap.positions and 1.875 not in snap.positions
+    table = _read_or_error(read_particles, _write(tmp_path, GOOD_CSV.replace("0.15", "0.25"), "p.csv"))
+    assert table is not None and 0.25 in table.radii
+    cells = _read_or_error(read_cells, _write(tmp_path, GOOD_CELLS.replace("-0.5", "-0.75", 1), "c.txt"))
+    assert cells is not None and -0.75 in cells.R
