@@ -39,7 +39,8 @@ def _threads(threads) -> int:
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)):
         raise InputTypeError(f"threads must be a positive integer or None (all cores), got {threads!r}")
     if not 1 <= threads <= MAX_THREADS:
-        raise ValueError(f"threads must be a positive integer (at most {MAX_THREADS}) or None (all cores), got {threads!r}")
+        raise ValueError(f"threads must be a positive integer (at most {MAX_THREADS}) or None (all cores), "
+                         f"got {threads!r}")
     return int(threads)
 
 

@@ -48,7 +48,8 @@ def _parse_columns(spec, source=None) -> tuple[str, ...]:
     try:
         cols = tuple(spec.replace(",", " ").split()) if isinstance(spec, str) else tuple(spec)
     except TypeError:
-        raise ValueError(f"columns must be a string such as 'cell x y z' or a sequence of names, got {spec!r}") from None
+        raise ValueError(f"columns must be a string such as 'cell x y z' or a sequence of names, "
+                         f"got {spec!r}") from None
     if not {"x", "y", "z"} <= set(cols) or any(c not in _KNOWN for c in cols) or len(set(cols)) != len(cols):
         message = f"columns must name x, y, z and optionally cell and f, each once, got {' '.join(map(str, cols))!r}"
         raise ValueError(message) if source is None else FileFormatError(source, message)
