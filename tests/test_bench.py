@@ -1,29 +1,101 @@
-"""A smoke run of the benchmark with tiny sizes, so that it cannot rot (no timing is
+"""Smoke runs of the benchmark with tiny sizes, so that it cannot rot (no timing is
 asserted: the numbers of a smoke run mean nothing)."""
 import csv
+import importlib.util
+import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+RUN = ROOT / "bench" / "run.py"
 
 
-def test_bench_quick_runs_and_writes_csv(tmp_path):
-    res = subprocess.run([sys.executable, str(ROOT / "bench" / "run.py"), "--quick", "--out", str(tmp_path)],
+def load_run():
+    spec = importlib.util.spec_from_file_location("bench_run", RUN)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    res = subprocess.run([sys.executable, str(RUN), "--quick", "--out", str(out)],
+                         capture_output=True, text=True, timeout=1800)
+    assert res.returncode == 0, res.stdout + res.stderr
+    with open(out / "bench.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    return res.stdout, rows, out
+
+
+def test_bench_quick_times_every_code_on_every_family(quick):
+    stdout, rows, _ = quick
+    codes = {(r["family"], r["code"], r["what"]) for r in rows}
+    expected = [("vorotrack", "volume"), ("vorotrack", "volume+faces"), ("vorotrack", "volume+gradient"),
+                ("voro++ reused", "volume"), ("voro++ reused", "volume+faces"),
+                ("voro++ new per cell", "volume"), ("voro++ new per cell", "volume+faces"),
+                ("vorotrack compute_cells", "volume+gradient"), ("vorotrack compute_cells", "all outputs"),
+                ("python cell_volumes", "volume"), ("python cell_geometries", "all outputs"), ("scipy", "volume")]
+    if load_run().geogram_flags() is not None:
+        expected += [("geogram", "volume"), ("geogram", "volume+faces"),
+                     ("geogram plain doubles", "volume"), ("geogram plain doubles", "volume+faces")]
+    else:
+        assert "geogram: not measured" in stdout
+    for family in ("fib", "iso", "paper"):
+        for code, what in expected:
+            assert (family, code, what) in codes, (family, code, what)
+    for code in ("batch-1-thread", "batch-2-threads", "tracker-step", "tracker-step-tolerance", "stream-floor"):
+        assert any(r["code"] == code for r in rows), code
+    assert all(float(r["seconds"]) > 0 for r in rows)
+
+
+def test_bench_quick_prints_the_headline_columns(quick):
+    stdout, _, _ = quick
+    # one headline per family and n, and the summary table with its verdict
+    assert len(re.findall(r"headline: vorotrack V\+G ÷ voro\+\+ V \(reused\) = [\d.]+ \(C\+\+\), [\d.]+ \(Python", stdout)) == 6
+    assert "voro++ new cell object per cell ÷ reused" in stdout
+    assert "family   n   C++ time  Python time  C++ instructions  Python over C++ batch" in stdout
+    assert re.search(r"worst C\+\+ time ratio [\d.]+|the goal is met at every family and n", stdout)
+    assert "tolerance rule" in stdout
+
+
+def test_bench_volumes_agree_with_voro(quick):
+    stdout, _, _ = quick
+    worst = [float(x) for x in re.findall(r"max \|V_vorotrack - V_voro\+\+\| / V_voro\+\+ = (\S+)", stdout)]
+    assert len(worst) == 6 and max(worst) < 1e-12, worst
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_bench_quick_counts_instructions(quick):
+    stdout, _, out = quick
+    with open(out / "callgrind.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    counted = {(r["code"], r["what"]) for r in rows}
+    assert ("vorotrack", "volume+gradient") in counted and ("voro++ reused", "volume") in counted
+    assert all(float(r["instructions_per_cell"]) > 0 for r in rows)
+    assert "instructions per cell (callgrind)" in stdout
+
+
+def test_exact_verdict_names_the_code_closer_to_the_rational_volume():
+    run = load_run()
+    cube = np.array([[0.5, 0, 0], [-0.5, 0, 0], [0, 0.5, 0], [0, -0.5, 0], [0, 0, 0.5], [0, 0, -0.5]])
+    records = [["volume-diff", "0", "1.0", repr(1.0 + 1e-9)], ["volume-check", "6", "1", "1e-9"]]
+    lines = run.settle_volume_differences(cube[None], records)
+    assert "1 listed above 1e-12" in lines[0]
+    assert "exact 1;" in lines[1] and "vorotrack is closer" in lines[1]
+    records = [["volume-diff", "0", repr(1.0 - 3e-9), "1.0"], ["volume-check", "6", "1", "3e-9"]]
+    assert "voro++ is closer" in run.settle_volume_differences(cube[None], records)[1]
+
+
+def test_python_profile_quick_prints_its_parts():
+    res = subprocess.run([sys.executable, str(RUN), "--quick", "--python-profile"],
                          capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stdout + res.stderr
-    with open(tmp_path / "bench.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    codes = {(r["family"], r["code"], r["what"]) for r in rows}
-    for family in ("fib", "iso", "paper"):
-        for code, what in (("lasserre", "volume"), ("lasserre", "volume+gradient"), ("clip", "volume"),
-                           ("clip", "volume+gradient"), ("voro++", "volume"), ("voro++", "volume+areas+centroids"),
-                           ("scipy", "volume")):
-            assert (family, code, what) in codes, (family, code, what)
-    for code in ("tracker-step", "tracker-step-tolerance", "stream-floor"):
-        assert any(r["code"] == code for r in rows), code
-    assert "tolerance rule" in res.stdout
-    assert all(float(r["seconds"]) > 0 for r in rows)
-    # the engines agree with voro++ on the benchmark cells (printed by the C++ bench)
-    worst = [float(line.rsplit("=", 1)[1]) for line in res.stdout.splitlines() if "max |V_clip - V_voro++|" in line]
-    assert worst and max(worst) < 1e-12, worst
+    for part in ("C++ call, V+G only, outputs resident", "allocation alone", "validation",
+                 "status names and result assembly", "cell_geometries, threads=1 (whole call)"):
+        assert res.stdout.count(part) == 2, part  # n = 6 and 14
