@@ -321,7 +321,10 @@ void per_cell(const Cells& cells, int n, int repeats) {
     }
     std::printf("volume-check,%d,%lld,%.3e\n", n, static_cast<long long>(m), worst);
 #ifdef VOROTRACK_BENCH_GEOGRAM
-    // geogram's face outputs against ours, so that its timed face walk is known to be right.
+    // geogram's face outputs against ours, so that its timed face walk is known to be right:
+    // areas relative to the cell's largest face; centroids relative to the cell's size, on
+    // faces both codes see (a sliver under 1e-9 of the largest face may be a face to one
+    // code and none, with centroid 0 by convention, to the other).
     std::vector<double> A2(A.size()), C2(C.size());
     double worst_area = 0, worst_centroid = 0;
     for (int64_t c = 0; c < m; ++c) {
@@ -334,9 +337,12 @@ void per_cell(const Cells& cells, int n, int repeats) {
         std::fill(A.begin() + o, A.begin() + o + k, 0.0);
         std::fill(C.begin() + 3 * o, C.begin() + 3 * (o + k), 0.0);
         find_code(codes, "geogram", "volume+faces").cell(c);
+        const double top = *std::max_element(A2.begin() + o, A2.begin() + o + k);
         for (int64_t i = o; i < o + k; ++i) {
-            worst_area = std::max(worst_area, std::fabs(A[i] - A2[i]));
-            for (int j = 0; j < 3; ++j) worst_centroid = std::max(worst_centroid, std::fabs(C[3 * i + j] - C2[3 * i + j]));
+            worst_area = std::max(worst_area, std::fabs(A[i] - A2[i]) / top);
+            if (std::min(A[i], A2[i]) <= 1e-9 * top) continue;
+            for (int j = 0; j < 3; ++j)
+                worst_centroid = std::max(worst_centroid, std::fabs(C[3 * i + j] - C2[3 * i + j]) / boxes[c]);
         }
     }
     std::printf("faces-check,%d,%lld,%.3e,%.3e\n", n, static_cast<long long>(m), worst_area, worst_centroid);

@@ -335,8 +335,8 @@ def main(argv=None) -> int:
                 for line in settle_volume_differences(R, records):
                     print("   ", line)
                 for _, _, cells_, area, centroid in (r for r in records if r[0] == "faces-check"):
-                    print(f"    geogram's face walk against vorotrack, {cells_} cells: max |dA| = {float(area):.1e}, "
-                          f"max |dc| = {float(centroid):.1e}")
+                    print(f"    geogram's face walk against vorotrack, {cells_} cells: max |dA| / max A = {float(area):.1e}, "
+                          f"max |dc| / cell size = {float(centroid):.1e}")
         if summary:
             print_summary(summary)
         R = fib_cells(14, max(batch_sizes), rng) if batch_sizes else None
