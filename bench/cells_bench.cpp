@@ -1,6 +1,7 @@
-// vorotrack bench — per-cell times of our exact engine and voro++ on the *same* cells,
-// thread-CPU time, medians of repeats; plus batch throughput on 1 and 2 threads and the
-// tracker's streaming step against a plain read of the bytes it must touch.
+// vorotrack bench — per-cell times of our exact engine, voro++ and geogram on the *same*
+// cells, thread-CPU time, medians of repeats; plus batch throughput on 1 and 2 threads (wall
+// time) and the tracker's streaming step (one thread, thread-CPU time) against a plain read
+// of the bytes it must touch.
 //
 // voro++ is timed the way its users run it — one reused `voronoicell` (or
 // `voronoicell_neighbor`), `init()` per cell, as its own container loops and LAMMPS's
@@ -391,7 +392,7 @@ void stream(const Cells& cells, int n, int repeats) {
     tracker.step(R, keys.data(), off, m, nullptr, nullptr, out);
     std::vector<double> R1(cells.R);
     for (double& v : R1) v += 1e-6;
-    const double t_step = median_time(repeats, [&] { tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); }, true);
+    const double t_step = median_time(repeats, [&] { tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); });
     if (tracker.counters().approximate != repeats * m) std::fprintf(stderr, "warning: not every step was approximate\n");
     emit("tracker-step", "approximate", n, m, t_step / m);
     // The same step under the tolerance rule (a Frobenius norm instead of a max; tol
@@ -399,7 +400,7 @@ void stream(const Cells& cells, int n, int repeats) {
     vorotrack::VolumeTracker tol_tracker(1e-3, 1.0, vorotrack::TrackMode::approx, vorotrack::Engine::automatic,
                                          vorotrack::UpdateRule::tolerance, 0.5);
     tol_tracker.step(R, keys.data(), off, m, nullptr, nullptr, out);
-    const double t_tol = median_time(repeats, [&] { tol_tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); }, true);
+    const double t_tol = median_time(repeats, [&] { tol_tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); });
     if (tol_tracker.counters().approximate != repeats * m) std::fprintf(stderr, "warning: not every step was approximate\n");
     emit("tracker-step-tolerance", "approximate", n, m, t_tol / m);
     // The floor: read every byte the step touches (current rows and keys, stored
@@ -415,7 +416,7 @@ void stream(const Cells& cells, int n, int repeats) {
         for (size_t i = 0; i + 2 <= nk; i += 2) { k0 += keys[i] ^ keys0[i]; k1 += keys[i + 1] ^ keys0[i + 1]; }
         for (int64_t c = 0; c < m; ++c) { a0 += V0[c]; V[c] = a1; }
         sink = a0 + a1 + a2 + a3 + static_cast<double>(k0 + k1);
-    }, true);
+    });
     emit("stream-floor", "read", n, m, t_floor / m);
 }
 

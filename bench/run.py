@@ -195,12 +195,13 @@ def profile_python(R: np.ndarray, repeats: int) -> list[tuple[str, float]]:
     status = np.zeros(m, np.int32)
     parts = (
         ("C++ call, V+G only, outputs resident", lambda: core(kept_cell, gradient_only)),
+        ("C++ call, V+G only, fresh outputs", lambda: core(per_cell(), (None, None, np.empty((N, 3)), None, None))),
         ("C++ call, all outputs, resident", lambda: core(kept_cell, kept_rows)),
-        ("C++ call, all outputs, freshly allocated", lambda: core(per_cell(), per_row())),
+        ("C++ call, all outputs, fresh", lambda: core(per_cell(), per_row())),
         ("allocation alone (np.empty, untouched)", lambda: (per_cell(), per_row())),
-        ("validation (as_rows, as_csr_offsets, as_offsets_f)", lambda: (
-            _validate.as_offsets_f(None, N, _validate.as_csr_offsets(offsets, N)),
-            _validate.as_rows(rows, offsets=_cells._safe_offsets(offsets)))),
+        ("validation of R (as_rows)", lambda: _validate.as_rows(rows, offsets=_cells._safe_offsets(offsets))),
+        ("validation of offsets (as_csr_offsets, as_offsets_f)", lambda: (
+            _validate.as_offsets_f(None, N, _validate.as_csr_offsets(offsets, N)))),
         ("status names and result assembly", lambda: (
             np.array(_cells.STATUS_NAMES, dtype=object)[status].astype(str), status.astype(np.int64),
             np.flatnonzero(status >= 3))),
@@ -349,7 +350,8 @@ def main(argv=None) -> int:
             rows += got
             t1, t2 = got[0]["seconds"], got[1]["seconds"]
             print(f"batch, fib n=14, {m} cells, volume+gradient (wall time): 1 thread {t1 * 1e6:.3f} µs/cell, "
-                  f"2 threads {t2 * 1e6:.3f} µs/cell, speed-up {t1 / t2:.2f}x")
+                  f"2 threads {t2 * 1e6:.3f} µs/cell, speed-up {t1 / t2:.2f}x; load average {os.getloadavg()[0]:.1f} "
+                  f"on {os.cpu_count()} cores")
         path = tmp / "stream.bin"
         write_cells(path, fib_cells(14, stream_m, rng))
         got, _ = run_cpp(exe, "stream", path, repeats)
@@ -358,7 +360,7 @@ def main(argv=None) -> int:
         rows += got
         t_of = {r["code"]: r["seconds"] for r in got}
         ts, tt, tf = t_of["tracker-step"], t_of["tracker-step-tolerance"], t_of["stream-floor"]
-        print(f"tracker step, n=14, {stream_m} cells, all approximate: paper rule {ts * 1e9:.1f} ns/cell, "
+        print(f"tracker step (thread-CPU time), n=14, {stream_m} cells, all approximate: paper rule {ts * 1e9:.1f} ns/cell, "
               f"tolerance rule {tt * 1e9:.1f} ns/cell; streaming floor {tf * 1e9:.1f} ns/cell; "
               f"ratios {ts / tf:.2f} and {tt / tf:.2f}")
     write_csv(out / "bench.csv", rows, ["family", "code", "what", "n", "cells", "seconds"])

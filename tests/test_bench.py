@@ -96,6 +96,7 @@ def test_python_profile_quick_prints_its_parts():
     res = subprocess.run([sys.executable, str(RUN), "--quick", "--python-profile"],
                          capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stdout + res.stderr
-    for part in ("C++ call, V+G only, outputs resident", "allocation alone", "validation",
-                 "status names and result assembly", "cell_geometries, threads=1 (whole call)"):
+    for part in ("C++ call, V+G only, outputs resident", "C++ call, all outputs, fresh", "allocation alone",
+                 "validation of R", "validation of offsets", "status names and result assembly",
+                 "cell_geometries, threads=1 (whole call)"):
         assert res.stdout.count(part) == 2, part  # n = 6 and 14
