@@ -2,12 +2,13 @@
 dump, CSV or NPY file; writes a CSV table and a histogram PNG."""
 from __future__ import annotations
 
-import math
 import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
+
+from .cli_helpers import input_file, int_at_least, output_prefix, positive_float
 
 
 def _box_from_args(text: str, periodic: str):
@@ -36,25 +37,6 @@ def _periodic(text: str):
     return tuple(c == "p" for c in t)
 
 
-def _histogram(path: Path, volumes, phi, title: str):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(9, 3.6))
-    FigureCanvasAgg(fig)
-    ax1, ax2 = fig.subplots(1, 2)
-    v = volumes[np.isfinite(volumes)]
-    ax1.hist(v, bins=min(60, max(5, int(math.sqrt(max(len(v), 1))))), color="tab:blue")
-    ax1.set_xlabel("cell volume")
-    ax1.set_ylabel("particles")
-    p = phi[np.isfinite(phi) & (phi > 0)]
-    ax2.hist(p, bins=min(60, max(5, int(math.sqrt(max(len(p), 1))))), color="tab:orange")
-    ax2.set_xlabel("local solid fraction (particle / cell volume)")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-
-
 def _run(args) -> int:
     from ._particles import ParticleCells
     from .dump import read_particles
@@ -71,7 +53,7 @@ def _run(args) -> int:
         box = Box(box.lengths, lo=box.lo, tilt=box.tilt, periodic=_periodic(args.periodic))
     radii = snap.radii
     if args.radius is not None:
-        radii = np.full(len(snap.positions), float(args.radius))
+        radii = np.full(len(snap.positions), args.radius)
     if radii is None:
         raise ValueError(f"{args.file}: no radius column (radius or diameter); give --radius")
     kwargs = dict(box=box, radical=not args.no_radical, faces=False, derivatives=False, threads=args.threads)
@@ -82,9 +64,8 @@ def _run(args) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         cells = ParticleCells(snap.positions, radii, **kwargs)
-    out = Path(args.out) if args.out else Path(Path(args.file).stem + "_voronoi")
-    if out.parent and not out.parent.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
+    out = args.out if args.out else output_prefix(Path(args.file).stem + "_voronoi")
+    out.parent.mkdir(parents=True, exist_ok=True)
     csv_path = out.with_name(out.name + ".csv")
     png_path = out.with_name(out.name + ".png")
     phi = cells.solid_fraction
@@ -111,7 +92,10 @@ def _run(args) -> int:
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     if not args.no_plot:
-        _histogram(png_path, cells.volumes, phi, f"{Path(args.file).name}: {len(cells)} particles ({mode} cells)")
+        from .plots import particle_histograms
+
+        particle_histograms(png_path, cells.volumes, phi,
+                            f"{Path(args.file).name}: {len(cells)} particles ({mode} cells)")
         print(f"wrote {csv_path} and {png_path}")
     else:
         print(f"wrote {csv_path}")
@@ -125,17 +109,19 @@ def register(subparsers) -> None:
         description="Read particles (a LAMMPS dump with id x y z radius columns and its box, or a CSV/NPY "
                     "table of x y z radius) and write each particle's cell volume and local solid fraction "
                     "to OUT.csv, with a histogram in OUT.png.")
-    p.add_argument("file", help="LAMMPS text dump, .csv/.txt table or .npy array")
+    p.add_argument("file", type=input_file, help="LAMMPS text dump, .csv/.txt table or .npy array")
     p.add_argument("--box", help="box for CSV/NPY (overrides a dump's): L, 'Lx,Ly,Lz', "
                                  "'xlo,xhi,ylo,yhi,zlo,zhi' or that plus ',xy,xz,yz'; without one the system is open")
     p.add_argument("--periodic", help="periodicity per axis, e.g. ppp (default with --box) or ppf")
-    p.add_argument("--radius", type=float, help="one radius for all particles (when the file has none)")
-    p.add_argument("--cutoff", type=float, help="initial neighbour search radius (default from the density; "
+    p.add_argument("--radius", type=positive_float, help="one radius for all particles (when the file has none)")
+    p.add_argument("--cutoff", type=positive_float, help="initial neighbour search radius (default from the density; "
                                                 "grown per particle until each cell is certified)")
     p.add_argument("--contact", action="store_true", help="cells from contacts only (the paper's cells)")
     p.add_argument("--no-radical", action="store_true", help="plain Voronoi bisectors instead of radical planes")
     p.add_argument("--frame", type=int, default=-1, help="dump frame (default the last)")
-    p.add_argument("--threads", type=int, default=None, help="worker threads (default all cores)")
-    p.add_argument("--out", help="output prefix (default FILESTEM_voronoi in the current directory)")
+    p.add_argument("--threads", type=int_at_least(1), default=None, help="worker threads (default all cores)")
+    p.add_argument("--out", type=output_prefix,
+                   help="output prefix: writes OUT.csv and OUT.png (default FILESTEM_voronoi in the "
+                        "current directory)")
     p.add_argument("--no-plot", action="store_true", help="skip the histogram PNG")
     p.set_defaults(run=_run)

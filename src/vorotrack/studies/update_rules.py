@@ -13,7 +13,7 @@ empty) anywhere along the trajectory are redrawn.
 
 The exact volume of every cell at every step is computed once (one batch call); then one
 tracker per parameter value - the paper rule, max_kl |R - R0|_kl > eps r0 (SPEC E34),
-over a grid of eps, and the tolerance rule, ||R - R0||_F > Delta (issue 8), over a grid of
+over a grid of eps, and the tolerance rule, ||R - R0||_F > Delta, over a grid of
 tol - runs through all steps, and per cell-step eps_V = (V_tracked - V_exact)/V_exact
 (SPEC E35) is summarised.  The rules are compared at equal error by interpolating the
 paper rule's updates-vs-error curve in log-log (:func:`loglog_interp`).
@@ -34,8 +34,9 @@ from .random_polyhedra import R0, Generator
 EPSILONS = tuple(float(f"{v:.3g}") for v in np.logspace(-4, math.log10(2e-2), 10))
 TOLS = tuple(float(f"{v:.3g}") for v in np.logspace(-7, -3, 9))
 
-#: The issue's measurements for its rule (issue 8), shown beside ours.
-ISSUE = {
+#: The estimates made when the tolerance rule was designed (on other trajectories and
+#: sample sizes), shown beside our measurements as a reference, not a target.
+DESIGN_ESTIMATES = {
     "delivered_max_n_ge_12": (0.9, 1.2),   # max |eps_V| / tol, n >= 12
     "delivered_max_n8": 2.6,               # "up to 2.6x tol at n = 8"
     "fewer_updates_equal_max": (1.2, 1.6), # paper updates / tolerance updates at equal max |eps_V|
@@ -268,54 +269,48 @@ def run_study(config: UpdateRulesConfig, progress=None) -> UpdateRulesResult:
 def _run_command(args) -> int:
     from pathlib import Path
 
-    from ..cli import _float_list, _int_list, run_reported_study
-    from .update_rules_report import figure, report_text, write_tables
+    from ..cli_helpers import run_reported_study
+    from ..plots import update_rules_figure
+    from .update_rules_report import report_text, write_tables
 
     if args.quick:
         args.polyhedra = min(args.polyhedra, 40)
-    if args.polyhedra < 1:
-        raise ValueError("--polyhedra must be at least 1")
-    if args.steps < 10:
-        raise ValueError("--steps must be at least 10")
-    if args.threads is not None and args.threads < 1:
-        raise ValueError("--threads must be at least 1")
-    n_values = _int_list(args.n)
-    if min(n_values) < 4 or max(n_values) > 16:
-        raise ValueError("--n must lie in 4..16 (the paper's generator; see random-study)")
-    eps = _float_list(args.epsilons) if args.epsilons else EPSILONS
-    tols = _float_list(args.tols) if args.tols else TOLS
-    if any(not (math.isfinite(e) and e > 0) for e in eps):
-        raise ValueError("--epsilons must be positive numbers")
-    if any(not (math.isfinite(t) and 0 < t < 1) for t in tols):
-        raise ValueError("--tols must be relative volume errors in (0, 1)")
+    n_values = args.n
+    eps = args.epsilons or EPSILONS
+    tols = args.tols or TOLS
     cfg = UpdateRulesConfig(n_values=n_values, polyhedra=args.polyhedra, steps=args.steps, epsilons=tuple(eps),
                             tols=tuple(tols), seed=args.seed, threads=args.threads)
     out = Path(args.out)
     paths = run_reported_study(out, "update rules", len(n_values) * (len(eps) + len(tols)),
                                lambda progress: run_study(cfg, progress=progress),
-                               write_tables, figure, report_text)
+                               write_tables, update_rules_figure, report_text)
     print(f"wrote {out / 'report.md'}, points.csv, ratios.csv, motion.csv, summary.json"
           + "".join(f", {p.name}" for p in paths))
     return 0
 
 
 def register(subparsers) -> None:
+    """Add the ``update-rules`` command to the CLI's subparsers."""
+    from ..cli_helpers import float_list, int_at_least, int_list, output_folder
+
     p = subparsers.add_parser(
         "update-rules", help="paper rule vs tolerance rule on smooth trajectories of random polyhedra",
         description="Move the paper's random polyhedra (SPEC §6) along smooth trajectories (slow random "
                     "drift plus uniform compression, fixed contacts), track their volumes with the paper "
                     "rule over a grid of eps and the tolerance rule over a grid of tol, and compare the "
                     "exact updates needed at equal max and mean |eps_V| (docs/update-rules.md).")
-    p.add_argument("--n", default="8,12,14", help="numbers of faces, e.g. '8,12,14' or '8-14' (default 8,12,14)")
-    p.add_argument("--polyhedra", type=int, default=200, help="polyhedra (trajectories) per n (default 200)")
-    p.add_argument("--steps", type=int, default=1000, help="steps per trajectory (default 1000)")
-    p.add_argument("--epsilons", default=None,
-                   help="paper-rule eps grid, comma-separated (default 10 values, 1e-4 .. 2e-2)")
-    p.add_argument("--tols", default=None, help="tolerance-rule tol grid, comma-separated (default 1e-7 .. 1e-3, "
-                                                "9 values)")
-    p.add_argument("--seed", type=int, default=2024)
-    p.add_argument("--threads", type=int, default=None,
+    p.add_argument("--n", default=(8, 12, 14), type=int_list(4, 16, why="the paper's generator (see random-study)"),
+                   help="numbers of faces, e.g. '8,12,14' or '8-14' (default 8,12,14)")
+    p.add_argument("--polyhedra", type=int_at_least(1), default=200,
+                   help="polyhedra (trajectories) per n (default 200)")
+    p.add_argument("--steps", type=int_at_least(10), default=1000, help="steps per trajectory (default 1000)")
+    p.add_argument("--epsilons", default=None, type=float_list(0.0, what="epsilon"),
+                   help="paper-rule eps grid, comma-separated, each > 0 (default 10 values, 1e-4 .. 2e-2)")
+    p.add_argument("--tols", default=None, type=float_list(0.0, 1.0, what="tol (a relative volume error)"),
+                   help="tolerance-rule tol grid, comma-separated, each in (0, 1) (default 1e-7 .. 1e-3, 9 values)")
+    p.add_argument("--seed", type=int, default=2024, help="seed of the random generator (default 2024)")
+    p.add_argument("--threads", type=int_at_least(1), default=None,
                    help="threads for the exact batch volumes (default: all cores)")
     p.add_argument("--quick", action="store_true", help="at most 40 polyhedra per n (well under a minute)")
-    p.add_argument("--out", default="update-rules", help="output folder (default ./update-rules)")
+    p.add_argument("--out", default="update-rules", type=output_folder, help="output folder (default ./update-rules)")
     p.set_defaults(run=_run_command)
