@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of fix voronoi/track on the paper's die case (issue 5, "Measure").
+"""Benchmark of fix voronoi/track on the paper's die case.
 
 On 1 rank, two windows of N steps (default 20,000):
   loose  the bed of examples/lammps/die_bed.data, at the start of compaction;
@@ -25,15 +25,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import shutil
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
+
+from vorotrack import _lammps
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples" / "lammps"
@@ -48,12 +47,12 @@ CONFIGS = {
 }
 
 
-def lmp_cmd(plugin_dir: str | None) -> tuple[list[str], dict]:
-    env = dict(os.environ)
-    env.setdefault("OMP_NUM_THREADS", "1")
+def lmp_cmd(plugin_dir: str | None) -> tuple[list[str] | None, dict]:
+    """(launcher, environment): None (the wheel's lmp launcher with the installed plugin),
+    or the wheel's binary with LAMMPS_PLUGIN_PATH = plugin_dir only."""
+    env = _lammps.environment()
     if plugin_dir is None:
-        lmp = Path(sys.executable).parent / "lmp"
-        return [str(lmp if lmp.exists() else shutil.which("lmp"))], env
+        return None, env
     import importlib.util
     import vorotrack_lammps
 
@@ -65,38 +64,15 @@ def lmp_cmd(plugin_dir: str | None) -> tuple[list[str], dict]:
     return [str(binary)], env
 
 
-def run(cmd: list[str], env: dict, cwd: Path, variables: dict, timeout: float = 7200) -> str:
-    full = cmd + ["-in", "in.die_compact", "-log", "none", "-nocite"]
-    for k, v in variables.items():
-        full += ["-var", k, str(v)]
-    proc = subprocess.run(full, cwd=cwd, env=env, capture_output=True, text=True,
-                          timeout=timeout, stdin=subprocess.DEVNULL)
-    if proc.returncode != 0:
-        err = re.search(r"^ERROR.*$", proc.stdout + proc.stderr, re.M)
-        raise RuntimeError(f"LAMMPS failed: {err.group(0) if err else proc.stderr[-2000:]}")
-    return proc.stdout
-
-
-def loop_time(out: str) -> tuple[float, int]:
-    m = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps", out)
-    if not m:
-        raise RuntimeError("no Loop time in LAMMPS output")
-    t, n = m[-1]
-    return float(t), int(n)
+def run(cmd: list[str] | None, env: dict, cwd: Path, variables: dict, timeout: float = 7200) -> str:
+    """in.die_compact in ``cwd``; its output (LammpsError with the ERROR line on failure)."""
+    return _lammps.run(Path("in.die_compact"), cwd, variables, timeout=timeout, env=env,
+                       launcher=cmd).stdout
 
 
 def last_thermo(out: str) -> dict:
-    header, row = None, None
-    for line in out.splitlines():
-        s = line.split()
-        if s[:1] == ["Step"]:
-            header = s
-        elif header and len(s) == len(header):
-            try:
-                row = dict(zip(header, map(float, s)))
-            except ValueError:
-                pass
-    return row or {}
+    rows = _lammps.thermo_rows(out)
+    return rows[-1] if rows else {}
 
 
 def section_times(out: str) -> dict:
@@ -127,7 +103,7 @@ def main(argv=None) -> int:
     for name in ("in.die_compact", "die_contacts.lmp", "die_bed.data"):
         shutil.copy(EXAMPLES / name, work / name)
     cmd, env = lmp_cmd(args.plugin_dir)
-    print(f"# work directory {work}; lmp: {' '.join(cmd)}"
+    print(f"# work directory {work}; lmp: {' '.join(cmd or _lammps.command())}"
           + (f" with LAMMPS_PLUGIN_PATH={env['LAMMPS_PLUGIN_PATH']}" if args.plugin_dir else ""))
 
     mid = work / f"die_mid_{args.mid_steps}.restart"
@@ -150,7 +126,7 @@ def main(argv=None) -> int:
             for c in order:
                 v = {"nsteps": args.steps, "thermoevery": args.steps, **wvars, **CONFIGS[c]}
                 out = run(cmd, env, work, v)
-                t, n = loop_time(out)
+                t, n = _lammps.loop_time(out)
                 r = results[w][c]
                 r["us_per_step"].append(1e6 * t / n)
                 r["thermo"] = last_thermo(out)
