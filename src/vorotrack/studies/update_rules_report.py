@@ -1,4 +1,5 @@
-"""Writing the update-rules study: CSV/JSON of every point, the figure and the report."""
+"""Writing the update-rules study: CSV/JSON of every point and the report (the figure is
+:func:`vorotrack.plots.update_rules_figure`)."""
 from __future__ import annotations
 
 import csv
@@ -9,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .update_rules import ISSUE
+from .update_rules import DESIGN_ESTIMATES
 
 
 def _csv(path: Path, rows: list) -> None:
@@ -21,61 +22,17 @@ def _csv(path: Path, rows: list) -> None:
 
 def write_tables(result, out: Path) -> dict:
     """points.csv (one row per n, rule, parameter), ratios.csv (one per n, tol), motion.csv
-    (measured displacements per n, units of r0) and summary.json (config, summary, issue)."""
+    (measured displacements per n, units of r0) and summary.json (config, summary, the
+    design estimates)."""
     out = Path(out)
     _csv(out / "points.csv", result.rows)
     _csv(out / "ratios.csv", result.ratios)
     _csv(out / "motion.csv", [result.motion[n] for n in sorted(result.motion)])
     summary = {"config": asdict(result.config), "seconds": result.seconds,
                "summary": {str(n): s for n, s in result.summary.items()},
-               "motion": {str(n): m for n, m in result.motion.items()}, "issue": ISSUE}
+               "motion": {str(n): m for n, m in result.motion.items()}, "design_estimates": DESIGN_ESTIMATES}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return summary
-
-
-def figure(result, out: Path) -> list[Path]:
-    """update_rules.png: threshold updates per cell vs max and vs mean |eps_V| (both rules,
-    one colour per n), and delivered max and mean |eps_V| / tol vs tol."""
-    try:
-        from ..plots import _pyplot
-
-        plt = _pyplot()
-    except ImportError:  # matplotlib is optional
-        return []
-    rows = result.rows
-    ns = sorted({r["n"] for r in rows})
-    colors = plt.cm.viridis(np.linspace(0, 0.85, len(ns)))
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
-    for n, col in zip(ns, colors):
-        for rule, style, label, face in (("paper", "o-", "paper ε", col), ("tolerance", "s--", "tolerance tol", "white")):
-            sel = sorted((r for r in rows if r["n"] == n and r["rule"] == rule), key=lambda r: r["value"])
-            u = np.array([r["threshold_per_cell"] for r in sel])
-            pos = u > 0
-            for ax, key in zip(axes[:2], ("max_abs_eps", "mean_abs_eps")):
-                e = np.array([r[key] for r in sel])
-                ax.loglog(e[pos], u[pos], style, color=col, mfc=face, ms=4, label=f"n = {n}, {label}")
-        sel = sorted((q for q in result.ratios if q["n"] == n), key=lambda q: q["tol"])
-        t = [q["tol"] for q in sel]
-        axes[2].semilogx(t, [q["delivered_max"] for q in sel], "s-", color=col, ms=4, label=f"n = {n}, max")
-        axes[2].semilogx(t, [q["delivered_mean"] for q in sel], "^:", color=col, ms=4, label=f"n = {n}, mean")
-    for ax, what in zip(axes[:2], ("max", "mean")):
-        ax.set_xlabel(f"{what} |ε_V| over all cell-steps")
-        ax.set_ylabel("threshold updates per cell")
-        ax.set_title(f"exact updates vs {what} error")
-        ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=7, handlelength=3)
-    axes[2].axhline(1.0, color="k", lw=0.8)
-    axes[2].set_yscale("log")
-    axes[2].set_xlabel("tol")
-    axes[2].set_ylabel("delivered |ε_V| / tol")
-    axes[2].set_title("tolerance rule: delivered error / tol")
-    axes[2].grid(True, which="both", alpha=0.3)
-    axes[2].legend(fontsize=7, handlelength=3)
-    fig.tight_layout()
-    path = Path(out) / "update_rules.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return [path]
 
 
 def _g(v, fmt=".3g") -> str:
@@ -139,24 +96,24 @@ def report_text(result) -> str:
                      f"({_span(s['ratio_equal_mean'])}; {s['compared_equal_mean']} tol) | "
                      f"{_g(s['delivered_max_median'], '.2f')} ({_span(s['delivered_max'])}) | "
                      f"{_g(s['delivered_max_at_1e-5'], '.2f')} | {_span(s['delivered_mean'], '.3f')} |")
-    lines += ["", "## Beside the issue's numbers (issue 8)", ""]
-    lo, hi = ISSUE["delivered_max_n_ge_12"]
+    lines += ["", "## Beside the estimates made when the tolerance rule was designed", ""]
+    lo, hi = DESIGN_ESTIMATES["delivered_max_n_ge_12"]
     big = [n for n in result.summary if n >= 12]
     for n in sorted(big):
         s = result.summary[n]["delivered_max"]
         verdict = "inside" if lo <= s[0] and s[1] <= hi else "outside"
-        lines.append(f"- delivered max abs(ε_V)/tol at n = {n}: issue {lo}–{hi}, ours {_span(s)} ({verdict} the issue's range)")
+        lines.append(f"- delivered max abs(ε_V)/tol at n = {n}: estimate {lo}–{hi}, ours {_span(s)} ({verdict} the estimated range)")
     if 8 in result.summary:
-        lines.append(f"- delivered max abs(ε_V)/tol at n = 8: issue up to {ISSUE['delivered_max_n8']}, "
+        lines.append(f"- delivered max abs(ε_V)/tol at n = 8: estimate up to {DESIGN_ESTIMATES['delivered_max_n8']}, "
                      f"ours {_span(result.summary[8]['delivered_max'])}")
-    lo, hi = ISSUE["fewer_updates_equal_max"]
+    lo, hi = DESIGN_ESTIMATES["fewer_updates_equal_max"]
     for n in sorted(result.summary):
         s = result.summary[n]
-        lines.append(f"- ratio paper/tolerance updates at equal max error, n = {n}: issue {lo}–{hi}, ours "
+        lines.append(f"- ratio paper/tolerance updates at equal max error, n = {n}: estimate {lo}–{hi}, ours "
                      f"{_span(s['ratio_equal_max'])} (median {_g(s['ratio_equal_max_median'], '.2f')}); at equal "
                      f"mean error ours {_span(s['ratio_equal_mean'])} (median {_g(s['ratio_equal_mean_median'], '.2f')}; "
-                     "issue: not given)")
+                     "no estimate)")
     lines += ["", "Maxima grow with the sample size (polyhedra x steps) and depend on the trajectories' spectrum, "
-              "so the issue's numbers (other trajectories, other sizes) are a reference, not a target; "
+              "so the design estimates (other trajectories, other sizes) are a reference, not a target; "
               "see docs/update-rules.md for the discussion."]
     return "\n".join(lines) + "\n"
