@@ -1,6 +1,6 @@
-"""The tolerance update rule (issue 8): VolumeTracker(rule="tolerance", tol=...).
+"""The tolerance update rule: VolumeTracker(rule="tolerance", tol=...).
 
-Checked against an independent numpy model of the rule (test_tracker.Model), on the
+Checked against an independent numpy model of the rule (_tracker_model.Model), on the
 paper's random polyhedra along straight lines (|eps_V| <= 3 tol at every step), for
 adaptation (a flat cell gets longer intervals than a curved one), the cap, contact
 changes, persistence and validation.
@@ -14,7 +14,7 @@ import pytest
 
 import vorotrack as vt
 from _reference import cube
-from test_tracker import Model, _run, check_counters, check_records, check_step, one, same, stack, trajectory
+from _tracker_model import Model, check_counters, check_records, check_step, one, run_steps, same, stack, trajectory
 from vorotrack.studies.random_polyhedra import R0, Generator
 
 
@@ -61,7 +61,7 @@ def test_per_cell_r0_sets_the_starting_threshold():
 @pytest.mark.parametrize("n", [12, 14])
 @pytest.mark.parametrize("tol", [1e-4, 1e-5, 1e-6])
 def test_straight_line_keeps_error_within_three_tol(n, tol):
-    """The issue's test: paper random polyhedra moved along straight lines (random
+    """The rule's design test: paper random polyhedra moved along straight lines (random
     directions, 5 % of r0 in 500 steps): |eps_V| <= 3 tol at every step, with updates."""
     rng = np.random.default_rng(100 + n)
     polys = _polyhedra(n, 6, seed=n)
@@ -235,19 +235,19 @@ def test_save_restore_and_export_import_carry_the_thresholds():
     traj = trajectory(61, 40, 12)
     make = lambda: vt.VolumeTracker(rule="tolerance", tol=1e-5, r0=1.0)  # noqa: E731
     ref = make()
-    _run(ref, traj)
+    run_steps(ref, traj)
     t = make()
-    _run(t, traj[:6])
+    run_steps(t, traj[:6])
     saved = t.save()
     fresh = vt.VolumeTracker(epsilon=5e-2)          # other rule and parameters
     fresh.restore(saved)
     assert fresh.rule == "tolerance" and fresh.tol == 1e-5 and fresh.epsilon is None
-    _run(fresh, traj[6:])
+    run_steps(fresh, traj[6:])
     assert same(fresh.save()[16:], ref.save()[16:])   # every cell's state (counters: below)
     assert fresh.counters == ref.counters
     # per cell: export / import
     a = make()
-    _run(a, traj[:6])
+    run_steps(a, traj[:6])
     b = make()
     for cid in a.cell_ids:
         b.import_cell(int(cid), a.export_cell(int(cid)))
@@ -264,7 +264,7 @@ def test_format2_save_restores_as_paper_rule():
     exactly like the tracker that made it."""
     traj = trajectory(71, 30, 10)
     t = vt.VolumeTracker(epsilon=2e-3)
-    _run(t, traj[:5])
+    run_steps(t, traj[:5])
     v3 = t.save()
     assert v3[1] == 3
     # rewrite it into format 2: drop rule and tol from the header, the threshold from each state
@@ -279,8 +279,8 @@ def test_format2_save_restores_as_paper_rule():
     old = vt.VolumeTracker(rule="tolerance", tol=1e-3)
     old.restore(np.array(head + body))
     assert old.rule == "paper" and old.epsilon == 2e-3
-    _run(old, traj[5:])
-    _run(t, traj[5:])
+    run_steps(old, traj[5:])
+    run_steps(t, traj[5:])
     assert same(old.save(), t.save())
 
 

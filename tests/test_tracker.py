@@ -18,220 +18,9 @@ import pytest
 import vorotrack as vt
 from _reference import cube, qhull_vertices, random_cell
 
-APPROX_RTOL = 1e-14
-CODE = {name: code for code, name in vt.EVALUATIONS.items()}
-EXACT_CAUSES = ("new_cell", "contact_change", "threshold", "unbounded_reference", "every_step")
-# evaluation name -> counter name
-COUNTER_OF = {"new_cell": "new_cell", "contact_change": "contact_change", "threshold": "threshold",
-              "unbounded": "unbounded_reference", "every_step": "every_step", "approximate": "approximate"}
-
-
-# --------------------------------------------------------------------------- helpers
-
-def stack(cells):
-    """[(keys, R), ...] -> keys (N,), R (N, 3), offsets (m + 1,)."""
-    if not cells:
-        return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(1, np.int64)
-    keys = np.concatenate([np.asarray(k, np.int64) for k, _ in cells])
-    R = np.vstack([np.asarray(r, float) for _, r in cells])
-    offsets = np.concatenate([[0], np.cumsum([len(k) for k, _ in cells])]).astype(np.int64)
-    return keys, R, offsets
-
-
-def one(tracker, keys, R, cell_id=0, **kw):
-    """Step a single cell; returns (volume, evaluation name)."""
-    v = tracker.step(np.asarray(keys, np.int64), R, [0, len(R)], cell_ids=[cell_id], **kw)
-    return float(v[0]), vt.EVALUATIONS[int(tracker.last_evaluations[0])]
-
-
-def unbounded_cell():
-    """The unit cube without its -z face: every normal has n_z >= 0, so -z is a ray."""
-    return cube()[:5].copy()
-
-
-def same(a, b) -> bool:
-    """Bitwise-equal float arrays (NaN == NaN, inf == inf)."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return a.shape == b.shape and bool(np.all(a.view(np.int64) == b.view(np.int64)))
-
-
-class Model:
-    """SPEC §5 bookkeeping written independently: the reference of each cell is a map
-    key -> (R0 row, G0 row) with V0 and the status, from cell_geometry at the update."""
-
-    # The tolerance rule's limits (tracker.hpp, ToleranceRuleLimits), written out here.
-    MIN_FACTOR, MAX_FACTOR, MAX_THRESHOLD, VOLUME_GUARD = 0.2, 2.0, 0.1, 2.0
-
-    def __init__(self, epsilon, r0, mode="approx", rule="paper", tol=None):
-        self.eps, self.r0, self.mode, self.rule, self.tol = epsilon, r0, mode, rule, tol
-        self.thresholds = []  # per cell of the last step: the rule's threshold after it
-        self.guard_updates = 0  # tolerance rule: updates by |G0:dR| / V0 alone
-        self.ref = {}
-        self.records = []  # (step, cell_id, V0, V_exact, V_approx)
-        self.counts = {name: 0 for name in COUNTER_OF.values()}
-        self.counts["unbounded"] = 0
-        self.steps = 0
-
-    def remove(self, cell_id):
-        self.ref.pop(cell_id, None)
-
-    def step(self, cells, ids, r0=None):
-        """Returns the expected volumes and evaluation names of one tracker step."""
-        vols, whys = [], []
-        self.thresholds = []
-        for c, (keys, R) in enumerate(cells):
-            cid = int(ids[c])
-            rr = self.r0 if r0 is None else float(np.broadcast_to(r0, (len(cells),))[c])
-            ref = self.ref.get(cid)
-            V_approx = None
-            if ref is None:
-                why = "new_cell"
-            elif self.mode == "exact":
-                why = "every_step"
-            elif len(keys) != len(ref["pos"]) or set(int(k) for k in keys) != set(ref["pos"]):
-                why = "contact_change"
-            elif ref["status"] != "bounded":
-                # an open reference stays open while the rows move less than eps r0 (E34)
-                idx = [ref["pos"][int(k)] for k in keys]
-                moved = self._passed(R - ref["R0"][idx], ref, rr)
-                why = "unbounded" if moved else "approximate"
-                V_approx = ref["V0"]
-                if not moved and not math.isfinite(V_approx):
-                    self.counts["unbounded"] += 1
-            else:
-                idx = [ref["pos"][int(k)] for k in keys]
-                dR = R - ref["R0"][idx]
-                V_approx = ref["V0"] + float(np.sum(ref["G0"][idx] * dR))  # SPEC (E33)
-                volume_moved = self.rule == "tolerance" and \
-                    abs(V_approx - ref["V0"]) > self.VOLUME_GUARD * math.sqrt(self.tol) * ref["V0"]
-                moved = self._passed(dR, ref, rr)                     # (E34), or ||dR||_F > Delta
-                self.guard_updates += volume_moved and not moved
-                why = "threshold" if moved or volume_moved else "approximate"
-            if why == "approximate":
-                vols.append(V_approx)
-            else:
-                geo = vt.cell_geometry(R)
-                if why == "threshold":
-                    self.records.append((self.steps, cid, ref["V0"], geo.volume, V_approx))
-                delta = self._next_threshold(why, R, ref, geo, keys, rr) if self.rule == "tolerance" else None
-                self.ref[cid] = ref = {"pos": {int(k): i for i, k in enumerate(keys)}, "R0": R.copy(),
-                                       "G0": geo.gradient.copy(), "V0": geo.volume, "status": geo.status,
-                                       "delta": delta}
-                if not math.isfinite(geo.volume):
-                    self.counts["unbounded"] += 1
-                vols.append(geo.volume)
-            whys.append(why)
-            self.thresholds.append(self.eps * rr if self.rule == "paper" else ref["delta"])
-            self.counts[COUNTER_OF[why]] += 1
-        self.steps += 1
-        return np.array(vols), whys
-
-    def _passed(self, dR, ref, rr) -> bool:
-        if self.rule == "paper":
-            return np.max(np.abs(dR)) > self.eps * rr              # SPEC (E34)
-        return np.linalg.norm(dR) > ref["delta"]                   # ||dR||_F > Delta
-
-    def _next_threshold(self, why, R, ref, geo, keys, rr) -> float:
-        """Delta after an exact update (issue 8): r0 sqrt(tol) unless a bounded threshold
-        update, then d clip(sqrt(tol / e), 0.2, 2) with e = d |G1 - G0| / (2 V1), <= 0.1 r0."""
-        if why != "threshold" or geo.status != "bounded" or not geo.volume > 0:
-            return rr * math.sqrt(self.tol)
-        idx = [ref["pos"][int(k)] for k in keys]
-        d = float(np.linalg.norm(R - ref["R0"][idx]))
-        e = d * float(np.linalg.norm(geo.gradient - ref["G0"][idx])) / (2 * geo.volume)
-        factor = self.MAX_FACTOR if e == 0 else min(self.MAX_FACTOR, max(self.MIN_FACTOR, math.sqrt(self.tol / e)))
-        return min(d * factor, self.MAX_THRESHOLD * rr)
-
-
-def check_step(tracker, model, cells, ids, r0=None, **kw):
-    """Step tracker and model on the same cells and compare volume by volume."""
-    keys, R, offsets = stack(cells)
-    got = tracker.step(keys, R, offsets, cell_ids=ids, r0=r0, **kw)
-    want, whys = model.step(cells, ids, r0)
-    names = [vt.EVALUATIONS[int(e)] for e in tracker.last_evaluations]
-    assert names == whys
-    for c, why in enumerate(whys):
-        if why == "approximate" and not math.isfinite(want[c]):  # an open cell stays open
-            assert same(got[c], want[c]), f"cell {ids[c]}: {got[c]!r} != {want[c]!r}"
-        elif why == "approximate":
-            assert abs(got[c] - want[c]) <= APPROX_RTOL * abs(want[c]), \
-                f"cell {ids[c]}: approximate volume {got[c]!r}, numpy V0 + G0:dR = {want[c]!r}"
-        else:
-            assert same(got[c], want[c]), \
-                f"cell {ids[c]} ({why}): tracker {got[c]!r} != cell_geometry {want[c]!r}"
-    return got, whys
-
-
-def check_records(tracker, model):
-    rec = tracker.update_errors
-    assert len(rec) == len(model.records)
-    if not model.records:
-        return
-    step, cid, V0, Ve, Va = (np.array(col) for col in zip(*model.records))
-    np.testing.assert_array_equal(rec.step, step)
-    np.testing.assert_array_equal(rec.cell_id, cid)
-    assert same(rec.V0, V0) and same(rec.V_exact, Ve)
-    np.testing.assert_allclose(rec.V_approx, Va, rtol=APPROX_RTOL, atol=0)
-
-
-def check_counters(tracker, model):
-    c = tracker.counters
-    for name, value in model.counts.items():
-        assert c[name] == value, f"counter {name}: {c[name]} != {value}"
-    assert c["exact"] == sum(c[k] for k in EXACT_CAUSES)
-    assert c["steps"] == model.steps
-
-
-def _cell_id(cid):
-    """Mix small ids (flat table), negative and huge ids (hash map)."""
-    return (cid, -1 - cid, 2**40 + cid)[cid % 3]
-
-
-def trajectory(seed, m, steps, unbounded_fraction=0.04, jitter=(1e-4, 3e-4, 7e-4), new_per_step=3,
-               skip_fraction=0.1):
-    """A DEM-like sequence of steps: random walks of the rows, contacts added, removed and
-    replaced, rows reordered, cells skipped for a step, new cells appearing; the cells of a
-    step come in random order.  Returns a list of (cells [(keys, R)], ids)."""
-    rng = np.random.default_rng(seed)
-    state = {}
-    fresh = iter(range(10**6, 10**7))
-
-    def new_cell(cid):
-        n = int(rng.integers(6, 17))
-        R = random_cell(rng, n)
-        if rng.random() < unbounded_fraction:
-            R[:, 2] = np.abs(R[:, 2])
-        state[cid] = (rng.permutation(10 * n)[:n].astype(np.int64), R)
-
-    for cid in range(m):
-        new_cell(cid)
-    out = []
-    for s in range(steps):
-        if s:
-            for cid in list(state):
-                keys, R = state[cid]
-                u = rng.random()
-                if u < 0.72:
-                    R = R + rng.uniform(-1, 1, R.shape) * jitter[rng.integers(len(jitter))]
-                elif u < 0.78:
-                    d = rng.normal(size=3)
-                    keys = np.append(keys, next(fresh))
-                    R = np.vstack([R, d / np.linalg.norm(d) * rng.uniform(0.5, 1.5)])
-                elif u < 0.84 and len(keys) > 5:
-                    j = rng.integers(len(keys))
-                    keys, R = np.delete(keys, j), np.delete(R, j, axis=0)
-                elif u < 0.90:
-                    keys = keys.copy()
-                    keys[rng.integers(len(keys))] = next(fresh)
-                else:
-                    p = rng.permutation(len(keys))
-                    keys, R = keys[p], R[p] + rng.uniform(-1e-4, 1e-4, R.shape)
-                state[cid] = (keys, R)
-            for _ in range(new_per_step):
-                new_cell(max(state) + 1)
-        cids = [c for c in rng.permutation(sorted(state)) if s == 0 or rng.random() >= skip_fraction]
-        out.append(([state[c] for c in cids], np.array([_cell_id(int(c)) for c in cids], np.int64)))
-    return out
+from _tracker_model import (APPROX_RTOL, CODE, COUNTER_OF, EXACT_CAUSES, Model, check_counters,  # noqa: F401
+                            check_records, check_step, one, run_steps, same, stack, trajectory,
+                            unbounded_cell)
 
 
 # --------------------------------------------------------------------------- exact vs approximate
@@ -596,14 +385,6 @@ def test_keys_shared_between_cells_are_fine():
 
 # --------------------------------------------------------------------------- persistence
 
-def _run(tracker, steps, threads=1):
-    vols, evals = [], []
-    for cells, ids in steps:
-        vols.append(tracker.step(*stack(cells), cell_ids=ids, threads=threads))
-        evals.append(tracker.last_evaluations.copy())
-    return vols, evals
-
-
 def _records(tracker, since=None):
     r = tracker.update_errors
     sel = slice(None) if since is None else r.step >= since
@@ -620,10 +401,10 @@ def test_save_restore_equals_never_saving():
     k = 8
     params = dict(epsilon=2e-3, r0=0.7)
     ref = vt.VolumeTracker(**params)
-    ref_vols, ref_evals = _run(ref, traj)
+    ref_vols, ref_evals = run_steps(ref, traj)
 
     t = vt.VolumeTracker(**params)
-    _run(t, traj[:k])
+    run_steps(t, traj[:k])
     saved = t.save()
     assert saved.dtype == np.float64 and saved.ndim == 1
 
@@ -631,11 +412,11 @@ def test_save_restore_equals_never_saving():
     fresh = vt.VolumeTracker()
     fresh.restore(saved.copy())
     # 2) carry on in the saved tracker, then rewind it
-    _run(t, traj[k:])
+    run_steps(t, traj[k:])
     t.restore(saved)
     for tr in (fresh, t):
         assert len(tr) == len(ref_tracker_cells(traj[:k]))
-        vols, evals = _run(tr, traj[k:])
+        vols, evals = run_steps(tr, traj[k:])
         for s in range(len(traj) - k):
             assert same(vols[s], ref_vols[k + s]), f"step {k + s}"
             np.testing.assert_array_equal(evals[s], ref_evals[k + s])
@@ -668,7 +449,7 @@ def test_restored_parameters_are_used():
 def test_export_import_cell():
     traj = trajectory(41, 60, 6)
     a = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
-    _run(a, traj[:5])
+    run_steps(a, traj[:5])
     cells, ids = traj[5]
     pick = [c for c in range(len(ids)) if int(ids[c]) in a][:5]
     assert len(pick) == 5
@@ -735,10 +516,10 @@ def _bad_buffers(good):
 def test_restore_malformed_raises_and_changes_nothing():
     traj = trajectory(51, 30, 3)
     t = vt.VolumeTracker()
-    _run(t, traj)
+    run_steps(t, traj)
     good = t.save()
     other = vt.VolumeTracker(epsilon=5e-3)
-    _run(other, traj[:1])
+    run_steps(other, traj[:1])
     before = other.save()
     bad = _bad_buffers(good)
     wrong_magic = good.copy()
@@ -887,7 +668,7 @@ def test_threads_give_identical_results():
     results = []
     for threads in (1, 2, None):
         t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
-        vols, evals = _run(t, traj, threads=threads)
+        vols, evals = run_steps(t, traj, threads=threads)
         results.append((vols, evals, t.counters, _records(t), t.save()))
     v1, e1, c1, r1, s1 = results[0]
     kinds = set(np.concatenate(e1).tolist())
