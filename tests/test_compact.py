@@ -1,9 +1,10 @@
-"""`vorotrack compact` (issue 6): the die-compaction study on LAMMPS, end to end.
+"""`vorotrack compact`: the die-compaction study on LAMMPS, end to end.
 
 Needs the LAMMPS plugin (`pip install ./lammps`); without it the tests fail with that hint."""
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -11,8 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vorotrack.studies.compaction import (DEFAULT_CHECK_EVERY, DEFAULT_TOLS, equal_error, mode_list,
-                                          read_dump, read_records)
+from vorotrack import _lammps
+from vorotrack.studies.compaction import (DEFAULT_CHECK_EVERY, DEFAULT_TOLS, QUICK_STEPS, equal_error,
+                                          mode_list, read_records)
+from vorotrack.studies.compaction.runner import QUICK_START_INFO
 
 TOL_MODES = ["tol_" + t for t in DEFAULT_TOLS.split(",")]
 TRACKED = ["approx_1e-3", "approx_1e-2"] + TOL_MODES
@@ -20,10 +23,19 @@ MODES = TRACKED + ["exact", "voronoi", "bare"]
 
 
 def _need_plugin():
-    try:
-        import vorotrack_lammps  # noqa: F401
-    except ImportError:
-        pytest.fail("the LAMMPS plugin is not installed: run `pip install ./lammps` in the repository")
+    problem = _lammps.plugin_problem()
+    if problem:
+        pytest.fail(problem, pytrace=False)
+
+
+def read_dump(path):
+    return [(f.step, f.columns, f.data) for f in _lammps.read_dump_frames(path)]
+
+
+#: Thermo rows print about ten significant digits.
+THERMO_RTOL = 1e-8
+#: The quick window: steps START .. START + QUICK_STEPS of the stroke (die_quick.json).
+START = json.loads(QUICK_START_INFO.read_text())["step"]
 
 
 def _compact(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -61,7 +73,7 @@ def test_quick_files_and_table(quick):
         assert f"| {m} |" in md or m == "voronoi"
     assert "| voronoi (compute voronoi/atom every 100 steps, extrapolated) |" in md
     for r in table.values():
-        assert int(r["steps"]) == 50000
+        assert int(r["steps"]) == QUICK_STEPS
         assert float(r["us_per_step"]) > 0
     assert float(table["bare"]["ratio_to_bare"]) == 1.0
     assert int(table["voronoi"]["voronoi_every"]) == 100
@@ -69,10 +81,53 @@ def test_quick_files_and_table(quick):
     assert table["approx_1e-3"]["paper_updates"] == "148238"
     assert table["approx_1e-2"]["paper_updates"] == "45271"
     assert float(table["exact"]["paper_time_s"]) == 8192
-    assert int(table["exact"]["mode_exact"]) == 100 * 50000
+    assert int(table["exact"]["mode_exact"]) == 100 * QUICK_STEPS
     assert "report.md" in stdout
     report = (out / "report.md").read_text()
     assert "148,238" in report and "8,192" in report and "short window" in report
+    assert "starts part-way down the stroke: from `die_quick.restart`" in report
+    assert f"steps {START:,} to {START + QUICK_STEPS:,} of the full stroke" in report
+    # the rules table once in table.md, the report and on stdout
+    head = "| mode | rule | new cell |"
+    assert md.count(head) == 1 and report.count(head) == 1 and stdout.count(head) == 1
+
+
+def test_quick_window_shows_compaction(quick):
+    """The quick window is where the loose bed jams: most cells close, the mean local solid
+    fraction climbs, the punch force rises from zero; the report states the final force and
+    solid fraction."""
+    out, _ = quick
+    with open(out / "exact" / "thermo.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    first, last = rows[0], rows[-1]
+    assert int(float(first["Step"])) == START and int(float(last["Step"])) == START + QUICK_STEPS
+    assert float(first["f_vt[8]"]) >= 50 and float(last["f_vt[8]"]) <= 25      # open cells
+    assert float(last["c_phi"]) > float(first["c_phi"]) + 0.1
+    assert float(first["v_fpunch"]) < 0.05 < 0.2 < float(last["v_fpunch"])
+    assert float(last["v_zpunch"]) < float(first["v_zpunch"])
+    report = (out / "report.md").read_text()
+    assert f"{float(last['v_fpunch']):.3g} N (final)" in report
+    assert f"{float(last['c_phi']):.3f} (final; open cells count 0)" in report
+
+
+def test_quick_window_continues_the_stroke(quick):
+    """The restart continues the stroke of the run that wrote it: the window's first row has
+    the step, time and punch height recorded by that run (die_quick.json)."""
+    out, _ = quick
+    info = json.loads(QUICK_START_INFO.read_text())
+    with open(out / "bare" / "thermo.csv") as fh:
+        first = next(csv.DictReader(fh))
+    assert int(float(first["Step"])) == info["step"]
+    assert float(first["Time"]) == pytest.approx(info["time_s"], rel=1e-12)
+    assert float(first["v_zpunch"]) == pytest.approx(info["zpunch"], rel=THERMO_RTOL)
+    assert float(first["v_zpunch"]) == pytest.approx(info["zpunch0"] - 5e-3 * info["time_s"], rel=THERMO_RTOL)
+
+
+def test_quick_figures_are_written(quick):
+    out, _ = quick
+    for name in ("fig5.png", "rules.png", "arrangement_initial.png", "arrangement_final.png",
+                 "punch_force.png", "solid_fraction.png", "solid_fraction_hist.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
 
 
 def test_quick_counts_match_records(quick):
@@ -96,18 +151,24 @@ def test_quick_counts_match_records(quick):
 
 
 def test_quick_tracked_volumes_near_exact(quick):
-    """Per-atom volumes at the last step: approx modes within 1 % of mode exact."""
+    """Per-atom volumes at the last step: approx modes within 1 % of mode exact on the
+    compact cells (at most COMPACT_VOLUMES particle volumes).  The nearly open contact cells
+    of the jamming bed are far from linear in their rows, and the paper rule's threshold on
+    the rows does not hold their error (docs/compaction.md: 0.83-0.97 whatever eps)."""
+    from vorotrack.studies.compaction.runner import COMPACT_VOLUMES, D_PARTICLE
+
     out, _ = quick
     step_e, cols, ex = read_dump(out / "exact" / "vt.dump")[-1]
-    assert step_e == 50000
+    assert step_e == START + QUICK_STEPS
     iv, ist = cols.index("f_vt[1]"), cols.index("f_vt[2]")
+    vp = np.pi * D_PARTICLE ** 3 / 6
     for m in TRACKED:
         step, cols_a, ap = read_dump(out / m / "vt.dump")[-1]
         assert step == step_e and cols_a == cols
         np.testing.assert_array_equal(ap[:, :5], ex[:, :5])   # same trajectory
-        bounded = (ex[:, ist] == 0) & (ap[:, ist] == 0)
-        assert bounded.sum() >= 10
-        rel = np.abs(ap[bounded, iv] / ex[bounded, iv] - 1)
+        compact = (ex[:, ist] == 0) & (ap[:, ist] == 0) & (ex[:, iv] <= COMPACT_VOLUMES * vp)
+        assert compact.sum() >= 50
+        rel = np.abs(ap[compact, iv] / ex[compact, iv] - 1)
         assert rel.max() < 0.01, (m, rel.max())
         # open cells are open in both modes
         np.testing.assert_array_equal(ex[:, ist] == 1, ap[:, ist] == 1)
@@ -117,7 +178,7 @@ def test_quick_update_rules_table(quick):
     """Every tracked mode (both rules) reports updates by cause and the check's |eps_V|."""
     out, stdout = quick
     table = _table(out)
-    checks = 50000 // DEFAULT_CHECK_EVERY + 1            # steps 0, K, 2K, ..., 50000
+    checks = QUICK_STEPS // DEFAULT_CHECK_EVERY + 1      # the window's multiples of K
     for m in TRACKED:
         r = table[m]
         assert r["rule"] == ("tolerance" if m.startswith("tol_") else "paper")
@@ -184,15 +245,15 @@ def test_equal_error_interpolation():
     assert e["tol_1e-7"]["paper_updates_same_error"] is None and e["tol_1e-7"]["ratio"] is None
 
 
-@pytest.mark.parametrize("args,message", [(["--check-every", "-1"], "--check-every must be >= 0"),
-                                          (["--tol", "1.5"], "--tol: '1.5' must be > 0 and < 1")])
+@pytest.mark.parametrize("args,message", [(["--check-every", "-1"], "argument --check-every: must be at least 0"),
+                                          (["--tol", "1.5"], "argument --tol: tolerance must be in (0, 1), got 1.5")])
 def test_bad_options_are_errors(tmp_path, args, message):
-    _need_plugin()
     proc = subprocess.run([sys.executable, "-m", "vorotrack", "compact", "--modes", "tol",
                            "--steps", "10", "--out", str(tmp_path / "x"), *args],
                           capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
-    assert proc.returncode != 0
-    assert message in proc.stdout + proc.stderr
+    assert proc.returncode == 2
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "x").exists()
 
 
 def test_modes_run_separately(tmp_path):
@@ -201,11 +262,44 @@ def test_modes_run_separately(tmp_path):
     _compact("--modes", "approx", "--epsilon", "1e-3", "--steps", "2000", "--np", "2",
              "--out", str(out))
     assert sorted(_table(out)) == ["approx_1e-3"]
-    _compact("--modes", "bare", "--steps", "2000", "--out", str(out))
+    _compact("--modes", "bare", "--steps", "2000", "--np", "2", "--out", str(out))
     table = _table(out)
     assert sorted(table) == ["approx_1e-3", "bare"]
     assert float(table["approx_1e-3"]["ratio_to_bare"]) > 0
-    assert int(table["approx_1e-3"]["np"]) == 2 and int(table["bare"]["np"]) == 1
+    assert int(table["approx_1e-3"]["np"]) == 2 and int(table["bare"]["np"]) == 2
+    settings = json.loads((out / "bare" / "result.json").read_text())["settings"]
+    assert settings["steps"] == 2000 and settings["np"] == 2 and settings["start"] == "die_bed.data"
+    assert settings["seed"] == 4321 and settings["check_every"] == DEFAULT_CHECK_EVERY and settings["version"]
+
+
+def test_a_report_never_mixes_settings(tmp_path):
+    """A run whose settings differ from the mode folders it would sit beside is refused
+    before anything runs, naming the folders; rerunning the same modes replaces them."""
+    _need_plugin()
+    out = tmp_path / "mixed"
+    _compact("--modes", "bare", "--steps", "1000", "--out", str(out))
+    before = (out / "bare" / "result.json").read_text()
+    proc = subprocess.run([sys.executable, "-m", "vorotrack", "compact", "--modes", "approx_1e-3",
+                           "--steps", "2000", "--out", str(out)], capture_output=True, text=True,
+                          timeout=300, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    err = proc.stderr.strip()
+    assert len(err.splitlines()) == 1
+    assert str(out / "bare") in err and "1,000 steps" in err and "2,000 steps" in err
+    assert not (out / "approx_1e-3").exists()
+    assert (out / "bare" / "result.json").read_text() == before
+    # the same mode with new settings replaces the old folder: one setting again
+    _compact("--modes", "bare", "--steps", "2000", "--out", str(out))
+    assert int(_table(out)["bare"]["steps"]) == 2000
+    # folders of different settings put together by hand: assembling is an error
+    from vorotrack.studies.compaction import assemble
+    other = json.loads((out / "bare" / "result.json").read_text())
+    other["mode"], other["settings"]["steps"] = "exact", 999
+    (out / "exact").mkdir()
+    (out / "exact" / "result.json").write_text(json.dumps(other))
+    with pytest.raises(ValueError, match="one report holds runs of one setting") as exc:
+        assemble(out)
+    assert str(out / "exact") in str(exc.value) and str(out / "bare") in str(exc.value)
 
 
 # ----------------------------------------------------------------------------- volume balance
@@ -269,18 +363,12 @@ displace_atoms all random 5e-6 5e-6 5e-6 77 units box"""
 
 
 def _balance_run(tmp_path: Path, rule: str = "epsilon 1e-3", **kw) -> list[dict]:
-    from vorotrack.studies.compaction import _bin, thermo_rows
-
     _need_plugin()
     kw["rule"] = rule
-    deck = _SQUARE_DIE.format(**kw)
-    (tmp_path / "in.balance").write_text(deck)
-    proc = subprocess.run([_bin("lmp"), "-in", "in.balance", "-log", "none", "-nocite"],
-                          cwd=tmp_path, capture_output=True, text=True, timeout=120,
-                          stdin=subprocess.DEVNULL)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
-    assert "WARNING: Fix voronoi/track" not in proc.stdout, proc.stdout[-3000:]
-    rows = thermo_rows(proc.stdout)
+    res = _lammps.run(_SQUARE_DIE.format(**kw), tmp_path, timeout=120, check=False)
+    assert res.returncode == 0, res.output[-5000:]
+    assert "WARNING: Fix voronoi/track" not in res.stdout, res.stdout[-3000:]
+    rows = res.thermo()
     assert len(rows) >= 10
     return rows
 

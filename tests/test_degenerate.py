@@ -87,16 +87,18 @@ def test_cube_plus_vertex_touching_plane(seed):
 
 
 def test_vertex_touching_plane_is_not_a_face():
-    """SPEC §3.4, §4.8: a plane touching P at a vertex has A_k = 0 and is not a face; its
-    centroid is reported as zeros (or, were it a sliver, would have to be the vertex)."""
+    """SPEC §3.4, §4.8: a plane touching P at a vertex meets it in one point, of area 0
+    (geometry, independent of the code), so it is not a face, and rows that are not faces
+    report zero area, centroid and gradient (the documented contract, docs/api.md)."""
     vertex = np.array([0.5, 0.5, 0.5])
     for seed in range(50):
         Q = rotation(seed)
         R = np.vstack([cube(), [vertex]]) @ Q.T
         g = vt.cell_geometry(R)
-        c = g.face_centroids[6]
         assert g.n_faces == 6, seed
-        assert np.all(c == 0.0) or np.linalg.norm(c - vertex @ Q.T) <= 1e-6, (seed, c)
+        assert g.face_areas[6] == 0.0, (seed, g.face_areas[6])
+        assert np.all(g.face_centroids[6] == 0.0), (seed, g.face_centroids[6])
+        assert np.all(g.gradient[6] == 0.0), (seed, g.gradient[6])
 
 
 @pytest.mark.parametrize("seed", [None, 7])

@@ -301,30 +301,22 @@ def test_cli_uniform_directions_and_quick(tmp_path):
     ["--polyhedra", "0"],
     ["--perturbations", "0"],
     ["--timing-cells", "0"],
+    ["--timing-repeats", "0"],
     ["--n", "2"],
     ["--n", "6,3"],
+    ["--n", "21"],
     ["--rho", "0"],
     ["--rho", "60"],
     ["--n", "six"],
     ["--threads", "0"],
 ])
 def test_cli_bad_arguments(tmp_path, args):
+    """Refused before anything runs (a hang guard, not a timing: the study itself would run
+    for minutes): one line naming the option, exit status 2, nothing written."""
     out = tmp_path / "never"
     res = _cli("--polyhedra", "2", "--perturbations", "2", "--timing-cells", "10", "--timing-repeats", "1",
-               "--n", "8", "--rho", "1", *args, "--out", str(out), timeout=60)
-    assert res.returncode != 0
-    assert "error" in res.stderr.lower() and len(res.stderr.strip()) > 10
-    assert "Traceback" not in res.stderr
-    assert not (out / "error_stats.csv").exists()
-
-
-def test_cli_rejects_zero_timing_repeats(tmp_path):
-    res = _cli("--polyhedra", "2", "--perturbations", "2", "--timing-cells", "10", "--timing-repeats", "0",
-               "--n", "8", "--rho", "1", "--out", str(tmp_path / "t0"), timeout=60)
-    assert res.returncode != 0 and "timing-repeats" in res.stderr
-
-
-def test_cli_rejects_impossible_n(tmp_path):
-    res = _cli("--polyhedra", "1", "--perturbations", "1", "--timing-cells", "10", "--timing-repeats", "1",
-               "--n", "21", "--rho", "1", "--out", str(tmp_path / "n21"), timeout=8)
-    assert res.returncode != 0 and "--n" in res.stderr
+               "--n", "8", "--rho", "1", *args, "--out", str(out), timeout=120)
+    assert res.returncode == 2
+    assert res.stderr.startswith(f"vorotrack random-study: error: argument {args[0]}: "), res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+    assert not out.exists()

@@ -1,7 +1,7 @@
 """Variants of the tolerance rule, simulated in numpy on the trajectories of the default
 `vorotrack update-rules` run (same seed, same polyhedra); nothing in the product changes.
 
-The tracker's rule (issue 8, include/vorotrack/tracker.hpp, UpdateRule::tolerance):
+The tracker's rule (include/vorotrack/tracker.hpp, UpdateRule::tolerance):
 
     update when ||R - R0||_F > Delta;  Delta = r0 sqrt(tol) at the start, then
     Delta = d clip(sqrt(tol / (safety e)), lo, hi) <= 0.1 r0,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 from _lmp import lmp_command, run_lmp
 
@@ -29,12 +30,28 @@ run 0
 
 
 def test_lmp_launcher_autoloads(lammps_plugin, tmp_path):
-    assert "plugin load" not in SMALL
     res = run_lmp(SMALL, tmp_path)
     assert "Loaded 1 plugins from" in res.output and "vorotrack_lammps" in res.output
     th = res.thermo()[-1]
     assert th["f_vt[15]"] == 100
     assert abs(th["c_vsum"] - 125.0) < 1e-9
+
+
+def test_without_the_launcher_the_fix_is_unknown(lammps_plugin, tmp_path):
+    """The same deck on the wheel's binary itself, without the plugin path the launcher
+    sets: LAMMPS does not know the fix, so it is the launcher that loads the plugin."""
+    import lammps
+    import vorotrack_lammps
+
+    binary = Path(lammps.__file__).parent / "lmp"
+    env = vorotrack_lammps.environment()
+    env.pop("LAMMPS_PLUGIN_PATH", None)
+    (tmp_path / "in.small").write_text(SMALL)
+    proc = subprocess.run([str(binary), "-in", "in.small", "-log", "none", "-nocite"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120, env=env, stdin=subprocess.DEVNULL)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0, out[-2000:]
+    assert "Unrecognized fix style 'voronoi/track'" in out, out[-2000:]
 
 
 def test_python_module_twice_and_after_clear(lammps_plugin, tmp_path):
@@ -66,8 +83,11 @@ def test_python_module_twice_and_after_clear(lammps_plugin, tmp_path):
     assert all(abs(v - 125.0) < 1e-9 for v in vols)
 
 
-def test_launcher_is_the_wheel(lammps_plugin):
-    # the launcher that the tests use is the console script of the pinned wheel
+def test_launcher_is_the_wheel(lammps_plugin, tmp_path):
+    """The launcher the tests use is the console script of the pinned wheel, in this
+    Python's environment, and runs that wheel's LAMMPS version."""
     from importlib import metadata
     assert metadata.version("lammps") == "2025.7.22.4.0"
-    assert lmp_command() is not None
+    assert Path(lmp_command()).parent == Path(sys.executable).parent
+    res = run_lmp("print 'hello'\n", tmp_path)
+    assert "LAMMPS (22 Jul 2025" in res.output
