@@ -2,12 +2,33 @@
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
 from _reference import random_cell
+
+TESTS = Path(__file__).resolve().parent
+
+# Markers by place (registered in pyproject.toml), so that `-m "not lammps and not cpp"`
+# runs the fast Python subset: LAMMPS runs need the plugin and take minutes; the C++ tests
+# and benchmarks build with CMake first.
+LAMMPS_FILES = {"test_compact.py"}              # besides everything under tests/lammps/
+CPP_FILES = {"test_cpp.py", "test_bench.py"}
+SLOW_FILES = {"test_compact.py", "test_cpp.py", "test_bench.py"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        path = Path(str(item.fspath)).resolve()
+        if path.parent == TESTS / "lammps" or path.name in LAMMPS_FILES:
+            item.add_marker(pytest.mark.lammps)
+        if path.name in CPP_FILES:
+            item.add_marker(pytest.mark.cpp)
+        if path.name in SLOW_FILES:
+            item.add_marker(pytest.mark.slow)
 
 # Modest, reproducible property tests that write nothing into the tree.
 settings.register_profile(

@@ -42,11 +42,20 @@ def readable_log_ticks(ax, axis: str = "x") -> None:
     a.set_minor_formatter(ticker.NullFormatter())
     if decades < 1.0:
         a.set_major_locator(ticker.LogLocator(base=10, subs=(1.0, 2.0, 5.0), numticks=6))
-        a.set_major_formatter(ticker.LogFormatterSciNotation(labelOnlyBase=False))
+        a.set_major_formatter(ticker.FuncFormatter(lambda v, _pos: f"{v:.2g}"))
     else:
         step = max(1, math.ceil(decades / 6))
         a.set_major_locator(ticker.LogLocator(base=10 ** step, numticks=8))
         a.set_major_formatter(ticker.LogFormatterSciNotation(base=10))
+
+
+def integer_ticks(ax, values) -> None:
+    """Label a log x axis with the integers ``values`` (e.g. face counts), no minor labels."""
+    from matplotlib import ticker
+
+    ax.xaxis.set_major_locator(ticker.FixedLocator(sorted(values)))
+    ax.xaxis.set_major_formatter(ticker.FixedFormatter([str(v) for v in sorted(values)]))
+    ax.xaxis.set_minor_formatter(ticker.NullFormatter())
 
 
 def mark_zeros_on_log_axis(ax, xs, labels, color="k") -> None:
@@ -80,6 +89,8 @@ def random_study_figures(result, out: Path) -> list[Path]:
         C = fits["per_rho"][str(rr)]["C"]
         nn = np.linspace(n.min(), n.max(), 50)
         ax.loglog(nn, C / nn**1.5, "-", color=col, lw=1)
+    ns = sorted({r["n"] for r in rows})
+    integer_ticks(ax, ns)
     ax.set_xlabel("number of faces n")
     ax.set_ylabel("mean |ε|")
     ax.set_title("Fig. 3a: mean relative volume error (lines: C/n^1.5)")
@@ -99,6 +110,7 @@ def random_study_figures(result, out: Path) -> list[Path]:
     for rr, col in zip(rhos, colors):
         sel = sorted((r for r in rows if r["rho_ratio"] == rr), key=lambda r: r["n"])
         ax.loglog([r["n"] for r in sel], [r["max_abs_eps"] for r in sel], "s-", color=col, label=f"ρ/r0 = {rr:.0%}")
+    integer_ticks(ax, ns)
     ax.set_xlabel("number of faces n")
     ax.set_ylabel("max |ε|")
     ax.set_title("Fig. 3b: maximal relative volume error")
@@ -178,5 +190,9 @@ def particle_histograms(path: Path, volumes, phi, title: str) -> Path:
     p = np.asarray(phi)[np.isfinite(phi) & (np.asarray(phi) > 0)]
     ax2.hist(p, bins=min(60, max(5, int(math.sqrt(max(len(p), 1))))), color="tab:orange")
     ax2.set_xlabel("local solid fraction (particle / cell volume)")
+    from matplotlib import ticker
+
+    for ax in (ax1, ax2):
+        ax.yaxis.set_major_locator(ticker.MaxNLocator(integer=True))   # counts of particles
     fig.suptitle(title, fontsize=10)
     return save(fig, path, dpi=120)
