@@ -60,9 +60,13 @@ def rules_plot(out: Path, rows: list[dict]) -> Path | None:
             ax.loglog(x, [r["exact_updates"] for r in rr], "s--", color=color, mfc="none",
                       label=f"{rule}: exact updates, all causes")
             names = [f"{'ε' if key == 'epsilon' else 'tol'}={r[key]:g}" for r in rr]
+            # paper labels above right, tolerance labels below left: the curves cross
+            above = rule == "paper"
             for name, xv, yv, ok in zip(names, x, thr, pos):
                 if ok:
-                    ax.annotate(name, (xv, yv), fontsize=7, xytext=(3, 3), textcoords="offset points")
+                    ax.annotate(name, (xv, yv), fontsize=7, xytext=(4, 4) if above else (-4, -4),
+                                textcoords="offset points", ha="left" if above else "right",
+                                va="bottom" if above else "top", color=color)
             mark_zeros_on_log_axis(ax, x[~pos], [f"{n}: 0 threshold updates" for n, ok in zip(names, pos) if not ok],
                                    color=color)
         ax.set_xlabel(f"{label} |ε_V| of the compact cells (check)")
