@@ -270,6 +270,8 @@ def test_modes_run_separately(tmp_path):
     settings = json.loads((out / "bare" / "result.json").read_text())["settings"]
     assert settings["steps"] == 2000 and settings["np"] == 2 and settings["start"] == "die_bed.data"
     assert settings["seed"] == 4321 and settings["check_every"] == DEFAULT_CHECK_EVERY and settings["version"]
+    made_by = json.loads((out / "approx_1e-3" / "result.json").read_text())["made_by"]
+    assert made_by["modes"] == ["approx_1e-3"] and made_by["quick"] is False
 
 
 def test_a_report_never_mixes_settings(tmp_path):

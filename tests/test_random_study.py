@@ -274,6 +274,7 @@ def test_cli_quick_study_end_to_end(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["n_values"] == [6, 8] and summary["config"]["polyhedra"] == 20
     assert summary["config"]["seed"] == 5 and summary["config"]["rho_ratios"] == [0.01, 0.02]
+    assert summary["vorotrack"] == vt.__version__
     assert {"per_rho", "c", "C_exponent_in_rho", "n_exponent"} <= set(summary["fits"])
     assert summary["comparison"]
     report = (out / "report.md").read_text()

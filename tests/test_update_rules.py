@@ -205,6 +205,7 @@ def test_cli_quick_writes_everything(quick_run):
         assert TRAVEL_RANGE[0] <= float(m["travel_mean"]) <= TRAVEL_RANGE[1]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["config"]["polyhedra"] == 40 and summary["config"]["n_values"] == [8, 12, 14]
+    assert summary["vorotrack"] == vt.__version__ and "design_estimates" in summary
     assert set(summary["summary"]) == {"8", "12", "14"}
     report = (out / "report.md").read_text()
     assert report.strip() in res.stdout
@@ -244,7 +245,8 @@ def test_quick_run_science(quick_run):
 ])
 def test_cli_bad_arguments(tmp_path, args):
     out = tmp_path / "never"
-    res = _cli("--polyhedra", "2", "--steps", "20", "--n", "8", *args, "--out", str(out), timeout=60)
+    res = _cli("--polyhedra", "2", "--steps", "20", "--n", "8", *args, "--out", str(out), timeout=120)
     assert res.returncode == 2
-    assert "error" in res.stderr.lower() and "Traceback" not in res.stderr
-    assert not (out / "points.csv").exists()
+    assert res.stderr.startswith(f"vorotrack update-rules: error: argument {args[0]}: "), res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+    assert not out.exists()

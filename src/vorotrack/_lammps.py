@@ -143,20 +143,12 @@ class DumpFrame:
 
 def read_dump_frames(path, frames=None) -> list[DumpFrame]:
     """Frames of a LAMMPS text dump (all, or the indices in ``frames``), read by
-    :func:`vorotrack.dump.read_lammps_dump`."""
-    from .dump import read_lammps_dump
+    :func:`vorotrack.dump.read_lammps_dump_frames` (any columns, rows sorted by id)."""
+    from .dump import read_lammps_dump_frames
 
-    path = Path(path)
-    if frames is None:
-        count = sum(1 for line in path.open() if line.startswith("ITEM: TIMESTEP"))
-        frames = range(count)
-    out = []
-    for f in frames:
-        snap = read_lammps_dump(path, frame=f)
-        names = list(snap.columns)
-        data = np.column_stack([snap.columns[c] for c in names]) if names else np.zeros((0, 0))
-        out.append(DumpFrame(int(snap.timestep), names, data))
-    return out
+    every = read_lammps_dump_frames(path)
+    picked = every if frames is None else [every[f] for f in frames]
+    return [DumpFrame(-1 if step is None else int(step), names, data) for step, names, data in picked]
 
 
 # ----------------------------------------------------------------------------- running

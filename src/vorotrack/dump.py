@@ -27,7 +27,7 @@ import numpy as np
 
 from ._particles import Box
 
-__all__ = ["Snapshot", "read_lammps_dump", "read_particles", "lammps_box"]
+__all__ = ["Snapshot", "read_lammps_dump", "read_lammps_dump_frames", "read_particles", "lammps_box"]
 
 
 @dataclass(frozen=True)
@@ -268,3 +268,22 @@ def read_particles(path, *, frame: int = -1) -> Snapshot:
     if first.startswith("ITEM:"):
         return read_lammps_dump(p, frame=frame)
     return _read_csv(p)
+
+
+def read_lammps_dump_frames(path) -> list[tuple[int, list[str], np.ndarray]]:
+    """Every frame of a LAMMPS text dump, whatever its columns: (timestep, ATOMS column
+    names, rows as floats sorted by the ``id`` column when there is one).  For dumps that
+    are not particles (no positions needed), e.g. a fix's per-atom outputs."""
+    out = []
+    for timestep, _box, names, atoms in _frames(Path(path).read_text().splitlines()):
+        try:
+            data = np.array(" ".join(atoms).split(), dtype=np.float64)
+        except ValueError:
+            raise ValueError(f"{path}: non-numeric ATOMS values at timestep {timestep}") from None
+        if data.size != len(names) * len(atoms):
+            raise ValueError(f"{path}: ATOMS rows at timestep {timestep} do not all have {len(names)} columns")
+        data = data.reshape(len(atoms), len(names))
+        if "id" in names and len(atoms):
+            data = data[np.argsort(data[:, names.index("id")], kind="stable")]
+        out.append((timestep, list(names), data))
+    return out

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import _cells, cell_geometries, cell_volumes
+from .. import cell_geometries, cell_volumes
 from .._tracker import VolumeTracker
 
 R0 = 0.5  # particle radius (d0 = 1)

@@ -7,6 +7,8 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
+from .. import __version__
+
 #: The paper's statements about its Figs. 3 and 4 (the figures' data were not published).
 PAPER = {
     "max_eps_rho_le_1pct": 0.002,   # "a maximal error of about 0.2% ... rho/r0 did not exceed 1%"
@@ -35,7 +37,7 @@ def write_tables(result, out: Path) -> dict:
             w = csv.DictWriter(fh, fieldnames=list(result.timing[0]))
             w.writeheader()
             w.writerows(result.timing)
-    summary = {"config": asdict(result.config), "fits": result.fits, "seconds": result.seconds,
+    summary = {"vorotrack": __version__, "config": asdict(result.config), "fits": result.fits, "seconds": result.seconds,
                "comparison": comparison(result)}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
     return summary

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import cell_geometries, cell_volumes
+from .. import cell_volumes
 from .._tracker import VolumeTracker
 from .random_polyhedra import R0, Generator
 

@@ -8,7 +8,8 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
+from .. import __version__
+
 
 from .update_rules import DESIGN_ESTIMATES
 
@@ -28,7 +29,7 @@ def write_tables(result, out: Path) -> dict:
     _csv(out / "points.csv", result.rows)
     _csv(out / "ratios.csv", result.ratios)
     _csv(out / "motion.csv", [result.motion[n] for n in sorted(result.motion)])
-    summary = {"config": asdict(result.config), "seconds": result.seconds,
+    summary = {"vorotrack": __version__, "config": asdict(result.config), "seconds": result.seconds,
                "summary": {str(n): s for n, s in result.summary.items()},
                "motion": {str(n): m for n, m in result.motion.items()}, "design_estimates": DESIGN_ESTIMATES}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str))

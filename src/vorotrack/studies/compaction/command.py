@@ -47,9 +47,12 @@ def _compact(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     start = start_of(out, args.seed, args.quick, args.np)
     common = settings(nsteps, args.seed, start, args.np, args.check_every, args.quick)
+    made_by = {"modes": [name for name, *_ in modes], "quick": bool(args.quick),
+               "epsilon": args.epsilon, "tol": args.tol, "voronoi_every": args.voronoi_every}
     for name, vt, eps, tol in modes:
         r = run_mode(out, name, vt, eps, nsteps, start, common, args.np,
-                     voronoi_every=args.voronoi_every, tol=tol, check_every=args.check_every)
+                     voronoi_every=args.voronoi_every, tol=tol, check_every=args.check_every,
+                     made_by=made_by)
         print(f"{name:12s} {r['steps']:>9,} steps  {r['loop_time_s']:8.2f} s  "
               f"{r['us_per_step']:8.2f} us/step" +
               (f"  exact updates {r['exact_updates']:,} (threshold {r['threshold']:,})"

@@ -32,10 +32,11 @@ def fig5_plot(out: Path, bins: list[dict]) -> Path:
     ax.set_ylabel(r"$|\varepsilon_\Delta|$")
     ax.set_title("Fig. 5: error of the volume change at threshold updates")
     if modes:
-        ax.legend(fontsize=8)
+        # beside the axes: the bins span the whole plot
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     else:
         ax.text(0.5, 0.5, "no threshold-update records", transform=ax.transAxes, ha="center")
-    return save(fig, Path(out) / "fig5.png", dpi=130)
+    return save(fig, Path(out) / "fig5.png", dpi=130, outside_legend=True)
 
 
 def rules_plot(out: Path, rows: list[dict]) -> Path | None:

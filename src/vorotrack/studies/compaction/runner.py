@@ -156,9 +156,10 @@ def deck_variables(vt: str, eps: float | None, tol: float | None, nsteps: int, s
 
 def run_mode(out: Path, name: str, vt: str, eps: float | None, nsteps: int, start: dict,
              common: dict, np_: int = 1, thermo_every: int | None = None, voronoi_every: int = 100,
-             tol: float | None = None, check_every: int = 0) -> dict:
+             tol: float | None = None, check_every: int = 0, made_by: dict | None = None) -> dict:
     """Run one mode in ``out/name/`` (emptied first); write thermo.csv and result.json
-    (counters, times and ``settings`` = ``common``); return the result."""
+    (counters, times, ``settings`` = ``common`` and ``made_by``: the modes asked for with it);
+    return the result."""
     mdir = out / name
     if mdir.exists():
         shutil.rmtree(mdir)
@@ -187,7 +188,7 @@ def run_mode(out: Path, name: str, vt: str, eps: float | None, nsteps: int, star
     res = {"mode": name, "vt": vt, "epsilon": eps,
            "rule": ("tolerance" if tol is not None else "paper") if vt == "approx" else None,
            "tol": tol, "check_every": check_every if checked else None,
-           "steps": steps, "np": np_, "settings": common,
+           "steps": steps, "np": np_, "settings": common, "made_by": made_by or {},
            "loop_time_s": loop, "process_time_s": wall, "us_per_step": 1e6 * loop / steps,
            "bed": start["file"], "start": start, "variables": variables,
            "voronoi_every": voronoi_every if vt == "voronoi" else None,
