@@ -49,3 +49,17 @@ def test_only_the_lammps_helper_starts_processes():
         if path.name == "_lammps.py":
             continue
         assert "subprocess" not in _imports(path), path
+
+
+def test_the_public_api_is_typed():
+    """py.typed is shipped and every parameter of the main entry points is annotated."""
+    import inspect
+
+    assert (PACKAGE / "py.typed").exists()
+    for fn in (vorotrack.cell_volume, vorotrack.cell_geometry, vorotrack.cell_volumes,
+               vorotrack.cell_geometries, vorotrack.VolumeTracker.step, vorotrack.ParticleCells.__init__,
+               vorotrack.Box.__init__):
+        params = [p for p in inspect.signature(fn).parameters.values() if p.name != "self"]
+        missing = [p.name for p in params if p.annotation is inspect.Parameter.empty]
+        assert not missing, (fn.__qualname__, missing)
+        assert "ArrayLike" in str(inspect.signature(fn)), fn.__qualname__

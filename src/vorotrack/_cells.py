@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._validate import as_csr_offsets, as_offsets_f, as_rows
@@ -145,7 +146,7 @@ def _safe_offsets(offs: np.ndarray):
         return None
 
 
-def cell_volume(R, f=None, *, engine: str = "auto") -> float:
+def cell_volume(R: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto") -> float:
     """Exact volume of the cell {x : R x <= f}.
 
     Parameters
@@ -168,7 +169,7 @@ def cell_volume(R, f=None, *, engine: str = "auto") -> float:
     return float(volumes[0])
 
 
-def cell_geometry(R, f=None, *, engine: str = "auto") -> CellGeometry:
+def cell_geometry(R: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto") -> CellGeometry:
     """Volume, face areas, face centroids and gradients of the cell {x : R x <= f}.
 
     Parameters as in :func:`cell_volume`.  Returns a :class:`CellGeometry`.
@@ -177,7 +178,8 @@ def cell_geometry(R, f=None, *, engine: str = "auto") -> CellGeometry:
     return CellGeometry(float(volumes[0]), *faces, STATUS_NAMES[status[0]], int(n_faces[0]))
 
 
-def cell_volumes(R, offsets, f=None, *, engine: str = "auto", threads=None) -> np.ndarray:
+def cell_volumes(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto",
+                 threads: int | None = None) -> np.ndarray:
     """Exact volumes of m cells given as stacked rows with CSR offsets.
 
     Parameters
@@ -201,7 +203,8 @@ def cell_volumes(R, offsets, f=None, *, engine: str = "auto", threads=None) -> n
     return volumes
 
 
-def cell_geometries(R, offsets, f=None, *, engine: str = "auto", threads=None) -> CellGeometries:
+def cell_geometries(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto",
+                    threads: int | None = None) -> CellGeometries:
     """Volumes, face areas, centroids and gradients of m stacked cells (CSR offsets).
 
     Parameters as in :func:`cell_volumes`.  Returns a :class:`CellGeometries` whose per-row

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core
 from ._cells import STATUS_NAMES, _engine_code, _threads, cell_volume
@@ -76,7 +77,8 @@ class Box:
         Periodicity per axis (default all periodic).
     """
 
-    def __init__(self, lengths, *, lo=(0.0, 0.0, 0.0), tilt=(0.0, 0.0, 0.0), periodic=True):
+    def __init__(self, lengths: float | ArrayLike, *, lo: ArrayLike = (0.0, 0.0, 0.0),
+                 tilt: ArrayLike = (0.0, 0.0, 0.0), periodic: bool | str | Sequence[bool] = True):
         try:
             L = np.array(lengths, dtype=np.float64)
         except (TypeError, ValueError):
@@ -346,9 +348,11 @@ class ParticleCells:
         coincident particles, or a cell that needs more than MAX_ROWS planes.
     """
 
-    def __init__(self, positions, radii=0.0, *, box=None, walls: Sequence = (), neighbors: str = "cutoff",
+    def __init__(self, positions: ArrayLike, radii: float | ArrayLike = 0.0, *, box: Box | None = None,
+                 walls: Sequence = (), neighbors: str = "cutoff",
                  cutoff: float | None = None, radical: bool = True, faces: bool = True, derivatives: bool = True,
-                 on_incomplete: str = "grow", engine: str = "auto", threads=None, initial_neighbors: int = 12):
+                 on_incomplete: str = "grow", engine: str = "auto", threads: int | None = None,
+                 initial_neighbors: int = 12):
         x = _positions(positions)
         n = len(x)
         a = _radii(radii, n)

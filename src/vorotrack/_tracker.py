@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _cells, _core
 from ._cells import _engine_code, _threads
@@ -126,7 +127,8 @@ class VolumeTracker:
         self.epsilon = eps if rule == "paper" else None
         self.tol = tol if rule == "tolerance" else None
 
-    def step(self, keys, R, offsets, cell_ids=None, *, r0=None, threads=1, step_number=None) -> np.ndarray:
+    def step(self, keys: ArrayLike, R: ArrayLike, offsets: ArrayLike, cell_ids: ArrayLike | None = None, *,
+             r0: float | ArrayLike | None = None, threads: int | None = 1, step_number: int | None = None) -> np.ndarray:
         """Volumes of m cells at this step.
 
         Parameters
