@@ -132,3 +132,12 @@ def test_errors_through_the_console_entry_point(tmp_path, binary_file):
                               timeout=120, stdin=subprocess.DEVNULL)
         assert proc.returncode == 2, (argv, proc.stderr)
         assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_a_reader_error_names_the_file(capsys, tmp_path):
+    """A text file that is no table: the reader's message, prefixed with the file."""
+    p = tmp_path / "words.txt"
+    p.write_text("these are\nnot numbers at all\n")
+    for command in ("volume", "voronoi"):
+        line = _error(capsys, [command, str(p)] + (["--radius", "0.5"] if command == "voronoi" else []))
+        assert str(p) in line

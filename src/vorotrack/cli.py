@@ -20,7 +20,7 @@ RANDOM_N_RANGE = (4, 16)
 
 
 def _volume(args) -> int:
-    from . import ENGINES, cell_geometries
+    from . import cell_geometries
     from .io import read_cells
 
     cells = read_cells(args.file, columns=args.columns)
@@ -147,10 +147,14 @@ def main(argv=None) -> int:
                                   + ("a text/CSV table or a .npy array" if args.command == "volume" else
                                      "a LAMMPS text dump, a CSV/text table or a .npy array"))
     except OSError as exc:
-        where = exc.filename if exc.filename is not None else getattr(args, "file", "")
-        return fail(args.command, f"{where}: {exc.strerror or exc}")
+        where = exc.filename if exc.filename is not None else getattr(args, "file", None)
+        return fail(args.command, f"{where}: {exc.strerror or exc}" if where is not None else str(exc))
     except (ValueError, LammpsError) as exc:
-        return fail(args.command, str(exc))
+        message = " ".join(str(exc).split())          # one line
+        file = getattr(args, "file", None)
+        if isinstance(exc, ValueError) and file is not None and str(file) not in message:
+            message = f"{file}: {message}"           # say which input was bad
+        return fail(args.command, message)
 
 
 if __name__ == "__main__":
