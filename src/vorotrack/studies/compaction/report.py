@@ -156,10 +156,11 @@ def _quick_window(results: dict[str, dict]) -> list[str]:
                  "`python -m vorotrack.studies.compaction.quick_start`).  The restart keeps the "
                  "velocities, the contact histories and the time, so the window is steps "
                  f"{start['step']:,} to {start['step'] + steps:,} of the full stroke; the fix "
-                 "starts there with new cells (the *new cell* updates).  Update counts and times "
-                 "are those of this window, where the bed is denser than on average: compare "
-                 "them with Table 1 per step (µs/step columns) only, and even those change as "
-                 "the bed densifies.")
+                 "starts there with new cells (the *new cell* updates).  The window is where the "
+                 "loose bed jams: contacts form, most open cells close and the punch force "
+                 "starts to rise, so its update counts and times are not those of an average "
+                 "stretch of the stroke: compare them with Table 1 per step (µs/step columns) "
+                 "only, and even those change as the bed densifies.")
     else:
         t[0] += ("  The window is the start of compaction, where the bed is still loose: most "
                  "contact cells are open (unbounded), so exact updates are dominated by contact "
