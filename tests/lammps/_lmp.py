@@ -5,8 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from vorotrack._lammps import (INSTALL_HINT, LammpsError, Run, lmp_command, mpiexec_command,  # noqa: F401
+from vorotrack._lammps import (INSTALL_HINT, LammpsError, Run, lmp_command, mpiexec_command,
                                plugin_problem, read_dump_frames, run, thermo_rows)
+
+__all__ = ["INSTALL_HINT", "LammpsError", "Run", "LmpResult", "lmp_command", "mpiexec_command",
+           "plugin_problem", "read_dump_frames", "run", "thermo_rows", "run_lmp", "run_lmp_file",
+           "read_dump", "REPO", "EXAMPLES"]
 
 REPO = Path(__file__).resolve().parents[2]
 EXAMPLES = REPO / "examples" / "lammps"
