@@ -37,7 +37,8 @@ from ._readers import (FileFormatError, finite_columns, integer_ids, is_name_row
                        number_lines, number_table, read_lines, split_fields)
 from ._validate import InputTypeError
 
-__all__ = ["Snapshot", "read_lammps_dump", "read_particles", "lammps_box", "FileFormatError"]
+__all__ = ["Snapshot", "read_lammps_dump", "read_lammps_dump_frames", "read_particles", "lammps_box",
+           "FileFormatError"]
 
 
 @dataclass(frozen=True)
@@ -370,3 +371,23 @@ def read_particles(path, *, frame: int = -1) -> Snapshot:
     if first.startswith("ITEM:"):
         return _read_dump_lines(lines, path, frame)
     return _read_csv_lines(lines, path)
+
+
+def read_lammps_dump_frames(path) -> list[tuple[int, list[str], np.ndarray]]:
+    """Every frame of a LAMMPS text dump, whatever its columns: (timestep, ATOMS column
+    names, rows as floats sorted by the ``id`` column when there is one).  For dumps that
+    are not particles (no positions needed), e.g. a fix's per-atom outputs.  Raises
+    FileFormatError as `read_particles` does."""
+    p = Path(path)
+    lines = read_lines(p)
+    out = []
+    for fr in _frames(lines, p):
+        names = list(fr.names)
+        data = number_lines(lines[fr.first_atom:fr.first_atom + fr.natoms], fr.first_atom + 1, len(names), p,
+                            f"atom line (ATOMS names {len(names)} columns)")
+        if "id" in names and fr.natoms:
+            linenos = range(fr.first_atom + 1, fr.first_atom + 1 + fr.natoms)
+            ids = integer_ids(data[:, names.index("id")], p, "atom id", linenos)
+            data = data[np.argsort(ids, kind="stable")]
+        out.append((fr.timestep, names, data))
+    return out
