@@ -436,14 +436,19 @@ public:
     enum class Clip { cut, missed, empty, failed };
 
     void start(double half_width) noexcept {
-        length_ = half_width / detail::clip_box_retry;
+        // L is a power of two (as normalise_cell's), so write_cell_outputs maps back exactly;
+        // the box, 64 L >= half_width, is at most twice what was asked for.
+        const int E = detail::pow2_exponent_above(half_width / detail::clip_box_retry);
+        const bool in_range = E >= -1000 && E <= 1000;
+        length_ = in_range ? detail::pow2(E) : 1.0;
         cell_.n_input = cell_.n_active = 0;
-        cell_.length_scale = length_;
-        for (int l = 0; l < 3; ++l) cell_.origin[l] = cell_.shift[l] = 0.0;
+        cell_.scale_exp = in_range ? E : 0;
+        cell_.rotated = cell_.has_slab = false;
+        for (int l = 0; l < 3; ++l) cell_.shift[l] = 0.0;
         poly_.init_box(max_rows, detail::clip_box_retry);  // box planes after every possible row
         rho2_ = 3.0 * detail::clip_box_retry * detail::clip_box_retry;
         far_ = -1;  // every box corner is farthest
-        failed_ = false;
+        failed_ = !in_range;  // a half-width beyond the double range: the reference path
     }
 
     // Clip by {r . x <= f} (|r| > 0, finite).  After a failure the session only finishes
@@ -484,6 +489,7 @@ public:
         f_[p] = f;
         cell_.index[p] = p;
         cell_.row_norm[p] = norm;
+        cell_.row_exp[p] = 0;
         cell_.n_active = cell_.n_input = p + 1;
         return Clip::cut;
     }

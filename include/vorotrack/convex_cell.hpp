@@ -358,28 +358,6 @@ Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept 
     return Settled::to_lasserre;
 }
 
-// clip_face_sums (or, to_lasserre, lasserre_face_sums) on an unmerged cell: merge a copy,
-// run the engine on it, and give the sums back by the unmerged cell's rows (both keep the
-// input order; rows merged away get zeros).
-template <bool WithMoments>
-Status face_sums_unmerged(const NormalisedCell& cell, FaceSums& sums, Settled how) noexcept {
-    NormalisedCell merged = cell;
-    FaceSums got;
-    Status status = merge_dependent_rows(merged);
-    if (status == Status::bounded)
-        status = how == Settled::to_lasserre ? lasserre_face_sums<WithMoments>(merged, got)
-                                             : clip_face_sums<WithMoments>(merged, got);
-    sums.volume = got.volume;
-    sums.max_vertex_norm2 = got.max_vertex_norm2;
-    for (int a = 0, b = 0; a < cell.n_active; ++a) {
-        const bool kept = b < merged.n_active && merged.index[b] == cell.index[a];
-        sums.area[a] = kept ? got.area[b] : 0.0;
-        for (int l = 0; l < 3; ++l) sums.moment[a][l] = kept ? got.moment[b][l] : 0.0;
-        b += kept;
-    }
-    return status;
-}
-
 }  // namespace detail
 
 // Face areas, first moments and volume of a normalised cell, as clip_face_sums: the cells
@@ -411,9 +389,10 @@ inline CellSummary convex_cell_cell(const double* R, const double* f, int n, con
         const bool moments = out.wants_moments();
         const detail::Settled how = moments ? detail::convex_cell_settle<true>(cell, sums)
                                             : detail::convex_cell_settle<false>(cell, sums);
-        if (how != detail::Settled::yes)
-            status = moments ? detail::face_sums_unmerged<true>(cell, sums, how)
-                             : detail::face_sums_unmerged<false>(cell, sums, how);
+        // The cells it does not settle take the other engines' whole path, normalisation
+        // included (merged rows, thin-slab alignment), so their outputs are those engines'.
+        if (how == detail::Settled::to_clip) return clip_cell(R, nullptr, n, out);
+        if (how == detail::Settled::to_lasserre) return lasserre_cell(R, nullptr, n, out);
     }
     CellSummary summary = write_cell_outputs(R, cell, sums, status, out);
     summary.bad_row = bad_row;

@@ -271,11 +271,12 @@ public:
         const double V0 = state[1], vertex_radius = state[3], threshold = state[4];
         if (!whole_in_range(state[2], 0.0, std::numeric_limits<int32_t>::max()) ||
             !stored_status(static_cast<Status>(static_cast<int32_t>(state[2]))))
-            return "its status is not bounded, unbounded or empty";
+            return "its status is not bounded, unbounded, empty, underflow or overflow";
         const double inf = std::numeric_limits<double>::infinity();
         const double* ref = state + 5 + n;
         switch (static_cast<Status>(static_cast<int32_t>(state[2]))) {
             case Status::bounded:
+            case Status::underflow:  // bounded, its volume below the normal range (0 or subnormal)
                 if (!(std::isfinite(V0) && V0 >= 0.0)) return "a bounded state needs a finite volume V0 >= 0";
                 if (!(std::isfinite(vertex_radius) && vertex_radius >= 0.0))
                     return "a bounded state needs a finite vertex radius >= 0";
@@ -286,6 +287,9 @@ public:
                 break;
             case Status::unbounded:
                 if (!(V0 == inf && vertex_radius == inf)) return "an unbounded state has V0 and vertex radius +inf";
+                break;
+            case Status::overflow:  // bounded, its volume beyond the largest double
+                if (!(V0 == inf)) return "an overflow state has V0 = +inf";
                 break;
             case Status::empty:
                 if (!(V0 == 0.0 && vertex_radius == 0.0)) return "an empty state has V0 and vertex radius 0";
@@ -376,7 +380,9 @@ private:
         switch (s) {
             case Status::bounded:
             case Status::unbounded:
-            case Status::empty: return true;
+            case Status::empty:
+            case Status::underflow:  // held as open references: no linearisation
+            case Status::overflow: return true;
             case Status::too_many_rows:
             case Status::non_finite: return false;
         }
@@ -387,7 +393,8 @@ private:
         switch (static_cast<Engine>(static_cast<int>(code))) {
             case Engine::automatic:
             case Engine::lasserre:
-            case Engine::clip: return true;
+            case Engine::clip:
+            case Engine::fast: return true;
         }
         return false;
     }
