@@ -71,6 +71,8 @@ enum : int {
   ST_TOO_MANY_ROWS = 3,
   ST_INVALID = 4,
   ST_INCOMPLETE = 5,
+  ST_UNDERFLOW = 6,  // bounded, its volume below the normal doubles (0 or subnormal)
+  ST_OVERFLOW = 7,   // bounded, its volume beyond the largest double (inf)
 };
 // evaluation column: vorotrack::Evaluation codes, plus these
 constexpr int EV_UNTIED = 6;          // exact, no tracking: an untied row (radical or wall)
@@ -988,10 +990,12 @@ void FixVoronoiTrack::publish(int i, double V, int ev, double vr, int n, int nwa
   if (ev == static_cast<int>(vorotrack::Evaluation::invalid)) {
     status = ST_INVALID;
     if (!silent) invalid_evals++;
-  } else if (std::isinf(V))
-    status = ST_UNBOUNDED;
-  else if (std::isnan(V))
+  } else if (std::isnan(V))
     status = ST_INVALID;
+  else if (std::isinf(V))  // the core's overflow keeps its vertex radius finite; an open cell's is inf
+    status = std::isfinite(vr) ? ST_OVERFLOW : ST_UNBOUNDED;
+  else if (V < std::numeric_limits<double>::min() && vr > 0.0)  // the core's underflow: a cell with vertices
+    status = ST_UNDERFLOW;
   else if (V == 0.0)
     status = ST_EMPTY;
   else

@@ -102,7 +102,7 @@ def test_voronoi_out_is_a_folder(capsys, tmp_path):
     (["random-study", "--rho", "nan"], "--rho", "not a finite number"),
     (["random-study", "--polyhedra", "0"], "--polyhedra", "at least 1"),
     (["random-study", "--timing-repeats", "x"], "--timing-repeats", "not an integer"),
-    (["random-study", "--engines", "fast"], "--engines", "unknown engine 'fast'"),
+    (["random-study", "--engines", "quick"], "--engines", "unknown engine 'quick'"),
     (["update-rules", "--n", "6-x"], "--n", "'6-x' is not an integer"),
     (["update-rules", "--epsilons", "abc"], "--epsilons", "'abc' is not a number"),
     (["update-rules", "--tols", "2"], "--tols", "in (0, 1)"),
@@ -116,7 +116,7 @@ def test_voronoi_out_is_a_folder(capsys, tmp_path):
     (["voronoi", str(EXAMPLES / "cube.txt"), "--radius", "-1"], "--radius", "positive number, got -1"),
     (["voronoi", str(EXAMPLES / "cube.txt"), "--cutoff", "abc"], "--cutoff", "'abc' is not a number"),
     (["voronoi", str(EXAMPLES / "cube.txt"), "--threads", "0"], "--threads", "at least 1"),
-    (["volume", str(EXAMPLES / "cube.txt"), "--engine", "fast"], "--engine", "invalid choice"),
+    (["volume", str(EXAMPLES / "cube.txt"), "--engine", "quick"], "--engine", "invalid choice"),
 ])
 def test_bad_number_names_the_option(capsys, argv, option, words):
     line = _error(capsys, argv)

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from . import _core
 from ._cells import STATUS_NAMES, _engine_code, _threads, cell_volume
+from ._validate import as_real, as_real_array
 
 __all__ = [
     "Box",
@@ -49,10 +50,7 @@ class IncompleteCellsError(ValueError):
 
 
 def _vec3(v, name: str) -> np.ndarray:
-    try:
-        a = np.asarray(v, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be 3 numbers, got {v!r}") from None
+    a = as_real_array(v, name)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be 3 finite numbers, got {v!r}")
     return a
@@ -102,12 +100,9 @@ class Box:
 
     def __init__(self, lengths: float | ArrayLike, *, lo: ArrayLike = (0.0, 0.0, 0.0),
                  tilt: ArrayLike = (0.0, 0.0, 0.0), periodic: bool | str | Sequence[bool] = True):
-        try:
-            L = np.array(lengths, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"box lengths must be 3 numbers, got {lengths!r}") from None
-        if L.ndim == 0:
-            L = np.full(3, float(L))
+        L = as_real_array(lengths, "box lengths")
+        if np.ndim(lengths) == 0:  # one length for the three axes
+            L = np.full(3, L.item())
         if L.shape != (3,) or not np.all(np.isfinite(L)) or not np.all(L > 0):
             raise ValueError(f"box lengths must be 3 finite numbers > 0 (an empty box has none), got {lengths!r}")
         self.lengths = L
@@ -186,7 +181,7 @@ class CylinderWall:
         norm = float(np.linalg.norm(a))
         if not norm > 0:
             raise ValueError("CylinderWall direction must be non-zero")
-        r = float(self.radius)
+        r = as_real(self.radius, "CylinderWall radius")
         if not (math.isfinite(r) and r > 0):
             raise ValueError(f"CylinderWall radius must be finite and > 0, got {self.radius!r}")
         return p, a / norm, r
@@ -320,10 +315,7 @@ class PartitionCheck:
 
 
 def _positions(positions) -> np.ndarray:
-    try:
-        x = np.ascontiguousarray(positions, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"positions must be a numeric (N, 3) array: {exc}") from None
+    x = as_real_array(positions, "positions")
     if x.ndim != 2 or x.shape[1] != 3:
         raise ValueError(f"positions must have shape (N, 3), got {x.shape}")
     if len(x) == 0:
@@ -336,12 +328,9 @@ def _positions(positions) -> np.ndarray:
 
 
 def _radii(radii, n: int) -> np.ndarray:
-    try:
-        a = np.asarray(radii, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"radii must be a number or a numeric (N,) array: {exc}") from None
-    if a.ndim == 0:
-        a = np.full(n, float(a))
+    a = as_real_array(radii, "radii")
+    if np.ndim(radii) == 0:  # one radius for every particle
+        a = np.full(n, a.item())
     if a.shape != (n,):
         raise ValueError(f"radii must be one number or shape ({n},), got {a.shape}")
     bad = np.flatnonzero(~(np.isfinite(a) & (a >= 0)))
@@ -354,8 +343,6 @@ def _radii(radii, n: int) -> np.ndarray:
 def _box(box) -> Box | None:
     if box is None or isinstance(box, Box):
         return box
-    if np.ndim(box) == 0:
-        return Box(float(box))
     return Box(box)
 
 
@@ -454,7 +441,7 @@ class ParticleCells:
             if cutoff is None:
                 cut = self._default_cutoff(x, a_max)
             else:
-                cut = float(cutoff)
+                cut = as_real(cutoff, "cutoff")
                 if not (math.isfinite(cut) and cut > 0):
                     raise ValueError(f"cutoff must be a finite distance > 0, got {cutoff!r}")
             self._check_cutoff_size(cut, n, x)
