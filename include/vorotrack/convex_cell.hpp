@@ -145,6 +145,14 @@ public:
             // plane on the boundary meets exactly two new vertices (a disk).
             n_pairs += link(q1, u, s2, base) + link(q2, u, s1, base);
         }
+        // As clip: on a plane whose normal is an axis, a new vertex gets the offset itself
+        // as that coordinate, not its rounding.
+        const int axis = std::fabs(nx) == 1.0 ? 0 : std::fabs(ny) == 1.0 ? 1 : std::fabs(nz) == 1.0 ? 2 : -1;
+        if (axis >= 0) {
+            double* coordinate = axis == 0 ? x_ : axis == 1 ? y_ : z_;
+            const double value = h * (axis == 0 ? nx : axis == 1 ? ny : nz);  // n_axis = +-1
+            for (int e = 0; e < n_new; ++e) coordinate[slots[n_free - 1 - e]] = value;
+        }
         if (n_new <= n_free) {
             n_free -= n_new;
         } else {
@@ -385,6 +393,14 @@ inline CellSummary convex_cell_cell(const double* R, const double* f, int n, con
     FaceSums sums;
     int bad_row = -1;
     Status status = normalise_cell(R, nullptr, n, cell, bad_row, /*merge_rows=*/false);
+    // A cell whose farthest plane is 16x its nearest may hold a slab that normalise_cell
+    // would compute in an aligned frame (its width is at least twice the nearest offset;
+    // align_thin_slab acts below 1/slab_alignment_aspect of the farthest): clip's path.
+    if (status == Status::bounded) {
+        double lo = cell.offset[0], hi = cell.offset[0];
+        for (int a = 1; a < cell.n_active; ++a) lo = std::min(lo, cell.offset[a]), hi = std::max(hi, cell.offset[a]);
+        if (!(2.0 * lo * slab_alignment_aspect >= hi)) return clip_cell(R, nullptr, n, out);
+    }
     if (status == Status::bounded) {
         const bool moments = out.wants_moments();
         const detail::Settled how = moments ? detail::convex_cell_settle<true>(cell, sums)
