@@ -68,8 +68,18 @@ def test_dump_frames_of_any_columns_sorted_by_id(tmp_path):
 def test_dump_frames_name_the_file_on_bad_values(tmp_path):
     path = tmp_path / "bad.dump"
     path.write_text(DUMP.format(step=7).replace("20 0", "twenty 0"))
-    with pytest.raises(ValueError, match="bad.dump: non-numeric ATOMS values at timestep 7"):
+    with pytest.raises(ValueError, match=r"bad\.dump, line \d+: field \d+ \('twenty'\) is not a number"):
         _lammps.read_dump_frames(path)
+
+
+def test_dump_frames_read_nan_and_inf_as_values(tmp_path):
+    """A fix's per-atom outputs may be NaN (an invalid cell) or inf (an open cell)."""
+    path = tmp_path / "values.dump"
+    path.write_text(DUMP.format(step=7).replace("20 0", "nan 0", 1).replace("0.3", "-inf", 1))
+    (frame,) = _lammps.read_dump_frames(path)
+    assert frame.step == 7
+    np.testing.assert_array_equal(frame.column("z"), [0.1, 0.2, -np.inf])
+    np.testing.assert_array_equal(frame.column("f_ap[1]"), [10, np.nan, 30])
 
 
 def test_plugin_problem_names_the_install_command(monkeypatch):

@@ -373,18 +373,37 @@ def read_particles(path, *, frame: int = -1) -> Snapshot:
     return _read_csv_lines(lines, path)
 
 
+# The words LAMMPS writes for non-finite per-atom values (e.g. the volume of an invalid cell).
+_NON_FINITE_WORDS = {"nan": np.nan, "-nan": np.nan, "+nan": np.nan, "inf": np.inf, "+inf": np.inf, "-inf": -np.inf}
+
+
+def _values_with_non_finite(lines, first_lineno: int, width: int, path) -> np.ndarray:
+    """Atom lines as a float table in which nan and inf are values (a per-atom output may be
+    NaN or inf by definition); every other field must be a plain finite number."""
+    rows = [line.split() for line in lines]
+    special = [(i, j, _NON_FINITE_WORDS[f.lower()]) for i, r in enumerate(rows) for j, f in enumerate(r)
+               if f.lower() in _NON_FINITE_WORDS]
+    for i, j, _ in special:
+        rows[i][j] = "0"
+    table = number_table(rows, range(first_lineno, first_lineno + len(rows)), path,
+                         f"atom line (ATOMS names {width} columns)", width)
+    for i, j, value in special:
+        table[i, j] = value
+    return table
+
+
 def read_lammps_dump_frames(path) -> list[tuple[int, list[str], np.ndarray]]:
     """Every frame of a LAMMPS text dump, whatever its columns: (timestep, ATOMS column
     names, rows as floats sorted by the ``id`` column when there is one).  For dumps that
-    are not particles (no positions needed), e.g. a fix's per-atom outputs.  Raises
-    FileFormatError as `read_particles` does."""
+    are not particles (no positions needed), e.g. a fix's per-atom outputs, so ``nan`` and
+    ``inf`` are read as values.  Raises FileFormatError as `read_particles` does."""
     p = Path(path)
     lines = read_lines(p)
     out = []
     for fr in _frames(lines, p):
         names = list(fr.names)
-        data = number_lines(lines[fr.first_atom:fr.first_atom + fr.natoms], fr.first_atom + 1, len(names), p,
-                            f"atom line (ATOMS names {len(names)} columns)")
+        data = _values_with_non_finite(lines[fr.first_atom:fr.first_atom + fr.natoms], fr.first_atom + 1,
+                                       len(names), p)
         if "id" in names and fr.natoms:
             linenos = range(fr.first_atom + 1, fr.first_atom + 1 + fr.natoms)
             ids = integer_ids(data[:, names.index("id")], p, "atom id", linenos)
