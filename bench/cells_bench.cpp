@@ -28,6 +28,8 @@
 
 #include <vorotrack/vorotrack.hpp>
 
+#include "cell_file.hpp"
+
 #ifdef VOROTRACK_BENCH_GEOGRAM  // set by run.py when the geogram wheel (libgeogram.a) is installed
 #include <geogram/basic/common.h>
 #include <geogram/voronoi/convex_cell.h>
@@ -56,28 +58,6 @@ double median_time(int repeats, Fn&& fn, bool wall = false) {
     return t[t.size() / 2];
 }
 
-struct Cells {
-    int64_t m = 0;
-    std::vector<int64_t> offsets;
-    std::vector<double> R;
-    int rows(int64_t c) const { return static_cast<int>(offsets[c + 1] - offsets[c]); }
-    const double* cell(int64_t c) const { return R.data() + 3 * offsets[c]; }
-};
-
-Cells read_cells(const char* path) {
-    Cells c;
-    std::ifstream in(path, std::ios::binary);
-    in.read(reinterpret_cast<char*>(&c.m), sizeof c.m);
-    c.offsets.resize(static_cast<size_t>(c.m + 1));
-    in.read(reinterpret_cast<char*>(c.offsets.data()), sizeof(int64_t) * (c.m + 1));
-    c.R.resize(static_cast<size_t>(3 * c.offsets[c.m]));
-    in.read(reinterpret_cast<char*>(c.R.data()), sizeof(double) * c.R.size());
-    if (!in) {
-        std::fprintf(stderr, "cells_bench: cannot read %s\n", path);
-        std::exit(2);
-    }
-    return c;
-}
 
 volatile double sink = 0.0;
 
@@ -435,7 +415,7 @@ int main(int argc, char** argv) {
     GEO::initialize();
 #endif
     const std::string mode = argv[1];
-    const Cells cells = read_cells(argv[2]);
+    const Cells cells = read_cells(argv[2], "cells_bench");
     const int n = cells.m ? cells.rows(0) : 0;
     if (mode == "count") return count_pass(cells, argc > 3 ? argv[3] : "none", argc > 4 ? argv[4] : "");
     const int repeats = argc > 3 ? std::atoi(argv[3]) : 5;

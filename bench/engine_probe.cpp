@@ -23,6 +23,8 @@
 
 #include <vorotrack/vorotrack.hpp>
 
+#include "cell_file.hpp"
+
 namespace vt = vorotrack;
 
 namespace {
@@ -33,28 +35,6 @@ double thread_seconds() {
     return ts.tv_sec + 1e-9 * ts.tv_nsec;
 }
 
-struct Cells {
-    int64_t m = 0;
-    std::vector<int64_t> offsets;
-    std::vector<double> R;
-    int n(int64_t c) const { return static_cast<int>(offsets[c + 1] - offsets[c]); }
-    const double* rows(int64_t c) const { return R.data() + 3 * offsets[c]; }
-};
-
-Cells read_cells(const char* path) {
-    Cells c;
-    std::ifstream in(path, std::ios::binary);
-    in.read(reinterpret_cast<char*>(&c.m), sizeof c.m);
-    c.offsets.resize(static_cast<size_t>(c.m + 1));
-    in.read(reinterpret_cast<char*>(c.offsets.data()), sizeof(int64_t) * (c.m + 1));
-    c.R.resize(static_cast<size_t>(3 * c.offsets[c.m]));
-    in.read(reinterpret_cast<char*>(c.R.data()), sizeof(double) * c.R.size());
-    if (!in) {
-        std::fprintf(stderr, "engine_probe: cannot read %s\n", path);
-        std::exit(2);
-    }
-    return c;
-}
 
 // voro++'s box per cell: 4, or twice the cell's farthest vertex (from Lasserre, outside
 // the timing) for the long cells of the iso family, so that no box face is left.
@@ -64,7 +44,7 @@ std::vector<double> voro_boxes(const Cells& cells) {
     vt::CellOutputs o;
     o.gradient = G.data();  // asks for the moments, which give max_vertex_distance
     for (int64_t c = 0; c < cells.m; ++c) {
-        const vt::CellSummary s = vt::lasserre_cell(cells.rows(c), nullptr, cells.n(c), o);
+        const vt::CellSummary s = vt::lasserre_cell(cells.cell(c), nullptr, cells.rows(c), o);
         box[c] = std::max(4.0, 2.0 * s.max_vertex_distance);
     }
     return box;
@@ -78,10 +58,10 @@ struct Codes {
 
     void voro_volume() {
         for (int64_t c = 0; c < cells.m; ++c) {
-            const double* R = cells.rows(c);
+            const double* R = cells.cell(c);
             const double b = box[c];
             vcell.init(-b, b, -b, b, -b, b);
-            for (int k = 0; k < cells.n(c); ++k) {
+            for (int k = 0; k < cells.rows(c); ++k) {
                 const double* r = R + 3 * k;
                 // voro++ cuts at p.x <= rsq / 2: r.x <= |r|^2 is the plane (r, 2|r|^2).
                 vcell.plane(r[0], r[1], r[2], 2.0 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]));
@@ -92,7 +72,7 @@ struct Codes {
     void ours(vt::Engine e, bool gradient) {
         vt::CellOutputs o;
         if (gradient) o.face_areas = A.data(), o.gradient = G.data();
-        for (int64_t c = 0; c < cells.m; ++c) volume[c] = vt::compute_cell(e, cells.rows(c), nullptr, cells.n(c), o).volume;
+        for (int64_t c = 0; c < cells.m; ++c) volume[c] = vt::compute_cell(e, cells.cell(c), nullptr, cells.rows(c), o).volume;
     }
     // Parts of the V + G path: normalisation alone, and normalisation + the fast engine.
     void parts(bool engine) {
@@ -100,7 +80,7 @@ struct Codes {
         vt::FaceSums sums;
         int bad = -1;
         for (int64_t c = 0; c < cells.m; ++c) {
-            vt::normalise_cell(cells.rows(c), nullptr, cells.n(c), cell, bad);
+            vt::normalise_cell(cells.cell(c), nullptr, cells.rows(c), cell, bad);
             volume[c] = engine ? (vt::convex_cell_face_sums<true>(cell, sums), sums.volume) : cell.offset[0];
         }
     }
@@ -130,7 +110,7 @@ double max_rel_diff(const std::vector<double>& a, const std::vector<double>& b) 
 
 int main(int argc, char** argv) {
     if (argc == 4 && std::strcmp(argv[1], "only") == 0) {
-        const Cells cells = read_cells(argv[3]);
+        const Cells cells = read_cells(argv[3], "engine_probe");
         Codes codes(cells);
         if (!codes.run(argv[2])) return 2;
         double s = 0;
@@ -142,7 +122,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "usage: engine_probe time CELLS REPEATS | engine_probe only CODE CELLS\n");
         return 2;
     }
-    const Cells cells = read_cells(argv[2]);
+    const Cells cells = read_cells(argv[2], "engine_probe");
     const int repeats = std::atoi(argv[3]);
     std::vector<std::string> names = {"voro++", "clip-V", "clip-VG", "fast-V", "fast-VG"};
     if (std::getenv("PROBE_PARTS")) names.push_back("normalise"), names.push_back("norm+fast");
