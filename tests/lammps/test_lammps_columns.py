@@ -106,3 +106,20 @@ def test_the_fix_has_exactly_these_outputs(lammps_plugin, tmp_path):
     assert res.thermo()[-1][f"f_vt[{n}]"] == 0 and res.thermo()[-1]["f_vt[15]"] == 40
     bad = run_lmp(DECK.format(last=n + 1), tmp_path / "bad", check=False)
     assert bad.returncode != 0 and f"f_vt[{n + 1}]" in bad.output and "ERROR" in bad.output
+
+
+# The compaction study's names for the entries it reads, where they differ from the fix's.
+STUDY_TO_FIX = {"threshold": "threshold_updates", "approx_evals": "approximate",
+                "max_eps_delta": "eps_delta_max", "mean_eps_delta": "eps_delta_mean"}
+
+
+def test_compaction_study_reads_the_fix_entries_it_names():
+    """`vorotrack compact` reads the fix's thermo and dump columns by index: each index must
+    be the fix's entry of that name (so a change of the fix's table cannot go unnoticed)."""
+    from vorotrack.studies.compaction import columns
+
+    fix = _python_names()
+    for name, index in columns.GLOBAL.items():
+        assert fix.GLOBAL_VECTOR[STUDY_TO_FIX.get(name, name)] == index, name
+    for name, index in columns.PER_ATOM.items():
+        assert fix.PER_ATOM_COLUMNS[name] == index, name
