@@ -9,6 +9,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from _reference import random_cell
+from _voro import build_voro
 
 TESTS = Path(__file__).resolve().parent
 
@@ -61,3 +62,9 @@ def random_cells():
 def gradient_cells():
     """A smaller independent set for the finite-difference checks."""
     return _random_cells(81, 7)
+
+
+@pytest.fixture(scope="session")
+def voro_bin(tmp_path_factory):
+    """The voro++ reference program (tests/_voro.py), compiled once."""
+    return build_voro(tmp_path_factory.mktemp("voro"))

@@ -1,5 +1,5 @@
-"""The fast clip engine against the Lasserre reference, and both against exact references
-(issue 4): generic random cells, degenerate and near-degenerate ones, every status."""
+"""The fast clip engine against the Lasserre reference, and both against exact references:
+generic random cells, degenerate and near-degenerate ones, every status."""
 import numpy as np
 import pytest
 
@@ -92,7 +92,7 @@ def test_lattices_rotated_and_duplicated(name):
 @pytest.mark.parametrize("name", ["fcc", "bcc", "sc26"])
 def test_jitter_near_the_tolerance(name, jitter):
     """Each engine within 1e-8 of the exact volume of the jittered doubles (rational
-    reference), same status (issue 4)."""
+    reference), same status."""
     make, _ = LATTICES[name]
     rng = np.random.default_rng(int(jitter * 1e13) % 1000 + len(name))
     for seed in range(6):

@@ -14,7 +14,7 @@ import pytest
 
 import vorotrack as vt
 
-from test_particles import voro_bin, voro_volumes  # noqa: F401  (the voro++ fixture)
+from _voro import voro_volumes
 
 
 def _rel(a, b):

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 import vorotrack as vt
 from _reference import random_cell
-from test_tracker import _run, same, stack, trajectory, unbounded_cell
+from _tracker_model import run_steps as _run, same, stack, trajectory, unbounded_cell
 
 HEADER = 17  # values before the first cell of a format-3 save
 P_EPS, P_R0, P_MODE, P_ENGINE, P_RULE, P_TOL, P_COUNTERS, P_CELLS = 2, 3, 4, 5, 6, 7, 8, 16

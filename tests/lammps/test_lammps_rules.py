@@ -1,4 +1,4 @@
-"""fix voronoi/track `rule tolerance TOL` (issue 8), the per-atom threshold (column 10) and
+"""fix voronoi/track `rule tolerance TOL`, the per-atom threshold (column 10) and
 `check N` (global vector 17-22).
 
 * The fix's volumes, evaluation codes and thresholds equal those of the Python
