@@ -17,6 +17,7 @@ from ._validate import InputTypeError, as_csr_offsets, as_int64, as_offsets_f, a
 
 #: Status names, indexed by the core's status code.
 STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite", "underflow", "overflow")
+_STATUS_NAME_ARRAY = np.array(STATUS_NAMES)  # a numpy str array: names of m cells by one index
 #: The exact engines; "auto" picks the fastest one that is exact for the input.
 ENGINES = {"auto": 0, "lasserre": 1, "clip": 2, "fast": 3}
 #: The core's one geometric tolerance (relative zero tests, SPEC §3.8).
@@ -224,5 +225,5 @@ def cell_geometries(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None
     arrays are stacked like R.
     """
     offs, volumes, status, n_faces, faces = _run(R, offsets, f, engine, threads, True)
-    names = np.array(STATUS_NAMES, dtype=object)[status].astype(str)
+    names = _STATUS_NAME_ARRAY[status]
     return CellGeometries(volumes, names, n_faces.astype(np.int64), offs, *faces)

@@ -95,10 +95,10 @@ def as_rows(R, offsets: np.ndarray | None = None, name: str = "R") -> np.ndarray
     arr = as_real_array(R, name)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
-    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
-    if bad.size:
-        cell, row = _cell_of(int(bad[0]), offsets)
-        raise ValueError(f"cell {cell}, row {row}: non-finite value in {name}: {arr[bad[0]].tolist()}")
+    if not np.isfinite(arr).all():  # one pass on the common path; the row only on failure
+        bad = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
+        cell, row = _cell_of(bad, offsets)
+        raise ValueError(f"cell {cell}, row {row}: non-finite value in {name}: {arr[bad].tolist()}")
     return arr
 
 
@@ -109,10 +109,10 @@ def as_offsets_f(f, n: int, offsets: np.ndarray | None) -> np.ndarray | None:
     arr = as_real_array(f, "f")
     if arr.shape != (n,):
         raise ValueError(f"f must have shape ({n},) (one value per row of R), got {arr.shape}")
-    bad = np.flatnonzero(~np.isfinite(arr))
-    if bad.size:
-        cell, row = _cell_of(int(bad[0]), offsets)
-        raise ValueError(f"cell {cell}, row {row}: non-finite value in f: {arr[bad[0]]}")
+    if not np.isfinite(arr).all():
+        bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        cell, row = _cell_of(bad, offsets)
+        raise ValueError(f"cell {cell}, row {row}: non-finite value in f: {arr[bad]}")
     return arr
 
 
