@@ -5,11 +5,11 @@ from geometry, scipy/qhull or exact arithmetic (SPEC §8).
 from __future__ import annotations
 
 import itertools
-from fractions import Fraction
-
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 from scipy.spatial.transform import Rotation
+
+import _exact_cell
 
 # --------------------------------------------------------------------------- known cells
 
@@ -195,76 +195,7 @@ def geometric_gradient(R, areas, cents, f=None):
 
 # --------------------------------------------------------------------------- exact volume
 
-def _det3(a, b, c):
-    return (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-            + a[2] * (b[0] * c[1] - b[1] * c[0]))
-
-
 def exact_volume(R, f=None) -> float:
-    """The exact volume of {R x <= f} for the given doubles, in rational arithmetic.
-
-    Vertices are the feasible intersections of plane triples (exact); face k's vertices
-    are those exactly on plane k; its vector area a_k (exact, from the vertices ordered
-    around the face) gives V = 1/3 sum_k f_k (a_k . r_k) / |r_k|^2, which is rational
-    (SPEC E5 with A_k / |r_k| = a_k . r_k / |r_k|^2).  Needs a bounded cell with f > 0.
-    Floats only pre-filter the triples and order the vertices of each face (an
-    ordering slip between nearly coincident vertices costs ~ their distance squared).
-    """
-    R = np.asarray(R, dtype=float)
-    is_tied = f is None
-    f = tied(R) if is_tied else np.asarray(f, dtype=float)
-    keep = np.linalg.norm(R, axis=1) > 0
-    R, f = R[keep], f[keep]
-    n = len(R)
-    Rq = [tuple(Fraction(float(x)) for x in r) for r in R]
-    if is_tied:  # f_k = |r_k|^2 exactly, not its rounding
-        fq = [sum(x * x for x in r) for r in Rq]
-    else:
-        fq = [Fraction(float(x)) for x in f]
-    scale = float(np.max(f / np.linalg.norm(R, axis=1)))
-    tri = np.array(list(itertools.combinations(range(n), 3)))
-    A = R[tri]                    # (T, 3, 3)
-    b = f[tri]                    # (T, 3)
-    det = np.linalg.det(A)
-    good = np.abs(det) > 1e-6 * np.prod(np.linalg.norm(A, axis=2), axis=1)
-    x = np.full((len(tri), 3), np.nan)
-    x[good] = np.linalg.solve(A[good], b[good][..., None])[..., 0]
-    slack = (R @ x[good].T - f[:, None]) / np.linalg.norm(R, axis=1)[:, None]
-    cand = np.zeros(len(tri), dtype=bool)
-    cand[np.flatnonzero(good)[np.max(slack, axis=0) <= 1e-6 * scale]] = True
-    cand |= ~good  # nearly singular triples: decide exactly
-    verts = set()
-    for t in np.flatnonzero(cand):
-        i, j, k = tri[t]
-        a, bb, c = Rq[i], Rq[j], Rq[k]
-        d = _det3(a, bb, c)
-        if d == 0:
-            continue
-        fi, fj, fk = fq[i], fq[j], fq[k]
-        xs = (_det3((fi, a[1], a[2]), (fj, bb[1], bb[2]), (fk, c[1], c[2])) / d,
-              _det3((a[0], fi, a[2]), (bb[0], fj, bb[2]), (c[0], fk, c[2])) / d,
-              _det3((a[0], a[1], fi), (bb[0], bb[1], fj), (c[0], c[1], fk)) / d)
-        if all(r[0] * xs[0] + r[1] * xs[1] + r[2] * xs[2] <= fm for r, fm in zip(Rq, fq)):
-            verts.add(xs)
-    verts = list(verts)
-    V = Fraction(0)
-    for k in range(n):
-        r = Rq[k]
-        on = [v for v in verts if r[0] * v[0] + r[1] * v[1] + r[2] * v[2] == fq[k]]
-        if len(on) < 3:
-            continue
-        P = np.array([[float(c) for c in v] for v in on])
-        nrm = R[k] / np.linalg.norm(R[k])
-        e1 = np.cross(nrm, [1.0, 0, 0] if abs(nrm[0]) < 0.9 else [0, 1.0, 0])
-        e2 = np.cross(nrm, e1)
-        c0 = P.mean(axis=0)
-        order = np.argsort(np.arctan2((P - c0) @ e2, (P - c0) @ e1))
-        ring = [on[i] for i in order]
-        ax = ay = az = Fraction(0)
-        for p, q in zip(ring, ring[1:] + ring[:1]):
-            ax += p[1] * q[2] - p[2] * q[1]
-            ay += p[2] * q[0] - p[0] * q[2]
-            az += p[0] * q[1] - p[1] * q[0]
-        adotr = abs(ax * r[0] + ay * r[1] + az * r[2]) / 2
-        V += fq[k] * adotr / (r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
-    return float(V / 3)
+    """The exact volume of {R x <= f} for the given doubles (rational arithmetic, rounded
+    once at the end): `_exact_cell.exact_volume` with the float pre-filter of triples."""
+    return float(_exact_cell.exact_volume(R, f, prefilter=True))
