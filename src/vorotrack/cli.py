@@ -1,6 +1,7 @@
 """vorotrack: exact and tracked Voronoi-cell volumes.  Commands: volume (cells from a
 file), voronoi (particles from a LAMMPS dump, CSV or NPY file), and the paper's studies:
-random-study, update-rules, compact (die compaction on LAMMPS)."""
+random-study, update-rules, compact (die compaction on LAMMPS), and die-models (the die to
+full density with three contact models)."""
 from __future__ import annotations
 
 import json
@@ -11,6 +12,7 @@ from ._lammps import LammpsError
 from .cli_helpers import (ArgumentParser, fail, float_list, input_file, int_at_least, int_list,
                           output_folder, run_reported_study)
 from .studies.compaction import register as register_compact
+from .studies.die_models import register as register_die_models
 from .studies.update_rules import register as register_update_rules
 from .voronoi_cli import register as register_voronoi
 
@@ -133,6 +135,7 @@ def build_parser() -> ArgumentParser:
     p.set_defaults(run=_random_study)
     register_voronoi(sub)
     register_compact(sub)
+    register_die_models(sub)
     register_update_rules(sub)
     return parser
 
