@@ -28,6 +28,7 @@ R_DIE = 2.5e-3
 # The linear model's contact stiffness (die_contacts.lmp): 100 N/mm.
 K_CONTACT = 1.0e5
 DT_LINEAR = 1.38e-7            # the paper's time step
+PUNCH_WALL = 2                 # the upper punch's place among the fix's walls (die, floor, punch)
 
 # The cell-pressure term: K with the stiffness of a contact, K d = k_n (a cell of size d
 # pressed by delta V = d^2 delta x gains p d^2 = K d delta x), and phi_c where contacts stop
@@ -119,6 +120,11 @@ def model_variables(model: str, speed: float, target: float, K: float, phi_c: fl
          "K": repr(K), "phic": repr(phi_c), "rhos": repr(RHO_SOLID),
          "vtthermo": " ".join(reference("vt", k) for k in ("exact_updates", "open_cells")),
          "vtdump": " ".join(reference("vt", k) for k in ("volume", "status"))}
+    if model == "pressure":
+        # the term's reaction on the upper punch: z of wall 2 (the deck's walls: die, floor, punch)
+        from vorotrack_lammps import wall_reaction_reference
+
+        v["fpressure"] = wall_reaction_reference("vt", PUNCH_WALL, 2)
     if model == "mdr":
         v.update({"E": repr(mdr["E"]), "nu": repr(mdr["nu"]), "Y": repr(mdr["Y"]),
                   "gamma": repr(MDR_SURFACE_ENERGY), "psib": repr(MDR_PSI_B),
