@@ -7,7 +7,7 @@ tests.
 * :func:`run`: run a deck file (or deck text) in a folder, with ``-var`` variables, on one
   or more MPI ranks, optionally streaming the output to a log file under a progress bar;
   returns a :class:`Run` with the output, the thermo rows and the loop time.
-* :func:`thermo_rows`, :func:`loop_time`, :func:`read_dump_frames` (``vorotrack.dump``).
+* :func:`thermo_rows`, :func:`loop_time` / :func:`loop_times`, :func:`read_dump_frames` (``vorotrack.dump``).
 """
 from __future__ import annotations
 
@@ -97,12 +97,18 @@ def error_line(output: str) -> str | None:
     return m.group(0) if m else None
 
 
+def loop_times(output: str) -> list[tuple[float, int]]:
+    """(seconds, steps) of every ``Loop time of T on P procs for N steps`` line, in order."""
+    m = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps", output)
+    return [(float(t), int(n)) for t, n in m]
+
+
 def loop_time(output: str) -> tuple[float, int]:
     """(seconds, steps) of the last ``Loop time of T on P procs for N steps`` line."""
-    m = re.findall(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps", output)
+    m = loop_times(output)
     if not m:
         raise LammpsError("no 'Loop time' line in the LAMMPS output")
-    return float(m[-1][0]), int(m[-1][1])
+    return m[-1]
 
 
 def thermo_rows(output: str) -> list[dict]:

@@ -51,6 +51,7 @@ def test_quick_reports_every_quantity_finite(quick):
         # the run stops at the target, within the density one halt interval adds
         assert TARGET <= r["density_reached"] < TARGET + 0.01, (m, r["density_reached"])
         assert r["final_punch_force_N"] > 0.0
+        assert r["steps"] > 1000 and r["us_per_step"] > 1.0, (m, r["steps"], r["us_per_step"])
         assert 0.0 <= r["share_phi_above_1"] <= 1.0
     assert rows["linear"]["cost_per_step_vs_linear"] == 1.0
     # MDR enlarges the stored radius as plastic strain builds; linear contacts keep it

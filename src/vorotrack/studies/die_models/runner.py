@@ -151,7 +151,10 @@ def run_model(out: Path, model: str, common: dict) -> dict:
     lmp = _lammps.run(DECK, mdir, variables, common["np"], log="lammps.out",
                       progress_steps=int(variables["maxsteps"]), desc=model)
     wall = time.perf_counter() - t0
-    loop, steps = lmp.loop_time()
+    # the stroke's run, not the closing `run 0` (in.die_models)
+    loop, steps = max(_lammps.loop_times(lmp.stdout), key=lambda ts: ts[1], default=(0.0, 0))
+    if steps == 0:
+        raise _lammps.LammpsError(f"{mdir}: the stroke ran no step (see {mdir / 'lammps.out'})")
     rows = lmp.thermo()
     (mdir / "thermo.json").write_text(json.dumps(rows))
     res = {"model": model, "settings": common, "variables": variables, "steps": steps,
