@@ -70,6 +70,8 @@ dumped positions and box (contact cells for the contact modes, true cells for cu
         [--particles 10000] [--rattle-particles 3200] [--workdir DIR] [--json FILE]
 
 --quick: a 1,000-sphere bed (rattling 500), 200 steps, 1 repeat, check runs of 100 steps.
+A bed is made only when its data file is missing; delete the work directory after changing
+the recipe (the constants below).
 The machine is shared: ratios from one run, side by side, are what the printout claims.
 """
 from __future__ import annotations
@@ -99,13 +101,16 @@ VORONOI_EVERY = 100              # compute voronoi/atom is invoked every this ma
 EXACT_STEP_DIVISOR = 10          # mode exact runs steps / this (it costs ~100x a bare step)
 CHECK_EVERY = 50                 # the check runs' `check N`
 DEFORM_ERATE = -0.004            # fix deform erate: scale 0.996 per 1000 steps of dt 0.001
-TIMESTEP = 0.001
+TIMESTEP = 0.001                 # LJ time; a contact lasts ~35 steps at k = 2000, m = pi/6
 INSERT_PHI = 0.25                # solid fraction at which the beds are placed at random
 INSERT_TRIES = 10000             # create_atoms random maxtry at that solid fraction
 PARTICLE_VOLUME = math.pi / 6    # unit spheres
 BANDWIDTH_BYTES = 64 << 20       # array copied to measure the memory bandwidth (>> caches)
-BANDWIDTH_COPIES = 5
-ROW_BYTES = 4 + 24 + 8 + 4 + 24 + 8 + 24 + 24 + 8   # see the byte model above
+BANDWIDTH_COPIES = 5             # copies per measurement (median)
+# The byte model of the streaming floor (module docstring): per row the list index, the
+# neighbour's position, radius and ID; the row and its key; the stored R0, G0 and key.
+ROW_BYTES = 4 + 24 + 8 + 4 + 24 + 8 + 24 + 24 + 8
+# per cell: position, radius, ID, stored V0, the per-atom array (10 doubles)
 CELL_BYTES = 24 + 8 + 4 + 8 + 80
 CAUSES = ("new_cell", "contact_change", "threshold_updates", "open_reference", "mode_exact")
 # global-vector entries that are not exact-update causes (to find new cause counters)
@@ -436,8 +441,15 @@ def main(argv=None) -> int:
         if b not in beds_all:
             ap.error(f"--beds: unknown bed {b!r}; known: jammed, rattling")
         beds.append(beds_all[b])
-    if any(r < 1 for r in ranks_list) or steps < VORONOI_EVERY and "voronoi" in modes:
-        ap.error(f"--ranks must be >= 1 and --steps >= {VORONOI_EVERY} with the voronoi mode")
+    if not ranks_list or any(r < 1 for r in ranks_list):
+        ap.error(f"--ranks: every rank count must be >= 1, got {args.ranks!r}")
+    for name, value, least in (("--steps", steps, 1), ("--repeats", repeats, 1), ("--check-steps", check_steps, 0),
+                               ("--particles", n_jam, 1), ("--rattle-particles", n_rat, 1)):
+        if value < least:
+            ap.error(f"{name} must be >= {least}, got {value}")
+    if "voronoi" in modes and steps < VORONOI_EVERY:
+        ap.error(f"--steps must be >= {VORONOI_EVERY} with the voronoi mode (one invocation every "
+                 f"{VORONOI_EVERY} steps), got {steps}")
     _lammps.require_plugin()
 
     work = args.workdir

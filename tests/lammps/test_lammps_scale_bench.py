@@ -31,12 +31,11 @@ def test_scale_bench_quick(lammps_plugin, tmp_path):
         printed = {line.split()[0]: line.split() for line in table[2:]}
         assert set(printed) == set(MODES), (bed, table)
         for mode, cells in printed.items():
-            figures = [float(x) for x in cells[1:5]]    # us/step, ratio, modify, fix shares
+            # us/step, ratio, Modify share; then the fix's share and ns per particle-step
+            figures = cells[1:4] + ([] if mode == "bare" else [cells[4], cells[6]])
+            assert all(math.isfinite(float(x)) for x in figures), (bed, mode, cells)
             if mode == "bare":
-                assert figures[1] == 1.0 and cells[4] == "-"
-            assert all(math.isfinite(x) for x in figures), (bed, mode, cells)
-            if mode != "bare":
-                assert all(math.isfinite(float(x)) for x in cells[6:7]), (bed, mode, cells)  # ns/p-step
+                assert float(cells[2]) == 1.0 and cells[4] == "-", cells
         n = res["beds"][bed]["n"]
         for s in res["results"][bed]["1"]:
             if s["mode"] in ("bare", "voronoi"):
