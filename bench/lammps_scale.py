@@ -60,10 +60,11 @@ Printed per bed, ranks and mode:
 
 Then, from separate untimed runs on 1 rank (--check-steps steps, `check 50`): max and mean
 |eps_V| of the tracked modes against exact volumes of the same rows (the fix's global
-vector 17-22), and against the exact cells of the final configuration: after the run a
-`run 0` evaluates the fix once more (setup) and dumps positions, radii and volumes
-(`dump_modify format float %.17g`); vorotrack.ParticleCells computes the cells of the
-dumped positions and box (contact cells for the contact modes, true cells for cutoff).
+vector 17-22, "check"), and against the exact cells that vorotrack.ParticleCells computes
+from dumped positions, radii and box (`dump_modify format float %.17g`; contact cells for
+the contact modes, true cells for cutoff): "run", the run's last step (positions mapped
+back through fix deform's remap, see check_run), and "setup", a `run 0` after the run
+(LAMMPS re-exchanges atoms, re-communicates ghosts and rebuilds the lists first).
 
     python bench/lammps_scale.py [--quick] [--ranks 1,2] [--modes bare,contact,...]
         [--beds jammed,rattling] [--steps 1000] [--repeats 3] [--check-steps 300]
@@ -201,8 +202,9 @@ write_data {out} nocoeff
 """
 
 
-def run_deck(bed: Bed, data: Path, mode: str, steps: int, check: int = 0, final_dump: str | None = None) -> str:
-    """The deck of one run of ``mode`` on the bed in the data file ``data``."""
+def run_deck(bed: Bed, data: Path, mode: str, steps: int, check: int = 0, dumps: tuple | None = None) -> str:
+    """The deck of one run of ``mode`` on the bed in the data file ``data``.  ``dumps``: two
+    file names, for the run's last two steps and for a `run 0` after it (see check_run)."""
     spec = MODES[mode]
     deck = common(bool(spec.get("ghosts"))) + f"read_data {data}\n" + physics()
     if bed.kind == "jammed":
@@ -222,9 +224,14 @@ def run_deck(bed: Bed, data: Path, mode: str, steps: int, check: int = 0, final_
     elif spec.get("voronoi"):
         deck += ("compute va all voronoi/atom\n"
                  f"fix vav all ave/atom {VORONOI_EVERY} 1 {VORONOI_EVERY} c_va[1]\n")
-    deck += f"thermo_style custom {columns}\nthermo_modify norm no\nthermo {steps}\nrun {steps}\n"
-    if final_dump:
-        deck += (f"dump fin all custom 1 {final_dump} id x y z radius f_vt[1] f_vt[2]\n"
+    deck += f"thermo_style custom {columns}\nthermo_modify norm no\nthermo {steps}\n"
+    fields = "id x y z radius f_vt[1] f_vt[2]"
+    if dumps:
+        deck += (f"dump last all custom 1 {dumps[0]} {fields}\n"
+                 f"dump_modify last format float %.17g sort id delay {steps - 1}\n")
+    deck += f"run {steps}\n"
+    if dumps:
+        deck += (f"undump last\ndump fin all custom 1 {dumps[1]} {fields}\n"
                  "dump_modify fin format float %.17g sort id\nrun 0\n")
     return deck
 
@@ -311,28 +318,44 @@ def one_run(bed: Bed, mode: str, steps: int, ranks: int, work: Path) -> dict:
 
 
 def check_run(bed: Bed, mode: str, steps: int, work: Path) -> dict:
-    """Untimed: `check N` statistics and the final configuration against ParticleCells."""
+    """Untimed: `check N` statistics, and the tracked volumes against ParticleCells at two
+    configurations: the run's last step ("in run") and a `run 0` after it ("setup", where
+    LAMMPS has exchanged atoms, re-communicated ghosts and rebuilt the lists).
+
+    In the run, fix deform's `remap x` maps the atoms into the new box at the end of a step,
+    after the fix has computed the step's volumes (lammps/README.md): the dump of the last
+    step holds the remapped positions, so they are mapped back into the box of the step
+    before (the previous frame's box), x = lo' + (x_dumped - lo) L'/L per axis, which gives
+    the positions the fix saw up to rounding."""
     from vorotrack import ParticleCells
     from vorotrack.dump import read_lammps_dump
 
     cwd = work / "check"
-    dump = f"final_{bed.kind}_{mode}.dump"
-    res = _lammps.run(run_deck(bed, work / bed.file, mode, steps, check=CHECK_EVERY, final_dump=dump), cwd, timeout=7200)
+    dumps = (f"last_{bed.kind}_{mode}.dump", f"setup_{bed.kind}_{mode}.dump")
+    res = _lammps.run(run_deck(bed, work / bed.file, mode, steps, check=CHECK_EVERY, dumps=dumps), cwd,
+                      timeout=7200)
     v = fix_vector(res.thermo()[-1])
-    snap = read_lammps_dump(cwd / dump)
-    vol, status = snap.columns["f_vt[1]"], snap.columns["f_vt[2]"]
     neighbors = "cutoff" if "cutoff" in MODES[mode]["fix"] else "contact"
-    pc = ParticleCells(snap.positions, snap.radii, box=snap.box, neighbors=neighbors,
-                       cutoff=CUTOFF if neighbors == "cutoff" else None, faces=False,
-                       derivatives=False, threads=1)
-    both = (status == 0) & (pc.status == "bounded") & np.isfinite(pc.volumes)
-    err = np.abs(vol[both] - pc.volumes[both]) / pc.volumes[both]
-    return {"check_max": v["check_max_eps_v"], "check_mean": v["check_mean_eps_v"],
-            "check_cell_steps": v["check_cell_steps"],
-            "compact_max": v["check_compact_max_eps_v"], "compact_mean": v["check_compact_mean_eps_v"],
-            "dump_max": float(err.max()) if err.size else float("nan"),
-            "dump_mean": float(err.mean()) if err.size else float("nan"),
-            "dump_cells": int(both.sum()), "cells": len(vol)}
+    out = {"check_max": v["check_max_eps_v"], "check_mean": v["check_mean_eps_v"],
+           "check_cell_steps": v["check_cell_steps"],
+           "compact_max": v["check_compact_max_eps_v"], "compact_mean": v["check_compact_mean_eps_v"]}
+    before, last = read_lammps_dump(cwd / dumps[0], frame=-2), read_lammps_dump(cwd / dumps[0], frame=-1)
+    moved = not (np.array_equal(before.box.lo, last.box.lo) and np.array_equal(before.box.lengths, last.box.lengths))
+    seen = (before.box.lo + (last.positions - last.box.lo) * (before.box.lengths / last.box.lengths)
+            if moved else last.positions)
+    setup = read_lammps_dump(cwd / dumps[1])
+    for tag, snap, positions, box in (("run", last, seen, before.box), ("setup", setup, setup.positions, setup.box)):
+        vol, status = snap.columns["f_vt[1]"], snap.columns["f_vt[2]"]
+        pc = ParticleCells(positions, snap.radii, box=box, neighbors=neighbors,
+                           cutoff=CUTOFF if neighbors == "cutoff" else None, faces=False,
+                           derivatives=False, threads=1)
+        both = (status == 0) & (pc.status == "bounded") & np.isfinite(pc.volumes)
+        err = np.abs(vol[both] - pc.volumes[both]) / pc.volumes[both]
+        out.update({f"{tag}_max": float(err.max()) if err.size else float("nan"),
+                    f"{tag}_mean": float(err.mean()) if err.size else float("nan"),
+                    f"{tag}_cells": int(both.sum())})
+    out["cells"] = len(setup.positions)
+    return out
 
 
 # ----------------------------------------------------------------------------- summary
@@ -413,6 +436,7 @@ def main(argv=None) -> int:
                     help="spheres of the rattling packing (default 3200)")
     ap.add_argument("--workdir", type=Path, default=Path.home() / ".cache" / "vorotrack" / "lammps_scale")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--checks-only", action="store_true", help="only the untimed check runs")
     args = ap.parse_args(argv)
 
     def pick(value, full, quick):
@@ -463,6 +487,8 @@ def main(argv=None) -> int:
         print(f"# {b.kind}: {p['n']} spheres ({b.n} placed, {p['rattlers']} without contact"
               f"{' removed' if b.kind == 'jammed' else ''}), phi {p['phi']:.4f}, pressure {p['pressure']:.3g}")
 
+    if args.checks_only:
+        repeats = 0
     runs = {(b.kind, r, m): [] for b in beds for r in ranks_list for m in modes}
     bandwidths = []
     for rep in range(repeats):
@@ -476,12 +502,13 @@ def main(argv=None) -> int:
                     runs[(b.kind, r, m)].append(res)
                     print(f"  repeat {rep + 1} {b.kind:8s} {r} rank {m:12s} "
                           f"{1e6 * res['loop'] / res['steps']:10.1f} us/step", flush=True)
-    bandwidth = statistics.median(bandwidths)
-    print(f"\n# memory bandwidth (numpy copy of {BANDWIDTH_BYTES >> 20} MB, read + write): "
-          f"median {bandwidth / 1e9:.2f} GB/s, range {min(bandwidths) / 1e9:.2f}-{max(bandwidths) / 1e9:.2f}; "
-          f"floor = ({ROW_BYTES} B x rows + {CELL_BYTES} B) / bandwidth")
     summary = {}
-    for b in beds:
+    bandwidth = statistics.median(bandwidths) if bandwidths else float("nan")
+    if bandwidths:
+        print(f"\n# memory bandwidth (numpy copy of {BANDWIDTH_BYTES >> 20} MB, read + write): "
+              f"median {bandwidth / 1e9:.2f} GB/s, range {min(bandwidths) / 1e9:.2f}-{max(bandwidths) / 1e9:.2f}; "
+              f"floor = ({ROW_BYTES} B x rows + {CELL_BYTES} B) / bandwidth")
+    for b in (beds if repeats else ()):
         for r in ranks_list:
             n = prep[b.kind]["n"]
             bare = summarise(runs[(b.kind, r, "bare")], None, "bare", n, r, steps, bandwidth)
@@ -496,16 +523,21 @@ def main(argv=None) -> int:
     if tracked and check_steps > 0:
         print(f"\n## |eps_V| from untimed runs of {check_steps} steps on 1 rank (check {CHECK_EVERY}), "
               f"and against ParticleCells on the final dumped configuration")
+        print("# check: the fix's `check` against exact cells of its own rows; run / setup: against"
+              " ParticleCells on the dumped\n# positions of the run's last step (mapped back through"
+              " fix deform's remap) / of a run 0 after the run")
         print(f"{'bed':9s} {'mode':12s} {'check max':>10s} {'mean':>10s} {'compact max':>12s} "
-              f"{'mean':>10s} {'checked':>9s} | {'dump max':>10s} {'mean':>10s} {'cells':>7s}")
+              f"{'mean':>10s} {'checked':>9s} | {'run max':>10s} {'mean':>10s} {'cells':>7s} | "
+              f"{'setup max':>10s} {'mean':>10s} {'cells':>7s}")
         for b in beds:
             for m in tracked:
                 c = check_run(b, m, check_steps, work)
                 checks.setdefault(b.kind, {})[m] = c
                 print(f"{b.kind:9s} {m:12s} {fmt(c['check_max'], '.3g'):>10s} {fmt(c['check_mean'], '.3g'):>10s} "
                       f"{fmt(c['compact_max'], '.3g'):>12s} {fmt(c['compact_mean'], '.3g'):>10s} "
-                      f"{c['check_cell_steps']:9.0f} | {fmt(c['dump_max'], '.3g'):>10s} "
-                      f"{fmt(c['dump_mean'], '.3g'):>10s} {c['dump_cells']:7d}", flush=True)
+                      f"{c['check_cell_steps']:9.0f} | {fmt(c['run_max'], '.3g'):>10s} "
+                      f"{fmt(c['run_mean'], '.3g'):>10s} {c['run_cells']:7d} | {fmt(c['setup_max'], '.3g'):>10s} "
+                      f"{fmt(c['setup_mean'], '.3g'):>10s} {c['setup_cells']:7d}", flush=True)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({

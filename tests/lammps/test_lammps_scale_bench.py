@@ -50,6 +50,7 @@ def test_scale_bench_quick(lammps_plugin, tmp_path):
         for mode in ("contact", "contact_tol", "cutoff"):
             c = res["checks"][bed][mode]
             assert c["check_cell_steps"] > 0 and 0 <= c["check_max"] < 1, (bed, mode, c)
-            assert c["dump_cells"] > 0 and 0 <= c["dump_max"] < 1, (bed, mode, c)
+            for tag in ("run", "setup"):
+                assert c[f"{tag}_cells"] > 0 and 0 <= c[f"{tag}_max"] < 1, (bed, mode, tag, c)
     checks = re.findall(r"^(jammed|rattling)\s+(contact|contact_tol|cutoff)\s+(\S+)", text, re.M)
     assert len(checks) == 6 and all(math.isfinite(float(x[2])) for x in checks), checks
