@@ -55,8 +55,11 @@ Printed per bed, ranks and mode:
             in this process at every repeat (median); one core, so it is an upper bound of
             what one rank gets when two share the memory bus.
   exact updates by cause: the fix's global-vector counters at the end of the run
-            (new cell / contact change / threshold / open reference / mode exact, and any
-            further exact-update counter of the installed plugin), of all cell-steps.
+            (new cell / contact change / threshold / open reference / mode exact), of all
+            cell-steps; then any global-vector entry this script does not know (a newer
+            plugin's counters, e.g. a face count), by name.
+  The timer entry (e.g. fix_time) is read at the end of the run: it includes the setup
+  evaluation (every cell exact once), divided here by the run's steps.
 
 Then, from separate untimed runs on 1 rank (--check-steps steps, `check 50`): max and mean
 |eps_V| of the tracked modes against exact volumes of the same rows (the fix's global
@@ -114,7 +117,8 @@ ROW_BYTES = 4 + 24 + 8 + 4 + 24 + 8 + 24 + 24 + 8
 # per cell: position, radius, ID, stored V0, the per-atom array (10 doubles)
 CELL_BYTES = 24 + 8 + 4 + 8 + 80
 CAUSES = ("new_cell", "contact_change", "threshold_updates", "open_reference", "mode_exact")
-# global-vector entries that are not exact-update causes (to find new cause counters)
+# global-vector entries printed elsewhere or not at all; any other entry of the installed
+# plugin (a newer fix's counters) is printed after the exact updates, by its name
 NOT_CAUSES = {"exact_updates", "approximate", "open_cells", "open_cell_steps", "eps_delta_max",
               "eps_delta_mean", "incomplete_cells", "invalid_cell_steps", "untied", "cells", "steps",
               "check_max_eps_v", "check_mean_eps_v", "check_cell_steps", "check_compact_max_eps_v",
@@ -258,9 +262,13 @@ def timer_entry() -> str | None:
 
 
 def cause_names() -> list:
-    return [c for c in CAUSES if c in gv_names()] + [n for n in gv_names()
-                                                     if n not in CAUSES and n not in NOT_CAUSES
-                                                     and n != timer_entry()]
+    """The exact-update causes the installed plugin counts."""
+    return [c for c in CAUSES if c in gv_names()]
+
+
+def other_counters() -> list:
+    """Global-vector entries of the installed plugin this script does not know by name."""
+    return [n for n in gv_names() if n not in CAUSES and n not in NOT_CAUSES and n != timer_entry()]
 
 
 def fix_vector(row: dict) -> dict:
@@ -392,6 +400,7 @@ def summarise(runs: dict, bare: dict | None, mode: str, n: int, ranks: int, step
     if v:
         s["cell_steps"] = v["exact_updates"] + v["approximate"]
         s["causes"] = {c: v[c] for c in cause_names()}
+        s["other_counters"] = {c: v[c] for c in other_counters()}
     return s
 
 
@@ -407,11 +416,14 @@ def print_table(bed: Bed, n: int, ranks: int, rows: list, steps: int) -> None:
           f"{steps} steps (medians)")
     print(f"{'mode':12s} {'us/step':>9s} {'ratio':>7s} {'modify':>7s} {'fix':>7s} {'timer':>7s} "
           f"{'ns/p-step':>10s} {'floor ns':>9s} {'x floor':>8s} {'rows':>6s}  exact updates "
-          f"({' / '.join(short.get(c, c) for c in causes)}) of cell-steps")
+          f"({' / '.join(short.get(c, c) for c in causes)}) of cell-steps"
+          + (f"; {', '.join(other_counters())}" if other_counters() else ""))
     for s in rows:
         ratio = fmt(s.get("ratio", 1.0 if s["mode"] == "bare" else None), ".3f")
         ex = " / ".join(f"{s['causes'][c]:.0f}" for c in causes) + f" of {s['cell_steps']:.0f}" \
             if "causes" in s else "-"
+        if s.get("other_counters"):
+            ex += "; " + ", ".join(f"{x:.0f}" for x in s["other_counters"].values())
         tag = " (extrapolated)" if s.get("extrapolated") else (f" ({s['steps']} steps)"
                                                                if s["steps"] != steps else "")
         print(f"{s['mode']:12s} {1e6 * s['s_per_step']:9.1f} {ratio:>7s} {fmt(s['modify_share'], '.3f'):>7s} "
