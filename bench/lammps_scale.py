@@ -306,7 +306,7 @@ def make_bed(bed: Bed, work: Path) -> dict:
         raise _lammps.LammpsError(f"create_atoms placed {inserted} of {bed.n} spheres in {work / 'in.deck'}")
     rattlers = int(re.findall(r"^rattlers (\d+)", res.stdout, re.M)[-1])
     final = re.findall(r"^final atoms (\d+) phi (\S+)", res.stdout, re.M)[-1]
-    info = {"n": int(final[0]), "rattlers": rattlers, "phi": float(final[1]), "min_contacts": last["c_ncmin"], "pressure": last["Press"],
+    info = {"n": int(final[0]), "rattlers": rattlers, "phi": float(final[1]), "pressure": last["Press"],
             "seconds": time.time() - t0}
     os.replace(work / tmp, path)
     info_path.write_text(json.dumps(info))
