@@ -78,7 +78,8 @@ if(NOT TARGET LAMMPS::lammps)
 endif()
 
 # --- the plugin -------------------------------------------------------------------------
-add_library(voronoitrackplugin MODULE voronoitrackplugin.cpp fix_voronoi_track.cpp)
+add_library(voronoitrackplugin MODULE voronoitrackplugin.cpp fix_voronoi_track.cpp
+            fix_voronoi_track_pressure.cpp)
 target_include_directories(voronoitrackplugin PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${VOROTRACK_INCLUDE_DIR}")
 target_link_libraries(voronoitrackplugin PRIVATE LAMMPS::lammps)
 # The name must end in plugin.so: LAMMPS autoloads only such files from LAMMPS_PLUGIN_PATH.

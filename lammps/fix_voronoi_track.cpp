@@ -51,6 +51,7 @@ namespace {
 
 constexpr int NCOLS = VoronoiTrackColumns::NUM_PER_ATOM;
 constexpr int NVECTOR = VoronoiTrackColumns::NUM_GLOBAL;
+static_assert(NVECTOR <= 32, "vector_cache (fix_voronoi_track.h) holds the global vector");
 constexpr int PERATOM_EXTRA = 3;  // face_particles, face_walls, state size
 constexpr double RESTART_MAGIC = 7305866.0;
 constexpr int RESTART_FORMAT = 2;           // 1: 16 values, cell states of 4 + 7n (no threshold)
@@ -62,18 +63,8 @@ constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes 
 constexpr double WALL_PROBE_DISTANCE = 1e-6;
 constexpr int WALL_PROBE_ROUNDS = 3;
 
-// status column (README.md)
-enum : int {
-  ST_NOT_IN_GROUP = -1,
-  ST_BOUNDED = 0,
-  ST_UNBOUNDED = 1,
-  ST_EMPTY = 2,
-  ST_TOO_MANY_ROWS = 3,
-  ST_INVALID = 4,
-  ST_INCOMPLETE = 5,
-  ST_UNDERFLOW = 6,  // bounded, its volume below the normal doubles (0 or subnormal)
-  ST_OVERFLOW = 7,   // bounded, its volume beyond the largest double (inf)
-};
+// status column (README.md): the codes of fix_voronoi_track_columns.h
+using namespace VoronoiTrackColumns::StatusCodes;
 // evaluation column: vorotrack::Evaluation codes, plus these
 constexpr int EV_UNTIED = 6;          // exact, no tracking: an untied row (radical or wall)
 constexpr int EV_NOT_COMPUTED = -2;   // atom not in the fix group
@@ -91,7 +82,9 @@ enum : int {
 
 FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), list(nullptr), face_particles(nullptr),
-    face_walls(nullptr)
+    face_walls(nullptr), pressure_flag(0), pressure_K(0.0), pressure_phi_c(0.0), reverse_forces(0),
+    warned_pressure(0), pressure_energy(0.0), pressure_virial{0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
+    pressure_now{0, 0}, pressure_global_step(-1)
 {
   if (!atom->radius_flag)
     error->all(FLERR,
@@ -223,6 +216,8 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
       need(1);
       faces = utils::logical(FLERR, arg[iarg + 1], false, lmp);
       iarg += 2;
+    } else if (kw == "pressure") {
+      iarg = parse_pressure(iarg, narg, arg);    // fix_voronoi_track_pressure.cpp
     } else
       error->all(FLERR, "Unknown fix voronoi/track keyword: {}", kw);
   }
@@ -247,6 +242,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   restart_peratom = 1;
   create_attribute = 1;
   maxexchange = PERATOM_EXTRA + vorotrack::VolumeTracker::state_size(vorotrack::max_rows);
+  setup_pressure();    // keyword pressure: energy, virial, forces' reverse comm, wall entries
 
   tracker = std::make_unique<vorotrack::VolumeTracker>(
       epsilon, 1.0, exact_mode ? vorotrack::TrackMode::exact : vorotrack::TrackMode::approx,
@@ -380,6 +376,9 @@ void FixVoronoiTrack::init()
     neighbor->add_request(this, NeighConst::REQ_DEFAULT)->set_cutoff(cutoff + skin);
   }
   newton_list = force->newton_pair ? 1 : 0;
+  if (pressure_flag && newton_list && atom->map_style == Atom::MAP_NONE)
+    error->all(FLERR, "Fix voronoi/track pressure with newton pair on needs an atom map (the "
+                      "forces on neighbours known only by their ID): use atom_modify map array");
 }
 
 /* ---------------------------------------------------------------------- */
@@ -391,7 +390,7 @@ void FixVoronoiTrack::init_list(int /*id*/, NeighList *ptr)
 
 /* ---------------------------------------------------------------------- */
 
-void FixVoronoiTrack::setup(int /*vflag*/)
+void FixVoronoiTrack::setup(int vflag)
 {
   const double listcut =
       neighbor_mode == CUTOFF ? cutoff + neighbor->skin : neighbor->cutneighmax;
@@ -406,15 +405,24 @@ void FixVoronoiTrack::setup(int /*vflag*/)
   // a step already evaluated (a second run, a restart, a rerun snapshot) is evaluated again
   // for the per-atom outputs, but not counted
   evaluate(update->ntimestep == last_eval_step);
+  apply_pressure(vflag);
 }
 
 /* ---------------------------------------------------------------------- */
 
-void FixVoronoiTrack::post_force(int /*vflag*/)
+void FixVoronoiTrack::post_force(int vflag)
 {
-  if (update->ntimestep == last_eval_step) return;
+  if (update->ntimestep == last_eval_step) {
+    // evaluated before at this step: the outputs stand; forces are owed at every call
+    if (pressure_flag) {
+      evaluate(true);
+      apply_pressure(vflag);
+    }
+    return;
+  }
   if (neighbor->ago == 0) remove_departed();
   evaluate(false);
+  apply_pressure(vflag);
   if (steps_evaluated % RECORD_FLUSH_EVERY == 0) {
     flush_gathered(records);
     flush_gathered(cell_rows);
@@ -430,10 +438,11 @@ void FixVoronoiTrack::min_setup(int vflag)
 
 // The minimizer evaluates several configurations per iteration (its line search), all at
 // one step: each is evaluated, so the outputs belong to the last one, counted once per step.
-void FixVoronoiTrack::min_post_force(int /*vflag*/)
+void FixVoronoiTrack::min_post_force(int vflag)
 {
   if (neighbor->ago == 0) remove_departed();
   evaluate(update->ntimestep == last_eval_step);
+  apply_pressure(vflag);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -531,6 +540,7 @@ int FixVoronoiTrack::pack_reverse_comm_size(int n, int first)
 
 int FixVoronoiTrack::pack_reverse_comm(int n, int first, double *buf)
 {
+  if (reverse_forces) return pack_pressure_reverse(n, first, buf);
   double **x = atom->x;
   const double *radius = atom->radius;
   const tagint *tag = atom->tag;
@@ -559,6 +569,10 @@ int FixVoronoiTrack::pack_reverse_comm(int n, int first, double *buf)
 
 void FixVoronoiTrack::unpack_reverse_comm(int n, int *list_in, double *buf)
 {
+  if (reverse_forces) {
+    unpack_pressure_reverse(n, list_in, buf);
+    return;
+  }
   int m = 0;
   for (int k = 0; k < n; k++) {
     const int j = list_in[k];
@@ -591,6 +605,7 @@ void FixVoronoiTrack::evaluate(bool silent)
   step_tracker();
   publish_tracked(silent);
   publish_untied(silent);
+  compute_pressure();    // keyword pressure (fix_voronoi_track_pressure.cpp); else zero columns
   if (silent) {
     tracker->set_counters(saved);
     tracker->clear_records();
@@ -1231,6 +1246,8 @@ void FixVoronoiTrack::reduce_vector()
 
 double FixVoronoiTrack::compute_vector(int n)
 {
+  // keyword pressure's entries (and the wall reactions after the table)
+  if (n >= VoronoiTrackColumns::PRESSURE_ENERGY_SUM) return pressure_vector(n);
   if (vector_step != update->ntimestep || last_eval_step != vector_step) reduce_vector();
   if (n < 0 || n >= NVECTOR) return 0.0;
   return vector_cache[n];

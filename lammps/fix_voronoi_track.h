@@ -144,7 +144,7 @@ class FixVoronoiTrack : public Fix {
 
   // cached global vector
   bigint vector_step;
-  double vector_cache[23];
+  double vector_cache[32];    // >= VoronoiTrackColumns::NUM_GLOBAL (checked in the .cpp)
 
   // one step's evaluation (evaluate), in its stages
   void evaluate(bool silent);
@@ -184,6 +184,35 @@ class FixVoronoiTrack : public Fix {
   void collect_cell_rows();
   void resolve_walls();
   int state_size_of(tagint) const;
+
+  // ---- cell pressure (keyword pressure K phi_c; fix_voronoi_track_pressure.cpp) ---------
+ public:
+  double compute_scalar() override;    // sum of the cells' pressure energies E_i
+
+ private:
+  int pressure_flag;              // 1: the cell-pressure term is on
+  double pressure_K, pressure_phi_c;
+  int reverse_forces;             // 1 while pack/unpack_reverse_comm carry pressure forces
+  int warned_pressure;            // a cell without pressure (open, empty, ...) was warned of
+  std::vector<double> pressure_f;         // 3 x (local + ghost): this step's forces
+  std::vector<double> wall_reaction;      // 3 per wall: this rank's reaction on each wall
+  double pressure_energy;                 // this rank's sum of E_i
+  double pressure_virial[6];              // this rank's virial of the term
+  bigint pressure_now[2];                 // cells with pressure; cells without (not bounded)
+  std::vector<double> pressure_global;    // [energy, counts, wall reactions] over all ranks
+  bigint pressure_global_step;
+  int parse_pressure(int iarg, int narg, char **arg);
+  void setup_pressure();
+  void compute_pressure();                // after an evaluation: forces, energy, virial
+  void apply_pressure(int vflag);         // adds this step's forces (and virial) to atom->f
+  void pressure_cell(int i, const double *R, const double *f, const int64_t *key, int n,
+                     const double *G, int G_stride, const double *G_f, double p);
+  void region_wall_dn(int i, int w, int sub, double dn[9]);
+  int pack_pressure_reverse(int n, int first, double *buf);
+  void unpack_pressure_reverse(int n, int *list, double *buf);
+  void reduce_pressure();
+  double pressure_vector(int n);
+  // ---- end of cell pressure ---------------------------------------------------------------
 };
 
 }    // namespace LAMMPS_NS

@@ -35,6 +35,8 @@ enum PerAtom : int {
   VERTEX_RADIUS,
   WALL_ROWS,
   THRESHOLD,
+  PRESSURE,
+  PRESSURE_ENERGY,
   NUM_PER_ATOM
 };
 
@@ -49,7 +51,24 @@ inline constexpr Column PER_ATOM_COLUMNS[NUM_PER_ATOM] = {
     {8, "vertex_radius", "largest vertex distance of the cell at its last exact update"},
     {9, "wall_rows", "number of wall rows"},
     {10, "threshold", "the cell's update threshold after this step"},
+    {11, "pressure", "cell pressure p = K (phi - phi_c) at this step (keyword pressure; else 0)"},
+    {12, "pressure_energy", "cell-pressure energy E of the cell at this step (keyword pressure)"},
 };
+
+// the status column's codes (README.md)
+namespace StatusCodes {
+enum : int {
+  ST_NOT_IN_GROUP = -1,
+  ST_BOUNDED = 0,
+  ST_UNBOUNDED = 1,
+  ST_EMPTY = 2,
+  ST_TOO_MANY_ROWS = 3,
+  ST_INVALID = 4,
+  ST_INCOMPLETE = 5,
+  ST_UNDERFLOW = 6,  // bounded, its volume below the normal doubles (0 or subnormal)
+  ST_OVERFLOW = 7,   // bounded, its volume beyond the largest double (inf)
+};
+}    // namespace StatusCodes
 
 // global vector: 0-based positions
 enum Global : int {
@@ -76,6 +95,9 @@ enum Global : int {
   CHECK_COMPACT_MEAN_EPS_V,
   CHECK_COMPACT_CELL_STEPS,
   COINCIDENT_CELLS,
+  PRESSURE_ENERGY_SUM,
+  PRESSURE_CELLS,
+  NO_PRESSURE_CELLS,
   NUM_GLOBAL
 };
 
@@ -103,7 +125,13 @@ inline constexpr Column GLOBAL_VECTOR[NUM_GLOBAL] = {
     {21, "check_compact_mean_eps_v", "check N, compact cells: mean |eps_V| so far"},
     {22, "check_compact_cell_steps", "check N, compact cells: checked cell-steps so far"},
     {23, "coincident_cells", "cells at this step whose centre coincides with a neighbour's"},
+    {24, "pressure_energy_sum", "keyword pressure: sum of the cells' energies E at this step"},
+    {25, "pressure_cells", "keyword pressure: cells with p > 0 at this step"},
+    {26, "no_pressure_cells", "keyword pressure: cells at this step not bounded (open, empty, ...)"},
 };
+// keyword pressure: after the table, 3 entries per wall (regions, then wall fixes, in the
+// order given): the x, y, z components of the cells' reaction force on that wall
+inline constexpr int WALL_REACTION_COMPONENTS = 3;
 
 // every table lists its entries in index order
 constexpr bool in_index_order(const Column *table, int n)

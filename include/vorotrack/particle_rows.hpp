@@ -11,6 +11,7 @@
 //   RowStatus s = wall_row(wall, x_i, a_i, row);             // a Wall of domain.hpp
 //   neighbor_row_jacobian(d, a_i, a_j, radical, row, J);     // dr/dd, df/dd, d/da_i, d/da_j
 //   wall_row_jacobian(wall, x_i, a_i, row, J);               // dr/dx_i, df/dx_i, d/da_i
+//   wall_row_jacobian_local(n, gap, dn, a_i, row, J);        // the same from n, gap, dn/dx_i
 //   RowDerivative g = chain_rule(J, G_R, G_f);               // dV/d(d or x_i), dV/da_i, dV/da_j
 //   int64_t key; neighbor_key(id_j, image, key);            // id + image code; walls: wall_key
 //   plane_distance_bound(D, a_i, a_max, radical)              // the security test of a cutoff D
@@ -197,24 +198,17 @@ inline void neighbor_row_jacobian(const double d[3], double a_i, double a_j, boo
     J.df_daj = 2.0 * detail::dot3(row.r, J.dr_daj);
 }
 
-// Jacobian of wall_row's row with respect to x_i (and a_i, through the untied scale).
-inline void wall_row_jacobian(const Wall& w, const double x_i[3], double a_i, const Row& row,
-                              RowJacobian& J) noexcept {
+// Jacobian of a wall row from the wall's local geometry at x_i: the outward unit normal n of
+// the closest point, the gap (its distance) and dn/dx_i (row-major, [3 k + l] = dn_k/dx_l: 0
+// for a plane); dgap/dx_i = -n for every smooth wall.  wall_row_jacobian and the LAMMPS
+// fix's region walls (whose dn it gets from the region) both use this one formula.
+inline void wall_row_jacobian_local(const double n[3], double gap, const double dn[9], double a_i,
+                                    const Row& row, RowJacobian& J) noexcept {
     detail::zero_jacobian(J);
-    const WallContact c = wall_contact(w, x_i);
-    if (c.on_axis) return;
-    const double* n = c.normal;
-    // dn/dx: 0 for a plane, (I - a a^T - n n^T) / rho for a cylinder; dgap/dx = -n.
-    double dn[9];
-    for (int k = 0; k < 3; ++k)
-        for (int l = 0; l < 3; ++l)
-            dn[3 * k + l] = w.kind == WallKind::plane
-                                ? 0.0
-                                : ((k == l ? 1.0 : 0.0) - w.axis[k] * w.axis[l] - n[k] * n[l]) / c.rho;
     if (row.tied) {  // r = gap n: SPEC (E44), (E44a); f = gap^2
         for (int k = 0; k < 3; ++k)
-            for (int l = 0; l < 3; ++l) J.dr_dv[3 * k + l] = -n[k] * n[l] + c.gap * dn[3 * k + l];
-        for (int l = 0; l < 3; ++l) J.df_dv[l] = -2.0 * c.gap * n[l];
+            for (int l = 0; l < 3; ++l) J.dr_dv[3 * k + l] = -n[k] * n[l] + gap * dn[3 * k + l];
+        for (int l = 0; l < 3; ++l) J.df_dv[l] = -2.0 * gap * n[l];
         return;
     }
     const double s = detail::wall_row_scale(a_i);  // R = s n, f = s gap
@@ -222,8 +216,27 @@ inline void wall_row_jacobian(const Wall& w, const double x_i[3], double a_i, co
     for (int l = 0; l < 3; ++l) J.df_dv[l] = -s * n[l];
     if (a_i > 0.0) {
         for (int l = 0; l < 3; ++l) J.dr_dai[l] = n[l];
-        J.df_dai = c.gap;
+        J.df_dai = gap;
     }
+}
+
+// Jacobian of wall_row's row with respect to x_i (and a_i, through the untied scale).
+inline void wall_row_jacobian(const Wall& w, const double x_i[3], double a_i, const Row& row,
+                              RowJacobian& J) noexcept {
+    const WallContact c = wall_contact(w, x_i);
+    if (c.on_axis) {
+        detail::zero_jacobian(J);
+        return;
+    }
+    const double* n = c.normal;
+    // dn/dx: 0 for a plane, (I - a a^T - n n^T) / rho for a cylinder.
+    double dn[9];
+    for (int k = 0; k < 3; ++k)
+        for (int l = 0; l < 3; ++l)
+            dn[3 * k + l] = w.kind == WallKind::plane
+                                ? 0.0
+                                : ((k == l ? 1.0 : 0.0) - w.axis[k] * w.axis[l] - n[k] * n[l]) / c.rho;
+    wall_row_jacobian_local(n, c.gap, dn, a_i, row, J);
 }
 
 // The chain rule through one row: dV/dtheta = G^R . dr/dtheta + G^f df/dtheta, with G^R, G^f

@@ -230,6 +230,17 @@ public:
         }
         return out;
     }
+    // The reference rows of a cell after its last step, in place (no copy): n rows
+    // interleaved [R0_k, G0_k] (6 doubles each) in the order of that step's rows, G0 = dV/dR
+    // of the tracked volume (SPEC E33: V0 + G0 : (R - R0) has the derivative G0).  nullptr
+    // for an unknown id or a cell without a reference.  Valid until the next step or removal.
+    const double* reference_rows(int64_t id, int& n) const {
+        const int32_t slot = find_slot(id);
+        if (slot < 0 || !slots_[slot].has_reference) return nullptr;
+        n = slots_[slot].n;
+        return ref_.data() + 6 * slots_[slot].row;
+    }
+
     // Install a state made by export_cell (replacing any state of that id).  Returns false
     // (and changes nothing) when the buffer is not a state an exact update could have made
     // (state_problem); *why, if given, then says what is wrong.

@@ -14,10 +14,12 @@ work of LAMMPS); the vorotrack core it is built from is BSD-3-Clause.
 
 import os
 
-from .columns import GLOBAL_VECTOR, PER_ATOM_COLUMNS, reference
+from .columns import (GLOBAL_VECTOR, PER_ATOM_COLUMNS, WALL_REACTION_COMPONENTS, reference,
+                      wall_reaction_reference)
 
 __all__ = ["plugin_dir", "plugin_path", "mpi_library_dir", "lammps_library_dir",
-           "environment", "setup_environment", "PER_ATOM_COLUMNS", "GLOBAL_VECTOR", "reference"]
+           "environment", "setup_environment", "PER_ATOM_COLUMNS", "GLOBAL_VECTOR",
+           "WALL_REACTION_COMPONENTS", "reference", "wall_reaction_reference"]
 
 PLUGIN_NAME = "voronoitrackplugin.so"
 

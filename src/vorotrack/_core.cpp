@@ -105,6 +105,16 @@ static nb::tuple tracker_records(const VolumeTracker& t) {
                           to_numpy(std::move(Ve)), to_numpy(std::move(Va)));
 }
 
+// The cell-pressure term of every cell (cell_pressure.hpp): p and E from V and V_s.
+static void cell_pressure_py(InVec V, InVec V_s, double K, double phi_c, OutVec pressure, OutVec energy) {
+    const size_t n = V.shape(0);
+    for (size_t i = 0; i < n; ++i) {
+        const CellPressure c = cell_pressure(V(i), V_s(i), K, phi_c);
+        pressure(i) = c.pressure;
+        energy(i) = c.energy;
+    }
+}
+
 void bind_particles(nb::module_& m);  // _particles_bind.cpp
 
 NB_MODULE(_core, m) {
@@ -116,6 +126,9 @@ NB_MODULE(_core, m) {
           nb::arg("n_faces"), nb::arg("bad_row"), nb::arg("face_areas").none(),
           nb::arg("face_centroids").none(), nb::arg("gradient").none(),
           nb::arg("gradient_R").none(), nb::arg("gradient_f").none());
+
+    m.def("cell_pressure", &cell_pressure_py, nb::arg("V"), nb::arg("V_s"), nb::arg("K"), nb::arg("phi_c"),
+          nb::arg("pressure"), nb::arg("energy"));
 
     nb::class_<VolumeTracker>(m, "Tracker")
         .def("__init__",

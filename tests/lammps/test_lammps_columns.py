@@ -75,7 +75,11 @@ def test_names_are_unique_across_tables():
     c = _python_names()
     assert not set(c.PER_ATOM_COLUMNS) & set(c.GLOBAL_VECTOR)
     assert c.reference("vt", "volume") == "f_vt[1]"
-    assert c.reference("vt", "coincident_cells") == f"f_vt[{len(c.GLOBAL_VECTOR)}]"
+    assert c.reference("vt", "coincident_cells") == "f_vt[23]"
+    assert c.reference("vt", "no_pressure_cells") == f"f_vt[{len(c.GLOBAL_VECTOR)}]"
+    assert c.wall_reaction_reference("vt", 1, 2) == f"f_vt[{len(c.GLOBAL_VECTOR) + 6}]"
+    with pytest.raises(ValueError, match="component"):
+        c.wall_reaction_reference("vt", 0, 3)
     with pytest.raises(ValueError, match="no output"):
         c.reference("vt", "volumes")
     with pytest.raises(TypeError, match="name"):

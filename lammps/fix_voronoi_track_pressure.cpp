@@ -1,0 +1,390 @@
+/* ----------------------------------------------------------------------
+   fix voronoi/track - the cell-pressure term (keyword pressure K phi_c).
+
+   Part of the vorotrack LAMMPS plugin.  This file is a derived work of LAMMPS and is
+   licensed under the GNU General Public License version 2 (see LICENSE in this folder).
+
+   Every bounded cell i carries the energy E_i(V_i) of vorotrack/cell_pressure.hpp and its
+   pressure p_i = -dE_i/dV_i = K (phi_i - phi_c); the force on atom k is
+   F_k = sum_i p_i dV_i/dx_k, through the Jacobians of the cell's rows
+   (vorotrack/particle_rows.hpp) and the cell's gradient dV/dR: the tracker's G0 for tracked
+   cells (the exact derivative of the tracked volume V0 + G0 : (R - R0), SPEC E33; in mode
+   exact the exact gradient), the exact gradient for cells with an untied row.  Forces on
+   ghost atoms reach their owners by this fix's reverse communication.  See README.md
+   ("Cell pressure") and docs/pressure.md.
+------------------------------------------------------------------------- */
+
+#include "fix_voronoi_track.h"
+#include "fix_voronoi_track_columns.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "domain.h"
+#include "error.h"
+#include "fix.h"
+#include "force.h"
+#include "modify.h"
+#include "region.h"
+#include "update.h"
+#include "utils.h"
+
+#include <vorotrack/vorotrack.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace VoronoiTrackColumns;
+using namespace VoronoiTrackColumns::StatusCodes;
+
+namespace {
+
+// The curvature term dn/dx of a region wall's normal is taken by central differences of
+// the region's own closest-point normal, at probe points this fraction of the particle's
+// radius from its centre: small against any wall's curvature radius (error ~ (h / rho)^2,
+// below 1e-10 relative for rho >= a), large against the rounding of coordinates (~1e-16 / h).
+// A plane's normal does not change, so planes get dn = 0 up to rounding.
+constexpr double WALL_CURVATURE_PROBE = 1e-5;
+
+// Keyword pressure's global entries: [energy, cells with pressure, cells without, then
+// 3 wall-reaction components per wall]
+constexpr int PRESSURE_HEAD = 3;
+
+inline void add_outer(double v[6], const double a[3], const double b[3])
+{
+  // LAMMPS virial order xx, yy, zz, xy, xz, yz of sum a (x) b
+  v[0] += a[0] * b[0];
+  v[1] += a[1] * b[1];
+  v[2] += a[2] * b[2];
+  v[3] += a[0] * b[1];
+  v[4] += a[0] * b[2];
+  v[5] += a[1] * b[2];
+}
+
+}    // namespace
+
+/* ----------------------------------------------------------------------
+   keyword pressure K phi_c (from the constructor's loop); returns the next argument
+------------------------------------------------------------------------- */
+
+int FixVoronoiTrack::parse_pressure(int iarg, int narg, char **arg)
+{
+  if (iarg + 2 >= narg)
+    error->all(FLERR, "Fix voronoi/track keyword pressure needs 2 values: K phi_c");
+  pressure_K = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+  if (!(pressure_K > 0.0 && std::isfinite(pressure_K)))
+    error->all(FLERR, "Fix voronoi/track pressure K must be finite and > 0, got {}", arg[iarg + 1]);
+  pressure_phi_c = utils::numeric(FLERR, arg[iarg + 2], false, lmp);
+  if (!(pressure_phi_c > 0.0 && pressure_phi_c <= 1.0))
+    error->all(FLERR, "Fix voronoi/track pressure phi_c must be > 0 and <= 1 (a critical solid "
+                      "fraction), got {}", arg[iarg + 2]);
+  pressure_flag = 1;
+  return iarg + 3;
+}
+
+// after the keywords: the flags that make LAMMPS ask for the energy, the virial and the
+// reverse communication of forces
+void FixVoronoiTrack::setup_pressure()
+{
+  if (!pressure_flag) return;
+  scalar_flag = 1;
+  extscalar = 1;
+  energy_global_flag = 1;
+  virial_global_flag = 1;
+  comm_reverse = 3;
+  const int nwalls = static_cast<int>(region_ids.size() + wallfix_ids.size());
+  size_vector = NUM_GLOBAL + WALL_REACTION_COMPONENTS * nwalls;
+  wall_reaction.assign(static_cast<size_t>(WALL_REACTION_COMPONENTS * nwalls), 0.0);
+  pressure_global.assign(PRESSURE_HEAD + wall_reaction.size(), 0.0);
+}
+
+/* ----------------------------------------------------------------------
+   after an evaluation: every cell's p_i and E_i (per-atom columns), the forces on local
+   and ghost atoms (then summed onto their owners), the wall reactions and the virial
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::compute_pressure()
+{
+  const int nlocal = atom->nlocal;
+  for (int i = 0; i < nlocal; i++) array_atom[i][PRESSURE] = array_atom[i][PRESSURE_ENERGY] = 0.0;
+  if (!pressure_flag) return;
+
+  const int nall = nlocal + atom->nghost;
+  pressure_f.assign(3 * static_cast<size_t>(nall), 0.0);
+  std::fill(wall_reaction.begin(), wall_reaction.end(), 0.0);
+  for (double &v : pressure_virial) v = 0.0;
+  pressure_energy = 0.0;
+  pressure_now[0] = pressure_now[1] = 0;
+  pressure_global_step = -1;
+
+  const double *radius = atom->radius;
+  // p and E of atom i's cell from its published volume and status; 0 unless bounded
+  auto cell_term = [&](int i) {
+    double *out = array_atom[i];
+    if (static_cast<int>(out[STATUS]) != ST_BOUNDED) {
+      pressure_now[1]++;
+      return 0.0;
+    }
+    const vorotrack::CellPressure cp = vorotrack::cell_pressure(
+        out[VOLUME], vorotrack::sphere_volume(radius[i]), pressure_K, pressure_phi_c);
+    out[PRESSURE] = cp.pressure;
+    out[PRESSURE_ENERGY] = cp.energy;
+    pressure_energy += cp.energy;
+    if (cp.pressure > 0.0) pressure_now[0]++;
+    return cp.pressure;
+  };
+
+  // tracked cells: dV/dR = G0 of the tracker's reference (tied rows)
+  const int64_t m = static_cast<int64_t>(cell_ids.size());
+  for (int64_t c = 0; c < m; c++) {
+    const int i = cell_atom[c];
+    const double p = cell_term(i);
+    if (!(p > 0.0)) continue;
+    int nref = 0;
+    const double *ref = tracker->reference_rows(cell_ids[c], nref);
+    const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
+    if (!ref || nref != n)
+      error->one(FLERR, "Fix voronoi/track pressure: the tracker holds no reference rows for the "
+                        "bounded cell of atom {}", atom->tag[i]);
+    pressure_cell(i, rows_R.data() + 3 * offsets[c], nullptr, rows_key.data() + offsets[c], n,
+                  ref + 3, 6, nullptr, p);
+  }
+
+  // cells with an untied row: the exact gradient at fixed f and at fixed R
+  std::vector<double> G_R, G_f;
+  for (size_t u = 0; u < untied_atoms.size(); u++) {
+    const int i = untied_atoms[u];
+    const double p = cell_term(i);
+    if (!(p > 0.0)) continue;
+    const int first = untied_first[u], n = untied_first[u + 1] - first;
+    G_R.assign(3 * static_cast<size_t>(n), 0.0);
+    G_f.assign(static_cast<size_t>(n), 0.0);
+    vorotrack::CellOutputs co;
+    co.gradient_R = G_R.data();
+    co.gradient_f = G_f.data();
+    vorotrack::compute_cell(vorotrack::Engine::automatic, untied_R.data() + 3 * first,
+                            untied_f.data() + first, n, co);
+    pressure_cell(i, untied_R.data() + 3 * first, untied_f.data() + first,
+                  untied_key.data() + first, n, G_R.data(), 3, G_f.data(), p);
+  }
+
+  // the other local atoms of the group had no cell (invalid rows, or too many rows)
+  bigint in_group = 0;
+  for (int i = 0; i < nlocal; i++)
+    if (atom->mask[i] & groupbit) in_group++;
+  pressure_now[1] += in_group - m - static_cast<bigint>(untied_atoms.size());
+
+  // forces on ghost atoms to their owners (newton on or off: the fix's own forces)
+  reverse_forces = 1;
+  comm->reverse_comm(this);
+  reverse_forces = 0;
+
+  // every rank learns that some cell carries no pressure; warned once
+  bigint without = pressure_now[1];
+  if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, &without, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  if (without > 0 && !warned_pressure) {
+    if (comm->me == 0)
+      error->warning(FLERR, "Fix voronoi/track pressure: {} cell(s) at step {} are not bounded "
+                            "(open, empty, incomplete, invalid, ...) and carry no pressure "
+                            "(global entry {} counts them)", without, update->ntimestep,
+                     GLOBAL_VECTOR[NO_PRESSURE_CELLS].index);
+    warned_pressure = 1;
+  }
+}
+
+/* ----------------------------------------------------------------------
+   one cell's forces: for each row k, dV/dtheta = G^R_k . dr_k/dtheta + G^f_k df_k/dtheta
+   (vorotrack::chain_rule; tied rows: G_k . dr_k/dtheta), F = p dV/dtheta.  The rows were
+   built from the neighbours of atom i in this order: the neighbour list's (nbr_index),
+   then the entries received from other ranks (remote), then walls (negative keys); each
+   row is rebuilt here from its source and must equal the stored one.
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, const int64_t *key,
+                                    int n, const double *G, int G_stride, const double *G_f,
+                                    double p)
+{
+  double **x = atom->x;
+  const double *radius = atom->radius;
+  const double ai = radius[i];
+  double *Fi = &pressure_f[3 * static_cast<size_t>(i)];
+  const int nlist = nbr_first[i + 1] - nbr_first[i];
+  const int nremote = static_cast<int>(remote[i].size());
+  const int nregions = static_cast<int>(regions.size());
+
+  auto derivative = [&](int k, const vorotrack::RowJacobian &J) {
+    return G_f ? vorotrack::chain_rule(J, G + G_stride * k, G_f[k])
+               : vorotrack::chain_rule_tied(J, G + G_stride * k);
+  };
+  auto mismatch = [&](int k) {
+    error->one(FLERR, "Fix voronoi/track pressure: row {} of the cell of atom {} does not match its "
+                      "neighbour (the rows' order changed)", k, atom->tag[i]);
+  };
+
+  for (int k = 0; k < n; k++) {
+    const double *r = R + 3 * k;
+    if (k < nlist + nremote) {
+      double d[3], aj;
+      int j;
+      if (k < nlist) {
+        j = nbr_index[nbr_first[i] + k];
+        for (int l = 0; l < 3; l++) d[l] = x[j][l] - x[i][l];
+        aj = radius[j];
+      } else {
+        const Entry &e = remote[i][k - nlist];
+        for (int l = 0; l < 3; l++) d[l] = e.d[l];
+        aj = e.radius;
+        j = atom->map(e.tag);    // any image: its force reaches the owner below
+        if (j < 0)
+          error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
+                            "known on this rank", e.tag, atom->tag[i]);
+      }
+      vorotrack::Row row;
+      if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) != vorotrack::RowStatus::ok ||
+          row.r[0] != r[0] || row.r[1] != r[1] || row.r[2] != r[2])
+        mismatch(k);
+      vorotrack::RowJacobian J;
+      vorotrack::neighbor_row_jacobian(d, ai, aj, radical != 0, row, J);    // SPEC E43, E47, E48
+      const vorotrack::RowDerivative g = derivative(k, J);
+      const double F[3] = {p * g.dv[0], p * g.dv[1], p * g.dv[2]};    // dV_i/dx_j = dV/dd
+      double *Fj = &pressure_f[3 * static_cast<size_t>(j)];
+      for (int l = 0; l < 3; l++) {
+        Fj[l] += F[l];
+        Fi[l] -= F[l];
+      }
+      add_outer(pressure_virial, d, F);
+      continue;
+    }
+    if (key[k] >= 0) mismatch(k);
+    // a wall row: its normal and gap from the row itself (tied r = gap n, f = gap^2;
+    // untied R = s n, f = s gap), dn/dx from the region (0 for a wall fix: its tangent plane)
+    const double rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    const bool tied = f ? f[k] == rr : true;
+    const double len = std::sqrt(rr);
+    const double nrm[3] = {r[0] / len, r[1] / len, r[2] / len};
+    const double gap = tied ? len : f[k] / len;
+    const int64_t code = -key[k] - 1;    // vorotrack::wall_key(w, sub)
+    const int w = static_cast<int>(code >> 20), sub = static_cast<int>(code & ((1 << 20) - 1));
+    double dn[9] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    if (w < nregions) region_wall_dn(i, w, sub, dn);
+    const vorotrack::Row row{{r[0], r[1], r[2]}, tied ? rr : f[k], tied};
+    vorotrack::RowJacobian J;
+    vorotrack::wall_row_jacobian_local(nrm, gap, dn, ai, row, J);    // SPEC E44, E44a
+    const vorotrack::RowDerivative g = derivative(k, J);
+    const double F[3] = {p * g.dv[0], p * g.dv[1], p * g.dv[2]};
+    for (int l = 0; l < 3; l++) {
+      Fi[l] += F[l];
+      wall_reaction[WALL_REACTION_COMPONENTS * w + l] -= F[l];
+    }
+    // the wall's part of the virial as LAMMPS' wall fixes tally it: (x_i - contact) (x) F
+    const double del[3] = {-gap * nrm[0], -gap * nrm[1], -gap * nrm[2]};
+    add_outer(pressure_virial, del, F);
+  }
+}
+
+// dn/dx at atom i of region wall w, surface sub: central differences of the region's
+// normal at its closest point (see WALL_CURVATURE_PROBE); a probe that finds no contact
+// (a centre on the surface) leaves that column 0, the tangent plane's.
+void FixVoronoiTrack::region_wall_dn(int i, int w, int sub, double dn[9])
+{
+  Region *reg = regions[w];
+  const double *xi = atom->x[i];
+  const double ai = atom->radius[i];
+  const double length =
+      ai > 0.0 ? ai : std::max({domain->prd[0], domain->prd[1], domain->prd[2]});
+  const double h = WALL_CURVATURE_PROBE * length;
+  const double reach = (neighbor_mode == CONTACT ? ai : security_radius(ai)) + 2.0 * h;
+  auto normal_at = [&](const double q[3], double nq[3]) {
+    const int nc = reg->surface(q[0], q[1], q[2], reach);
+    for (int c = 0; c < nc; c++) {
+      const auto &ct = reg->contact[c];
+      if (ct.iwall != sub || !(ct.r > 0.0)) continue;
+      nq[0] = -ct.delx / ct.r;
+      nq[1] = -ct.dely / ct.r;
+      nq[2] = -ct.delz / ct.r;
+      return true;
+    }
+    return false;
+  };
+  for (int l = 0; l < 3; l++) {
+    double qp[3] = {xi[0], xi[1], xi[2]}, qm[3] = {xi[0], xi[1], xi[2]};
+    qp[l] += h;
+    qm[l] -= h;
+    double np[3], nm[3];
+    if (!normal_at(qp, np) || !normal_at(qm, nm)) continue;
+    for (int k = 0; k < 3; k++) dn[3 * k + l] = (np[k] - nm[k]) / (2.0 * h);
+  }
+}
+
+/* ----------------------------------------------------------------------
+   reverse communication of the forces on ghost atoms (3 per atom, summed into owners)
+------------------------------------------------------------------------- */
+
+int FixVoronoiTrack::pack_pressure_reverse(int n, int first, double *buf)
+{
+  int m = 0;
+  for (int g = first; g < first + n; g++)
+    for (int l = 0; l < 3; l++) buf[m++] = pressure_f[3 * static_cast<size_t>(g) + l];
+  return m;
+}
+
+void FixVoronoiTrack::unpack_pressure_reverse(int n, int *list_in, double *buf)
+{
+  int m = 0;
+  for (int k = 0; k < n; k++)
+    for (int l = 0; l < 3; l++) pressure_f[3 * static_cast<size_t>(list_in[k]) + l] += buf[m++];
+}
+
+/* ----------------------------------------------------------------------
+   this step's forces into atom->f (post_force, setup, min_post_force), and the virial
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::apply_pressure(int vflag)
+{
+  if (!pressure_flag) return;
+  v_init(vflag);
+  double **f = atom->f;
+  const int nlocal = atom->nlocal;
+  for (int i = 0; i < nlocal; i++)
+    for (int l = 0; l < 3; l++) f[i][l] += pressure_f[3 * static_cast<size_t>(i) + l];
+  if (vflag_global)
+    for (int k = 0; k < 6; k++) virial[k] += pressure_virial[k];
+}
+
+/* ----------------------------------------------------------------------
+   global outputs: the energy (fix_modify energy yes), the counts and the wall reactions
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::reduce_pressure()
+{
+  if (pressure_global_step == update->ntimestep) return;
+  std::vector<double> local(pressure_global.size(), 0.0);
+  local[0] = pressure_energy;
+  local[1] = static_cast<double>(pressure_now[0]);
+  local[2] = static_cast<double>(pressure_now[1]);
+  std::copy(wall_reaction.begin(), wall_reaction.end(), local.begin() + PRESSURE_HEAD);
+  MPI_Allreduce(local.data(), pressure_global.data(), static_cast<int>(local.size()), MPI_DOUBLE,
+                MPI_SUM, world);
+  pressure_global_step = update->ntimestep;
+}
+
+double FixVoronoiTrack::compute_scalar()
+{
+  if (!pressure_flag) return 0.0;
+  reduce_pressure();
+  return pressure_global[0];
+}
+
+// global-vector entry n (0-based) of keyword pressure
+double FixVoronoiTrack::pressure_vector(int n)
+{
+  if (!pressure_flag) return 0.0;
+  reduce_pressure();
+  if (n == PRESSURE_ENERGY_SUM) return pressure_global[0];
+  if (n == PRESSURE_CELLS) return pressure_global[1];
+  if (n == NO_PRESSURE_CELLS) return pressure_global[2];
+  const int k = n - NUM_GLOBAL;
+  if (k >= 0 && k < static_cast<int>(wall_reaction.size())) return pressure_global[PRESSURE_HEAD + k];
+  return 0.0;
+}

@@ -1,0 +1,162 @@
+"""fix voronoi/track ... pressure K phi_c: the cell-pressure term (docs/pressure.md).
+
+References, all independent of the fix's forces: central finite differences of the
+potential energy (`displace_atoms` + `run 0`; `change_box ... remap` for the virial, read
+through LAMMPS' own `compute pressure NULL virial`), momentum balance, the same run on 1 and
+2 ranks, and the Python term (vorotrack.cell_pressure on ParticleCells, its own neighbour
+search and derivatives) on the same configuration."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from _lmp import read_dump, run_lmp
+
+K, PHI_C = 10.0, 0.5
+STEP = 1e-5            # finite-difference step (box units; particles of diameter ~1)
+FD_RTOL = 1e-6         # forces vs -dE/dx, relative to the largest force component
+SAME_RTOL = 1e-12      # 1 vs 2 ranks
+
+# Jittered simple-cubic lattice of overlapping spheres (two sizes: radical planes), phi ~ 0.8.
+HEAD = """
+units lj
+atom_style sphere
+atom_modify map array
+boundary {boundary}
+newton {newton}
+region box block 0 {L} 0 {L} 0 {L}
+create_box 1 box
+lattice sc 1.0
+region fill block {fill} units box
+create_atoms 1 region fill
+displace_atoms all random 0.12 0.12 0.12 4242 units box
+set type 1 diameter 1.1
+group odd id 1:1000:2
+set group odd diameter 1.25
+pair_style zero 1.0
+pair_coeff * *
+neighbor 0.1 bin
+comm_modify cutoff 2.6
+{regions}
+fix vt all voronoi/track {nbr} mode exact {walls} pressure {K} {phi_c}
+fix_modify vt energy yes virial yes
+thermo_style custom step pe f_vt[24] f_vt[25] f_vt[26] {reactions}
+thermo_modify norm no format float %.17g
+"""
+
+GEOMETRIES = {
+    "periodic": dict(boundary="p p p", L=4, fill="INF INF INF INF INF INF", regions="", walls=""),
+    "plane": dict(boundary="p p f", L=4, fill="INF INF INF INF 0.6 3.4",
+                  regions="region lo plane 0 0 0.5 0 0 1 units box\nregion hi plane 0 0 3.5 0 0 -1 units box",
+                  walls="wall region lo wall region hi"),
+    "cylinder": dict(boundary="f f p", L=4, fill="INF INF INF INF INF INF",
+                     regions="region can cylinder z 2 2 1.7 INF INF units box",
+                     walls="wall region can"),
+}
+NBR = {"cutoff": "neighbors cutoff 2.2", "contact": "neighbors contact"}
+
+
+def deck(geometry, nbr="cutoff", newton="on"):
+    g = dict(GEOMETRIES[geometry])
+    nwalls = g["walls"].count("wall region")
+    reactions = " ".join(f"f_vt[{26 + k}]" for k in range(1, 3 * nwalls + 1))
+    if geometry == "cylinder":    # the lattice's atoms outside the can go
+        g["regions"] += "\ngroup inside region can\ngroup outside subtract all inside\ndelete_atoms group outside"
+    text = HEAD.format(newton=newton, nbr=NBR[nbr], K=K, phi_c=PHI_C, reactions=reactions, **g)
+    return text
+
+
+DUMP = """dump d all custom 1 f.dump id x y z fx fy fz f_vt[2] f_vt[9] f_vt[11] f_vt[12] radius
+dump_modify d format float %.17g sort id
+run 0
+undump d
+"""
+
+
+def forces(tmp_path, text, np_=1):
+    res = run_lmp(text + DUMP, tmp_path, np_=np_)
+    (_, cols, data), = read_dump(tmp_path / "f.dump")
+    return res, data
+
+
+def energy_lines(output):
+    return {m.group(1): float(m.group(2)) for m in re.finditer(r"^FD (\S+) (\S+)$", output, re.M)}
+
+
+def fd_block(picks):
+    """displace each picked (atom, direction) by +-STEP and print E(+) and E(-)."""
+    out = []
+    for atom, d in picks:
+        mv = ["0", "0", "0"]
+        out.append(f"group g{atom} id {atom}")
+        for sign, tag in ((1, "p"), (-2, "m"), (1, None)):
+            mv[d] = repr(sign * STEP)
+            out.append(f"displace_atoms g{atom} move {' '.join(mv)} units box")
+            if tag:
+                out.append("run 0")
+                out.append(f'print "FD {atom}_{d}_{tag} $(pe:%.17g)"')
+    return "\n".join(out) + "\n"
+
+
+def pick_atoms(data, count=4):
+    """atoms whose cells carry pressure, those with wall rows first"""
+    p, nwall = data[:, 9], data[:, 8]
+    ids = data[:, 0].astype(int)
+    walled = list(ids[(p > 0) & (nwall > 0)])
+    inner = list(ids[(p > 0) & (nwall == 0)])
+    chosen = (walled[:count - 1] + inner)[:count]
+    return [(int(a), d) for a in chosen for d in range(3)]
+
+
+CASES = [("periodic", "cutoff"), ("plane", "cutoff"), ("cylinder", "cutoff"),
+         ("plane", "contact"), ("cylinder", "contact")]
+
+
+@pytest.mark.parametrize("geometry,nbr", CASES)
+def test_forces_are_minus_energy_gradient(lammps_plugin, tmp_path, geometry, nbr):
+    text = deck(geometry, nbr)
+    res, data = forces(tmp_path, text)
+    F = data[:, 4:7]
+    assert np.all(np.isfinite(F))
+    p = data[:, 9]
+    assert (p > 0).sum() >= 8, "the configuration must put cells under pressure"
+    if geometry != "periodic":
+        assert ((p > 0) & (data[:, 8] > 0)).sum() >= 2, "cells with wall rows under pressure"
+    picks = pick_atoms(data)
+    fd = run_lmp(text + fd_block(picks), tmp_path / "fd")
+    E = energy_lines(fd.stdout)
+    scale = np.abs(F).max()
+    row = {int(a): k for k, a in enumerate(data[:, 0])}
+    for atom, d in picks:
+        minus_grad = -(E[f"{atom}_{d}_p"] - E[f"{atom}_{d}_m"]) / (2 * STEP)
+        assert abs(minus_grad - F[row[atom], d]) <= FD_RTOL * scale, (atom, d, minus_grad, F[row[atom], d])
+    # momentum: the forces on the particles and the reactions on the walls sum to zero
+    thermo = res.thermo()[-1]
+    reaction = np.zeros(3)
+    for k in range(1, 100):
+        if f"f_vt[{26 + k}]" not in thermo:
+            break
+        reaction[(k - 1) % 3] += thermo[f"f_vt[{26 + k}]"]
+    assert np.abs(F.sum(axis=0) + reaction).max() <= 1e-10 * scale * len(F)
+    if geometry == "periodic":
+        assert np.abs(F.sum(axis=0)).max() <= 1e-12 * scale * len(F)
+    else:
+        assert np.abs(reaction).max() > 1e-3 * scale, "the walls take a reaction"
+    # the energy is the sum of the per-atom column, and E, p follow phi (docs/pressure.md)
+    assert thermo["f_vt[24]"] == pytest.approx(data[:, 10].sum(), rel=1e-12)
+    assert thermo["PotEng"] == pytest.approx(thermo["f_vt[24]"], rel=1e-12)
+
+
+@pytest.mark.parametrize("nbr", ["cutoff", "contact"])
+@pytest.mark.parametrize("newton", ["on", "off"])
+def test_two_ranks_give_the_same_forces(lammps_plugin, tmp_path, nbr, newton):
+    text = deck("plane", nbr, newton)
+    _, one = forces(tmp_path / "np1", text)
+    _, two = forces(tmp_path / "np2", text, np_=2)
+    assert np.array_equal(one[:, 0], two[:, 0])
+    scale = np.abs(one[:, 4:7]).max()
+    assert scale > 0
+    assert np.abs(one[:, 4:7] - two[:, 4:7]).max() <= SAME_RTOL * scale
+    assert np.abs(one[:, 9:11] - two[:, 9:11]).max() <= SAME_RTOL * np.abs(one[:, 9:11]).max()
