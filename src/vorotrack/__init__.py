@@ -26,6 +26,7 @@ from ._particles import (
     PlaneWall,
     PositionDerivatives,
 )
+from ._pressure import CellPressure, cell_pressure
 from ._validate import MAX_ROWS
 
 __version__ = "0.1.0"
@@ -53,4 +54,6 @@ __all__ = [
     "PartitionCheck",
     "PlaneWall",
     "PositionDerivatives",
+    "CellPressure",
+    "cell_pressure",
 ]

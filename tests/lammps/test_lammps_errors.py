@@ -83,6 +83,22 @@ CASES = {
     "cell_rows file cannot be opened": ({"args": "cell_rows no/such/dir/rows.txt"},
                                         "Fix voronoi/track cannot open cell_rows file "
                                         "no/such/dir/rows.txt"),
+    "pressure missing values": ({"args": "pressure 10.0"},
+                                "Fix voronoi/track keyword pressure needs 2 values: K phi_c"),
+    "pressure K zero": ({"args": "pressure 0 0.5"},
+                        "Fix voronoi/track pressure K must be finite and > 0, got 0"),
+    "pressure K negative": ({"args": "pressure -2 0.5"},
+                            "Fix voronoi/track pressure K must be finite and > 0, got -2"),
+    "pressure K not a number": ({"args": "pressure stiff 0.5"}, "stiff"),
+    "pressure phi_c zero": ({"args": "pressure 10 0"},
+                            "Fix voronoi/track pressure phi_c must be > 0 and <= 1 (a critical "
+                            "solid fraction), got 0"),
+    "pressure phi_c above one": ({"args": "pressure 10 1.5"},
+                                 "Fix voronoi/track pressure phi_c must be > 0 and <= 1"),
+    "pressure phi_c not a number": ({"args": "pressure 10 dense"}, "dense"),
+    "pressure with newton on and no atom map": (
+        {"args": "pressure 10 0.5"},
+        "Fix voronoi/track pressure with newton pair on needs an atom map"),
 }
 
 

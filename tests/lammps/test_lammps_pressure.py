@@ -160,3 +160,104 @@ def test_two_ranks_give_the_same_forces(lammps_plugin, tmp_path, nbr, newton):
     assert scale > 0
     assert np.abs(one[:, 4:7] - two[:, 4:7]).max() <= SAME_RTOL * scale
     assert np.abs(one[:, 9:11] - two[:, 9:11]).max() <= SAME_RTOL * np.abs(one[:, 9:11]).max()
+
+
+# Periodic triclinic box, no walls, zero velocities: the virial of the term against
+# central differences of E under change_box ... remap, through compute pressure NULL virial.
+TRICLINIC = """
+units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+region box prism 0 5 0 5 0 5 0.4 0.3 -0.2 units box
+create_box 1 box
+lattice sc 1.0
+create_atoms 1 box
+displace_atoms all random 0.12 0.12 0.12 5151 units box
+set type 1 diameter 1.1
+group odd id 1:1000:2
+set group odd diameter 1.25
+pair_style zero 1.0
+pair_coeff * *
+neighbor 0.1 bin
+comm_modify cutoff 2.6
+fix vt all voronoi/track neighbors cutoff 2.2 mode exact pressure {K} {phi_c}
+fix_modify vt energy yes virial yes
+compute pv all pressure NULL virial
+thermo_style custom step pe vol lx ly lz xy xz yz c_pv[1] c_pv[2] c_pv[3] c_pv[4] c_pv[5] c_pv[6] f_vt[25] f_vt[26]
+thermo_modify norm no format float %.17g
+run 0
+"""
+STRAIN = 1e-6
+# change_box arguments of each deformation and its inverse, for a strain h
+DEFORMATIONS = {
+    "xx": ("x scale {s}", "x scale {inv}"),
+    "yy": ("y scale {s}", "y scale {inv}"),
+    "zz": ("z scale {s}", "z scale {inv}"),
+    "xy": ("xy delta {d}", "xy delta {md}"),
+    "xz": ("xz delta {d}", "xz delta {md}"),
+    "yz": ("yz delta {d}", "yz delta {md}"),
+}
+
+
+def box_matrix(t):
+    return np.array([[t["Lx"], t["Xy"], t["Xz"]], [0, t["Ly"], t["Yz"]], [0, 0, t["Lz"]]])
+
+
+def test_virial_matches_strain_derivative_of_energy(lammps_plugin, tmp_path):
+    text = TRICLINIC.format(K=K, phi_c=PHI_C)
+    lines = []
+    for name, (fwd, back) in DEFORMATIONS.items():
+        for sign, tag in ((1, "p"), (-1, "m")):
+            h = sign * STRAIN
+            s = repr(1 + h)
+            arg = dict(s=s, inv=f"$(1.0/{s}:%.17g)", d=f"$({h}*5:%.17g)", md=f"$({-h}*5:%.17g)")
+            lines += [f"change_box all {fwd.format(**arg)} remap units box", "run 0",
+                      f'print "FD {name}_{tag} $(pe:%.17g)"', f"change_box all {back.format(**arg)} remap units box"]
+    res = run_lmp(text + "\n".join(lines) + "\n", tmp_path)
+    t0 = res.thermo()[0]
+    assert t0["f_vt[25]"] >= 100 and t0["f_vt[26]"] == 0, "cells under pressure, none open"
+    assert t0["Xy"] != 0 and t0["Xz"] != 0 and t0["Yz"] != 0
+    V = t0["Volume"]
+    W = V * np.array([[t0["c_pv[1]"], t0["c_pv[4]"], t0["c_pv[5]"]],
+                      [t0["c_pv[4]"], t0["c_pv[2]"], t0["c_pv[6]"]],
+                      [t0["c_pv[5]"], t0["c_pv[6]"], t0["c_pv[3]"]]])
+    assert np.abs(W).max() > 1.0
+    E = energy_lines(res.stdout)
+    H = box_matrix(t0)
+    for name in DEFORMATIONS:
+        # the box matrix change of a unit strain: dH, and the deformation D = dH H^-1 it
+        # makes of every (remapped) position; dE = -W : D
+        dH = np.zeros((3, 3))
+        a, b = "xyz".index(name[0]), "xyz".index(name[1])
+        if a == b:
+            dH[a, a] = H[a, a]
+        else:
+            dH[a, b] = 5.0
+        D = dH @ np.linalg.inv(H)
+        predicted = -np.sum(W * D)
+        fd = (E[f"{name}_p"] - E[f"{name}_m"]) / (2 * STRAIN)
+        assert abs(fd - predicted) <= 1e-6 * np.abs(W).max(), (name, fd, predicted)
+
+
+@pytest.mark.parametrize("geometry", ["periodic", "plane"])
+def test_fix_and_python_agree_on_the_same_configuration(lammps_plugin, tmp_path, geometry):
+    """vorotrack.cell_pressure on ParticleCells (its own neighbour search, rows and
+    derivatives) of the positions and radii the fix saw."""
+    import vorotrack as vt
+
+    _, data = forces(tmp_path, deck(geometry, "cutoff"))
+    x, a = data[:, 1:4], data[:, 11]
+    if geometry == "periodic":
+        box, walls = vt.Box(4.0), ()
+    else:
+        box = vt.Box(4.0, periodic=(True, True, False))
+        walls = (vt.PlaneWall((0, 0, 0.5), (0, 0, -1)), vt.PlaneWall((0, 0, 3.5), (0, 0, 1)))
+    cells = vt.ParticleCells(x, a, box=box, walls=walls, neighbors="cutoff")
+    res = vt.cell_pressure(cells, K, PHI_C)
+    assert np.all(cells.status == "bounded") and np.all(data[:, 7] == 0)
+    assert np.allclose(res.pressure, data[:, 9], rtol=1e-10, atol=0)
+    assert np.allclose(res.energy, data[:, 10], rtol=1e-10, atol=0)
+    scale = np.abs(res.forces).max()
+    assert scale > 0.1
+    assert np.abs(res.forces - data[:, 4:7]).max() <= 1e-9 * scale
