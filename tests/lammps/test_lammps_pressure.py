@@ -40,7 +40,7 @@ pair_coeff * *
 neighbor 0.1 bin
 comm_modify cutoff 2.6
 {regions}
-fix vt all voronoi/track {nbr} mode exact {walls} pressure {K} {phi_c}
+fix vt all voronoi/track {nbr} mode {mode} {walls} pressure {K} {phi_c}
 fix_modify vt energy yes virial yes
 thermo_style custom step pe f_vt[24] f_vt[25] f_vt[26] {reactions}
 thermo_modify norm no format float %.17g
@@ -58,17 +58,17 @@ GEOMETRIES = {
 NBR = {"cutoff": "neighbors cutoff 2.2", "contact": "neighbors contact"}
 
 
-def deck(geometry, nbr="cutoff", newton="on"):
+def deck(geometry, nbr="cutoff", newton="on", mode="exact"):
     g = dict(GEOMETRIES[geometry])
     nwalls = g["walls"].count("wall region")
     reactions = " ".join(f"f_vt[{26 + k}]" for k in range(1, 3 * nwalls + 1))
     if geometry == "cylinder":    # the lattice's atoms outside the can go
         g["regions"] += "\ngroup inside region can\ngroup outside subtract all inside\ndelete_atoms group outside"
-    text = HEAD.format(newton=newton, nbr=NBR[nbr], K=K, phi_c=PHI_C, reactions=reactions, **g)
+    text = HEAD.format(newton=newton, mode=mode, nbr=NBR[nbr], K=K, phi_c=PHI_C, reactions=reactions, **g)
     return text
 
 
-DUMP = """dump d all custom 1 f.dump id x y z fx fy fz f_vt[2] f_vt[9] f_vt[11] f_vt[12] radius
+DUMP = """dump d all custom 1 f.dump id x y z fx fy fz f_vt[2] f_vt[9] f_vt[11] f_vt[12] radius f_vt[7]
 dump_modify d format float %.17g sort id
 run 0
 undump d
@@ -261,3 +261,27 @@ def test_fix_and_python_agree_on_the_same_configuration(lammps_plugin, tmp_path,
     scale = np.abs(res.forces).max()
     assert scale > 0.1
     assert np.abs(res.forces - data[:, 4:7]).max() <= 1e-9 * scale
+
+
+def test_tracked_forces_are_minus_gradient_of_tracked_energy(lammps_plugin, tmp_path):
+    """mode approx: between exact updates V = V0 + G0 : (R - R0), and the forces are the
+    exact derivative of the energy of that tracked volume (dV/dR = G0, not the exact
+    gradient at the current rows).  The atoms first move off their references (below the
+    update threshold), so G0 and the current exact gradient differ."""
+    text = deck("plane", "cutoff", mode="approx") + "run 0\n" + \
+        "displace_atoms all random 2e-4 2e-4 2e-4 99 units box\n"
+    _, data = forces(tmp_path, text)
+    assert np.all(data[:, 12] == 0), "every cell approximate (tracked) at the measured step"
+    F = data[:, 4:7]
+    picks = pick_atoms(data)
+    fd = run_lmp(text + DUMP + fd_block(picks), tmp_path / "fd")
+    E = energy_lines(fd.stdout)
+    scale = np.abs(F).max()
+    row = {int(a): k for k, a in enumerate(data[:, 0])}
+    for atom, d in picks:
+        minus_grad = -(E[f"{atom}_{d}_p"] - E[f"{atom}_{d}_m"]) / (2 * STEP)
+        assert abs(minus_grad - F[row[atom], d]) <= FD_RTOL * scale, (atom, d, minus_grad, F[row[atom], d])
+    # the same configuration in mode exact differs measurably (the test can tell G0 from G)
+    _, exact = forces(tmp_path / "exact", deck("plane", "cutoff", mode="exact") + "run 0\n" +
+                      "displace_atoms all random 2e-4 2e-4 2e-4 99 units box\n")
+    assert np.abs(exact[:, 4:7] - F).max() > 100 * FD_RTOL * scale
