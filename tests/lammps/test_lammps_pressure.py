@@ -285,3 +285,21 @@ def test_tracked_forces_are_minus_gradient_of_tracked_energy(lammps_plugin, tmp_
     _, exact = forces(tmp_path / "exact", deck("plane", "cutoff", mode="exact") + "run 0\n" +
                       "displace_atoms all random 2e-4 2e-4 2e-4 99 units box\n")
     assert np.abs(exact[:, 4:7] - F).max() > 100 * FD_RTOL * scale
+
+
+@pytest.mark.slow
+def test_nve_energy_is_conserved_to_second_order(lammps_plugin, tmp_path):
+    """The term alone under fix nve (bench/pressure_nve.py, ~1 min): max_t |E(t) - E(0)|
+    <= 1e-4 <KE> at dt0 = 0.01 tau, and halving dt divides it by 3-5 (mean of 3 seeds)."""
+    import importlib.util
+
+    from _lmp import REPO
+
+    spec = importlib.util.spec_from_file_location("pressure_nve", REPO / "bench" / "pressure_nve.py")
+    nve = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(nve)
+    rows = nve.study([11, 12, 13], tmp_path)
+    assert all(r["lost_cells"] == 0 for r in rows), "no cell lost its pressure during the runs"
+    assert max(r["rel_dt0"] for r in rows) <= 1e-4
+    mean_ratio = sum(r["ratio"] for r in rows) / len(rows)
+    assert 3.0 <= mean_ratio <= 5.0, mean_ratio
