@@ -303,3 +303,55 @@ def test_nve_energy_is_conserved_to_second_order(lammps_plugin, tmp_path):
     assert max(r["rel_dt0"] for r in rows) <= 1e-4
     mean_ratio = sum(r["ratio"] for r in rows) / len(rows)
     assert 3.0 <= mean_ratio <= 5.0, mean_ratio
+
+
+def test_rerun_gives_each_snapshot_its_forces(lammps_plugin, tmp_path):
+    """rerun: the term's forces and energy at a snapshot are those of run 0 on it."""
+    text = deck("plane", "cutoff", mode="approx")
+    _, ref = forces(tmp_path, text)
+    rerun = text + ("displace_atoms all random 0.05 0.05 0.05 17 units box\n"
+                    "dump r all custom 1 r.dump id fx fy fz f_vt[11] f_vt[12]\n"
+                    "dump_modify r format float %.17g sort id\n"
+                    "rerun f.dump dump x y z box no\n")
+    res = run_lmp(rerun, tmp_path)
+    (_, _, got), = read_dump(tmp_path / "r.dump")
+    assert np.array_equal(got[:, 0], ref[:, 0])
+    scale = np.abs(ref[:, 4:7]).max()
+    assert np.abs(got[:, 1:4] - ref[:, 4:7]).max() <= 1e-12 * scale
+    assert np.allclose(got[:, 4:6], ref[:, 9:11], rtol=1e-12, atol=0)
+    assert res.thermo()[-1]["f_vt[24]"] == pytest.approx(ref[:, 10].sum(), rel=1e-12)
+
+
+RESTART_FIX = """
+fix nve all nve/sphere
+fix vt all voronoi/track epsilon 1e-3 pressure 50.0 0.5
+fix_modify vt energy yes
+thermo_style custom step f_vt[1] f_vt[2] f_vt[24] f_vt[25]
+thermo_modify norm no format float %.17g
+thermo 100
+dump p all custom 300 p.dump id f_vt[11] f_vt[12] f_vt[7]
+dump_modify p format float %.17g sort id
+"""
+
+
+def test_restart_restores_the_tracked_pressures(lammps_plugin, tmp_path):
+    """mode approx, contact cells: after read_restart the first evaluation (the restart
+    step) gives the same tracked pressures and energies as when the restart was written,
+    and no cell is re-created (the tracker state came along)."""
+    from _decks import RESTARTABLE_SETUP, read_restart_deck
+
+    first = RESTARTABLE_SETUP + RESTART_FIX + "run 300\nwrite_restart half.restart\n"
+    b = run_lmp(first, tmp_path / "b", variables={"newton": "on"})
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "half.restart").write_bytes((tmp_path / "b" / "half.restart").read_bytes())
+    c = run_lmp(read_restart_deck("half.restart") + RESTART_FIX + "run 0\n", tmp_path / "c")
+    before = [r for r in b.thermo() if r["Step"] == 300][-1]
+    after = [r for r in c.thermo() if r["Step"] == 300][-1]
+    assert before["f_vt[25]"] > 50, "cells under pressure"
+    assert after["f_vt[2]"] == before["f_vt[2]"], "no new cells after the restart"
+    assert after["f_vt[24]"] == pytest.approx(before["f_vt[24]"], rel=1e-12)
+    pb = [d for s, _, d in read_dump(tmp_path / "b" / "p.dump") if s == 300][-1]
+    pc = [d for s, _, d in read_dump(tmp_path / "c" / "p.dump") if s == 300][-1]
+    assert np.array_equal(pb[:, 0], pc[:, 0])
+    assert np.any(pb[:, 3] == 0), "tracked (approximate) cells at the restart step"
+    assert np.allclose(pc[:, 1:3], pb[:, 1:3], rtol=1e-12, atol=1e-14 * np.abs(pb[:, 1]).max())
