@@ -355,3 +355,15 @@ def test_restart_restores_the_tracked_pressures(lammps_plugin, tmp_path):
     assert np.array_equal(pb[:, 0], pc[:, 0])
     assert np.any(pb[:, 3] == 0), "tracked (approximate) cells at the restart step"
     assert np.allclose(pc[:, 1:3], pb[:, 1:3], rtol=1e-12, atol=1e-14 * np.abs(pb[:, 1]).max())
+
+
+def test_minimize_with_the_term(lammps_plugin, tmp_path):
+    """minimize (min_post_force, fix_modify energy yes): the line searches accept the
+    term's energy and forces, and the minimizer converges on the force tolerance."""
+    text = deck("plane", "cutoff") + "minimize 0.0 1e-8 300 3000\n"
+    res = run_lmp(text, tmp_path)
+    assert "Stopping criterion = force tolerance" in res.stdout, res.stdout[-3000:]
+    e = re.search(r"Energy initial, next-to-last, final =\s*\n\s*(\S+)\s+(\S+)\s+(\S+)", res.stdout)
+    f = re.search(r"Force two-norm initial, final = (\S+) (\S+)", res.stdout)
+    assert float(e.group(3)) < float(e.group(1))
+    assert float(f.group(2)) <= 1e-8 < 1e-3 * float(f.group(1))
