@@ -240,14 +240,23 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
           error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
                             "known on this rank", e.tag, atom->tag[i]);
       }
-      vorotrack::Row row;
-      if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) != vorotrack::RowStatus::ok ||
-          row.r[0] != r[0] || row.r[1] != r[1] || row.r[2] != r[2])
-        mismatch(k);
-      vorotrack::RowJacobian J;
-      vorotrack::neighbor_row_jacobian(d, ai, aj, radical != 0, row, J);    // SPEC E43, E47, E48
-      const vorotrack::RowDerivative g = derivative(k, J);
-      const double F[3] = {p * g.dv[0], p * g.dv[1], p * g.dv[2]};    // dV_i/dx_j = dV/dd
+      double dv[3];    // dV_i/dd = dV_i/dx_j
+      if (!G_f) {
+        // a tracked cell: every row is tied, r = lambda d (SPEC E46); J^T G0 without J
+        const double lambda = vorotrack::row_lambda(d, ai, aj, radical != 0);
+        if (lambda * d[0] != r[0] || lambda * d[1] != r[1] || lambda * d[2] != r[2]) mismatch(k);
+        vorotrack::tied_neighbor_gradient(d, ai, aj, radical != 0, G + G_stride * k, dv);
+      } else {
+        vorotrack::Row row;
+        if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) != vorotrack::RowStatus::ok ||
+            row.r[0] != r[0] || row.r[1] != r[1] || row.r[2] != r[2])
+          mismatch(k);
+        vorotrack::RowJacobian J;
+        vorotrack::neighbor_row_jacobian(d, ai, aj, radical != 0, row, J);    // SPEC E43, E47, E48
+        const vorotrack::RowDerivative g = derivative(k, J);
+        for (int l = 0; l < 3; l++) dv[l] = g.dv[l];
+      }
+      const double F[3] = {p * dv[0], p * dv[1], p * dv[2]};
       double *Fj = &pressure_f[3 * static_cast<size_t>(j)];
       for (int l = 0; l < 3; l++) {
         Fj[l] += F[l];

@@ -13,6 +13,7 @@
 //   wall_row_jacobian(wall, x_i, a_i, row, J);               // dr/dx_i, df/dx_i, d/da_i
 //   wall_row_jacobian_local(n, gap, dn, a_i, row, J);        // the same from n, gap, dn/dx_i
 //   RowDerivative g = chain_rule(J, G_R, G_f);               // dV/d(d or x_i), dV/da_i, dV/da_j
+//   tied_neighbor_gradient(d, a_i, a_j, radical, G, dv);     // dV/dd of a tied row, J not formed
 //   int64_t key; neighbor_key(id_j, image, key);            // id + image code; walls: wall_key
 //   plane_distance_bound(D, a_i, a_max, radical)              // the security test of a cutoff D
 //
@@ -196,6 +197,24 @@ inline void neighbor_row_jacobian(const double d[3], double a_i, double a_j, boo
     }
     J.df_dai = 2.0 * detail::dot3(row.r, J.dr_dai);
     J.df_daj = 2.0 * detail::dot3(row.r, J.dr_daj);
+}
+
+// dV/dd of a tied neighbour row from its tied gradient G (what the tracker keeps, G0),
+// without forming the Jacobian: dr/dd = lambda I - s d d^T (SPEC E47, s = (a_i^2 - a_j^2) /
+// |d|^4; s = 0 and lambda = 1/2 for bisectors, E43) is symmetric, so
+// (dr/dd)^T G = lambda G - s (d . G) d.  The same as chain_rule_tied(J, G).dv of
+// neighbor_row_jacobian's J, to rounding (tests/cpp/particle_rows_check.cpp); for the
+// force terms that need dV/dd of every row at every step.
+inline void tied_neighbor_gradient(const double d[3], double a_i, double a_j, bool radical, const double G[3],
+                                   double dv[3]) noexcept {
+    const double lambda = row_lambda(d, a_i, a_j, radical);
+    if (!radical || a_i == a_j) {
+        for (int l = 0; l < 3; ++l) dv[l] = lambda * G[l];
+        return;
+    }
+    const double s = detail::radius_term(d, a_i, a_j) / detail::dot3(d, d);
+    const double dG = detail::dot3(d, G);
+    for (int l = 0; l < 3; ++l) dv[l] = lambda * G[l] - s * dG * d[l];
 }
 
 // Jacobian of a wall row from the wall's local geometry at x_i: the outward unit normal n of

@@ -109,6 +109,18 @@ static void neighbour_jacobians() {
         const double scale = std::fmax(std::fabs(row.r[0]) + std::fabs(row.r[1]) + std::fabs(row.r[2]), len);
         check_jacobian("neighbour", F, d, radical ? a_i : 0.0, radical ? a_j : 0.0, J, scale);
         (row.tied ? tied : untied)++;
+        if (row.tied) {
+            // tied_neighbor_gradient (J not formed) against chain_rule_tied through J
+            double G[3], fast[3];
+            rng.unit(G);
+            tied_neighbor_gradient(d, a_i, a_j, radical, G, fast);
+            const RowDerivative g = chain_rule_tied(J, G);
+            const double size = std::fabs(g.dv[0]) + std::fabs(g.dv[1]) + std::fabs(g.dv[2]) +
+                                row_lambda(d, a_i, a_j, radical);
+            for (int l = 0; l < 3; ++l)
+                check(std::fabs(fast[l] - g.dv[l]) <= 1e-14 * size, "tied_neighbor_gradient = J^T G",
+                      fast[l] - g.dv[l]);
+        }
         // The tie rule: tied exactly inside the window.
         const double lambda = row_lambda(d, a_i, a_j, radical);
         check(row.tied == (lambda >= row_tie_min && lambda <= row_tie_max), "tie rule", lambda);
