@@ -6,15 +6,18 @@ nve/sphere), run side by side on 1 rank with the fix without and with `pressure 
 K is tiny and phi_c low so that every cell carries pressure (the term's full work: the
 Jacobians of every row, the reverse communication) while the trajectory stays that of the
 run without it (the same exact updates).  Each configuration is repeated (interleaved);
-the script prints the median microseconds per step (LAMMPS "Loop time") of each and
-(median with - median without) / (particles x steps) in ns.  The machine may be shared
-and noisy: read the medians, not one run.
+the script prints the median microseconds per step (LAMMPS "Loop time", wall clock) and
+the median CPU time of the run (user + system of the LAMMPS process, from getrusage: on a
+shared machine the wall clock counts the other jobs' time slices, the CPU time does not),
+and (median CPU with - median CPU without) / (particles x steps) in ns.  The machine may be
+shared and noisy: read the medians, not one run.
 
-    python bench/pressure_cost.py [--cells 6] [--steps 1000] [--repeats 3]
+    python bench/pressure_cost.py [--cells 5] [--steps 1500] [--repeats 3]
 """
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import tempfile
 from pathlib import Path
@@ -47,11 +50,12 @@ thermo_style custom step f_vt[1] f_vt[25]
 thermo {steps}
 run {steps}
 """
+# name: (neighbours, mode, fraction of --steps: the exact modes cost several times more)
 MODES = {
-    "contact approx": ("neighbors contact", "approx"),
-    "contact exact": ("neighbors contact", "exact"),
-    "cutoff approx": ("neighbors cutoff 1.8", "approx"),
-    "cutoff exact": ("neighbors cutoff 1.8", "exact"),
+    "contact approx": ("neighbors contact", "approx", 1.0),
+    "contact exact": ("neighbors contact", "exact", 0.2),
+    "cutoff approx": ("neighbors cutoff 1.8", "approx", 1.0),
+    "cutoff exact": ("neighbors cutoff 1.8", "exact", 0.2),
 }
 # every cell under pressure, forces too weak to change the trajectory
 PRESSURE = "pressure 1e-12 0.05"
@@ -59,34 +63,42 @@ PRESSURE = "pressure 1e-12 0.05"
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cells", type=int, default=6, help="fcc cells per side (4 n^3 particles)")
-    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--cells", type=int, default=5, help="fcc cells per side (4 n^3 particles)")
+    ap.add_argument("--steps", type=int, default=1500)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     natoms = 4 * args.cells ** 3
     work = Path(tempfile.mkdtemp(prefix="pressure_cost_"))
     times: dict = {(m, p): [] for m in MODES for p in (False, True)}
+    cpu: dict = {(m, p): [] for m in MODES for p in (False, True)}
     counters: dict = {}
+    nsteps = {name: max(1, round(args.steps * frac)) for name, (_, _, frac) in MODES.items()}
     for rep in range(args.repeats):
-        for name, (nbr, mode) in MODES.items():
+        for name, (nbr, mode, _) in MODES.items():
             for with_p in (False, True):
-                text = DECK.format(n=args.cells, nbr=nbr, mode=mode, steps=args.steps,
+                text = DECK.format(n=args.cells, nbr=nbr, mode=mode, steps=nsteps[name],
                                    pressure=PRESSURE if with_p else "")
+                before = resource.getrusage(resource.RUSAGE_CHILDREN)
                 res = _lammps.run(text, work / f"{name.replace(' ', '_')}_{with_p}_{rep}", check=True)
+                after = resource.getrusage(resource.RUSAGE_CHILDREN)
+                cpu[(name, with_p)].append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
                 seconds, steps = res.loop_time()
                 times[(name, with_p)].append(seconds / steps * 1e6)
                 last = res.thermo()[-1]
                 counters[(name, with_p)] = (last["f_vt[1]"], last["f_vt[25]"])
-    print(f"{natoms} particles, {args.steps} steps, {args.repeats} repeats (median us/step; 1 rank)")
-    print(f"{'configuration':<16} {'without':>10} {'with':>10} {'added ns/particle-step':>24} "
-          f"{'exact updates w/o, with':>24} {'cells with p':>12}")
+    print(f"{natoms} particles, 1 rank, {args.repeats} repeats, medians; steps: "
+          + ", ".join(f"{name} {n}" for name, n in nsteps.items()))
+    print(f"{'configuration':<16} {'us/step w/o':>12} {'with':>8} {'CPU s w/o':>10} {'with':>8} "
+          f"{'added ns/particle-step':>23} {'exact upd. w/o, with':>21} {'cells with p':>12}")
     for name in MODES:
         t0 = statistics.median(times[(name, False)])
         t1 = statistics.median(times[(name, True)])
-        added = (t1 - t0) * 1e3 / natoms
+        c0 = statistics.median(cpu[(name, False)])
+        c1 = statistics.median(cpu[(name, True)])
+        added = (c1 - c0) * 1e9 / (natoms * nsteps[name])
         e0, e1 = counters[(name, False)][0], counters[(name, True)][0]
-        print(f"{name:<16} {t0:>10.1f} {t1:>10.1f} {added:>24.1f} {f'{e0:.0f}, {e1:.0f}':>24} "
-              f"{counters[(name, True)][1]:>12.0f}")
+        print(f"{name:<16} {t0:>12.1f} {t1:>8.1f} {c0:>10.2f} {c1:>8.2f} {added:>23.0f} "
+              f"{f'{e0:.0f}, {e1:.0f}':>21} {counters[(name, True)][1]:>12.0f}")
 
 
 if __name__ == "__main__":

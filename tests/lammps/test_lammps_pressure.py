@@ -51,6 +51,12 @@ GEOMETRIES = {
     "plane": dict(boundary="p p f", L=4, fill="INF INF INF INF 0.6 3.4",
                   regions="region lo plane 0 0 0.5 0 0 1 units box\nregion hi plane 0 0 3.5 0 0 -1 units box",
                   walls="wall region lo wall region hi"),
+    # atom 1's centre 5e-5 from the lower wall (within 1e-3 a of it): an untied wall row,
+    # the cell computed outside the tracker with its gradients at fixed f and at fixed R
+    "plane-untied": dict(boundary="p p f", L=4, fill="INF INF INF INF 0.6 3.4",
+                         regions="region lo plane 0 0 0.5 0 0 1 units box\nregion hi plane 0 0 3.5 0 0 -1 units box"
+                                 "\nset atom 1 z 0.50005",
+                         walls="wall region lo wall region hi"),
     "cylinder": dict(boundary="f f p", L=4, fill="INF INF INF INF INF INF",
                      regions="region can cylinder z 2 2 1.7 INF INF units box",
                      walls="wall region can"),
@@ -111,7 +117,7 @@ def pick_atoms(data, count=4):
 
 
 CASES = [("periodic", "cutoff"), ("plane", "cutoff"), ("cylinder", "cutoff"),
-         ("plane", "contact"), ("cylinder", "contact")]
+         ("plane", "contact"), ("cylinder", "contact"), ("plane-untied", "cutoff")]
 
 
 @pytest.mark.parametrize("geometry,nbr", CASES)
@@ -125,6 +131,9 @@ def test_forces_are_minus_energy_gradient(lammps_plugin, tmp_path, geometry, nbr
     if geometry != "periodic":
         assert ((p > 0) & (data[:, 8] > 0)).sum() >= 2, "cells with wall rows under pressure"
     picks = pick_atoms(data)
+    if geometry == "plane-untied":
+        assert data[0, 0] == 1 and data[0, 12] == 6 and data[0, 9] > 0, "atom 1: untied, under pressure"
+        picks = [(1, d) for d in range(3)] + picks[:6]
     fd = run_lmp(text + fd_block(picks), tmp_path / "fd")
     E = energy_lines(fd.stdout)
     scale = np.abs(F).max()
