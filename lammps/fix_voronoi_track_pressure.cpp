@@ -205,7 +205,7 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
                                     int n, const double *G, int G_stride, const double *G_f,
                                     double p)
 {
-  double **x = atom->x;
+  const double *x = atom->x[0];    // LAMMPS' per-atom arrays are contiguous: x[j][l] = x[3 j + l]
   const double *radius = atom->radius;
   const double ai = radius[i];
   double *Fi = &pressure_f[3 * static_cast<size_t>(i)];
@@ -223,13 +223,16 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
   };
 
   for (int k = 0; k < n; k++) {
+    // a row that is no face of the cell has zero gradient (the core reports it so): no force
+    const double *Gk = G + G_stride * k;
+    if (Gk[0] == 0.0 && Gk[1] == 0.0 && Gk[2] == 0.0 && (!G_f || G_f[k] == 0.0)) continue;
     const double *r = R + 3 * k;
     if (k < nlist + nremote) {
       double d[3], aj;
       int j;
       if (k < nlist) {
         j = nbr_index[nbr_first[i] + k];
-        for (int l = 0; l < 3; l++) d[l] = x[j][l] - x[i][l];
+        for (int l = 0; l < 3; l++) d[l] = x[3 * j + l] - x[3 * i + l];
         aj = radius[j];
       } else {
         const Entry &e = remote[i][k - nlist];
