@@ -276,8 +276,8 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
     const double len = std::sqrt(rr);
     const double nrm[3] = {r[0] / len, r[1] / len, r[2] / len};
     const double gap = tied ? len : f[k] / len;
-    const int64_t code = -key[k] - 1;    // vorotrack::wall_key(w, sub)
-    const int w = static_cast<int>(code >> 20), sub = static_cast<int>(code & ((1 << 20) - 1));
+    int w, sub;
+    vorotrack::decode_wall_key(key[k], w, sub);
     double dn[9] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     if (w < nregions) region_wall_dn(i, w, sub, dn);
     const vorotrack::Row row{{r[0], r[1], r[2]}, tied ? rr : f[k], tied};

@@ -312,8 +312,17 @@ inline void decode_neighbor_key(int64_t key, int64_t& id, int32_t image[3]) noex
     }
 }
 
+inline constexpr int wall_key_sub_bits = 20;  // surfaces per wall: below 2^20
+
 inline int64_t wall_key(int wall, int sub) noexcept {
-    return -(1 + (static_cast<int64_t>(wall) << 20) + static_cast<int64_t>(sub));
+    return -(1 + (static_cast<int64_t>(wall) << wall_key_sub_bits) + static_cast<int64_t>(sub));
+}
+
+// The inverse of wall_key (key < 0).
+inline void decode_wall_key(int64_t key, int& wall, int& sub) noexcept {
+    const int64_t code = -key - 1;
+    wall = static_cast<int>(code >> wall_key_sub_bits);
+    sub = static_cast<int>(code & ((int64_t(1) << wall_key_sub_bits) - 1));
 }
 
 // ---------------------------------------------------------------------------------------

@@ -245,6 +245,12 @@ static void keys() {
     check(!neighbor_key(3, far, key) && key == 7, "image out of the key's range refused");
     check(!neighbor_key(int64_t(1) << 32, far, key), "id out of the key's range refused");
     check(wall_key(0, 0) == -1 && wall_key(1, 3) < 0 && wall_key(1, 3) != wall_key(0, 3), "wall keys negative, distinct");
+    for (int w : {0, 1, 7, 999})
+        for (int sub : {0, 2, (1 << wall_key_sub_bits) - 1}) {
+            int w2 = -1, sub2 = -1;
+            decode_wall_key(wall_key(w, sub), w2, sub2);
+            check(w2 == w && sub2 == sub, "decode_wall_key inverts wall_key", w);
+        }
 }
 
 // ParticleCells' rows are the rows the API gives for the same input: a triclinic periodic
