@@ -109,6 +109,18 @@ static void neighbour_jacobians() {
         const double scale = std::fmax(std::fabs(row.r[0]) + std::fabs(row.r[1]) + std::fabs(row.r[2]), len);
         check_jacobian("neighbour", F, d, radical ? a_i : 0.0, radical ? a_j : 0.0, J, scale);
         (row.tied ? tied : untied)++;
+        if (row.tied) {
+            // tied_neighbor_gradient (J not formed) against chain_rule_tied through J
+            double G[3], fast[3];
+            rng.unit(G);
+            tied_neighbor_gradient(d, a_i, a_j, radical, G, fast);
+            const RowDerivative g = chain_rule_tied(J, G);
+            const double size = std::fabs(g.dv[0]) + std::fabs(g.dv[1]) + std::fabs(g.dv[2]) +
+                                row_lambda(d, a_i, a_j, radical);
+            for (int l = 0; l < 3; ++l)
+                check(std::fabs(fast[l] - g.dv[l]) <= 1e-14 * size, "tied_neighbor_gradient = J^T G",
+                      fast[l] - g.dv[l]);
+        }
         // The tie rule: tied exactly inside the window.
         const double lambda = row_lambda(d, a_i, a_j, radical);
         check(row.tied == (lambda >= row_tie_min && lambda <= row_tie_max), "tie rule", lambda);
@@ -233,6 +245,12 @@ static void keys() {
     check(!neighbor_key(3, far, key) && key == 7, "image out of the key's range refused");
     check(!neighbor_key(int64_t(1) << 32, far, key), "id out of the key's range refused");
     check(wall_key(0, 0) == -1 && wall_key(1, 3) < 0 && wall_key(1, 3) != wall_key(0, 3), "wall keys negative, distinct");
+    for (int w : {0, 1, 7, 999})
+        for (int sub : {0, 2, (1 << wall_key_sub_bits) - 1}) {
+            int w2 = -1, sub2 = -1;
+            decode_wall_key(wall_key(w, sub), w2, sub2);
+            check(w2 == w && sub2 == sub, "decode_wall_key inverts wall_key", w);
+        }
 }
 
 // ParticleCells' rows are the rows the API gives for the same input: a triclinic periodic
