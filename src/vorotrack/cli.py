@@ -8,8 +8,8 @@ import math
 import sys
 
 from ._lammps import LammpsError
-from .cli_helpers import (ArgumentParser, fail, float_list, input_file, int_at_least, int_list,
-                          output_folder, run_reported_study)
+from .cli_helpers import (ArgumentParser, add_command, add_out_folder_option, add_seed_option, add_threads_option,
+                          fail, float_list, input_file, int_at_least, int_list, run_reported_study)
 from .studies.compaction import register as register_compact
 from .studies.update_rules import register as register_update_rules
 from .voronoi_cli import register as register_voronoi
@@ -90,9 +90,9 @@ def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="vorotrack", description=__doc__)
     parser.add_argument("--version", action="version", version=f"vorotrack {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("volume", help="exact volume, faces and status of cells read from a file",
-                       description="Read cells (rows r_k; see vorotrack.io) from a text/CSV or .npy "
-                                   "file and print each cell's volume, number of faces and status.")
+    p = add_command(sub, "volume", _volume, "exact volume, faces and status of cells read from a file",
+                    "Read cells (rows r_k; see vorotrack.io) from a text/CSV or .npy file and print each "
+                    "cell's volume, number of faces and status.")
     p.add_argument("file", type=input_file,
                    help="text/CSV file (x y z rows, blank line between cells, or a cell "
                         "column first; optional last column f) or a .npy array")
@@ -101,11 +101,10 @@ def build_parser() -> ArgumentParser:
                    help="exact engine: lasserre (the reference), clip (the fast one) or auto "
                         "(default: the core picks per cell)")
     p.add_argument("--json", action="store_true", help="machine-readable output")
-    p.set_defaults(run=_volume)
 
-    p = sub.add_parser("random-study", help="the paper's random-polyhedra study (Figs. 3 and 4)",
-                       description="Reproduce the paper's Figs. 3 and 4 with the protocol of SPEC §6; "
-                                   "defaults are the paper's sizes.")
+    p = add_command(sub, "random-study", _random_study, "the paper's random-polyhedra study (Figs. 3 and 4)",
+                    "Reproduce the paper's Figs. 3 and 4 with the protocol of SPEC §6; defaults are the "
+                    "paper's sizes.")
     p.add_argument("--n", default=(6, 7, 8, 9, 10, 11, 12, 13, 14),
                    type=int_list(*RANDOM_N_RANGE, why="the angle rule (phi_min = 47.16 deg) jams beyond "
                                  "about 14 faces and admits no more than 20 directions at all"),
@@ -117,9 +116,8 @@ def build_parser() -> ArgumentParser:
                    help="rho/r0 in percent, each in (0, 50) (default 1,2,3,4,5)")
     p.add_argument("--uniform-directions", action="store_true",
                    help="directions uniform on the sphere instead of the paper's normalised cube draws")
-    p.add_argument("--seed", type=int, default=2024, help="seed of the random generator (default 2024)")
-    p.add_argument("--threads", type=int_at_least(1), default=None,
-                   help="threads for the error statistics (default: all cores)")
+    add_seed_option(p, 2024)
+    add_threads_option(p, "the error statistics")
     p.add_argument("--engines", default=("lasserre", "clip"), type=_engine_list,
                    help="engines to time for Fig. 4, comma-separated (default lasserre,clip; the error "
                         "statistics use the auto engine)")
@@ -128,9 +126,7 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--timing-repeats", type=int_at_least(1), default=5,
                    help="repeats per timing; the median is kept (default 5)")
     p.add_argument("--quick", action="store_true", help="100 x 100 per n: a quick look (about a minute)")
-    p.add_argument("--out", default="random-study", type=output_folder,
-                   help="output folder (default ./random-study)")
-    p.set_defaults(run=_random_study)
+    add_out_folder_option(p, "random-study")
     register_voronoi(sub)
     register_compact(sub)
     register_update_rules(sub)

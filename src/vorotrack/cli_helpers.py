@@ -148,6 +148,33 @@ def output_prefix(text: str) -> Path:
     return p
 
 
+# ----------------------------------------------------------------------------- commands
+
+def add_command(subparsers, name: str, run: Callable, summary: str, description: str) -> ArgumentParser:
+    """The parser of the command ``vorotrack NAME``: ``summary`` is its line in
+    ``vorotrack --help``, ``description`` heads its own ``--help``; parsed arguments go to
+    ``run(args)``."""
+    p = subparsers.add_parser(name, help=summary, description=description)
+    p.set_defaults(run=run)
+    return p
+
+
+def add_threads_option(p: argparse.ArgumentParser, what: str) -> None:
+    """``--threads K``: worker threads for ``what`` (default all cores)."""
+    p.add_argument("--threads", type=int_at_least(1), default=None,
+                   help=f"threads for {what} (default: all cores)")
+
+
+def add_seed_option(p: argparse.ArgumentParser, default: int, what: str = "seed of the random generator") -> None:
+    """``--seed S`` with its default named in the help."""
+    p.add_argument("--seed", type=int, default=default, help=f"{what} (default {default})")
+
+
+def add_out_folder_option(p: argparse.ArgumentParser, default: str) -> None:
+    """``--out OUT``: the output folder (default ./``default``)."""
+    p.add_argument("--out", default=default, type=output_folder, help=f"output folder (default ./{default})")
+
+
 # ----------------------------------------------------------------------------- studies
 
 def progress_bar(total: int, desc: str, unit: str = "step"):

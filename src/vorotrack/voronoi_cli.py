@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli_helpers import input_file, int_at_least, output_prefix, positive_float
+from .cli_helpers import add_command, add_threads_option, input_file, output_prefix, positive_float
 
 
 def _box_from_args(text: str, periodic: str):
@@ -103,11 +103,12 @@ def _run(args) -> int:
 
 def register(subparsers) -> None:
     """Add the ``voronoi`` command to the CLI's subparsers."""
-    p = subparsers.add_parser(
-        "voronoi", help="per-particle Voronoi / radical cell volumes from a LAMMPS dump, CSV or NPY file",
-        description="Read particles (a LAMMPS dump with id x y z radius columns and its box, or a CSV/NPY "
-                    "table of x y z radius) and write each particle's cell volume and local solid fraction "
-                    "to OUT.csv, with a histogram in OUT.png.")
+    p = add_command(
+        subparsers, "voronoi", _run,
+        "per-particle Voronoi / radical cell volumes from a LAMMPS dump, CSV or NPY file",
+        "Read particles (a LAMMPS dump with id x y z radius columns and its box, or a CSV/NPY table of x y z "
+        "radius) and write each particle's cell volume and local solid fraction to OUT.csv, with a histogram "
+        "in OUT.png.")
     p.add_argument("file", type=input_file, help="LAMMPS text dump, .csv/.txt table or .npy array")
     p.add_argument("--box", help="box for CSV/NPY (overrides a dump's): L, 'Lx,Ly,Lz', "
                                  "'xlo,xhi,ylo,yhi,zlo,zhi' or that plus ',xy,xz,yz'; without one the system is open")
@@ -118,9 +119,8 @@ def register(subparsers) -> None:
     p.add_argument("--contact", action="store_true", help="cells from contacts only (the paper's cells)")
     p.add_argument("--no-radical", action="store_true", help="plain Voronoi bisectors instead of radical planes")
     p.add_argument("--frame", type=int, default=-1, help="dump frame (default the last)")
-    p.add_argument("--threads", type=int_at_least(1), default=None, help="worker threads (default all cores)")
+    add_threads_option(p, "the cells")
     p.add_argument("--out", type=output_prefix,
                    help="output prefix: writes OUT.csv and OUT.png (default FILESTEM_voronoi in the "
                         "current directory)")
     p.add_argument("--no-plot", action="store_true", help="skip the histogram PNG")
-    p.set_defaults(run=_run)

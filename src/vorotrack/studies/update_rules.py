@@ -291,14 +291,16 @@ def _run_command(args) -> int:
 
 def register(subparsers) -> None:
     """Add the ``update-rules`` command to the CLI's subparsers."""
-    from ..cli_helpers import float_list, int_at_least, int_list, output_folder
+    from ..cli_helpers import (add_command, add_out_folder_option, add_seed_option, add_threads_option, float_list,
+                               int_at_least, int_list)
 
-    p = subparsers.add_parser(
-        "update-rules", help="paper rule vs tolerance rule on smooth trajectories of random polyhedra",
-        description="Move the paper's random polyhedra (SPEC §6) along smooth trajectories (slow random "
-                    "drift plus uniform compression, fixed contacts), track their volumes with the paper "
-                    "rule over a grid of eps and the tolerance rule over a grid of tol, and compare the "
-                    "exact updates needed at equal max and mean |eps_V| (docs/update-rules.md).")
+    p = add_command(
+        subparsers, "update-rules", _run_command,
+        "paper rule vs tolerance rule on smooth trajectories of random polyhedra",
+        "Move the paper's random polyhedra (SPEC §6) along smooth trajectories (slow random drift plus uniform "
+        "compression, fixed contacts), track their volumes with the paper rule over a grid of eps and the "
+        "tolerance rule over a grid of tol, and compare the exact updates needed at equal max and mean |eps_V| "
+        "(docs/update-rules.md).")
     p.add_argument("--n", default=(8, 12, 14), type=int_list(4, 16, why="the paper's generator (see random-study)"),
                    help="numbers of faces, e.g. '8,12,14' or '8-14' (default 8,12,14)")
     p.add_argument("--polyhedra", type=int_at_least(1), default=200,
@@ -308,9 +310,7 @@ def register(subparsers) -> None:
                    help="paper-rule eps grid, comma-separated, each > 0 (default 10 values, 1e-4 .. 2e-2)")
     p.add_argument("--tols", default=None, type=float_list(0.0, 1.0, what="tol (a relative volume error)"),
                    help="tolerance-rule tol grid, comma-separated, each in (0, 1) (default 1e-7 .. 1e-3, 9 values)")
-    p.add_argument("--seed", type=int, default=2024, help="seed of the random generator (default 2024)")
-    p.add_argument("--threads", type=int_at_least(1), default=None,
-                   help="threads for the exact batch volumes (default: all cores)")
+    add_seed_option(p, 2024)
+    add_threads_option(p, "the exact batch volumes")
     p.add_argument("--quick", action="store_true", help="at most 40 polyhedra per n (well under a minute)")
-    p.add_argument("--out", default="update-rules", type=output_folder, help="output folder (default ./update-rules)")
-    p.set_defaults(run=_run_command)
+    add_out_folder_option(p, "update-rules")

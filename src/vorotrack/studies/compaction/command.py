@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ... import _lammps
-from ...cli_helpers import float_list, int_at_least, output_folder
+from ...cli_helpers import add_command, add_out_folder_option, add_seed_option, float_list, int_at_least
 from .figures import arrangement_pictures, compaction_plots, fig5_plot, rules_plot
 from .report import report_text, write_table
 from .results import fig5_bins, load_results, mixed_settings, read_results, table_rows
@@ -68,13 +68,12 @@ def _compact(args) -> int:
 
 def register(subparsers) -> None:
     """Add the ``compact`` command to the CLI's subparsers."""
-    p = subparsers.add_parser(
-        "compact", help="the paper's die-compaction study on LAMMPS (Table 1, Fig. 5)",
-        description="Run the paper's die compaction (100 spheres, d = 1 mm, die D = 5 mm) with "
-                    "LAMMPS and fix voronoi/track in several modes; each mode's results go to "
-                    "OUT/<mode>/, and table.md/csv, fig5.png/fig5_bins.csv and report.md are "
-                    "assembled from every mode folder in OUT (all made with the same settings: "
-                    "anything else is an error naming the folders).  Needs `pip install ./lammps`.")
+    p = add_command(
+        subparsers, "compact", _compact, "the paper's die-compaction study on LAMMPS (Table 1, Fig. 5)",
+        "Run the paper's die compaction (100 spheres, d = 1 mm, die D = 5 mm) with LAMMPS and fix "
+        "voronoi/track in several modes; each mode's results go to OUT/<mode>/, and table.md/csv, "
+        "fig5.png/fig5_bins.csv and report.md are assembled from every mode folder in OUT (all made with the "
+        "same settings: anything else is an error naming the folders).  Needs `pip install ./lammps`.")
     p.add_argument("--quick", action="store_true",
                    help=f"a short window of {QUICK_STEPS:,} steps per mode (under a minute), started "
                         "part-way down the stroke from a shipped restart so that it shows compaction")
@@ -99,12 +98,10 @@ def register(subparsers) -> None:
                    help="voronoi mode: invoke compute voronoi/atom every K steps; its time per "
                         "step is extrapolated to every step (default 100)")
     p.add_argument("--np", type=int_at_least(1), default=1, help="MPI ranks (mpiexec of the mpich wheel)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
-                   help=f"seed of the random bed (default {DEFAULT_SEED}: the shipped bed; "
-                        "another seed makes a bed once and caches it in OUT/beds/; --quick then "
-                        "starts at the top of the stroke)")
-    p.add_argument("--out", default="compact", type=output_folder, help="output folder (default ./compact)")
-    p.set_defaults(run=_compact)
+    add_seed_option(p, DEFAULT_SEED, "seed of the random bed (the default is the shipped bed; another seed "
+                                      "makes a bed once and caches it in OUT/beds/; --quick then starts at the "
+                                      "top of the stroke)")
+    add_out_folder_option(p, "compact")
 
 
 def _list_text(parse):
