@@ -110,9 +110,17 @@ struct FaceSums {
 
 namespace detail {
 
-// 2^k for k in the normal range [-1022, 1023].
+// The exponents k of the normal powers of two 2^k: [-1022, 1023].
+inline constexpr int min_normal_exponent = std::numeric_limits<double>::min_exponent - 1;
+inline constexpr int max_normal_exponent = std::numeric_limits<double>::max_exponent - 1;
+inline constexpr int exponent_bias = max_normal_exponent;      // of the IEEE binary64 format
+inline constexpr int mantissa_bits = std::numeric_limits<double>::digits - 1;  // 52 stored bits
+
+inline constexpr bool is_normal_exponent(int k) noexcept { return k >= min_normal_exponent && k <= max_normal_exponent; }
+
+// 2^k for k in the normal range.
 inline double pow2(int k) noexcept {
-    const std::uint64_t bits = static_cast<std::uint64_t>(k + 1023) << 52;
+    const std::uint64_t bits = static_cast<std::uint64_t>(k + exponent_bias) << mantissa_bits;
     double x;
     std::memcpy(&x, &bits, sizeof x);
     return x;
@@ -120,7 +128,7 @@ inline double pow2(int k) noexcept {
 
 // x 2^k, as std::ldexp (exact unless the result leaves the normal range), but inline.
 inline double times_pow2(double x, int k) noexcept {
-    return (k >= -1022 && k <= 1023) ? x * pow2(k) : std::ldexp(x, k);
+    return is_normal_exponent(k) ? x * pow2(k) : std::ldexp(x, k);
 }
 
 // Multiplication by 2^k, the factor built once (for the outputs of one cell).
@@ -128,7 +136,7 @@ struct Pow2Scale {
     int k;
     bool plain;  // 2^k is a normal double: one exact multiplication
     double factor;
-    explicit Pow2Scale(int k_) noexcept : k(k_), plain(k_ >= -1022 && k_ <= 1023), factor(plain ? pow2(k_) : 0.0) {}
+    explicit Pow2Scale(int k_) noexcept : k(k_), plain(is_normal_exponent(k_)), factor(plain ? pow2(k_) : 0.0) {}
     double operator()(double x) const noexcept { return plain ? x * factor : std::ldexp(x, k); }
 };
 
@@ -136,8 +144,9 @@ struct Pow2Scale {
 inline int binary_exponent(double x) noexcept {
     std::uint64_t bits;
     std::memcpy(&bits, &x, sizeof bits);
-    const int biased = static_cast<int>((bits >> 52) & 0x7ff);
-    return biased != 0 ? biased - 1023 : std::ilogb(x);
+    constexpr std::uint64_t exponent_mask = (std::uint64_t{1} << (64 - 1 - mantissa_bits)) - 1;  // 11 bits
+    const int biased = static_cast<int>((bits >> mantissa_bits) & exponent_mask);
+    return biased != 0 ? biased - exponent_bias : std::ilogb(x);
 }
 
 // The exponent of the smallest power of two >= s > 0: normalised lengths are then at
@@ -147,10 +156,7 @@ inline int pow2_exponent_above(double s) noexcept {
     return times_pow2(s, -e) > 1.0 ? e + 1 : e;
 }
 
-inline bool in_safe_range(double m) noexcept {
-    return m >= 0x1p-480 && m <= 0x1p480;
-}
-static_assert(safe_row_exponent == 480, "in_safe_range spells the range out");
+inline bool in_safe_range(double m) noexcept { return m >= safe_range_min && m <= safe_range_max; }
 
 // A length scale for plane distances h[0..m) (any common unit): twice the smallest when
 // the origin is strictly inside (a far redundant row, e.g. a distant wall, must not shrink
@@ -213,7 +219,7 @@ inline Status merge_dependent_rows(NormalisedCell& cell) noexcept {
         for (int b = a + 1; b < m; ++b) {
             const double* nb = cell.normal[b];
             const double dot = na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2];
-            if (std::fabs(dot) < 0.99) continue;  // cheap, and rarely taken (predictable): far from (anti)parallel
+            if (std::fabs(dot) < parallel_prefilter_cosine) continue;  // far from (anti)parallel
             const double cx = na[1] * nb[2] - na[2] * nb[1];
             const double cy = na[2] * nb[0] - na[0] * nb[2];
             const double cz = na[0] * nb[1] - na[1] * nb[0];
@@ -296,7 +302,7 @@ inline void least_squares_point(const NormalisedCell& cell, double t[3]) noexcep
             for (int j = 0; j < 3; ++j) A[i][j] += nk[i] * nk[j];
         }
     }
-    const double ridge = 1e-12 * (A[0][0] + A[1][1] + A[2][2]);
+    const double ridge = least_squares_ridge * (A[0][0] + A[1][1] + A[2][2]);
     for (int i = 0; i < 3; ++i) A[i][i] += ridge;
     const double c00 = A[1][1] * A[2][2] - A[1][2] * A[2][1];
     const double c01 = A[1][2] * A[2][0] - A[1][0] * A[2][2];

@@ -16,6 +16,8 @@
 #include <cmath>
 #include <utility>
 
+#include "tolerance.hpp"
+
 namespace vorotrack {
 namespace detail {
 
@@ -74,10 +76,10 @@ struct Lu4 {
 // rows (n_k, 1) with cost h_k; m..m+3 the artificial unit columns of phase 1.
 inline CentreOutcome chebyshev_centre(const double (*normal)[3], const double* h, int m, double x[3],
                                       double& rho) noexcept {
-    constexpr double cost_tolerance = 1e-12;   // reduced costs are O(1): this is rounding
-    constexpr double pivot_tolerance = 1e-11;  // entries of B^-1 a_q below this are zero
-    constexpr double phase1_residual = 1e-9;   // artificials left above this: dual infeasible
-    const int max_steps = 50 * m + 100;        // Bland's rule terminates; this guards rounding
+    constexpr double cost_tolerance = chebyshev_cost_tolerance;  // tolerance.hpp, with why
+    constexpr double pivot_tolerance = chebyshev_pivot_tolerance;
+    constexpr double phase1_residual = chebyshev_phase1_residual;
+    const int max_steps = chebyshev_steps_per_row * m + chebyshev_steps_base;
     int basis[4] = {m, m + 1, m + 2, m + 3};
     auto column = [&](int j, double a[4]) {
         if (j < m) {

@@ -46,45 +46,9 @@
 namespace vorotrack {
 namespace detail {
 
-// Half-width of the initial box in normalised units (every plane passes within distance
-// 1 of the origin).  Vertices cut from the box's edges carry rounding ~ u * box, which
-// later vertices inherit (and cuts nearly parallel to a face amplify by 1 / angle), so
-// the first box is tight: it holds every cell whose vertices are within 4 of the origin
-// (a cube of in-radius 1 has its corners at sqrt 3; SPEC §6 cells, n = 6..14, reach 3.6
-// at most in 27,000 samples).  A cell that reaches it is built again in the large box,
-// and only if it reaches that one too does it go to Lasserre.
-inline constexpr double clip_box = 4.0;
-inline constexpr double clip_box_retry = 64.0;
-
-// Vertices within this distance of a cut plane are on it: neither removed nor moved
-// (a new vertex next to one is a copy of it).  Exactly degenerate inputs (lattice cells
-// in a rotated frame) need such a band to be decided consistently; the rounding noise of
-// a stored vertex is ~ u * box, 1e-15 in the tight box and 3e-14 in the large one.  The
-// band must stay far below `tolerance`: a plane at angle theta to a face moves its edge
-// on that face by band / theta, so a 1e-9 band would misplace the boundary between faces
-// of rows that are only a little more than `tolerance` from parallel (which Lasserre
-// computes exactly) by ~ 1e-9 / theta.
-inline constexpr double clip_snap_tolerance = 1e-13;
-
-// A cut that leaves every kept vertex within this distance of its plane has made the
-// cell flat or empty.  Lasserre calls such a cell empty when two rows are antiparallel
-// within `tolerance` in angle and offset; the slab they leave is then up to ~ tolerance *
-// (cell diameter <= 2 sqrt(3) clip_box_retry) thick.  This threshold sits far above that,
-// so every such cell goes to Lasserre and both engines give the same status; no usable
-// cell is this thin.
-inline constexpr double clip_flat_tolerance = 1e-6;
-
-// Rows within `tolerance` of parallel are settled by Lasserre's plane-level rule (SPEC
-// §3.2), not by vertex distances, so that both engines give a duplicated face to the
-// same row.  Such a pair can matter only when the new plane passes within ~ tolerance *
-// (1 + cell diameter <= 2 sqrt(3) clip_box_retry) of every vertex of the earlier face;
-// vertices this close to a cut send it down the slow path that looks for the pair (and
-// checks the disk more carefully); generic cells never take it.
-inline constexpr double clip_near_tolerance = 1e-6;
-
-// A convex polygon inside the box [-B, B]^3 has perimeter <= pi * 2 sqrt(3) B < 11 B:
-// faces of area below tolerance * 11 B are candidates for the sliver test.
-inline constexpr double clip_perimeter_per_box = 11.0;
+// The initial boxes (clip_box, clip_box_retry) and the engine's three tolerances
+// (clip_snap_tolerance, clip_flat_tolerance, clip_near_tolerance) are in tolerance.hpp,
+// each with why it has its value.
 
 inline constexpr int clip_box_planes = 6;
 inline constexpr int clip_max_planes = max_rows + clip_box_planes;
