@@ -13,15 +13,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import _core
+from ._names import ENGINES, STATUS_NAMES, TOLERANCES
 from ._validate import InputTypeError, as_csr_offsets, as_int64, as_offsets_f, as_rows, offset_integers
 
-#: Status names, indexed by the core's status code.
-STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite", "underflow", "overflow")
 _STATUS_NAME_ARRAY = np.array(STATUS_NAMES)  # a numpy str array: names of m cells by one index
-#: The exact engines; "auto" picks the fastest one that is exact for the input.
-ENGINES = {"auto": 0, "lasserre": 1, "clip": 2, "fast": 3}
 #: The core's one geometric tolerance (relative zero tests, SPEC §3.8).
-TOLERANCE: float = float(_core.TOLERANCE)
+TOLERANCE: float = float(TOLERANCES["tolerance"])
 
 
 def _engine_code(engine: str) -> int:

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from . import _core
 from ._cells import STATUS_NAMES, _engine_code, _threads, cell_volume
+from ._names import BOX_FACE_IDS, FIRST_WALL_ID, NEIGHBOR_MODES, PARTICLE_ERRORS, TOLERANCES
 from ._validate import as_real, as_real_array
 
 __all__ = [
@@ -34,9 +35,17 @@ __all__ = [
 ]
 
 _AXES = "xyz"
-#: Ids of the faces of a non-periodic box axis (voro++'s numbering of container walls).
-BOX_FACE_IDS = {"x-": -1, "x+": -2, "y-": -3, "y+": -4, "z-": -5, "z+": -6}
-_ERRORS = tuple(_core.PARTICLE_ERRORS)
+# BOX_FACE_IDS (the core's): ids of the faces of a non-periodic box axis, voro++'s numbering
+# of container walls; the user's walls follow, walls[k] with id FIRST_WALL_ID - k.
+
+#: The default search radius of cutoff mode, in mean particle spacings: the first shell
+#: of neighbours of a dense packing lies within ~1.5 spacings, so most cells are certified
+#: complete at once and the rest grow their radius.
+DEFAULT_CUTOFF_SPACINGS = 2.5
+#: A cutoff that would give each particle more neighbours (images included) than this is
+#: refused: it is far beyond any cell's needs (a cell holds at most MAX_ROWS planes) and
+#: would only exhaust memory.
+MAX_EXPECTED_NEIGHBORS = 2e4
 
 
 class IncompleteCellsError(ValueError):
@@ -109,6 +118,15 @@ class Box:
         self.lo = _vec3(lo, "box lo")
         self.tilt = _vec3(tilt, "box tilt (xy, xz, yz)")
         self.periodic = periodic_flags(periodic)
+
+    def face_walls(self, every_axis: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """The box's faces as the core's plane walls (domain.hpp, box_face_walls): the faces
+        of the non-periodic axes (``every_axis``: of all three), as rows (outward unit normal
+        n, offset h) of the half-spaces n . x <= h, shape (k, 4), and their ids (see
+        ``BOX_FACE_IDS``), shape (k,)."""
+        periodic = np.zeros(3, dtype=bool) if every_axis else np.array(self.periodic, dtype=bool)
+        return _core.box_face_walls(np.ascontiguousarray(self.lo, dtype=np.float64),
+                                    np.ascontiguousarray(self.matrix.ravel(), dtype=np.float64), periodic)
 
     @classmethod
     def from_bounds(cls, lo, hi, *, tilt=(0.0, 0.0, 0.0), periodic=True) -> "Box":
@@ -409,7 +427,7 @@ class ParticleCells:
         n = len(x)
         a = _radii(radii, n)
         self.box = _box(box)
-        if neighbors not in ("cutoff", "contact"):
+        if neighbors not in NEIGHBOR_MODES:
             raise ValueError(f"neighbors must be 'cutoff' or 'contact', got {neighbors!r}")
         if on_incomplete not in ("grow", "mark", "raise"):
             raise ValueError(f"on_incomplete must be 'grow', 'mark' or 'raise', got {on_incomplete!r}")
@@ -422,11 +440,11 @@ class ParticleCells:
             if isinstance(w, PlaneWall):
                 nrm, off = w._spec()
                 planes.append([*nrm, off])
-                plane_ids.append(-7 - k)
+                plane_ids.append(FIRST_WALL_ID - k)
             elif isinstance(w, CylinderWall):
                 p, d, r = w._spec()
                 cylinders.append([*p, *d, r])
-                cylinder_ids.append(-7 - k)
+                cylinder_ids.append(FIRST_WALL_ID - k)
             else:
                 raise ValueError(f"walls[{k}] must be a PlaneWall or CylinderWall, got {type(w).__name__}")
         self.neighbors = neighbors
@@ -456,7 +474,7 @@ class ParticleCells:
             np.array(plane_ids, dtype=np.int32),
             np.ascontiguousarray(np.array(cylinders, dtype=np.float64).reshape(-1, 7)),
             np.array(cylinder_ids, dtype=np.int32),
-            0 if neighbors == "contact" else 1, cut, self.radical, on_incomplete == "grow",
+            NEIGHBOR_MODES[neighbors], cut, self.radical, on_incomplete == "grow",
             int(initial_neighbors), _engine_code(engine), bool(faces), bool(derivatives), bool(rows), None,
             _threads(threads))
         if res["error"] != 0:
@@ -465,7 +483,7 @@ class ParticleCells:
         bad = np.flatnonzero(err != 0)
         if bad.size:
             i = int(bad[0])
-            raise ValueError(self._cell_error(i, _ERRORS[err[i]], res, x))
+            raise ValueError(self._cell_error(i, PARTICLE_ERRORS[err[i]], res, x))
         self.positions = np.asarray(res["wrapped"])
         self.volumes = np.asarray(res["volume"])
         self.n_faces = np.asarray(res["n_faces"]).astype(np.int64)
@@ -557,7 +575,7 @@ class ParticleCells:
         for name, i in BOX_FACE_IDS.items():
             if i == wall_id:
                 return f"box face {name}"
-        k = -7 - int(wall_id)
+        k = FIRST_WALL_ID - int(wall_id)
         if 0 <= k < len(self.walls):
             return f"walls[{k}] ({type(self.walls[k]).__name__})"
         return f"wall {wall_id}"
@@ -602,7 +620,7 @@ class ParticleCells:
                 if box.periodic[a]:
                     col = H[:, a]
                     for k, (n, _) in enumerate(planes):
-                        if abs(n @ col) > 1e-12 * np.linalg.norm(col):
+                        if abs(n @ col) > TOLERANCES["tolerance"] * np.linalg.norm(col):  # a sine
                             return None, (f"wall {k} is not parallel to periodic axis {_AXES[a]}: the domain "
                                           "is not periodic")
         # The domain per periodic cell: the box (all six faces) cut by the plane walls, a
@@ -613,12 +631,9 @@ class ParticleCells:
             rows.append(n)
             offs.append(off - n @ o)
         if box is not None:
-            Hi = np.linalg.inv(H)
-            for a in range(3):
-                g = Hi[a] / np.linalg.norm(Hi[a])
-                lo, up = box.lo, box.lo + H[:, a]
-                rows += [-g, g]
-                offs += [-(g @ lo) + g @ o, g @ up - g @ o]
+            faces, _ = box.face_walls(every_axis=True)
+            rows += list(faces[:, :3])
+            offs += list(faces[:, 3] - faces[:, :3] @ o)
         vol = cell_volume(np.array(rows), np.array(offs))
         if not math.isfinite(vol) or vol <= 0:
             return None, "the walls do not enclose a finite volume"
@@ -634,23 +649,23 @@ class ParticleCells:
             ext = np.where(ext > 0, ext, max(float(ext.max()), 1.0))
             vol = float(np.prod(ext))
         spacing = (vol / len(x)) ** (1.0 / 3.0)
-        return 2.5 * spacing + (a_max if self.radical else 0.0)
+        return DEFAULT_CUTOFF_SPACINGS * spacing + (a_max if self.radical else 0.0)
 
     def _check_cutoff_size(self, cut, n, x):
         box = self.box
         if box is None:
             return
         expected = n / box.volume * 4.0 / 3.0 * math.pi * cut ** 3
-        if expected > 2e4:
+        if expected > MAX_EXPECTED_NEIGHBORS:
             raise ValueError(f"cutoff {cut:g} is far too large for this box: about {expected:.3g} neighbours "
                              f"(images included) per particle; a cell uses at most {_core.MAX_ROWS} planes")
 
     def _wall_label(self, wall_id):
-        k = -7 - int(wall_id)
+        k = FIRST_WALL_ID - int(wall_id)
         return f"walls[{k}] ({type(self.walls[k]).__name__})"
 
     def _input_error(self, res, x):
-        code = _ERRORS[res["error"]]
+        code = PARTICLE_ERRORS[res["error"]]
         i = int(res["error_particle"])
         if code == "bad_box":
             return f"box: non-finite or empty box {self.box!r}"

@@ -145,7 +145,4 @@ void bind_particles(nb::module_& m) {
           nb::arg("cylinders"), nb::arg("cylinder_ids"), nb::arg("mode"), nb::arg("cutoff"), nb::arg("radical"),
           nb::arg("grow"), nb::arg("initial_neighbors"), nb::arg("engine"), nb::arg("want_faces"),
           nb::arg("want_derivatives"), nb::arg("want_rows"), nb::arg("which").none(), nb::arg("threads"));
-    m.attr("PARTICLE_ERRORS") = nb::make_tuple("none", "non_finite_position", "bad_radius", "outside_box",
-                                               "outside_wall", "on_cylinder_axis", "coincident", "too_many_rows",
-                                               "bad_box");
 }

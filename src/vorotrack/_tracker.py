@@ -8,14 +8,10 @@ from numpy.typing import ArrayLike
 
 from . import _cells, _core
 from ._cells import _engine_code, _threads
+# EVALUATIONS names the per-cell codes VolumeTracker.step returns; MODES and RULES (when an
+# unchanged cell is updated exactly, see VolumeTracker) code the tracker's options.
+from ._names import EVALUATIONS, TRACK_MODES as MODES, UPDATE_RULES as RULES
 from ._validate import MAX_ROWS, as_csr_offsets, as_int64, as_int64_array, as_real, as_real_array
-
-#: Names of the per-cell evaluation codes returned by :meth:`VolumeTracker.step`.
-EVALUATIONS = {0: "approximate", 1: "new_cell", 2: "contact_change", 3: "threshold",
-               4: "unbounded", 5: "every_step", -1: "invalid"}
-MODES = {"approx": 0, "exact": 1}
-#: Update rules (when an unchanged cell is updated exactly); see :class:`VolumeTracker`.
-RULES = {"paper": 0, "tolerance": 1}
 
 
 @dataclass(frozen=True)
