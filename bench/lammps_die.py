@@ -1,14 +1,18 @@
 #!/usr/bin/env python3
 """Benchmark of fix voronoi/track on the paper's die case.
 
+The deck is the compaction study's (vorotrack/data/compact/in.compact, with its variables
+from vorotrack.studies.compaction.runner.deck_variables and the fix's columns from the
+study's columns module), so the benchmark runs exactly what `vorotrack compact` runs.
 On 1 rank, two windows of N steps (default 20,000):
-  loose  the bed of examples/lammps/die_bed.data, at the start of compaction;
+  loose  the shipped bed (die_bed.data), at the start of compaction;
   dense  a restart written at mid-compaction (0.26 s of punch travel at 5 mm/s,
-         1,884,058 steps from the bed, made once and cached in the work directory);
+         1,884,058 steps from the bed, made once by the study's quick_start and cached in
+         the work directory);
 and in each window these configurations, each repeated (default 3 times, interleaved):
   bare         LAMMPS alone
-  approx_1e-3  fix voronoi/track mode approx epsilon 1e-3
-  approx_1e-2  fix voronoi/track mode approx epsilon 1e-2
+  approx_1e-3  fix voronoi/track mode approx epsilon 1e-3 (faces yes)
+  approx_1e-2  fix voronoi/track mode approx epsilon 1e-2 (faces yes)
   exact        fix voronoi/track mode exact (faces no: volumes only, as the paper's "exact")
   voronoi      compute voronoi/atom invoked every step (fix ave/atom 1 1 1)
 It prints the median microseconds per step (LAMMPS "Loop time"), the ratio to bare, and
@@ -26,25 +30,36 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import shutil
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
 from vorotrack import _lammps
+from vorotrack.studies.compaction import columns
+from vorotrack.studies.compaction.quick_start import make_quick_start
+from vorotrack.studies.compaction.runner import DATA, deck_variables, restart_start
 
-REPO = Path(__file__).resolve().parents[1]
-EXAMPLES = REPO / "examples" / "lammps"
 MID_STEPS = 1_884_058  # 0.26 s / 1.38e-7 s: half of the paper's punch travel
 
+# Each configuration: the study's mode (deck_variables' vt and eps) and the fix's faces option.
 CONFIGS = {
-    "bare": {"vt": "none"},
-    "approx_1e-3": {"vt": "approx", "eps": "1e-3"},
-    "approx_1e-2": {"vt": "approx", "eps": "1e-2"},
+    "bare": {"vt": "bare"},
+    "approx_1e-3": {"vt": "approx", "eps": 1e-3, "faces": "yes"},
+    "approx_1e-2": {"vt": "approx", "eps": 1e-2, "faces": "yes"},
     "exact": {"vt": "exact", "faces": "no"},
     "voronoi": {"vt": "voronoi"},
 }
+
+
+def deck(config: str, nsteps: int, start: dict) -> dict:
+    """The study deck's variables for one configuration: thermo only at the end, compute
+    voronoi/atom every step (voronoi), no threshold-update records."""
+    c = CONFIGS[config]
+    v = deck_variables(c["vt"], c.get("eps"), None, nsteps, start, thermo_every=nsteps, voronoi_every=1,
+                       check_every=0)
+    v.update(faces=c.get("faces", "no"), records=0)
+    return v
 
 
 def lmp_cmd(plugin_dir: str | None) -> tuple[list[str] | None, dict]:
@@ -65,9 +80,8 @@ def lmp_cmd(plugin_dir: str | None) -> tuple[list[str] | None, dict]:
 
 
 def run(cmd: list[str] | None, env: dict, cwd: Path, variables: dict, timeout: float = 7200) -> str:
-    """in.die_compact in ``cwd``; its output (LammpsError with the ERROR line on failure)."""
-    return _lammps.run(Path("in.die_compact"), cwd, variables, timeout=timeout, env=env,
-                       launcher=cmd).stdout
+    """The study's deck in ``cwd``; its output (LammpsError with the ERROR line on failure)."""
+    return _lammps.run(DATA / "in.compact", cwd, variables, timeout=timeout, env=env, launcher=cmd).stdout
 
 
 def last_thermo(out: str) -> dict:
@@ -98,34 +112,37 @@ def main(argv=None) -> int:
     if args.quick:
         args.steps, args.repeats, args.mid_steps = 500, 1, 5000
     configs = [c.strip() for c in args.configs.split(",") if c.strip()]
+    unknown = [c for c in configs if c not in CONFIGS]
+    if unknown:
+        ap.error(f"--configs: unknown {', '.join(unknown)}; choose from {', '.join(CONFIGS)}")
     work = args.workdir or Path(tempfile.mkdtemp(prefix="lammps_die_bench_"))
     work.mkdir(parents=True, exist_ok=True)
-    for name in ("in.die_compact", "die_contacts.lmp", "die_bed.data"):
-        shutil.copy(EXAMPLES / name, work / name)
     cmd, env = lmp_cmd(args.plugin_dir)
     print(f"# work directory {work}; lmp: {' '.join(cmd or _lammps.command())}"
           + (f" with LAMMPS_PLUGIN_PATH={env['LAMMPS_PLUGIN_PATH']}" if args.plugin_dir else ""))
 
-    mid = work / f"die_mid_{args.mid_steps}.restart"
-    if not mid.exists():
+    mid_name = f"die_mid_{args.mid_steps}"
+    mid, mid_info = work / f"{mid_name}.restart", work / f"{mid_name}.json"
+    if mid.exists() and mid_info.exists():
+        info = json.loads(mid_info.read_text())
+    else:
         print(f"# making the mid-compaction restart ({args.mid_steps} steps, bare) ...", flush=True)
         t0 = time.time()
-        run(cmd, env, work, {"vt": "none", "nsteps": args.mid_steps, "restartout": 1,
-                             "restartfile": mid.name, "thermoevery": max(1, args.mid_steps // 10)})
+        info = make_quick_start(args.mid_steps, work, name=mid_name, env=env, launcher=cmd)
         print(f"#   done in {time.time() - t0:.0f} s", flush=True)
 
     windows = {
-        "loose": {"start": "die_bed.data", "startkind": "data"},
-        "dense": {"start": mid.name, "startkind": "restart"},
+        "loose": {"kind": "data", "file": str(DATA / "die_bed.data"), "step": 0},
+        "dense": restart_start(mid, info),
     }
+    exact_key, approx_key = columns.global_key("exact_updates"), columns.global_key("approx_evals")
     results = {w: {c: {"us_per_step": [], "thermo": None, "sections": []} for c in configs}
                for w in windows}
     for rep in range(args.repeats):
-        for w, wvars in windows.items():
+        for w, start in windows.items():
             order = configs if rep % 2 == 0 else list(reversed(configs))
             for c in order:
-                v = {"nsteps": args.steps, "thermoevery": args.steps, **wvars, **CONFIGS[c]}
-                out = run(cmd, env, work, v)
+                out = run(cmd, env, work, deck(c, args.steps, start))
                 t, n = _lammps.loop_time(out)
                 r = results[w][c]
                 r["us_per_step"].append(1e6 * t / n)
@@ -148,8 +165,8 @@ def main(argv=None) -> int:
             ratio = med / bare if bare else float("nan")
             ratio_min = min(r["us_per_step"]) / bare_min if bare_min else float("nan")
             th = r["thermo"] or {}
-            exact = th.get("f_vt[1]", float("nan"))
-            approx = th.get("f_vt[7]", float("nan"))
+            exact = th.get(exact_key, float("nan"))
+            approx = th.get(approx_key, float("nan"))
             per = lambda x: x / args.steps if x == x else float("nan")  # noqa: E731
             print(f"{w:6s} {c:12s} {med:15.2f} {ratio:8.3f} {min(r['us_per_step']):9.2f} "
                   f"{max(r['us_per_step']):9.2f} {ratio_min:9.3f} {per(exact):15.2f} {per(approx):12.2f}")

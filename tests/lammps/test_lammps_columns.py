@@ -108,18 +108,16 @@ def test_the_fix_has_exactly_these_outputs(lammps_plugin, tmp_path):
     assert bad.returncode != 0 and f"f_vt[{n + 1}]" in bad.output and "ERROR" in bad.output
 
 
-# The compaction study's names for the entries it reads, where they differ from the fix's.
-STUDY_TO_FIX = {"threshold": "threshold_updates", "approx_evals": "approximate",
-                "max_eps_delta": "eps_delta_max", "mean_eps_delta": "eps_delta_mean"}
-
-
 def test_compaction_study_reads_the_fix_entries_it_names():
-    """`vorotrack compact` reads the fix's thermo and dump columns by index: each index must
-    be the fix's entry of that name (so a change of the fix's table cannot go unnoticed)."""
+    """`vorotrack compact` takes its thermo and dump columns from the fix's table: each entry
+    it names is an entry of the header's table, at the header's index."""
     from vorotrack.studies.compaction import columns
 
-    fix = _python_names()
-    for name, index in columns.GLOBAL.items():
-        assert fix.GLOBAL_VECTOR[STUDY_TO_FIX.get(name, name)] == index, name
-    for name, index in columns.PER_ATOM.items():
-        assert fix.PER_ATOM_COLUMNS[name] == index, name
+    index = {n: k for k, n, _ in header_table("GLOBAL_VECTOR")}
+    for name in columns.GLOBAL:
+        assert columns.global_key(name) == f"f_vt[{index[columns.FIX_NAME[name]]}]", name
+    index = {n: k for k, n, _ in header_table("PER_ATOM_COLUMNS")}
+    for name in columns.PER_ATOM:
+        assert columns.per_atom_key(name) == f"f_vt[{index[name]}]", name
+    with pytest.raises(KeyError):
+        columns.per_atom_key("rows")  # the study does not dump it

@@ -22,20 +22,22 @@ from .runner import DATA, DEFAULT_SEED, deck_variables
 DEFAULT_STEP = 580_000
 
 
-def make_quick_start(step: int, out: Path, np_: int = 1) -> dict:
-    """Run the bare mode from the shipped bed for ``step`` steps; write ``die_quick.restart``
-    and ``die_quick.json`` into ``out``; return the JSON."""
+def make_quick_start(step: int, out: Path, np_: int = 1, name: str = "die_quick", env: dict | None = None,
+                     launcher: list[str] | None = None) -> dict:
+    """Run the bare mode from the shipped bed for ``step`` steps; write ``NAME.restart`` and
+    ``NAME.json`` into ``out``; return the JSON (its ``zpunch0`` is what a run from the
+    restart needs: ``runner.restart_start``).  ``env`` and ``launcher`` go to ``_lammps.run``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="vorotrack_quick_") as tmp:
         start = {"kind": "data", "file": str(DATA / "die_bed.data"), "step": 0}
         v = deck_variables("bare", None, None, step, start, thermo_every=max(1, step // 100),
                            voronoi_every=100, check_every=0)
-        v.update(writerestart=1, restartout="die_quick.restart")
+        v.update(writerestart=1, restartout=f"{name}.restart")
         lmp = _lammps.run(DATA / "in.compact", tmp, v, np_, log="lammps.out", progress_steps=step,
-                          desc="quick start")
+                          desc="quick start", env=env, launcher=launcher)
         rows = lmp.thermo()
-        shutil.copy(Path(tmp) / "die_quick.restart", out / "die_quick.restart")
+        shutil.copy(Path(tmp) / f"{name}.restart", out / f"{name}.restart")
     version = next((line.split("(", 1)[1].split(")")[0] for line in lmp.stdout.splitlines()
                     if line.startswith("LAMMPS (")), "unknown")
     # the deck prints z0 with all digits (the thermo rows carry about ten)
@@ -46,8 +48,9 @@ def make_quick_start(step: int, out: Path, np_: int = 1) -> dict:
             "punch_force_N": rows[-1]["v_fpunch"], "bed": "die_bed.data", "seed": DEFAULT_SEED,
             "lammps": version, "vorotrack": __version__,
             "made_by": f"python -m vorotrack.studies.compaction.quick_start --step {step}"}
-    (out / "die_quick.json").write_text(json.dumps(info, indent=1) + "\n")
+    (out / f"{name}.json").write_text(json.dumps(info, indent=1) + "\n")
     return info
+
 
 
 def main(argv=None) -> int:

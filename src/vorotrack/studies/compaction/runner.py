@@ -22,7 +22,11 @@ PAPER = {  # Table 1 of the paper: updates and wall time
     "approx_1e-2": {"updates": 45_271, "time_s": 2671.0},
     "exact": {"updates": None, "time_s": 8192.0},
 }
-QUICK_STEPS = 50_000
+QUICK_STEPS = 20_000           # 2.8 ms of the stroke: the window where the loose bed jams
+FULL_MODES = "approx,tol,exact,voronoi,bare"
+# --quick leaves out voronoi (compute voronoi/atom, extrapolated from every 100th step: a
+# third of the quick run's time and the noisiest number of a short window)
+QUICK_MODES = "approx,tol,exact,bare"
 QUICK_START = DATA / "die_quick.restart"        # part-way down the stroke (quick_start.py)
 QUICK_START_INFO = DATA / "die_quick.json"      # what made it: step, time, punch heights
 DEFAULT_TOLS = "1e-4,1e-5"
@@ -126,10 +130,15 @@ def start_of(out: Path, seed: int, quick: bool, np_: int = 1) -> dict:
     window starts from the shipped restart part-way down the stroke (the default seed's bed
     only); every other run from a settled bed at the top of the stroke."""
     if quick and seed == DEFAULT_SEED:
-        info = quick_start_info()
-        return {"kind": "restart", "file": str(QUICK_START), "step": info["step"],
-                "time_s": info["time_s"], "zpunch0": info["zpunch0"], "travel_m": info["travel_m"]}
+        return restart_start(QUICK_START, quick_start_info())
     return {"kind": "data", "file": str(ensure_bed(out, seed, np_)), "step": 0}
+
+
+def restart_start(restart: Path, info: dict) -> dict:
+    """The start of a run from a restart part-way down the stroke, with ``info`` the JSON
+    quick_start.make_quick_start wrote beside it (step, time, the punch's height at time 0)."""
+    return {"kind": "restart", "file": str(restart), "step": info["step"], "time_s": info["time_s"],
+            "zpunch0": info["zpunch0"], "travel_m": info["travel_m"]}
 
 
 def settings(nsteps: int, seed: int, start: dict, np_: int, check_every: int, quick: bool) -> dict:
@@ -148,7 +157,8 @@ def deck_variables(vt: str, eps: float | None, tol: float | None, nsteps: int, s
          "nsteps": nsteps, "datadir": str(DATA), "start": str(Path(start["file"]).resolve()),
          "startkind": start["kind"], "thermoevery": thermo_every, "vevery": voronoi_every,
          "tol": tol if tol is not None else 0, "check": check_every if vt in TRACKED_VT else 0,
-         "vtthermo": columns.THERMO_COLUMNS, "vtdump": columns.DUMP_COLUMNS}
+         "vtthermo": columns.thermo_columns(), "vtdump": columns.dump_columns(),
+         "vtphi": columns.per_atom_key("solid_fraction")}
     if start["kind"] == "restart":
         v["zpunch0"] = repr(float(start["zpunch0"]))
     return v
