@@ -14,6 +14,12 @@ from ._names import EVALUATIONS, TRACK_MODES as MODES, UPDATE_RULES as RULES
 from ._validate import MAX_ROWS, as_csr_offsets, as_int64, as_int64_array, as_real, as_real_array
 
 
+#: The paper rule's default threshold, eps = 0.1 % of r0 (the paper's finer setting).
+DEFAULT_EPSILON = 1e-3
+#: The tolerance the core is given when the rule does not use it (a valid value in (0, 1)).
+DEFAULT_TOL = 1e-5
+
+
 @dataclass(frozen=True)
 class UpdateErrors:
     """The exact and approximate volume just before each threshold update (SPEC E35).
@@ -123,10 +129,10 @@ class VolumeTracker:
             if tol is not None:
                 raise ValueError("tol is the tolerance rule's parameter: pass rule='tolerance' "
                                  "(the paper rule takes epsilon)")
-            eps = 1e-3 if epsilon is None else as_real(epsilon, "epsilon")
+            eps = DEFAULT_EPSILON if epsilon is None else as_real(epsilon, "epsilon")
             if not np.isfinite(eps) or eps <= 0:
                 raise ValueError(f"epsilon must be a positive finite number, got {epsilon!r}")
-            tol_value = 1e-5
+            tol_value = DEFAULT_TOL  # unused by the rule
         else:
             if epsilon is not None:
                 raise ValueError("epsilon is the paper rule's parameter; the tolerance rule takes tol")
@@ -135,7 +141,7 @@ class VolumeTracker:
             tol_value = as_real(tol, "tol")
             if not (np.isfinite(tol_value) and 0 < tol_value < 1):
                 raise ValueError(f"tol must be a relative volume error in (0, 1), got {tol!r}")
-            eps = 1e-3  # unused by the rule
+            eps = DEFAULT_EPSILON  # unused by the rule
         mode_code = _choice(mode, MODES, "mode")
         r0_value = _r0_value(r0)
         self._t = _core.Tracker(eps, r0_value, mode_code, _engine_code(engine), rule_code, tol_value)
@@ -319,4 +325,4 @@ class VolumeTracker:
         if why:
             raise ValueError(why)
         self.mode, self.engine = mode, engine
-        self._set_parameters(float(saved[2]), float(saved[3]), rule, float(saved[7]) if saved[1] == 3 else 1e-5)
+        self._set_parameters(float(saved[2]), float(saved[3]), rule, float(saved[7]) if saved[1] == 3 else DEFAULT_TOL)

@@ -18,6 +18,9 @@ from .. import cell_geometries, cell_volumes
 from .._tracker import VolumeTracker
 
 R0 = 0.5  # particle radius (d0 = 1)
+#: A paper-rule threshold no perturbation of the study reaches (eps r0 >> |dR|): the timed
+#: tracker steps are all approximate.
+NEVER_UPDATE_EPSILON = 1e9
 
 
 def phi_min(delta_ratio: float) -> float:
@@ -171,7 +174,7 @@ def time_engines(R: np.ndarray, rho: float, engine: str, cells: int, repeats: in
     keys = np.tile(np.arange(n, dtype=np.int64), m)
     t_exact = _median_time(lambda: cell_volumes(Rp, offsets, engine=engine, threads=1), repeats)
     t_full = _median_time(lambda: cell_geometries(Rp, offsets, engine=engine, threads=1), repeats)
-    tracker = VolumeTracker(epsilon=1e9, r0=R0, engine=engine)  # every later step approximate
+    tracker = VolumeTracker(epsilon=NEVER_UPDATE_EPSILON, r0=R0, engine=engine)  # every later step approximate
     tracker.step(keys, base.reshape(-1, 3), offsets)
     t_approx = _median_time(lambda: tracker.step(keys, Rp, offsets, threads=1), repeats)
     assert tracker.counters["exact"] == m, "timing of the approximate path hit exact updates"

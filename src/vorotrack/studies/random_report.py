@@ -9,6 +9,10 @@ from pathlib import Path
 
 from .. import __version__
 
+#: rho/r0 values are percentages divided by 100 (0.03 is not exactly 3/100 in binary): a
+#: run at "1 %" belongs to the rows "rho/r0 <= 1 %" within this slack.
+RHO_RATIO_SLACK = 1e-12
+
 #: The paper's statements about its Figs. 3 and 4 (the figures' data were not published).
 PAPER = {
     "max_eps_rho_le_1pct": 0.002,   # "a maximal error of about 0.2% ... rho/r0 did not exceed 1%"
@@ -53,7 +57,7 @@ def comparison(result) -> list[dict]:
         items.append({"what": what, "paper": paper, "ours": ours, "ours_over_paper": ratio, "note": note})
 
     for limit, key in ((0.01, "max_eps_rho_le_1pct"), (0.02, "max_eps_rho_le_2pct")):
-        sel = [r["max_abs_eps"] for r in rows if r["rho_ratio"] <= limit + 1e-12]
+        sel = [r["max_abs_eps"] for r in rows if r["rho_ratio"] <= limit + RHO_RATIO_SLACK]
         if sel:
             add(f"max abs(eps) for rho/r0 <= {limit:.0%}", PAPER[key], max(sel),
                 "a maximum over all n; grows with the sample size")

@@ -43,6 +43,10 @@ DESIGN_ESTIMATES = {
 }
 
 #: Documented ranges of the default trajectories (checked by the tests), in units of r0.
+#: The tolerance whose runs the summary quotes (the middle of the default tol grid).
+SUMMARY_TOL = 1e-5
+#: Two grid values parsed from the same text are equal within this (a float comparison slack).
+SAME_VALUE_RTOL = 1e-9
 STEP_RANGE = (1e-5, 1e-4)   # median per-step row displacement
 TRAVEL_RANGE = (0.01, 0.10)  # mean path length of a row over the trajectory
 
@@ -231,7 +235,7 @@ def compare_rules(rows: list) -> tuple[list, dict]:
             v = v[np.isfinite(v)]
             return float(np.median(v)) if v.size else math.nan
 
-        at = [q for q in mine if math.isclose(q["tol"], 1e-5, rel_tol=1e-9)]
+        at = [q for q in mine if math.isclose(q["tol"], SUMMARY_TOL, rel_tol=SAME_VALUE_RTOL)]
         summary[n] = {"ratio_equal_max": span("ratio_equal_max"), "ratio_equal_mean": span("ratio_equal_mean"),
                       "delivered_max": span("delivered_max"), "delivered_mean": span("delivered_mean"),
                       "ratio_equal_max_median": median("ratio_equal_max"),

@@ -12,6 +12,10 @@ from .figures import bulk_solid_fraction, punch_displacement
 from .results import equal_error, picture_mode, read_records, thermo
 from .runner import COMPACT_VOLUMES, D_PARTICLE, FULL_STEPS, PAPER_STEPS
 
+#: A threshold update whose relative volume change |dV/V0| exceeds this is far outside the
+#: linear range (the report lists such records apart: nearly open contact cells).
+LARGE_CHANGE = 0.1
+
 #: The cost target of the tracked mode at the paper's ε = 0.1 %: at most this × bare LAMMPS.
 TARGET_RATIO_TO_BARE = 1.05
 
@@ -210,15 +214,15 @@ def report_text(out: Path, results: dict[str, dict], rows: list[dict], table_md:
           f"(the paper: {PAPER_STEPS:,} steps; the full punch travel of 0.52 s at 0.138 µs is "
           f"{FULL_STEPS:,}).", ""]
     t += ["## Table 1", "", table_md, ""]
-    t += ["Columns: *exact updates (all)* is the fix's global vector 1 (every exact cell "
-          "evaluation: new cells, contact changes, threshold updates, open reference cells, "
-          "`mode exact`, untied radical rows); *threshold* is vector 4 (one record each in the "
-          "records file); *wall time* is LAMMPS' Loop time of this run; *full run extrapolated* "
-          "is µs/step × 3,773,748.  *voronoi*: `compute voronoi/atom` (voro++) invoked every k "
-          "steps (k in `table.csv`, column voronoi_every); its µs/step, wall time and ratio are "
-          "extrapolated to every step as bare + k × (measured − bare), not measured.  The "
-          "paper's *updates* are its update counts for the whole run (it does not split them "
-          "by cause).", ""]
+    voronoi = ("  *voronoi*: `compute voronoi/atom` (voro++) invoked every k steps (k in `table.csv`, "
+               "column voronoi_every); its µs/step, wall time and ratio are extrapolated to every step "
+               "as bare + k × (measured − bare), not measured." if "voronoi" in results else "")
+    t += [f"Columns: *exact updates (all)* is the fix's `{columns.global_key('exact_updates')}` (every "
+          "exact cell evaluation: new cells, contact changes, threshold updates, open reference cells, "
+          f"`mode exact`, untied radical rows); *threshold* is `{columns.global_key('threshold')}` (one "
+          "record each in the records file); *wall time* is LAMMPS' Loop time of this run; *full run "
+          f"extrapolated* is µs/step × {PAPER_STEPS:,}.{voronoi}  The paper's *updates* are its update "
+          "counts for the whole run (it does not split them by cause).", ""]
     t += ["## Fig. 5", "", "![Fig. 5](fig5.png)", "",
           "Bins of |ΔV/V0| (half decades) of the threshold-update records, mean and max of "
           "|ε_Δ| = |(V_approx − V)/(V − V0)| (records with ΔV = 0 left out); the bins are in "
@@ -230,10 +234,10 @@ def report_text(out: Path, results: dict[str, dict], rows: list[dict], table_md:
         rec = read_records(out / m / "vt.records")
         if len(rec):
             x = np.abs((rec[:, 3] - rec[:, 2]) / rec[:, 2])
-            big = np.isfinite(x) & (x > 0.1)
+            big = np.isfinite(x) & (x > LARGE_CHANGE)
             if big.any():
                 vp = math.pi * D_PARTICLE ** 3 / 6
-                t.append(f"  * {int(big.sum())} records with |ΔV/V0| > 0.1, median V0 = "
+                t.append(f"  * {int(big.sum())} records with |ΔV/V0| > {LARGE_CHANGE:g}, median V0 = "
                          f"{np.median(rec[big, 2]) / vp:.3g} particle volumes: nearly open "
                          "contact cells (few rows), whose volume is far from linear in the rows, "
                          "so the linear change misses most of ΔV (|ε_Δ| near 1)")

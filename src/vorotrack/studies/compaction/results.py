@@ -13,6 +13,10 @@ from ... import _lammps
 from ..update_rules import loglog_interp
 from .runner import PAPER, PAPER_STEPS, count_records
 
+#: Slack (in decades) added to the last bin edge of Fig. 5 so that rounding of lo + k / n
+#: cannot drop it.
+EDGE_SLACK = 1e-9
+
 
 def _mode_order(m: str):
     kind = (0 if m.startswith("approx") else 1 if m.startswith("tol") else
@@ -150,7 +154,8 @@ def fig5_bins(out: Path, results: dict[str, dict], nbins_per_decade: int = 2) ->
             continue
         lo = math.floor(math.log10(x.min()) * nbins_per_decade) / nbins_per_decade
         hi = math.ceil(math.log10(x.max()) * nbins_per_decade) / nbins_per_decade
-        edges = 10.0 ** np.arange(lo, hi + 1e-9 + 1.0 / nbins_per_decade, 1.0 / nbins_per_decade)
+        # the last edge included: np.arange stops before its end, which rounding may move
+        edges = 10.0 ** np.arange(lo, hi + EDGE_SLACK + 1.0 / nbins_per_decade, 1.0 / nbins_per_decade)
         idx = np.digitize(x, edges) - 1
         for b in range(len(edges) - 1):
             sel = idx == b
