@@ -15,11 +15,11 @@ import pytest
 from vorotrack import _lammps
 from vorotrack.studies.compaction import (DEFAULT_CHECK_EVERY, DEFAULT_TOLS, QUICK_STEPS, equal_error,
                                           mode_list, read_records)
-from vorotrack.studies.compaction.runner import QUICK_START_INFO
+from vorotrack.studies.compaction.runner import QUICK_MODES, QUICK_START_INFO
 
 TOL_MODES = ["tol_" + t for t in DEFAULT_TOLS.split(",")]
 TRACKED = ["approx_1e-3", "approx_1e-2"] + TOL_MODES
-MODES = TRACKED + ["exact", "voronoi", "bare"]
+MODES = TRACKED + ["exact", "bare"]      # --quick: every mode but voronoi
 
 
 def _need_plugin():
@@ -66,18 +66,17 @@ def test_quick_files_and_table(quick):
                  "solid_fraction.png", "solid_fraction_hist.png"):
         assert (out / name).stat().st_size > 0, name
     table = _table(out)
-    assert sorted(table) == sorted(MODES)
+    assert sorted(table) == sorted(MODES) == sorted(name for name, *_ in mode_list(QUICK_MODES, "1e-3,1e-2"))
     md = (out / "table.md").read_text()
     for m in MODES:
         assert (out / m / "result.json").exists()
-        assert f"| {m} |" in md or m == "voronoi"
-    assert "| voronoi (compute voronoi/atom every 100 steps, extrapolated) |" in md
+        assert f"| {m} |" in md
+    assert "voronoi" not in md and not (out / "voronoi").exists()
     for r in table.values():
         assert int(r["steps"]) == QUICK_STEPS
         assert float(r["us_per_step"]) > 0
     assert float(table["bare"]["ratio_to_bare"]) == 1.0
-    assert int(table["voronoi"]["voronoi_every"]) == 100
-    assert float(table["voronoi"]["ratio_to_bare"]) > float(table["exact"]["ratio_to_bare"])
+    assert float(table["exact"]["ratio_to_bare"]) > 1.0
     assert table["approx_1e-3"]["paper_updates"] == "148238"
     assert table["approx_1e-2"]["paper_updates"] == "45271"
     assert float(table["exact"]["paper_time_s"]) == 8192
@@ -167,7 +166,7 @@ def test_quick_tracked_volumes_near_exact(quick):
         assert step == step_e and cols_a == cols
         np.testing.assert_array_equal(ap[:, :5], ex[:, :5])   # same trajectory
         compact = (ex[:, ist] == 0) & (ap[:, ist] == 0) & (ex[:, iv] <= COMPACT_VOLUMES * vp)
-        assert compact.sum() >= 50
+        assert compact.sum() >= 40   # of 100 cells: 82 bounded at the window's end, most of them compact
         rel = np.abs(ap[compact, iv] / ex[compact, iv] - 1)
         assert rel.max() < 0.01, (m, rel.max())
         # open cells are open in both modes
@@ -195,8 +194,7 @@ def test_quick_update_rules_table(quick):
     # mode exact is checked too: every cell is exact at every step, so its error is 0
     assert table["exact"]["rule"] == "" and float(table["exact"]["max_eps_v"]) == 0.0
     assert int(table["exact"]["checked_cell_steps"]) > 0
-    for m in ("voronoi", "bare"):
-        assert table[m]["rule"] == "" and table[m]["max_eps_v"] == ""
+    assert table["bare"]["rule"] == "" and table["bare"]["max_eps_v"] == ""
     md = (out / "table.md").read_text()
     assert "| mode | rule | new cell | contact change | threshold |" in md
     assert r"max \|ε_V\| compact" in md
@@ -262,10 +260,12 @@ def test_modes_run_separately(tmp_path):
     _compact("--modes", "approx", "--epsilon", "1e-3", "--steps", "2000", "--np", "2",
              "--out", str(out))
     assert sorted(_table(out)) == ["approx_1e-3"]
-    _compact("--modes", "bare", "--steps", "2000", "--np", "2", "--out", str(out))
+    _compact("--modes", "bare,voronoi", "--steps", "2000", "--np", "2", "--out", str(out))
     table = _table(out)
-    assert sorted(table) == ["approx_1e-3", "bare"]
+    assert sorted(table) == ["approx_1e-3", "bare", "voronoi"]
     assert float(table["approx_1e-3"]["ratio_to_bare"]) > 0
+    assert int(table["voronoi"]["voronoi_every"]) == 100 and float(table["voronoi"]["ratio_to_bare"]) > 1
+    assert "| voronoi (compute voronoi/atom every 100 steps, extrapolated) |" in (out / "table.md").read_text()
     assert int(table["approx_1e-3"]["np"]) == 2 and int(table["bare"]["np"]) == 2
     settings = json.loads((out / "bare" / "result.json").read_text())["settings"]
     assert settings["steps"] == 2000 and settings["np"] == 2 and settings["start"] == "die_bed.data"

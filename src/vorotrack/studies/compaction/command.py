@@ -8,8 +8,8 @@ from ...cli_helpers import add_command, add_out_folder_option, add_seed_option, 
 from .figures import arrangement_pictures, compaction_plots, fig5_plot, rules_plot
 from .report import report_text, write_table
 from .results import fig5_bins, load_results, mixed_settings, read_results, table_rows
-from .runner import (DEFAULT_CHECK_EVERY, DEFAULT_SEED, DEFAULT_TOLS, FULL_STEPS, QUICK_STEPS, mode_list,
-                     run_mode, settings, start_of)
+from .runner import (DEFAULT_CHECK_EVERY, DEFAULT_SEED, DEFAULT_TOLS, FULL_MODES, FULL_STEPS, QUICK_MODES,
+                     QUICK_STEPS, mode_list, run_mode, settings, start_of)
 
 
 def assemble(out: Path) -> dict:
@@ -30,7 +30,8 @@ def _compact(args) -> int:
     _lammps.require_plugin()
     out = Path(args.out)
     nsteps = args.steps if args.steps is not None else (QUICK_STEPS if args.quick else FULL_STEPS)
-    modes = mode_list(args.modes, args.epsilon, args.tol)
+    asked = args.modes or (QUICK_MODES if args.quick else FULL_MODES)
+    modes = mode_list(asked, args.epsilon, args.tol)
     quick_start = args.quick and args.seed == DEFAULT_SEED
     # the settings of this run, checked against the folders it will sit beside before running
     planned = {"kind": "restart" if quick_start else "data", "step": 0, "file": "die_bed.data"}
@@ -75,8 +76,9 @@ def register(subparsers) -> None:
         "fig5.png/fig5_bins.csv and report.md are assembled from every mode folder in OUT (all made with the "
         "same settings: anything else is an error naming the folders).  Needs `pip install ./lammps`.")
     p.add_argument("--quick", action="store_true",
-                   help=f"a short window of {QUICK_STEPS:,} steps per mode (under a minute), started "
-                        "part-way down the stroke from a shipped restart so that it shows compaction")
+                   help=f"a short window of {QUICK_STEPS:,} steps per mode in the modes {QUICK_MODES} (about a "
+                        "minute), started part-way down the stroke from a shipped restart so that it shows "
+                        "compaction")
     p.add_argument("--steps", type=int_at_least(1), default=None,
                    help=f"steps per mode (default {FULL_STEPS:,}: the full 0.52 s; --quick "
                         f"{QUICK_STEPS:,})")
@@ -89,11 +91,11 @@ def register(subparsers) -> None:
                    help="tracked modes: measure |eps_V| against exact volumes every K steps "
                         "(fix voronoi/track check K: one exact evaluation per cell each time; "
                         f"0: off; default {DEFAULT_CHECK_EVERY})")
-    p.add_argument("--modes", default="approx,tol,exact,voronoi,bare", type=_checked_modes,
+    p.add_argument("--modes", default=None, type=_checked_modes,
                    help="modes to run: approx (one per --epsilon: the paper's rule), approx_EPS, "
                         "tol (one per --tol: rule tolerance), tol_TOL, exact, voronoi "
                         "(compute voronoi/atom every --voronoi-every steps), bare "
-                        "(default approx,tol,exact,voronoi,bare)")
+                        f"(default {FULL_MODES}; --quick {QUICK_MODES})")
     p.add_argument("--voronoi-every", type=int_at_least(1), default=100,
                    help="voronoi mode: invoke compute voronoi/atom every K steps; its time per "
                         "step is extrapolated to every step (default 100)")

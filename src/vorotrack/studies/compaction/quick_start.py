@@ -3,10 +3,12 @@ down the stroke to step N, written with ``write_restart``, and ``die_quick.json`
 made it (step, time, punch heights, LAMMPS version).  A developer's command; its result is
 shipped in ``vorotrack/data/compact/``:
 
-    python -m vorotrack.studies.compaction.quick_start --step 580000 --out src/vorotrack/data/compact
+    python -m vorotrack.studies.compaction.quick_start --step 585000 --out src/vorotrack/data/compact
 
 The step is chosen where a short window shows compaction: the loose bed's cells close, the
-punch force starts to rise and the solid fraction climbs (about 0.40 mm of punch travel: 79 of 100 cells open, no force yet).
+punch force starts to rise and the solid fraction climbs (0.404 mm of punch travel: most of
+the 100 cells open, a punch force of a few mN; in the next 20,000 steps most cells close
+and the force passes 0.2 N).
 """
 from __future__ import annotations
 
@@ -19,7 +21,7 @@ from pathlib import Path
 from ... import __version__, _lammps
 from .runner import DATA, DEFAULT_SEED, deck_variables
 
-DEFAULT_STEP = 580_000
+DEFAULT_STEP = 585_000
 
 
 def make_quick_start(step: int, out: Path, np_: int = 1, name: str = "die_quick", env: dict | None = None,
