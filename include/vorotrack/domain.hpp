@@ -8,6 +8,7 @@
 // turns a contact into a row; nothing else needs to know the wall's shape.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -109,6 +110,16 @@ struct ParticleDomain {
     bool any_periodic() const noexcept { return has_box && (periodic[0] || periodic[1] || periodic[2]); }
     double volume() const noexcept { return H[0] * H[4] * H[8]; }
 };
+
+// The domain of a box lo + H s (H row-major, upper triangular), periodic per axis, no walls.
+inline ParticleDomain box_domain(const double lo[3], const double H[9], const bool periodic[3]) noexcept {
+    ParticleDomain dom;
+    dom.has_box = true;
+    std::copy(lo, lo + 3, dom.lo);
+    std::copy(H, H + 9, dom.H);
+    std::copy(periodic, periodic + 3, dom.periodic);
+    return dom;
+}
 
 inline void upper_triangular_inverse(const double H[9], double Hi[9]) noexcept {
     // H = [[a, b, c], [0, d, e], [0, 0, f]]

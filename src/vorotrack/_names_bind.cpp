@@ -4,11 +4,11 @@
 //
 // A table is generated from the C++ name function of its enum (status_name, engine_name,
 // particle_error_name) by trying every code in a range wide enough for any of them; enums
-// without a name function (in tracker.hpp, particle_cells.hpp) get one here, a switch the
-// compiler checks for completeness (-Wswitch).
+// without a name function (in tracker.hpp, particle_cells.hpp) get a list here.
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
 
+#include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <vector>
@@ -25,41 +25,34 @@ constexpr int lowest_code = -1;
 constexpr int highest_code = 64;
 constexpr const char* no_name = "unknown";  // what every name function returns off its enum
 
-const char* evaluation_name(Evaluation e) noexcept {
-    switch (e) {
-        case Evaluation::approximate: return "approximate";
-        case Evaluation::new_cell: return "new_cell";
-        case Evaluation::contact_change: return "contact_change";
-        case Evaluation::threshold: return "threshold";
-        case Evaluation::unbounded: return "unbounded";
-        case Evaluation::every_step: return "every_step";
-        case Evaluation::invalid: return "invalid";
-    }
-    return no_name;
-}
+// The enums of tracker.hpp and particle_cells.hpp have no name function: their names are
+// listed here, each beside its enumerator (tests/test_core_names.py checks each list
+// against the enum in its header, so a value added there and not here fails).
+template <class E>
+struct Named {
+    E value;
+    const char* name;
+};
 
-const char* track_mode_name(TrackMode m) noexcept {
-    switch (m) {
-        case TrackMode::approx: return "approx";
-        case TrackMode::exact: return "exact";
-    }
-    return no_name;
-}
+constexpr Named<Evaluation> evaluation_names[] = {
+    {Evaluation::approximate, "approximate"}, {Evaluation::new_cell, "new_cell"},
+    {Evaluation::contact_change, "contact_change"}, {Evaluation::threshold, "threshold"},
+    {Evaluation::unbounded, "unbounded"}, {Evaluation::every_step, "every_step"},
+    {Evaluation::invalid, "invalid"}};
+constexpr Named<TrackMode> track_mode_names[] = {{TrackMode::approx, "approx"}, {TrackMode::exact, "exact"}};
+constexpr Named<UpdateRule> update_rule_names[] = {{UpdateRule::paper, "paper"},
+                                                   {UpdateRule::tolerance, "tolerance"}};
+constexpr Named<NeighborMode> neighbor_mode_names[] = {{NeighborMode::contact, "contact"},
+                                                       {NeighborMode::cutoff, "cutoff"}};
 
-const char* update_rule_name(UpdateRule r) noexcept {
-    switch (r) {
-        case UpdateRule::paper: return "paper";
-        case UpdateRule::tolerance: return "tolerance";
-    }
-    return no_name;
-}
-
-const char* neighbor_mode_name(NeighborMode m) noexcept {
-    switch (m) {
-        case NeighborMode::contact: return "contact";
-        case NeighborMode::cutoff: return "cutoff";
-    }
-    return no_name;
+// The same table from a list (codes ascending, as name_table gives them).
+template <class E, std::size_t N>
+nb::tuple name_table(const Named<E> (&names)[N]) {
+    nb::list out;
+    for (int code = lowest_code; code <= highest_code; ++code)
+        for (const Named<E>& n : names)
+            if (static_cast<int>(n.value) == code) out.append(nb::make_tuple(n.name, code));
+    return nb::tuple(out);
 }
 
 // ((name, code), ...) in code order, for every code the name function knows.
@@ -91,14 +84,7 @@ using Flags = nb::ndarray<const bool, nb::shape<3>, nb::c_contig, nb::device::cp
 
 // The core's face walls of a box (box_face_walls): (planes k x 4 = normal, offset; ids k).
 nb::tuple box_face_walls_py(InVec lo, InVec H, Flags periodic) {
-    ParticleDomain dom;
-    dom.has_box = true;
-    for (int l = 0; l < 3; ++l) {
-        dom.lo[l] = lo.data()[l];
-        dom.periodic[l] = periodic.data()[l];
-    }
-    for (int k = 0; k < 9; ++k) dom.H[k] = H.data()[k];
-    const std::vector<Wall> walls = box_face_walls(dom);
+    const std::vector<Wall> walls = box_face_walls(box_domain(lo.data(), H.data(), periodic.data()));
     auto* planes = new std::vector<double>();
     auto* ids = new std::vector<int32_t>();
     for (const Wall& w : walls) {
@@ -118,10 +104,10 @@ nb::tuple box_face_walls_py(InVec lo, InVec H, Flags periodic) {
 void bind_names(nb::module_& m) {
     m.attr("STATUS") = name_table<Status>(status_name);
     m.attr("ENGINE") = name_table<Engine>(engine_name);
-    m.attr("EVALUATION") = name_table<Evaluation>(evaluation_name);
-    m.attr("TRACK_MODE") = name_table<TrackMode>(track_mode_name);
-    m.attr("UPDATE_RULE") = name_table<UpdateRule>(update_rule_name);
-    m.attr("NEIGHBOR_MODE") = name_table<NeighborMode>(neighbor_mode_name);
+    m.attr("EVALUATION") = name_table(evaluation_names);
+    m.attr("TRACK_MODE") = name_table(track_mode_names);
+    m.attr("UPDATE_RULE") = name_table(update_rule_names);
+    m.attr("NEIGHBOR_MODE") = name_table(neighbor_mode_names);
     m.attr("PARTICLE_ERROR") = name_table<ParticleError>(particle_error_name);
     m.attr("BOX_FACE_IDS") = box_face_ids();
     // The user's walls are numbered on from the last box face: walls[k] has id FIRST_WALL_ID - k.
