@@ -76,8 +76,8 @@ def register(subparsers) -> None:
         "fig5.png/fig5_bins.csv and report.md are assembled from every mode folder in OUT (all made with the "
         "same settings: anything else is an error naming the folders).  Needs `pip install ./lammps`.")
     p.add_argument("--quick", action="store_true",
-                   help=f"a short window of {QUICK_STEPS:,} steps per mode in the modes {QUICK_MODES} (about a "
-                        "minute), started part-way down the stroke from a shipped restart so that it shows "
+                   help=f"a short window of {QUICK_STEPS:,} steps per mode in the modes {QUICK_MODES} (about 25 s "
+                        "of CPU time, longer on a loaded machine), started part-way down the stroke from a shipped restart so that it shows "
                         "compaction")
     p.add_argument("--steps", type=int_at_least(1), default=None,
                    help=f"steps per mode (default {FULL_STEPS:,}: the full 0.52 s; --quick "
