@@ -116,6 +116,7 @@ static void cell_pressure_py(InVec V, InVec V_s, double K, double phi_c, OutVec 
 }
 
 void bind_particles(nb::module_& m);  // _particles_bind.cpp
+void bind_names(nb::module_& m);      // _names_bind.cpp
 
 NB_MODULE(_core, m) {
     m.doc() = "vorotrack C++ core (internal; use the vorotrack package)";
@@ -162,4 +163,5 @@ NB_MODULE(_core, m) {
             return why;
         });
     bind_particles(m);
+    bind_names(m);
 }
