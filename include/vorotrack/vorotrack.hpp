@@ -11,3 +11,4 @@
 #include "particle_rows.hpp"
 #include "particles.hpp"
 #include "particle_cells.hpp"
+#include "tracked_particles.hpp"

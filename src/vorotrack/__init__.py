@@ -26,6 +26,7 @@ from ._particles import (
     PlaneWall,
     PositionDerivatives,
 )
+from ._tracked import CELL_STATUS, TRACKED_COUNTERS, TRACKED_EVALUATIONS, TrackedParticles, TrackedStep
 from ._validate import MAX_ROWS
 
 __version__ = "0.1.0"
@@ -53,4 +54,9 @@ __all__ = [
     "PartitionCheck",
     "PlaneWall",
     "PositionDerivatives",
+    "CELL_STATUS",
+    "TRACKED_COUNTERS",
+    "TRACKED_EVALUATIONS",
+    "TrackedParticles",
+    "TrackedStep",
 ]

@@ -106,6 +106,7 @@ static nb::tuple tracker_records(const VolumeTracker& t) {
 }
 
 void bind_particles(nb::module_& m);  // _particles_bind.cpp
+void bind_tracked(nb::module_& m);    // _tracked_bind.cpp
 
 NB_MODULE(_core, m) {
     m.doc() = "vorotrack C++ core (internal; use the vorotrack package)";
@@ -149,4 +150,5 @@ NB_MODULE(_core, m) {
             return why;
         });
     bind_particles(m);
+    bind_tracked(m);
 }

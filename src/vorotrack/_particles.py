@@ -346,6 +346,61 @@ def _box(box) -> Box | None:
     return Box(box)
 
 
+def domain_arrays(box: Box | None, walls: Sequence) -> tuple:
+    """The core's arguments for a box and walls: (has_box, lo, H, periodic, planes,
+    plane_ids, cylinders, cylinder_ids); wall k has id -7 - k.  A wall that is neither a
+    PlaneWall nor a CylinderWall is a ValueError naming it."""
+    planes, plane_ids, cylinders, cylinder_ids = [], [], [], []
+    for k, w in enumerate(walls):
+        if isinstance(w, PlaneWall):
+            nrm, off = w._spec()
+            planes.append([*nrm, off])
+            plane_ids.append(-7 - k)
+        elif isinstance(w, CylinderWall):
+            p, d, r = w._spec()
+            cylinders.append([*p, *d, r])
+            cylinder_ids.append(-7 - k)
+        else:
+            raise ValueError(f"walls[{k}] must be a PlaneWall or CylinderWall, got {type(w).__name__}")
+    H = box.matrix if box is not None else np.eye(3)
+    lo = box.lo if box is not None else np.zeros(3)
+    periodic = np.array(box.periodic if box is not None else (False,) * 3, dtype=bool)
+    return (box is not None, np.ascontiguousarray(lo, dtype=np.float64), np.ascontiguousarray(H.ravel()), periodic,
+            np.ascontiguousarray(np.array(planes, dtype=np.float64).reshape(-1, 4)),
+            np.array(plane_ids, dtype=np.int32),
+            np.ascontiguousarray(np.array(cylinders, dtype=np.float64).reshape(-1, 7)),
+            np.array(cylinder_ids, dtype=np.int32))
+
+
+def _wall_label(walls, wall_id) -> str:
+    k = -7 - int(wall_id)
+    return f"walls[{k}] ({type(walls[k]).__name__})"
+
+
+def input_error(res, x, box, walls) -> str:
+    """The message of the core's input check (prepare_particles) in `res`."""
+    code = _ERRORS[res["error"]]
+    i = int(res["error_particle"])
+    if code == "bad_box":
+        return f"box: non-finite or empty box {box!r}"
+    where = f"particle {i} at {x[i].tolist()}"
+    if code == "outside_box":
+        ax = int(res["error_axis"])
+        s = float(box.fractional(x[i])[ax])
+        return (f"{where} is outside the box along the non-periodic axis {_AXES[ax]} "
+                f"(fractional coordinate {s:.17g} not in [0, 1])")
+    if code == "outside_wall":
+        return f"{where} is outside {_wall_label(walls, res['error_wall'])}"
+    if code == "on_cylinder_axis":
+        return (f"{where} lies on the axis of {_wall_label(walls, res['error_wall'])}: the tangent plane "
+                "(its closest point on the cylinder) is undefined")
+    if code == "non_finite_position":
+        return f"particle {i}: non-finite position {x[i].tolist()}"
+    if code == "bad_radius":
+        return f"particle {i}: radius must be finite and >= 0"
+    return f"{where}: {code}"
+
+
 class ParticleCells:
     """Cells of particles from positions and radii: volumes, faces and derivatives.
 
@@ -417,18 +472,6 @@ class ParticleCells:
                 or initial_neighbors < 1:
             raise ValueError(f"initial_neighbors must be a positive integer, got {initial_neighbors!r}")
         self.walls = tuple(walls)
-        planes, plane_ids, cylinders, cylinder_ids = [], [], [], []
-        for k, w in enumerate(self.walls):
-            if isinstance(w, PlaneWall):
-                nrm, off = w._spec()
-                planes.append([*nrm, off])
-                plane_ids.append(-7 - k)
-            elif isinstance(w, CylinderWall):
-                p, d, r = w._spec()
-                cylinders.append([*p, *d, r])
-                cylinder_ids.append(-7 - k)
-            else:
-                raise ValueError(f"walls[{k}] must be a PlaneWall or CylinderWall, got {type(w).__name__}")
         self.neighbors = neighbors
         self.radical = bool(radical)
         self.radii = a
@@ -446,16 +489,8 @@ class ParticleCells:
                     raise ValueError(f"cutoff must be a finite distance > 0, got {cutoff!r}")
             self._check_cutoff_size(cut, n, x)
         self.cutoff = cut
-        box_ = self.box
-        H = box_.matrix if box_ is not None else np.eye(3)
-        lo = box_.lo if box_ is not None else np.zeros(3)
-        periodic = np.array(box_.periodic if box_ is not None else (False,) * 3, dtype=bool)
         res = _core.particle_cells(
-            x, a, box_ is not None, np.ascontiguousarray(lo), np.ascontiguousarray(H.ravel()), periodic,
-            np.ascontiguousarray(np.array(planes, dtype=np.float64).reshape(-1, 4)),
-            np.array(plane_ids, dtype=np.int32),
-            np.ascontiguousarray(np.array(cylinders, dtype=np.float64).reshape(-1, 7)),
-            np.array(cylinder_ids, dtype=np.int32),
+            x, a, *domain_arrays(self.box, self.walls),
             0 if neighbors == "contact" else 1, cut, self.radical, on_incomplete == "grow",
             int(initial_neighbors), _engine_code(engine), bool(faces), bool(derivatives), bool(rows), None,
             _threads(threads))
@@ -645,31 +680,8 @@ class ParticleCells:
             raise ValueError(f"cutoff {cut:g} is far too large for this box: about {expected:.3g} neighbours "
                              f"(images included) per particle; a cell uses at most {_core.MAX_ROWS} planes")
 
-    def _wall_label(self, wall_id):
-        k = -7 - int(wall_id)
-        return f"walls[{k}] ({type(self.walls[k]).__name__})"
-
     def _input_error(self, res, x):
-        code = _ERRORS[res["error"]]
-        i = int(res["error_particle"])
-        if code == "bad_box":
-            return f"box: non-finite or empty box {self.box!r}"
-        where = f"particle {i} at {x[i].tolist()}"
-        if code == "outside_box":
-            ax = int(res["error_axis"])
-            s = float(self.box.fractional(x[i])[ax])
-            return (f"{where} is outside the box along the non-periodic axis {_AXES[ax]} "
-                    f"(fractional coordinate {s:.17g} not in [0, 1])")
-        if code == "outside_wall":
-            return f"{where} is outside {self._wall_label(res['error_wall'])}"
-        if code == "on_cylinder_axis":
-            return (f"{where} lies on the axis of {self._wall_label(res['error_wall'])}: the tangent plane "
-                    "(its closest point on the cylinder) is undefined")
-        if code == "non_finite_position":
-            return f"particle {i}: non-finite position {x[i].tolist()}"
-        if code == "bad_radius":
-            return f"particle {i}: radius must be finite and >= 0"
-        return f"{where}: {code}"
+        return input_error(res, x, self.box, self.walls)
 
     def _cell_error(self, i, code, res, x):
         if code == "coincident":

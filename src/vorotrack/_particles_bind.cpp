@@ -11,6 +11,8 @@
 
 #include <vorotrack/vorotrack.hpp>
 
+#include "_bind_common.hpp"
+
 namespace nb = nanobind;
 using namespace vorotrack;
 
@@ -22,17 +24,7 @@ using InIds = nb::ndarray<const int64_t, nb::shape<-1>, nb::c_contig, nb::device
 using InInts = nb::ndarray<const int32_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
 using InTable = nb::ndarray<const double, nb::ndim<2>, nb::c_contig, nb::device::cpu>;
 
-template <class T>
-nb::object vec_to_numpy(std::vector<T>&& v, size_t cols = 1) {
-    auto* heap = new std::vector<T>(std::move(v));
-    nb::capsule owner(heap, [](void* p) noexcept { delete static_cast<std::vector<T>*>(p); });
-    if (cols == 1) {
-        size_t shape[1] = {heap->size()};
-        return nb::cast(nb::ndarray<nb::numpy, T>(heap->data(), 1, shape, owner));
-    }
-    size_t shape[2] = {heap->size() / cols, cols};
-    return nb::cast(nb::ndarray<nb::numpy, T>(heap->data(), 2, shape, owner));
-}
+using vorotrack_bind::vec_to_numpy;
 
 nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo, InVec H,
                            nb::ndarray<const bool, nb::shape<3>, nb::c_contig, nb::device::cpu> periodic,
@@ -41,21 +33,8 @@ nb::dict particle_cells_py(InRows positions, InVec radii, bool has_box, InVec lo
                            bool want_faces, bool want_derivatives, bool want_rows, std::optional<InIds> which,
                            int threads) {
     const int64_t n = static_cast<int64_t>(positions.shape(0));
-    ParticleDomain dom;
-    dom.has_box = has_box;
-    for (int l = 0; l < 3; ++l) {
-        dom.lo[l] = lo.data()[l];
-        dom.periodic[l] = periodic.data()[l];
-    }
-    for (int k = 0; k < 9; ++k) dom.H[k] = H.data()[k];
-    for (size_t w = 0; w < planes.shape(0); ++w) {
-        const double* p = planes.data() + 4 * w;
-        dom.walls.push_back(Wall::plane(p, p[3], plane_ids.data()[w]));
-    }
-    for (size_t w = 0; w < cylinders.shape(0); ++w) {
-        const double* c = cylinders.data() + 7 * w;
-        dom.walls.push_back(Wall::cylinder(c, c + 3, c[6], cylinder_ids.data()[w]));
-    }
+    const ParticleDomain dom =
+        vorotrack_bind::make_domain(has_box, lo, H, periodic, planes, plane_ids, cylinders, cylinder_ids);
     ParticleCellOptions opt;
     opt.mode = static_cast<NeighborMode>(mode);
     opt.cutoff = cutoff;

@@ -82,6 +82,31 @@ def _saved_parameters(saved: np.ndarray) -> tuple:
     return mode, engine, rule
 
 
+def rule_parameters(rule, epsilon, tol) -> tuple:
+    """(rule code, epsilon, tol) of an update rule and its parameter: the paper rule takes
+    epsilon (default 1e-3), the tolerance rule tol (required, 0 < tol < 1); the other
+    rule's parameter is a ValueError.  The unused one gets the core's default."""
+    rule_code = _choice(rule, RULES, "rule")
+    if rule == "paper":
+        if tol is not None:
+            raise ValueError("tol is the tolerance rule's parameter: pass rule='tolerance' "
+                             "(the paper rule takes epsilon)")
+        eps = 1e-3 if epsilon is None else as_real(epsilon, "epsilon")
+        if not np.isfinite(eps) or eps <= 0:
+            raise ValueError(f"epsilon must be a positive finite number, got {epsilon!r}")
+        tol_value = 1e-5
+    else:
+        if epsilon is not None:
+            raise ValueError("epsilon is the paper rule's parameter; the tolerance rule takes tol")
+        if tol is None:
+            raise ValueError("rule='tolerance' needs tol, the target relative volume error (e.g. 1e-5)")
+        tol_value = as_real(tol, "tol")
+        if not (np.isfinite(tol_value) and 0 < tol_value < 1):
+            raise ValueError(f"tol must be a relative volume error in (0, 1), got {tol!r}")
+        eps = 1e-3  # unused by the rule
+    return rule_code, eps, tol_value
+
+
 class VolumeTracker:
     """Tracked cell volumes: exact at updates, V0 + G0 : (R - R0) in between.
 
@@ -122,24 +147,7 @@ class VolumeTracker:
 
     def __init__(self, epsilon: float | None = None, r0: float = 1.0, mode: str = "approx",
                  engine: str = "auto", rule: str = "paper", tol: float | None = None):
-        rule_code = _choice(rule, RULES, "rule")
-        if rule == "paper":
-            if tol is not None:
-                raise ValueError("tol is the tolerance rule's parameter: pass rule='tolerance' "
-                                 "(the paper rule takes epsilon)")
-            eps = 1e-3 if epsilon is None else as_real(epsilon, "epsilon")
-            if not np.isfinite(eps) or eps <= 0:
-                raise ValueError(f"epsilon must be a positive finite number, got {epsilon!r}")
-            tol_value = 1e-5
-        else:
-            if epsilon is not None:
-                raise ValueError("epsilon is the paper rule's parameter; the tolerance rule takes tol")
-            if tol is None:
-                raise ValueError("rule='tolerance' needs tol, the target relative volume error (e.g. 1e-5)")
-            tol_value = as_real(tol, "tol")
-            if not (np.isfinite(tol_value) and 0 < tol_value < 1):
-                raise ValueError(f"tol must be a relative volume error in (0, 1), got {tol!r}")
-            eps = 1e-3  # unused by the rule
+        rule_code, eps, tol_value = rule_parameters(rule, epsilon, tol)
         mode_code = _choice(mode, MODES, "mode")
         r0_value = _r0_value(r0)
         self._t = _core.Tracker(eps, r0_value, mode_code, _engine_code(engine), rule_code, tol_value)

@@ -1,0 +1,790 @@
+// vorotrack — tracked particles: from the rows of every particle's cell, step after step,
+// to tracked volumes with the LAMMPS fix's outputs.  The data path reads straight down:
+//
+//   particles -> rows   the caller (the fix: LAMMPS neighbour lists and regions; Python:
+//                       particle_step_rows below, over our neighbour grid), through the
+//                       one row policy (particle_rows.hpp: neighbor_row, wall_row, keys)
+//   rows -> cell        StepRows::end_cell files each cell: tracked, untied (computed
+//                       exactly, outside the tracker), invalid or over the row capacity
+//   cell -> tracker     TrackedCells::step: the tracked cells in one VolumeTracker call
+//   tracker -> output   per cell: volume, status, evaluation code, rows, solid fraction,
+//                       face areas, vertex radius, wall rows, threshold (CellOutput)
+//   accounting          counters, |eps_Delta| of the threshold updates (SPEC E35), the
+//                       check of tracked against exact volumes, the global vector
+//
+// TrackedCells holds everything that is not about where rows come from, so the fix and
+// the Python TrackedParticles share it; TrackedParticles (below) adds the rows from
+// positions, radii, ids, a box and walls.  The status and evaluation codes, the per-cell
+// outputs and the global vector are those of fix voronoi/track (lammps/README.md).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "cell.hpp"
+#include "domain.hpp"
+#include "engine.hpp"
+#include "neighbor_grid.hpp"
+#include "particle_rows.hpp"
+#include "tracker.hpp"
+
+namespace vorotrack {
+
+// The status of a particle's cell (the fix's status column).
+enum class CellState : int32_t {
+    not_in_group = -1,
+    bounded = 0,
+    unbounded = 1,
+    empty = 2,
+    too_many_rows = 3,
+    invalid = 4,
+    incomplete = 5,  // cutoff mode: not certified within the security radius
+    underflow = 6,   // bounded, its volume below the normal doubles (0 or subnormal)
+    overflow = 7,    // bounded, its volume beyond the largest double (inf)
+};
+
+// Evaluation codes beyond vorotrack::Evaluation (tracker.hpp).
+inline constexpr int32_t evaluation_untied = 6;          // exact, outside the tracker: an untied row
+inline constexpr int32_t evaluation_not_computed = -2;   // not in the group
+
+// How a cell's rows came out (StepRows::end_cell's flags).
+enum RowFlags : int {
+    rows_untied = 1,        // an untied row: the cell is computed exactly, outside the tracker
+    rows_coincident = 2,    // a neighbour at the centre: no normal cell
+    rows_wall_unknown = 4,  // a wall without direction (a contact point at the centre)
+};
+
+// What an open (unbounded) cell reports as its volume.
+enum class OpenVolume : int { zero = 0, inf = 1, nan = 2 };
+
+// The check of tracked against exact volumes counts every cell and, separately, compact
+// cells: those of V <= check_compact_volumes (4/3) pi a^3 (the loose, nearly open cells of
+// contact mode are strongly non-linear and would dominate the measure).
+inline constexpr double check_compact_volumes = 5.0;
+
+inline constexpr double pi_value = 3.141592653589793;
+
+struct TrackedCellsOptions {
+    double epsilon = 1e-3;                 // the paper rule's threshold
+    UpdateRule rule = UpdateRule::paper;
+    double tol = 1e-5;                     // the tolerance rule's target |eps_V|
+    TrackMode mode = TrackMode::approx;
+    Engine engine = Engine::automatic;
+    bool cutoff_mode = false;              // neighbours within a cutoff (else contacts)
+    double cutoff = 0.0;                   // D (cutoff mode)
+    bool radical = true;                   // radical planes from the radii (else bisectors)
+    double r0 = 0.0;                       // the threshold's length scale; 0: each particle's radius
+    OpenVolume open_volume = OpenVolume::zero;
+    bool faces = true;                     // face areas at exact updates
+    int64_t check_every = 0;               // check tracked against exact volumes every N steps (0: off)
+};
+
+// One cell's outputs at a step (the fix's per-atom columns, in their order).
+struct CellOutput {
+    double volume = 0.0;
+    int32_t status = static_cast<int32_t>(CellState::not_in_group);
+    int32_t rows = 0;
+    double solid_fraction = 0.0;
+    double face_area_particles = 0.0;  // at the last exact update
+    double face_area_walls = 0.0;
+    int32_t evaluation = evaluation_not_computed;
+    double vertex_radius = 0.0;        // largest vertex distance at the last exact update
+    int32_t wall_rows = 0;
+    double threshold = 0.0;            // the cell's update threshold after the step (0: not tracked)
+};
+
+// ---------------------------------------------------------------------------------------
+// One step's cells, filed as they are built: put_row() the rows of a cell (particles, then
+// walls), then end_cell().  A cell with a coincident neighbour or a wall without direction
+// is invalid; one with more than max_rows rows is over the capacity (neither is computed);
+// one with an untied row is computed exactly outside the tracker; the rest are tracked.
+class StepRows {
+public:
+    void clear() {
+        R.clear(); key.clear(); offsets.assign(1, 0);
+        ids.clear(); r0.clear(); radius.clear(); index.clear(); walls.clear();
+        untied_R.clear(); untied_f.clear(); untied_key.clear(); untied_first.assign(1, 0);
+        untied_id.clear(); untied_radius.clear(); untied_index.clear(); untied_walls.clear();
+        unevaluated.clear();
+        leaving.clear();
+        cell_f_.clear();
+        n_coincident = n_wall_unknown = n_overflow = 0;
+        first_coincident = -1;
+    }
+
+    void put_row(const Row& row, int64_t k) {
+        R.insert(R.end(), row.r, row.r + 3);
+        cell_f_.push_back(row.f);
+        key.push_back(k);
+    }
+
+    // File the cell of the rows put since the last end_cell.  `id` is the particle's id
+    // (the tracker's cell id), `where` the caller's index of the particle (outputs go
+    // there), `a` its radius, `r0` the threshold's length scale, `n_walls` its wall rows.
+    void end_cell(int64_t id, int64_t where, double a, double r0_cell, int n_walls, int flags) {
+        const size_t start = static_cast<size_t>(offsets.back());
+        const int n = static_cast<int>(key.size() - start);
+        auto drop = [&]() {
+            R.resize(3 * start);
+            key.resize(start);
+            cell_f_.clear();
+        };
+        if (flags & (rows_coincident | rows_wall_unknown)) {
+            if (flags & rows_coincident) {
+                ++n_coincident;
+                if (first_coincident < 0 || id < first_coincident) first_coincident = id;
+            } else {
+                ++n_wall_unknown;
+            }
+            drop();
+            leaving.push_back(id);
+            unevaluated.push_back({where, CellState::invalid, n, n_walls});
+            return;
+        }
+        if (n > max_rows) {
+            ++n_overflow;
+            drop();
+            leaving.push_back(id);
+            unevaluated.push_back({where, CellState::too_many_rows, n, n_walls});
+            return;
+        }
+        if (flags & rows_untied) {  // SPEC E48, section 3.6: such a cell leaves the tracker
+            untied_R.insert(untied_R.end(), R.begin() + 3 * static_cast<std::ptrdiff_t>(start), R.end());
+            untied_f.insert(untied_f.end(), cell_f_.begin(), cell_f_.end());
+            untied_key.insert(untied_key.end(), key.begin() + static_cast<std::ptrdiff_t>(start), key.end());
+            untied_first.push_back(static_cast<int64_t>(untied_key.size()));
+            untied_id.push_back(id);
+            untied_radius.push_back(a);
+            untied_index.push_back(where);
+            untied_walls.push_back(n_walls);
+            drop();
+            leaving.push_back(id);
+            return;
+        }
+        cell_f_.clear();  // tracked rows are tied: f = |r|^2
+        offsets.push_back(static_cast<int64_t>(key.size()));
+        ids.push_back(id);
+        r0.push_back(r0_cell);
+        radius.push_back(a);
+        index.push_back(where);
+        walls.push_back(n_walls);
+    }
+
+    int64_t tracked() const noexcept { return static_cast<int64_t>(ids.size()); }
+    int64_t untied() const noexcept { return static_cast<int64_t>(untied_id.size()); }
+
+    struct Unevaluated {
+        int64_t where;
+        CellState status;
+        int rows, walls;
+    };
+
+    // Tracked cells (CSR, tied rows).
+    std::vector<double> R;
+    std::vector<int64_t> key, offsets{0}, ids, index;
+    std::vector<double> r0, radius;
+    std::vector<int32_t> walls;
+    // Untied cells (CSR with f).
+    std::vector<double> untied_R, untied_f;
+    std::vector<int64_t> untied_key, untied_first{0}, untied_id, untied_index;
+    std::vector<double> untied_radius;
+    std::vector<int32_t> untied_walls;
+    // Cells not computed, and the ids the tracker must forget at this step.
+    std::vector<Unevaluated> unevaluated;
+    std::vector<int64_t> leaving;
+    int64_t n_coincident = 0, n_wall_unknown = 0, n_overflow = 0;
+    int64_t first_coincident = -1;  // the smallest id of a cell with a coincident neighbour
+
+private:
+    std::vector<double> cell_f_;  // the current cell's offsets (kept for untied cells)
+};
+
+// ---------------------------------------------------------------------------------------
+// The global vector (the fix's f_ID[1..23], lammps/README.md), in its order.
+enum class GlobalEntry : int {
+    exact_updates, new_cell, contact_change, threshold_updates, open_reference, mode_exact, approximate,
+    open_cells, open_cell_steps, eps_delta_max, eps_delta_mean, incomplete_cells, invalid_cell_steps, untied,
+    cells, steps, check_max_eps_v, check_mean_eps_v, check_cell_steps, check_compact_max_eps_v,
+    check_compact_mean_eps_v, check_compact_cell_steps, coincident_cells, count
+};
+inline constexpr int global_entries = static_cast<int>(GlobalEntry::count);
+inline constexpr const char* global_entry_names[global_entries] = {
+    "exact_updates", "new_cell", "contact_change", "threshold_updates", "open_reference", "mode_exact",
+    "approximate", "open_cells", "open_cell_steps", "eps_delta_max", "eps_delta_mean", "incomplete_cells",
+    "invalid_cell_steps", "untied", "cells", "steps", "check_max_eps_v", "check_mean_eps_v", "check_cell_steps",
+    "check_compact_max_eps_v", "check_compact_mean_eps_v", "check_compact_cell_steps", "coincident_cells"};
+
+// What a rank sums (Sums) and maximises (Maxes) before the global vector is formed: the
+// fix reduces these over ranks (MPI_SUM, MPI_MAX) and calls global_vector on the results.
+enum SumEntry : int {
+    sum_new, sum_contact, sum_threshold, sum_open_reference, sum_every_step, sum_approximate, sum_open_now,
+    sum_open_steps, sum_incomplete_now, sum_invalid, sum_untied, sum_cells_now, sum_coincident_now, sum_eps,
+    sum_eps_count, sum_check, sum_check_count, sum_check_compact, sum_check_compact_count, sum_entries
+};
+enum MaxEntry : int { max_eps, max_check, max_check_compact, max_entries };
+
+inline void global_vector(const double* sums, const double* maxes, int64_t steps, double* v) {
+    auto mean = [](double total, double count) { return count > 0.0 ? total / count : 0.0; };
+    auto at = [&](GlobalEntry e) -> double& { return v[static_cast<int>(e)]; };
+    at(GlobalEntry::new_cell) = sums[sum_new];
+    at(GlobalEntry::contact_change) = sums[sum_contact];
+    at(GlobalEntry::threshold_updates) = sums[sum_threshold];
+    at(GlobalEntry::open_reference) = sums[sum_open_reference];
+    at(GlobalEntry::mode_exact) = sums[sum_every_step];
+    at(GlobalEntry::exact_updates) = sums[sum_new] + sums[sum_contact] + sums[sum_threshold] +
+                                     sums[sum_open_reference] + sums[sum_every_step] + sums[sum_untied];
+    at(GlobalEntry::approximate) = sums[sum_approximate];
+    at(GlobalEntry::open_cells) = sums[sum_open_now];
+    at(GlobalEntry::open_cell_steps) = sums[sum_open_steps];
+    at(GlobalEntry::eps_delta_max) = maxes[max_eps];
+    at(GlobalEntry::eps_delta_mean) = mean(sums[sum_eps], sums[sum_eps_count]);
+    at(GlobalEntry::incomplete_cells) = sums[sum_incomplete_now];
+    at(GlobalEntry::invalid_cell_steps) = sums[sum_invalid];
+    at(GlobalEntry::untied) = sums[sum_untied];
+    at(GlobalEntry::cells) = sums[sum_cells_now];
+    at(GlobalEntry::steps) = static_cast<double>(steps);
+    at(GlobalEntry::check_max_eps_v) = maxes[max_check];
+    at(GlobalEntry::check_mean_eps_v) = mean(sums[sum_check], sums[sum_check_count]);
+    at(GlobalEntry::check_cell_steps) = sums[sum_check_count];
+    at(GlobalEntry::check_compact_max_eps_v) = maxes[max_check_compact];
+    at(GlobalEntry::check_compact_mean_eps_v) = mean(sums[sum_check_compact], sums[sum_check_compact_count]);
+    at(GlobalEntry::check_compact_cell_steps) = sums[sum_check_compact_count];
+    at(GlobalEntry::coincident_cells) = sums[sum_coincident_now];
+}
+
+// The security radius of a cutoff D (cutoff mode): every row not within D has its plane at
+// least this far from the centre, so a cell whose vertices lie within it is complete.
+inline double security_radius(const TrackedCellsOptions& o, double a_i, double a_max) noexcept {
+    return plane_distance_bound(o.cutoff, a_i, o.radical ? a_max : 0.0, o.radical);
+}
+
+// Completeness (cutoff mode): every vertex within the security radius, with a margin
+// between exact updates of twice the rule's bound on any row's displacement: 2 sqrt(3)
+// eps r0 (paper: each component <= eps r0) or 2 Delta (tolerance: ||dR||_F <= Delta
+// bounds every row's |dr|).  The cutoff-mode tracking rule, in one place.
+inline bool cutoff_cell_complete(const TrackedCellsOptions& o, double a_i, double a_max, double r0_cell,
+                                 double vertex_radius, bool exact_now, double threshold) noexcept {
+    const double bound = o.rule == UpdateRule::tolerance ? 2.0 * threshold : 2.0 * std::sqrt(3.0) * o.epsilon * r0_cell;
+    const double margin = (o.mode == TrackMode::exact || exact_now) ? 0.0 : bound;
+    return vertex_radius + margin <= security_radius(o, a_i, a_max);
+}
+
+// ---------------------------------------------------------------------------------------
+// The per-step logic shared by the fix and the Python TrackedParticles.
+class TrackedCells {
+public:
+    explicit TrackedCells(const TrackedCellsOptions& o = TrackedCellsOptions{})
+        : opt_(o), tracker_(o.epsilon, 1.0, o.mode, o.engine, o.rule, o.tol) {}
+
+    const TrackedCellsOptions& options() const noexcept { return opt_; }
+    VolumeTracker& tracker() noexcept { return tracker_; }
+    const VolumeTracker& tracker() const noexcept { return tracker_; }
+    int64_t last_step() const noexcept { return last_step_; }
+    int64_t steps_evaluated() const noexcept { return steps_; }
+    // The threshold updates of the last step (SPEC E35): exact and approximate volume.
+    const std::vector<UpdateRecord>& records() const noexcept { return records_; }
+
+    // The length scale of the threshold of a particle of radius a.
+    double r0_of(double a) const noexcept { return opt_.r0 > 0.0 ? opt_.r0 : a; }
+
+    // Forget the cells whose ids are not in `present` (sorted): particles that left.
+    void keep_only(const std::vector<int64_t>& present_sorted) {
+        std::vector<int64_t> gone;
+        for (int64_t id : tracker_.cell_ids())
+            if (!std::binary_search(present_sorted.begin(), present_sorted.end(), id)) gone.push_back(id);
+        if (!gone.empty()) tracker_.remove(gone.data(), static_cast<int64_t>(gone.size()));
+        for (auto it = faces_.begin(); it != faces_.end();)
+            it = std::binary_search(present_sorted.begin(), present_sorted.end(), it->first) ? std::next(it)
+                                                                                              : faces_.erase(it);
+    }
+
+    // One evaluation of every filed cell: step the tracker on the tracked ones, compute the
+    // untied ones, and write each cell's outputs to out[where].  `a_max` is the largest
+    // radius of the system (the security radius of radical rows).  A silent evaluation (of
+    // a step evaluated before) writes the outputs and changes no counter.
+    void step(const StepRows& rows, double a_max, int64_t step_number, bool silent, CellOutput* out) {
+        const TrackerCounters saved = tracker_.counters();
+        now_ = Now{};
+        records_.clear();
+        step_tracker(rows, step_number);
+        publish_tracked(rows, a_max, silent, out);
+        publish_untied(rows, a_max, silent, out);
+        for (const StepRows::Unevaluated& u : rows.unevaluated) publish_unevaluated(u, out[u.where]);
+        now_.coincident = rows.n_coincident;
+        now_.cells = rows.tracked() + rows.untied();
+        if (silent) {
+            tracker_.set_counters(saved);
+            tracker_.clear_records();
+        } else {
+            account(rows, step_number, out);
+            ++steps_;
+        }
+        last_step_ = step_number;
+    }
+
+    // The sums and maxes of this rank (see SumEntry, MaxEntry).
+    void local_sums(double* sums, double* maxes) const {
+        const TrackerCounters& c = tracker_.counters();
+        const double s[sum_entries] = {
+            double(c.new_cell), double(c.contact_change), double(c.threshold), double(c.unbounded_reference),
+            double(c.every_step), double(c.approximate), double(now_.unbounded), double(c.unbounded),
+            double(now_.incomplete), double(acc_.invalid_evals), double(acc_.untied_evals), double(now_.cells),
+            double(now_.coincident), acc_.eps_sum, double(acc_.eps_count), acc_.check_sum[0],
+            double(acc_.check_count[0]), acc_.check_sum[1], double(acc_.check_count[1])};
+        std::copy(s, s + sum_entries, sums);
+        maxes[max_eps] = acc_.eps_max;
+        maxes[max_check] = acc_.check_max[0];
+        maxes[max_check_compact] = acc_.check_max[1];
+    }
+    // The global vector of a single rank.
+    void global(double* v) const {
+        double sums[sum_entries], maxes[max_entries];
+        local_sums(sums, maxes);
+        global_vector(sums, maxes, steps_, v);
+    }
+
+    // Everything as doubles: [magic, format, accounting (accounting_values), last step,
+    // steps, face entries, (id bits, particles, walls) x entries, the tracker's save].
+    std::vector<double> save() const {
+        std::vector<double> out = {save_magic, save_format};
+        const Accounting& a = acc_;
+        for (double v : {double(a.untied_evals), double(a.invalid_evals), a.eps_sum, a.eps_max, double(a.eps_count),
+                         a.check_sum[0], a.check_max[0], double(a.check_count[0]), a.check_sum[1], a.check_max[1],
+                         double(a.check_count[1])})
+            out.push_back(v);
+        out.push_back(static_cast<double>(last_step_));
+        out.push_back(static_cast<double>(steps_));
+        out.push_back(static_cast<double>(faces_.size()));
+        std::vector<int64_t> ids;
+        for (const auto& kv : faces_) ids.push_back(kv.first);
+        std::sort(ids.begin(), ids.end());
+        for (int64_t id : ids) {
+            double bits;
+            std::memcpy(&bits, &id, sizeof bits);
+            const FaceAreas& fa = faces_.at(id);
+            out.insert(out.end(), {bits, fa.particles, fa.walls});
+        }
+        const std::vector<double> t = tracker_.save();
+        out.insert(out.end(), t.begin(), t.end());
+        return out;
+    }
+    // Replace the state by a save(); false (and nothing changed) with *why when it is not
+    // one.  The tracker's parameters must be this one's (the options are not in the save).
+    bool restore(const double* data, int64_t size, std::string* why) {
+        auto fail = [&](const std::string& w) {
+            if (why) *why = w;
+            return false;
+        };
+        const int64_t head = 2 + accounting_values + 3;
+        if (size < head || data[0] != save_magic || data[1] != save_format)
+            return fail("not a saved TrackedParticles state: it does not start with the save marker and format");
+        const double* a = data + 2;
+        for (int k = 0; k < accounting_values; ++k)
+            if (!std::isfinite(a[k]) || a[k] < 0.0) return fail("not a saved TrackedParticles state: a counter is not finite and >= 0");
+        const double nf = data[head - 1];
+        if (!(nf >= 0.0 && nf == std::floor(nf) && head + 3 * nf <= size))
+            return fail("not a saved TrackedParticles state: the face-area entries do not fit");
+        const int64_t n_faces = static_cast<int64_t>(nf);
+        std::unordered_map<int64_t, FaceAreas> faces;
+        for (int64_t k = 0; k < n_faces; ++k) {
+            const double* e = data + head + 3 * k;
+            int64_t id;
+            std::memcpy(&id, e, sizeof id);
+            if (!(std::isfinite(e[1]) && std::isfinite(e[2])) || faces.count(id))
+                return fail("not a saved TrackedParticles state: a face-area entry is not finite or repeats");
+            faces[id] = FaceAreas{e[1], e[2]};
+        }
+        VolumeTracker t;
+        std::string problem;
+        const int64_t at = head + 3 * n_faces;
+        if (!t.restore(data + at, size - at, &problem)) return fail(problem);
+        if (t.mode() != opt_.mode || t.rule() != opt_.rule || t.engine() != opt_.engine ||
+            t.epsilon() != opt_.epsilon || t.tol() != opt_.tol)
+            return fail("the saved state was made with other mode, rule, epsilon, tol or engine options");
+        tracker_ = std::move(t);
+        faces_ = std::move(faces);
+        acc_.untied_evals = static_cast<int64_t>(a[0]);
+        acc_.invalid_evals = static_cast<int64_t>(a[1]);
+        acc_.eps_sum = a[2];
+        acc_.eps_max = a[3];
+        acc_.eps_count = static_cast<int64_t>(a[4]);
+        for (int k = 0; k < 2; ++k) {
+            acc_.check_sum[k] = a[5 + 3 * k];
+            acc_.check_max[k] = a[6 + 3 * k];
+            acc_.check_count[k] = static_cast<int64_t>(a[7 + 3 * k]);
+        }
+        last_step_ = static_cast<int64_t>(data[2 + accounting_values]);
+        steps_ = static_cast<int64_t>(data[3 + accounting_values]);
+        now_ = Now{};
+        records_.clear();
+        return true;
+    }
+
+private:
+    static constexpr double save_magic = 7305867.0;
+    static constexpr double save_format = 1.0;
+    static constexpr int accounting_values = 11;
+
+    struct FaceAreas {
+        double particles = 0.0, walls = 0.0;
+    };
+    struct Accounting {
+        int64_t untied_evals = 0, invalid_evals = 0, eps_count = 0;
+        double eps_sum = 0.0, eps_max = 0.0;
+        double check_sum[2] = {0.0, 0.0}, check_max[2] = {0.0, 0.0};
+        int64_t check_count[2] = {0, 0};
+    };
+    struct Now {  // this step's cells
+        int64_t cells = 0, unbounded = 0, incomplete = 0, coincident = 0;
+    };
+
+    void step_tracker(const StepRows& rows, int64_t step_number) {
+        if (!rows.leaving.empty()) {
+            tracker_.remove(rows.leaving.data(), static_cast<int64_t>(rows.leaving.size()));
+        }
+        const int64_t m = rows.tracked();
+        volume_.resize(static_cast<size_t>(m));
+        eval_.resize(static_cast<size_t>(m));
+        vradius_.resize(static_cast<size_t>(m));
+        threshold_.resize(static_cast<size_t>(m));
+        StepOutputs outs;
+        outs.volumes = volume_.data();
+        outs.evaluations = eval_.data();
+        outs.vertex_radius = vradius_.data();
+        outs.update_threshold = threshold_.data();
+        if (opt_.faces) {
+            area_.resize(static_cast<size_t>(rows.offsets[static_cast<size_t>(m)]));
+            outs.face_areas = area_.data();  // written for the cells updated exactly
+        }
+        tracker_.step(rows.R.data(), rows.key.data(), rows.offsets.data(), m, rows.ids.data(), rows.r0.data(), outs, 1,
+                      step_number);
+    }
+
+    // The face areas of a cell, split into faces shared with particles and wall faces
+    // (negative keys); none when the cell has no faces.
+    void store_face_areas(int64_t id, const int64_t* keys, const double* areas, int n, bool has_faces) {
+        FaceAreas fa;
+        if (has_faces)
+            for (int k = 0; k < n; ++k) (keys[k] < 0 ? fa.walls : fa.particles) += areas[k];
+        faces_[id] = fa;
+    }
+
+    void publish_tracked(const StepRows& rows, double a_max, bool silent, CellOutput* out) {
+        for (int64_t c = 0; c < rows.tracked(); ++c) {
+            const size_t cc = static_cast<size_t>(c);
+            const int ev = eval_[cc];
+            const int64_t first = rows.offsets[cc];
+            const int n = static_cast<int>(rows.offsets[cc + 1] - first);
+            const bool exact_now = ev != static_cast<int>(Evaluation::approximate) &&
+                                   ev != static_cast<int>(Evaluation::invalid);
+            if (exact_now && opt_.faces)
+                store_face_areas(rows.ids[cc], rows.key.data() + first, area_.data() + first, n,
+                                 std::isfinite(volume_[cc]));
+            const double thr = (opt_.mode == TrackMode::exact || !std::isfinite(threshold_[cc])) ? 0.0 : threshold_[cc];
+            publish(rows.ids[cc], rows.radius[cc], rows.r0[cc], a_max, volume_[cc], ev, vradius_[cc], n, rows.walls[cc],
+                    exact_now, thr, silent, out[rows.index[cc]]);
+        }
+    }
+
+    // Untied cells are computed here, exactly, every step.
+    void publish_untied(const StepRows& rows, double a_max, bool silent, CellOutput* out) {
+        for (int64_t u = 0; u < rows.untied(); ++u) {
+            const size_t uu = static_cast<size_t>(u);
+            const int64_t first = rows.untied_first[uu];
+            const int n = static_cast<int>(rows.untied_first[uu + 1] - first);
+            scratch_.resize(4 * static_cast<size_t>(std::max(n, 1)));
+            CellOutputs co;
+            co.face_areas = scratch_.data();
+            co.face_centroids = scratch_.data() + n;
+            const CellSummary cs = compute_cell(opt_.engine, rows.untied_R.data() + 3 * first,
+                                                rows.untied_f.data() + first, n, co);
+            store_face_areas(rows.untied_id[uu], rows.untied_key.data() + first, scratch_.data(), n,
+                             cs.status == Status::bounded);
+            if (!silent) ++acc_.untied_evals;
+            const double a = rows.untied_radius[uu];
+            publish(rows.untied_id[uu], a, r0_of(a), a_max, cs.volume, evaluation_untied, cs.max_vertex_distance, n,
+                    rows.untied_walls[uu], true, 0.0, silent, out[rows.untied_index[uu]]);
+        }
+    }
+
+    void publish(int64_t id, double a, double r0_cell, double a_max, double V, int ev, double vr, int n, int nwall,
+                 bool exact_now, double thr, bool silent, CellOutput& o) {
+        CellState status;
+        if (ev == static_cast<int>(Evaluation::invalid)) {
+            status = CellState::invalid;
+            if (!silent) ++acc_.invalid_evals;
+        } else if (std::isnan(V)) {
+            status = CellState::invalid;
+        } else if (std::isinf(V)) {  // the core's overflow keeps its vertex radius finite; an open cell's is inf
+            status = std::isfinite(vr) ? CellState::overflow : CellState::unbounded;
+        } else if (V < std::numeric_limits<double>::min() && vr > 0.0) {  // underflow: a cell with vertices
+            status = CellState::underflow;
+        } else if (V == 0.0) {
+            status = CellState::empty;
+        } else {
+            status = CellState::bounded;
+        }
+        if (status == CellState::unbounded) ++now_.unbounded;
+        if (opt_.cutoff_mode && status == CellState::bounded &&
+            !cutoff_cell_complete(opt_, a, a_max, r0_cell, vr, exact_now, thr)) {
+            status = CellState::incomplete;
+            ++now_.incomplete;
+        }
+        double Vrep = V;
+        if (status == CellState::unbounded)
+            Vrep = opt_.open_volume == OpenVolume::zero ? 0.0
+                   : opt_.open_volume == OpenVolume::inf ? std::numeric_limits<double>::infinity()
+                                                         : std::numeric_limits<double>::quiet_NaN();
+        const FaceAreas fa = face_areas(id);
+        o.volume = Vrep;
+        o.status = static_cast<int32_t>(status);
+        o.rows = n;
+        o.solid_fraction = (std::isfinite(V) && V > 0.0) ? particle_volume(a) / V : 0.0;
+        o.face_area_particles = fa.particles;
+        o.face_area_walls = fa.walls;
+        o.evaluation = ev;
+        o.vertex_radius = vr;
+        o.wall_rows = nwall;
+        o.threshold = thr;
+    }
+
+    // A cell that is not computed: invalid rows, or more rows than the core's capacity.
+    void publish_unevaluated(const StepRows::Unevaluated& u, CellOutput& o) const {
+        o.volume = std::numeric_limits<double>::quiet_NaN();
+        o.status = static_cast<int32_t>(u.status);
+        o.rows = u.rows;
+        o.solid_fraction = 0.0;
+        o.evaluation = static_cast<int32_t>(Evaluation::invalid);
+        o.vertex_radius = 0.0;
+        o.wall_rows = u.walls;
+        o.threshold = 0.0;
+    }
+
+    FaceAreas face_areas(int64_t id) const {
+        const auto it = faces_.find(id);
+        return it == faces_.end() ? FaceAreas{} : it->second;
+    }
+
+    static double particle_volume(double a) noexcept { return (4.0 * pi_value / 3.0) * a * a * a; }
+
+    // Accounting: the check, the threshold-update records and |eps_Delta| (SPEC E35).
+    void account(const StepRows& rows, int64_t step_number, const CellOutput* out) {
+        acc_.invalid_evals += rows.n_coincident + rows.n_wall_unknown;
+        if (opt_.check_every > 0 && step_number % opt_.check_every == 0) check_volumes(rows, out);
+        for (const UpdateRecord& rec : tracker_.records()) {
+            const double dV = rec.V_exact - rec.V0;
+            if (dV != 0.0 && std::isfinite(dV) && std::isfinite(rec.V_approx)) {
+                const double e = std::fabs((rec.V_approx - rec.V_exact) / dV);
+                acc_.eps_sum += e;
+                acc_.eps_max = std::max(acc_.eps_max, e);
+                ++acc_.eps_count;
+            }
+        }
+        records_ = tracker_.records();
+        tracker_.clear_records();
+    }
+
+    // The check: |eps_V| = |V_tracked - V_exact| / V_exact of this step's cells.  The exact
+    // volume comes from the same rows by the core's free function (the tracker state is not
+    // touched).  Cells updated exactly count with error 0; only cells bounded both tracked
+    // and exact count.  Untied cells are computed exactly every step and count with error 0.
+    void check_volumes(const StepRows& rows, const CellOutput* out) {
+        auto add = [&](double a, double V_exact, double e) {
+            const int compact = V_exact <= check_compact_volumes * particle_volume(a) ? 1 : 0;
+            for (int k = 0; k <= compact; ++k) {
+                acc_.check_sum[k] += e;
+                acc_.check_max[k] = std::max(acc_.check_max[k], e);
+                ++acc_.check_count[k];
+            }
+        };
+        for (int64_t c = 0; c < rows.tracked(); ++c) {
+            const size_t cc = static_cast<size_t>(c);
+            const double V = volume_[cc];
+            if (!(std::isfinite(V) && V > 0.0)) continue;
+            const int ev = eval_[cc];
+            if (ev == static_cast<int>(Evaluation::approximate)) {
+                const int64_t first = rows.offsets[cc];
+                const CellSummary cs = compute_cell(opt_.engine, rows.R.data() + 3 * first, nullptr,
+                                                    static_cast<int>(rows.offsets[cc + 1] - first), CellOutputs{});
+                if (!(cs.status == Status::bounded && std::isfinite(cs.volume) && cs.volume > 0.0)) continue;
+                add(rows.radius[cc], cs.volume, std::fabs(V - cs.volume) / cs.volume);
+            } else if (ev > 0) {
+                add(rows.radius[cc], V, 0.0);  // exact at this step: error 0
+            }
+        }
+        for (int64_t u = 0; u < rows.untied(); ++u) {
+            const CellOutput& o = out[rows.untied_index[static_cast<size_t>(u)]];
+            if (std::isfinite(o.volume) && o.volume > 0.0 && o.status == static_cast<int32_t>(CellState::bounded))
+                add(rows.untied_radius[static_cast<size_t>(u)], o.volume, 0.0);
+        }
+    }
+
+    TrackedCellsOptions opt_;
+    VolumeTracker tracker_;
+    std::unordered_map<int64_t, FaceAreas> faces_;
+    Accounting acc_;
+    Now now_;
+    int64_t last_step_ = -1, steps_ = 0;
+    std::vector<UpdateRecord> records_;
+    std::vector<double> volume_, vradius_, threshold_, area_, scratch_;
+    std::vector<int32_t> eval_;
+};
+
+// ---------------------------------------------------------------------------------------
+// Rows from positions (the Python path): every particle's rows from our neighbour grid and
+// the domain's walls, through the one row policy, into a StepRows.
+//
+// Which neighbours and walls become rows:
+//   contact mode: the neighbours in contact (overlap a_i + a_j - |d| >= 0) and the walls
+//     closer than a_i (the particle touches them);
+//   cutoff mode: cutoff_rows_rule (today's rule of the fix: every neighbour closer than D,
+//     every wall closer than the security radius).
+// Keys (particle_rows.hpp): the neighbour's id, plus its periodic image relative to the
+// minimum image (so a particle crossing a periodic boundary keeps its keys; in a box
+// larger than twice the cutoff every key is the plain id); walls their (negative) ids.
+
+struct ParticleRowsInput {
+    const double* x = nullptr;        // n x 3, prepared (prepare_particles: checked and wrapped)
+    const double* radius = nullptr;   // n
+    const int64_t* ids = nullptr;     // n, unique, 0 <= id < 2^32
+    int64_t n = 0;
+    const ParticleDomain* domain = nullptr;
+};
+
+// Cutoff mode: is a neighbour at |d|^2 = dist2, or a wall at gap, a row?  The rule the fix
+// follows today (every candidate within D), in one place.
+inline bool cutoff_rows_rule_neighbor(double dist2, double cutoff) noexcept { return dist2 < cutoff * cutoff; }
+inline bool cutoff_rows_rule_wall(double gap, double security) noexcept { return gap < security; }
+
+// The image of neighbour d relative to its minimum image, along the periodic axes.
+inline void relative_image(const ParticleDomain& dom, const double Hi[9], const double d[3], int32_t image[3]) noexcept {
+    for (int a = 0; a < 3; ++a) {
+        image[a] = 0;
+        if (!dom.has_box || !dom.periodic[a]) continue;
+        const double s = Hi[3 * a] * d[0] + Hi[3 * a + 1] * d[1] + Hi[3 * a + 2] * d[2];
+        image[a] = static_cast<int32_t>(std::lround(s));
+    }
+}
+
+// The rows of every particle into `rows` (cleared first).  Returns the first particle
+// whose neighbour has no key (an image beyond the key's range), or -1.
+inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCellsOptions& opt, const NeighborGrid& grid,
+                                  StepRows& rows) {
+    rows.clear();
+    const ParticleDomain& dom = *in.domain;
+    std::vector<Wall> walls = box_face_walls(dom);
+    walls.insert(walls.end(), dom.walls.begin(), dom.walls.end());
+    double Hi[9] = {1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0};
+    if (dom.has_box) upper_triangular_inverse(dom.H, Hi);
+    double a_max = 0.0;
+    for (int64_t i = 0; i < in.n; ++i) a_max = std::max(a_max, in.radius[i]);
+    // Centres closer than coincident_tolerance times the mean spacing coincide (the core's
+    // relative zero-row test would drop their row).
+    const double near = coincident_tolerance * grid.spacing();
+    const double near2 = near * near;
+    std::vector<Neighbor> cands;
+    for (int64_t i = 0; i < in.n; ++i) {
+        const double* xi = in.x + 3 * i;
+        const double a_i = in.radius[i];
+        int flags = 0;
+        cands.clear();
+        grid.query(i, opt.cutoff_mode ? opt.cutoff : a_i + a_max, cands);
+        for (const Neighbor& nb : cands) {
+            const double a_j = in.radius[nb.j];
+            if (opt.cutoff_mode) {
+                if (!cutoff_rows_rule_neighbor(nb.dist2, opt.cutoff)) continue;
+            } else if (nb.dist2 > (a_i + a_j) * (a_i + a_j)) {
+                continue;  // rows from contacts: overlap >= 0
+            }
+            Row row{{0.0, 0.0, 0.0}, 0.0, true};  // stays zero for a coincident neighbour
+            if (neighbor_row(nb.d, a_i, a_j, opt.radical, row) == RowStatus::coincident || nb.dist2 <= near2)
+                flags |= rows_coincident;
+            if (!row.tied) flags |= rows_untied;
+            int32_t image[3];
+            relative_image(dom, Hi, nb.d, image);
+            int64_t key = 0;
+            if (!neighbor_key(in.ids[nb.j], image, key)) return i;
+            rows.put_row(row, key);
+        }
+        const double wall_cut = opt.cutoff_mode ? security_radius(opt, a_i, a_max) : a_i;
+        int n_walls = 0;
+        for (const Wall& w : walls) {
+            const WallContact c = wall_contact(w, xi);
+            const bool row_wall = opt.cutoff_mode ? cutoff_rows_rule_wall(c.gap, wall_cut) : c.gap < wall_cut;
+            if (!row_wall) continue;
+            Row row{{0.0, 0.0, 0.0}, 0.0, true};
+            if (wall_row(w, xi, a_i, row) == RowStatus::on_axis) flags |= rows_wall_unknown;
+            if (!row.tied) flags |= rows_untied;
+            rows.put_row(row, w.id);
+            ++n_walls;
+        }
+        rows.end_cell(in.ids[i], i, a_i, opt.r0 > 0.0 ? opt.r0 : a_i, n_walls, flags);
+    }
+    return -1;
+}
+
+// The grid's bins for particle_step_rows: a search radius wide (the cutoff, or a diameter
+// of the largest particle in contact mode).
+inline double step_rows_bin_width(const TrackedCellsOptions& opt, const double* radius, int64_t n) noexcept {
+    if (opt.cutoff_mode) return opt.cutoff;
+    double a = 0.0;
+    for (int64_t i = 0; i < n; ++i) a = std::max(a, radius[i]);
+    return 2.0 * a;
+}
+
+// Positions -> tracked volumes, one step: check and wrap the input, build the rows, then
+// TrackedCells::step.  The outputs of particle i go to out[i].
+struct TrackedStepCheck {
+    ParticleCheck input;           // prepare_particles' verdict
+    int64_t no_key = -1;           // a particle with a neighbour image beyond the key's range
+    int64_t too_many_rows = -1;    // the first particle whose cell has more than max_rows rows
+    int rows_of_too_many = 0;
+};
+
+class TrackedParticles {
+public:
+    explicit TrackedParticles(const TrackedCellsOptions& o) : cells_(o) {}
+    TrackedCells& cells() noexcept { return cells_; }
+    const TrackedCells& cells() const noexcept { return cells_; }
+
+    // Nothing is stepped when the check fails (the tracker state is untouched).
+    TrackedStepCheck step(const double* x, const double* radius, const int64_t* ids, int64_t n,
+                          const ParticleDomain& dom, int64_t step_number, double* wrapped, CellOutput* out) {
+        TrackedStepCheck check;
+        check.input = prepare_particles(x, radius, n, dom, wrapped);
+        if (check.input.error != ParticleError::none) return check;
+        const TrackedCellsOptions& opt = cells_.options();
+        NeighborGrid grid(wrapped, n, dom, step_rows_bin_width(opt, radius, n));
+        ParticleRowsInput in{wrapped, radius, ids, n, &dom};
+        check.no_key = particle_step_rows(in, opt, grid, rows_);
+        if (check.no_key >= 0) return check;
+        for (const StepRows::Unevaluated& u : rows_.unevaluated)
+            if (u.status == CellState::too_many_rows) {
+                check.too_many_rows = u.where;
+                check.rows_of_too_many = u.rows;
+                return check;
+            }
+        std::vector<int64_t> present(ids, ids + n);
+        std::sort(present.begin(), present.end());
+        cells_.keep_only(present);
+        double a_max = 0.0;
+        for (int64_t i = 0; i < n; ++i) a_max = std::max(a_max, radius[i]);
+        for (int64_t i = 0; i < n; ++i) out[i] = CellOutput{};
+        cells_.step(rows_, a_max, step_number, false, out);
+        return check;
+    }
+
+    const StepRows& rows() const noexcept { return rows_; }
+
+private:
+    TrackedCells cells_;
+    StepRows rows_;
+};
+
+}  // namespace vorotrack
