@@ -10,6 +10,7 @@ gives the fixes' volumes within 1e-12 relative, the same status, evaluation code
 wall rows and thresholds, and the same counters at every step."""
 from __future__ import annotations
 
+import contextlib
 import warnings
 
 import numpy as np
@@ -31,19 +32,23 @@ boundary f f f
 comm_modify vel yes cutoff 2.9
 region box block -5 5 -5 5 -2 16 units box
 create_box 1 box
-lattice fcc 1.4
-region fill cylinder z 0 0 2.45 0.6 5.6 units box
+lattice fcc 1.35 origin 0 0 0.3
+region fill cylinder z 0 0 2.6 0.4 7.4 units box
 create_atoms 1 region fill
 displace_atoms all random 0.03 0.03 0.03 4711 units box
 variable d atom 0.92+0.16*random(0,1,4477)
 set group all diameter v_d
 set type 1 density 1.0
 velocity all create 0.02 8123 dist gaussian mom yes rot yes
+create_atoms 1 single 2.85 0 1e-4 units box
+region corner sphere 2.85 0 0 0.01 units box
+group onfloor region corner
+velocity onfloor set 0 0 {FLOOR_SPEED} units box
 pair_style granular
 pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
 neighbor 0.3 bin
 neigh_modify delay 0 every 1 check yes
-timestep 0.005
+timestep 0.001
 variable zf equal {FLOOR_SPEED}*time
 region can cylinder z 0 0 {R_CAN} INF INF side in units box
 region floor plane 0 0 0 0 0 1 side in move NULL NULL v_zf units box
@@ -115,8 +120,24 @@ def _same(ours, theirs, rel, what):
 def test_class_gives_the_fix_outputs_and_counters(trajectory, fix):
     frames, thermo = trajectory
     tracked = vt.TrackedParticles(walls=_walls(0.0), **FIXES[fix])
+    seen = {name: 0 for name in ("approximate", "threshold", "contact_change", "open", "untied")}
+    cutoff = FIXES[fix].get("neighbors") == "cutoff"
+    # the class warns once about incomplete cells, as the fix does
+    expect = pytest.warns(RuntimeWarning, match="not complete") if cutoff else contextlib.nullcontext()
+    with expect:
+        _compare_steps(fix, frames, thermo, tracked, seen)
+    # the trajectory exercises what is compared: walls in the rows, a centre on the floor
+    # (an untied wall row), and in the tracked fixes approximate steps, threshold updates and
+    # contact changes
+    assert seen["untied"] > 0, seen
+    if FIXES[fix].get("mode") != "exact":
+        assert seen["approximate"] > 0 and seen["threshold"] > 0 and seen["contact_change"] > 0, seen
+    if not cutoff:
+        assert seen["open"] > 0  # contact cells of the top layer are open
+
+
+def _compare_steps(fix, frames, thermo, tracked, seen):
     rng = np.random.default_rng(7)
-    seen = {name: 0 for name in ("approximate", "threshold", "contact_change", "open")}
     for step, cols, data in frames:
         col = {name: data[:, cols.index(name)] for name in ("id", "x", "y", "z", "radius")}
         theirs = {name: data[:, cols.index(f"f_{fix}[{PER_ATOM_COLUMNS[name]}]")] for name in COLUMNS}
@@ -127,11 +148,20 @@ def test_class_gives_the_fix_outputs_and_counters(trajectory, fix):
         out = tracked.step(x, col["radius"][order], col["id"][order].astype(np.int64), box=box,
                            walls=_walls(z_floor), step=step)
         back = np.argsort(order)
+        area = theirs["face_area_particles"] + theirs["face_area_walls"]
         for name in COLUMNS:
             ours = getattr(out, name)[back]
             where = f"fix {fix}, step {step}, {name}"
             if name in ("status", "rows", "evaluation", "wall_rows"):
                 assert np.array_equal(ours, theirs[name]), where
+            elif name.startswith("face_area"):
+                # a face of rounding size (a plane through a vertex) is compared to the cell's area
+                assert np.all(np.abs(ours - theirs[name]) <= 1e-12 * area), where
+            elif name == "threshold" and FIXES[fix].get("rule") == "tolerance":
+                # Delta scales ||R1 - R0||_F, a difference of close rows: rows that differ in the
+                # last bit (LAMMPS and the class form the tangent planes of the walls with their own
+                # arithmetic) move it by ~1e-16 / |dR|
+                _same(ours, theirs[name], 1e-9, where)
             else:
                 _same(ours, theirs[name], 1e-12, where)
         counters = tracked.counters
@@ -145,13 +175,8 @@ def test_class_gives_the_fix_outputs_and_counters(trajectory, fix):
         seen["threshold"] += int(np.sum(out.evaluation == 3))
         seen["contact_change"] += int(np.sum(out.evaluation == 2))
         seen["open"] += int(np.sum(out.status == 1))
-    # the trajectory exercises what is compared: walls in the rows, and in the tracked
-    # fixes approximate steps, threshold updates and contact changes
-    assert np.any(out.wall_rows > 0)
-    if FIXES[fix].get("mode") != "exact":
-        assert seen["approximate"] > 0 and seen["threshold"] > 0 and seen["contact_change"] > 0, seen
-    if FIXES[fix].get("neighbors") is None:
-        assert seen["open"] > 0  # contact cells of the top layer are open
+        seen["untied"] += int(np.sum(out.evaluation == 6))
+        assert np.any(out.wall_rows > 0)
 
 
 def test_cutoff_mode_exact_is_the_true_cell(trajectory):
@@ -169,6 +194,6 @@ def test_cutoff_mode_exact_is_the_true_cell(trajectory):
         ref = vt.ParticleCells(x, col["radius"], walls=walls, neighbors="cutoff", cutoff=4.0, faces=False,
                                derivatives=False)
     ok = (out.status == 0) & (ref.status == "bounded")
-    assert ok.sum() > 0.5 * len(x)
+    assert ok.sum() > 0.3 * len(x)  # the cells not certified are in the open top layers
     worst = np.max(np.abs(out.volume[ok] - ref.volumes[ok]) / ref.volumes[ok])
     assert worst <= 1e-12, worst
