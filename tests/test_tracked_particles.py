@@ -141,6 +141,30 @@ def test_save_restore_continues_identically():
         vt.TrackedParticles(check=2, epsilon=0.05).restore(saved[:-1])  # the last cell's state cut short
 
 
+def test_damaged_saves_are_refused_unchanged():
+    """Every value of the save's header (the options, the counters, the step numbers, the
+    face-area count) set to a value no save holds: refused, the state unchanged."""
+    steps = list(trajectory(steps=3))
+    tp = vt.TrackedParticles(epsilon=0.05)
+    for s, x, a, box in steps[:2]:
+        tp.step(x, a, box=box, step=s)
+    saved = tp.save()
+    header = 1 + 7 + 2 + 11 + 3  # marker, options; core marker, format, accounting, steps, face entries
+    for k in range(header):
+        for bad in (np.nan, -1.5, 0.5, 1e300):
+            damaged = saved.copy()
+            damaged[k] = bad
+            other = vt.TrackedParticles(epsilon=0.05)
+            other.step(*steps[0][1:3], box=steps[0][3], step=0)
+            before = other.save()
+            try:
+                other.restore(damaged)
+            except ValueError:
+                assert np.array_equal(other.save(), before, equal_nan=True), (k, bad)
+            else:  # a value the save may hold (a sum or maximum of relative errors)
+                assert np.array_equal(other.save(), damaged, equal_nan=True), (k, bad)
+
+
 def test_order_and_absent_particles():
     """Cells follow ids: a reordering changes nothing; a particle absent from a step is
     forgotten and comes back as a new cell."""

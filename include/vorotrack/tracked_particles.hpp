@@ -293,6 +293,36 @@ public:
     // The length scale of the threshold of a particle of radius a.
     double r0_of(double a) const noexcept { return opt_.r0 > 0.0 ? opt_.r0 : a; }
 
+    // What moves with a particle between ranks or goes to a restart file, besides its
+    // tracker state (tracker().export_cell / import_cell): its face areas.
+    struct FaceAreas {
+        double particles = 0.0, walls = 0.0;
+    };
+    FaceAreas face_areas(int64_t id) const {
+        const auto it = faces_.find(id);
+        return it == faces_.end() ? FaceAreas{} : it->second;
+    }
+    void set_face_areas(int64_t id, const FaceAreas& fa) { faces_[id] = fa; }
+    // Forget cells (their tracker state and face areas): particles that left.
+    void forget(const int64_t* ids, int64_t count) {
+        tracker_.remove(ids, count);
+        for (int64_t k = 0; k < count; ++k) faces_.erase(ids[k]);
+    }
+
+    // The global accounting (what a restart file keeps besides the tracker's counters).
+    struct Accounting {
+        int64_t untied_evals = 0, invalid_evals = 0, eps_count = 0;
+        double eps_sum = 0.0, eps_max = 0.0;
+        double check_sum[2] = {0.0, 0.0}, check_max[2] = {0.0, 0.0};  // every cell, compact cells
+        int64_t check_count[2] = {0, 0};
+    };
+    const Accounting& accounting() const noexcept { return acc_; }
+    void set_accounting(const Accounting& a, int64_t last_step, int64_t steps) {
+        acc_ = a;
+        last_step_ = last_step;
+        steps_ = steps;
+    }
+
     // Forget the cells whose ids are not in `present` (sorted): particles that left.
     void keep_only(const std::vector<int64_t>& present_sorted) {
         std::vector<int64_t> gone;
@@ -385,10 +415,17 @@ public:
         if (size < head || data[0] != save_magic || data[1] != save_format)
             return fail("not a saved TrackedParticles state: it does not start with the save marker and format");
         const double* a = data + 2;
-        for (int k = 0; k < accounting_values; ++k)
-            if (!std::isfinite(a[k]) || a[k] < 0.0) return fail("not a saved TrackedParticles state: a counter is not finite and >= 0");
+        // Every double that becomes an integer is range-checked before the conversion.
+        auto whole = [](double x, double lo) { return x >= lo && x <= max_saved_count && x == std::floor(x); };
+        for (int k = 0; k < accounting_values; ++k) {
+            const bool count = k == 0 || k == 1 || k == 4 || k == 7 || k == 10;
+            if (count ? !whole(a[k], 0.0) : !(std::isfinite(a[k]) && a[k] >= 0.0))
+                return fail("not a saved TrackedParticles state: a counter is not a finite number >= 0 (counts whole)");
+        }
+        if (!whole(data[2 + accounting_values], -1.0) || !whole(data[3 + accounting_values], 0.0))
+            return fail("not a saved TrackedParticles state: its step numbers are not whole numbers >= -1 and >= 0");
         const double nf = data[head - 1];
-        if (!(nf >= 0.0 && nf == std::floor(nf) && head + 3 * nf <= size))
+        if (!(whole(nf, 0.0) && head + 3 * nf <= size))
             return fail("not a saved TrackedParticles state: the face-area entries do not fit");
         const int64_t n_faces = static_cast<int64_t>(nf);
         std::unordered_map<int64_t, FaceAreas> faces;
@@ -430,16 +467,9 @@ private:
     static constexpr double save_magic = 7305867.0;
     static constexpr double save_format = 1.0;
     static constexpr int accounting_values = 11;
+    // Counts and step numbers in a save are whole doubles up to 2^53 (exact as doubles).
+    static constexpr double max_saved_count = 9007199254740992.0;
 
-    struct FaceAreas {
-        double particles = 0.0, walls = 0.0;
-    };
-    struct Accounting {
-        int64_t untied_evals = 0, invalid_evals = 0, eps_count = 0;
-        double eps_sum = 0.0, eps_max = 0.0;
-        double check_sum[2] = {0.0, 0.0}, check_max[2] = {0.0, 0.0};
-        int64_t check_count[2] = {0, 0};
-    };
     struct Now {  // this step's cells
         int64_t cells = 0, unbounded = 0, incomplete = 0, coincident = 0;
     };
@@ -564,11 +594,6 @@ private:
         o.vertex_radius = 0.0;
         o.wall_rows = u.walls;
         o.threshold = 0.0;
-    }
-
-    FaceAreas face_areas(int64_t id) const {
-        const auto it = faces_.find(id);
-        return it == faces_.end() ? FaceAreas{} : it->second;
     }
 
     static double particle_volume(double a) noexcept { return (4.0 * pi_value / 3.0) * a * a * a; }
