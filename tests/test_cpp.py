@@ -44,6 +44,6 @@ def test_cpp_ctest(tmp_path, sanitize):
     for name in ("core.known_cells", "core.degenerate", "core.gradient", "core.batch",
                  "core.limits", "core.no_allocation", "core.tracker", "fcc_example",
                  "restore.header", "restore.cell_state", "restore.format2", "restore.mutations",
-                 "restore.batch_inputs"):
+                 "restore.batch_inputs", "tracked_cells"):
         assert name in out, f"ctest did not run {name}:\n{out}"
     assert "100% tests passed" in out, out

@@ -77,6 +77,11 @@ vorotrack_test_executable(cell_search_check cell_search_check.cpp)
 add_test(NAME cell_search COMMAND cell_search_check)
 set_tests_properties(cell_search PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 600)
 
+# The per-step logic of tracked particles (tracked_particles.hpp), driven as the fix drives it.
+vorotrack_test_executable(tracked_cells_check tracked_cells_check.cpp)
+add_test(NAME tracked_cells COMMAND tracked_cells_check)
+set_tests_properties(tracked_cells PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 120)
+
 # The filtered engine's incremental interface (its outputs are checked against clip's, bit
 # for bit, by test_clip).
 vorotrack_test_executable(test_convex_cell test_convex_cell.cpp)

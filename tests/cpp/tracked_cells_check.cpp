@@ -1,0 +1,118 @@
+// The per-step logic the LAMMPS fix and the Python TrackedParticles share
+// (tracked_particles.hpp), driven the way the fix drives it: rows put cell by cell into a
+// StepRows, filed by end_cell, stepped by TrackedCells.  Checks the filing (tracked, untied,
+// invalid, over capacity), the outputs against compute_cell on the same rows, a silent
+// evaluation (outputs written, no counter changed), forget, and the global vector.
+#include <vorotrack/vorotrack.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+using namespace vorotrack;
+
+static int failures = 0;
+
+static void check(bool ok, const char* what, double value = 0.0) {
+    if (!ok) {
+        std::printf("FAIL %s (%.6e)\n", what, value);
+        ++failures;
+    }
+}
+
+// The 14 rows of a bcc cell (a truncated octahedron) of lattice constant 2, scaled by s.
+static std::vector<Row> bcc_rows(double s) {
+    std::vector<Row> rows;
+    for (int x = -1; x <= 1; x += 2)
+        for (int y = -1; y <= 1; y += 2)
+            for (int z = -1; z <= 1; z += 2) rows.push_back(Row{{0.5 * s * x, 0.5 * s * y, 0.5 * s * z}, 0.0, true});
+    for (int a = 0; a < 3; ++a)
+        for (int sign = -1; sign <= 1; sign += 2) {
+            Row r{{0.0, 0.0, 0.0}, 0.0, true};
+            r.r[a] = sign * s;
+            rows.push_back(r);
+        }
+    for (Row& r : rows) r.f = r.r[0] * r.r[0] + r.r[1] * r.r[1] + r.r[2] * r.r[2];
+    return rows;
+}
+
+// Cell 0: tracked bcc; cell 1: bcc with an untied wall row through the centre (z <= 0);
+// cell 2: a coincident neighbour; cell 3: more rows than max_rows.
+static void fill(StepRows& rows, double s) {
+    rows.clear();
+    int64_t key = 1;
+    for (const Row& r : bcc_rows(s)) rows.put_row(r, key++);
+    rows.end_cell(100, 0, 0.5, 0.5, 0, 0);
+    key = 1;
+    for (const Row& r : bcc_rows(s)) rows.put_row(r, key++);
+    rows.put_row(Row{{0.0, 0.0, 0.5}, 0.0, false}, -7);
+    rows.end_cell(101, 1, 0.5, 0.5, 1, rows_untied);
+    rows.put_row(Row{{0.0, 0.0, 0.0}, 0.0, true}, 5);
+    rows.end_cell(102, 2, 0.5, 0.5, 0, rows_coincident);
+    for (int k = 0; k <= max_rows; ++k) rows.put_row(Row{{1.0, 0.0, 0.0}, 1.0, true}, k);
+    rows.end_cell(103, 3, 0.5, 0.5, 0, 0);
+}
+
+int main() {
+    TrackedCellsOptions o;
+    o.epsilon = 1e-3;
+    TrackedCells cells(o);
+    StepRows rows;
+    std::vector<CellOutput> out(4);
+
+    fill(rows, 1.0);
+    check(rows.tracked() == 1 && rows.untied() == 1 && rows.unevaluated.size() == 2, "filing");
+    check(rows.leaving.size() == 3, "untied, invalid and over-capacity cells leave the tracker");
+    cells.step(rows, 0.5, 0, false, out.data());
+    const double bcc = 4.0;  // the Voronoi cell of a bcc lattice of constant 2: 2^3 / 2
+    check(std::fabs(out[0].volume - bcc) <= 1e-14 * bcc, "tracked bcc volume", out[0].volume);
+    check(out[0].evaluation == static_cast<int>(Evaluation::new_cell) && out[0].status == 0, "new cell");
+    check(std::fabs(out[1].volume - 0.5 * bcc) <= 1e-14 * bcc, "untied half cell", out[1].volume);
+    check(out[1].evaluation == evaluation_untied && out[1].wall_rows == 1, "untied evaluation");
+    check(out[1].face_area_walls > 0.0 && out[1].threshold == 0.0, "untied faces, no threshold");
+    check(out[2].status == static_cast<int>(CellState::invalid) && std::isnan(out[2].volume), "coincident");
+    check(out[3].status == static_cast<int>(CellState::too_many_rows) && out[3].rows == max_rows + 1, "capacity");
+    check(out[0].threshold == o.epsilon * 0.5, "paper threshold", out[0].threshold);
+
+    // A small move: approximate; the first-order volume of a uniform scaling s^3 ~ 1 + 3 ds.
+    const double ds = 1e-5;
+    fill(rows, 1.0 + ds);
+    cells.step(rows, 0.5, 1, false, out.data());
+    check(out[0].evaluation == static_cast<int>(Evaluation::approximate), "approximate step");
+    check(std::fabs(out[0].volume - bcc * (1.0 + 3.0 * ds)) <= 1e-13 * bcc, "first-order volume", out[0].volume);
+    double v[global_entries];
+    cells.global(v);
+    check(v[static_cast<int>(GlobalEntry::new_cell)] == 1 && v[static_cast<int>(GlobalEntry::approximate)] == 1,
+          "counters");
+    check(v[static_cast<int>(GlobalEntry::untied)] == 2 && v[static_cast<int>(GlobalEntry::exact_updates)] == 3,
+          "untied evaluations count as exact updates");
+    check(v[static_cast<int>(GlobalEntry::invalid_cell_steps)] == 2 && v[static_cast<int>(GlobalEntry::steps)] == 2,
+          "invalid cell-steps, steps");
+    check(v[static_cast<int>(GlobalEntry::coincident_cells)] == 1 && v[static_cast<int>(GlobalEntry::cells)] == 2,
+          "cells at this step");
+
+    // A silent evaluation of a step evaluated before: the outputs again, no counter moves.
+    const std::vector<double> before = cells.save();
+    std::vector<CellOutput> again(4);
+    cells.step(rows, 0.5, 1, true, again.data());
+    check(again[0].volume == out[0].volume && again[0].evaluation == out[0].evaluation, "silent outputs");
+    const std::vector<double> after = cells.save();
+    check(before == after, "a silent evaluation changes no state");
+
+    // Forget: the cell is new again.
+    const int64_t gone = 100;
+    cells.forget(&gone, 1);
+    cells.step(rows, 0.5, 2, false, out.data());
+    check(out[0].evaluation == static_cast<int>(Evaluation::new_cell), "forgotten cell is new");
+
+    // The global vector of summed local values is the single-rank one.
+    double sums[sum_entries], maxes[max_entries], w[global_entries];
+    cells.local_sums(sums, maxes);
+    global_vector(sums, maxes, cells.steps_evaluated(), w);
+    cells.global(v);
+    for (int k = 0; k < global_entries; ++k) check(v[k] == w[k], "global vector");
+
+    if (failures) std::printf("%d failure(s)\n", failures);
+    else std::printf("tracked_cells_check: all passed\n");
+    return failures ? 1 : 0;
+}
