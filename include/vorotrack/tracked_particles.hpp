@@ -144,14 +144,14 @@ public:
             }
             drop();
             leaving.push_back(id);
-            unevaluated.push_back({where, CellState::invalid, n, n_walls});
+            unevaluated.push_back({id, where, CellState::invalid, n, n_walls});
             return;
         }
         if (n > max_rows) {
             ++n_overflow;
             drop();
             leaving.push_back(id);
-            unevaluated.push_back({where, CellState::too_many_rows, n, n_walls});
+            unevaluated.push_back({id, where, CellState::too_many_rows, n, n_walls});
             return;
         }
         if (flags & rows_untied) {  // SPEC E48, section 3.6: such a cell leaves the tracker
@@ -180,7 +180,7 @@ public:
     int64_t untied() const noexcept { return static_cast<int64_t>(untied_id.size()); }
 
     struct Unevaluated {
-        int64_t where;
+        int64_t id, where;
         CellState status;
         int rows, walls;
     };
@@ -584,8 +584,12 @@ private:
         o.threshold = thr;
     }
 
-    // A cell that is not computed: invalid rows, or more rows than the core's capacity.
+    // A cell that is not computed: invalid rows, or more rows than the core's capacity (its
+    // face areas stay those of its last exact update).
     void publish_unevaluated(const StepRows::Unevaluated& u, CellOutput& o) const {
+        const FaceAreas fa = face_areas(u.id);
+        o.face_area_particles = fa.particles;
+        o.face_area_walls = fa.walls;
         o.volume = std::numeric_limits<double>::quiet_NaN();
         o.status = static_cast<int32_t>(u.status);
         o.rows = u.rows;
