@@ -1,5 +1,5 @@
 """vorotrack.TrackedParticles without LAMMPS (the comparison with the fix is in
-tests/lammps/test_tracked_particles.py).
+tests/lammps/test_lammps_tracked.py).
 
 References: mode exact against ParticleCells (contact cells and true cutoff cells) on a
 moving, deforming periodic box; tracked volumes against vorotrack.VolumeTracker fed with
