@@ -14,7 +14,8 @@ if(SKBUILD)
   find_package(nanobind CONFIG REQUIRED)
   find_package(Threads REQUIRED)
   nanobind_add_module(_core NB_STATIC NOMINSIZE src/vorotrack/_core.cpp src/vorotrack/_particles_bind.cpp
-                     src/vorotrack/_names_bind.cpp)
+                     src/vorotrack/_names_bind.cpp
+                     src/vorotrack/_tracked_bind.cpp)
   target_link_libraries(_core PRIVATE vorotrack_core Threads::Threads)
   install(TARGETS _core LIBRARY DESTINATION vorotrack)
 endif()

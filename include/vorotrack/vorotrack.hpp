@@ -12,3 +12,4 @@
 #include "particles.hpp"
 #include "particle_cells.hpp"
 #include "cell_pressure.hpp"
+#include "tracked_particles.hpp"

@@ -27,6 +27,7 @@ from ._particles import (
     PositionDerivatives,
 )
 from ._pressure import CellPressure, cell_pressure
+from ._tracked import CELL_STATUS, TRACKED_COUNTERS, TRACKED_EVALUATIONS, TrackedParticles, TrackedStep
 from ._validate import MAX_ROWS
 
 __version__ = "0.1.0"
@@ -56,4 +57,9 @@ __all__ = [
     "PositionDerivatives",
     "CellPressure",
     "cell_pressure",
+    "CELL_STATUS",
+    "TRACKED_COUNTERS",
+    "TRACKED_EVALUATIONS",
+    "TrackedParticles",
+    "TrackedStep",
 ]

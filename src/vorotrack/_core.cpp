@@ -117,6 +117,7 @@ static void cell_pressure_py(InVec V, InVec V_s, double K, double phi_c, OutVec 
 
 void bind_particles(nb::module_& m);  // _particles_bind.cpp
 void bind_names(nb::module_& m);      // _names_bind.cpp
+void bind_tracked(nb::module_& m);    // _tracked_bind.cpp
 
 NB_MODULE(_core, m) {
     m.doc() = "vorotrack C++ core (internal; use the vorotrack package)";
@@ -164,4 +165,5 @@ NB_MODULE(_core, m) {
         });
     bind_particles(m);
     bind_names(m);
+    bind_tracked(m);
 }
