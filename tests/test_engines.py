@@ -14,13 +14,28 @@ def _both(R, f=None):
     return [vt.cell_geometry(R, f, engine=e) for e in ENGINES[:2]]
 
 
+#: The filtered engine settles a cell in its own box (cell vertices next to the box solved
+#: from their planes), clip in its tight box: both round differently.  Volume relative;
+#: per-row outputs relative to the cell's largest entry (as clip against Lasserre on
+#: degenerate cells).
+FAST_VOLUME_RTOL, FAST_ROW_RTOL = 1e-12, 1e-9
+
+
 def _assert_fast_is_clip(R, f=None):
-    """The filtered engine builds clip's polytope or hands the cell to clip: same bits."""
+    """The filtered engine builds clip's polytope or hands the cell to clip: same status and
+    faces, outputs equal to rounding."""
     c, q = (vt.cell_geometry(R, f, engine=e) for e in ("clip", "fast"))
     assert c.status == q.status and c.n_faces == q.n_faces
-    assert np.array_equal(c.volume, q.volume, equal_nan=True)
+    if not np.isfinite(c.volume):
+        assert np.array_equal(c.volume, q.volume, equal_nan=True)
+    else:
+        assert abs(q.volume - c.volume) <= FAST_VOLUME_RTOL * abs(c.volume), (q.volume, c.volume)
     for name in PER_CELL:
-        assert np.array_equal(getattr(c, name), getattr(q, name), equal_nan=True), name
+        a, b = getattr(c, name), getattr(q, name)
+        assert np.array_equal(np.isnan(a), np.isnan(b)), name
+        ok = ~np.isnan(a)
+        scale = np.max(np.abs(a[ok]), initial=0.0)
+        assert np.all(np.abs(a[ok] - b[ok]) <= FAST_ROW_RTOL * scale), name
 
 
 def _assert_engines_agree(R, f=None, vol_rtol=1e-12, grad_rtol=1e-10):
@@ -126,17 +141,22 @@ def test_touching_planes_and_special_statuses():
             assert b.volume == pytest.approx(volume, rel=1e-12) if np.isfinite(volume) else np.isinf(b.volume)
 
 
-@pytest.mark.parametrize("other", ["clip", "fast"])
-def test_auto_is_fast_and_clip_bitwise(other):
-    """auto runs the filtered engine, which gives clip's outputs bit for bit."""
+def test_auto_is_fast_bitwise_and_clip_to_rounding():
+    """auto runs the filtered engine (same bits); clip's outputs agree to rounding."""
     rng = np.random.default_rng(5)
     cells = [random_cell(rng, n) for n in range(4, 30)]
     R = np.vstack(cells)
     offsets = np.concatenate([[0], np.cumsum([len(c) for c in cells])])
     a = vt.cell_geometries(R, offsets, engine="auto")
-    b = vt.cell_geometries(R, offsets, engine=other)
+    b = vt.cell_geometries(R, offsets, engine="fast")
+    c = vt.cell_geometries(R, offsets, engine="clip")
     for name in ("volumes", "face_areas", "face_centroids", "gradient", "gradient_R", "gradient_f"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    np.testing.assert_allclose(b.volumes, c.volumes, rtol=FAST_VOLUME_RTOL, atol=0)
+    for name in ("face_areas", "face_centroids", "gradient", "gradient_R", "gradient_f"):
+        x, y = getattr(b, name), getattr(c, name)
+        assert np.max(np.abs(x - y)) <= FAST_ROW_RTOL * np.max(np.abs(y)), name
+    assert not np.array_equal(b.volumes, c.volumes)  # the fast path really ran (it rounds differently)
 
 
 @pytest.mark.parametrize("engine", ENGINES)

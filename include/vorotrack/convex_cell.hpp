@@ -34,6 +34,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 
@@ -55,6 +56,20 @@ namespace vorotrack {
 // to clip.  Random cells meet it about once in 10^4 cuts.
 inline constexpr double convex_cell_band = detail::clip_near_tolerance;
 
+// The engine's one box, [-B, B]^3 in normalised units (every plane within 1 of the
+// origin).  Vertices on the box carry rounding ~ u B (2e-13 here), far inside the band, so
+// no decision depends on it; cell vertices next to the box are solved from their planes
+// (ConvexCell::solve_vertex), so none of it reaches the result.  Large, so that long cells
+// (iso directions: 70 % of the n = 6 cells reach 4, 5 % reach 64) are built once.
+inline constexpr double convex_cell_box = 1024.0;
+
+// A cell vertex next to the box is solved from its three planes when |det| of their
+// normals exceeds this: the solve's rounding, ~ u / |det|, then stays below ~1e-13.  For a
+// smaller |det| (nearly dependent planes: an edge nearly parallel to the cut, which would
+// amplify the rounding of its endpoints by 1 / |det|, ~ u B for box-derived ones) the cell
+// is unsettled and goes to clip, whose tight box keeps that rounding at ~ u.
+inline constexpr double convex_cell_min_det = 1e-3;
+
 namespace detail {
 
 inline constexpr int cc_box_planes = 6;
@@ -75,15 +90,22 @@ public:
     enum Outcome { missed = 0, cut = 1, unsettled = 2 };
 
     // The box [-B, B]^3 (planes 0..5: +x, -x, +y, -y, +z, -z); cell planes get indices
-    // 6, 7, ... in clip order.  The box planes' equations are never needed again: a cell
-    // that still has a box face at the end is handed over.
+    // 6, 7, ... in clip order (their equations are stored for solve_vertex); a cell that
+    // still has a box face at the end is handed over.
     void start_box(double half_width) noexcept {
         box_ = half_width;
         n_planes_ = cc_box_planes;
         used_ = 8;
         n_free_ = 0;
         cut_id_ = 0;
-        for (int p = 0; p < cc_box_planes; ++p) tag_[p] = 0;
+        n_box_ = 8;
+        for (int p = 0; p < cc_box_planes; ++p) {  // +x, -x, +y, -y, +z, -z at distance B
+            tag_[p] = 0;
+            nx_[p] = p == 0 ? 1.0 : p == 1 ? -1.0 : 0.0;
+            ny_[p] = p == 2 ? 1.0 : p == 3 ? -1.0 : 0.0;
+            nz_[p] = p == 4 ? 1.0 : p == 5 ? -1.0 : 0.0;
+            h_[p] = half_width;
+        }
         for (int v = 0; v < 8; ++v) {
             x_[v] = (v & 1) ? half_width : -half_width;
             y_[v] = (v & 2) ? half_width : -half_width;
@@ -124,17 +146,35 @@ public:
         if (n_new > n_free + (cc_max_vertices - 2 - used)) return unsettled;  // storage (Euler: cannot happen)
         const int base = 2 * ++cut_id_;  // tags of older cuts are below base + 1
         int n_pairs = 0;
+        const bool open = n_box_ > 0;
+        int n_box = n_box_;
+        bool dependent = false;
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
             const int u = slots[n_free - 1 - e];
-            const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
-            x_[u] = x_[w] + t * (x_[v] - x_[w]);
-            y_[u] = y_[w] + t * (y_[v] - y_[w]);
-            z_[u] = z_[w] + t * (z_[v] - z_[w]);
             // u is v with plane i replaced by p (same orientation).
             const int s1 = next_slot[i], s2 = next_slot[s1];
             const int q1 = plane_[v][s1], q2 = plane_[v][s2];
+            // Along the edge (q1, q2) from w to v, as clip.  While the polytope still has a
+            // vertex on the box (`open`: the first few cuts), its edges carry the box's
+            // rounding (~u B), so a new cell vertex (no box plane) is solved from its three
+            // planes instead (~u |u|, as in a box of the cell's own size); a vertex on the box
+            // keeps the edge's rounding (it is cut away later, or the cell is handed over).
+            // Both are computed and one is selected: `open` changes once per cell, the kind of
+            // vertex at random.
+            const bool cell_vertex = (q1 >= cc_box_planes) & (q2 >= cc_box_planes);
+            double ux, uy, uz;
+            if (open && cell_vertex) {
+                dependent |= !(std::fabs(solve_vertex(p, q1, q2, ux, uy, uz)) > convex_cell_min_det);
+            } else {
+                const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
+                ux = x_[w] + t * (x_[v] - x_[w]);
+                uy = y_[w] + t * (y_[v] - y_[w]);
+                uz = z_[w] + t * (z_[v] - z_[w]);
+            }
+            n_box += !cell_vertex;
+            x_[u] = ux, y_[u] = uy, z_[u] = uz;
             int* pu = plane_[u];
             int* au = adj_[u];
             pu[i] = p, pu[s1] = q1, pu[s2] = q2;
@@ -162,12 +202,15 @@ public:
         const double nan = std::numeric_limits<double>::quiet_NaN();
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
+            if (open) n_box -= on_box(plane_[v]);
             x_[v] = y_[v] = z_[v] = nan;
             plane_[v][0] = -1;
             slots[n_free++] = v;
         }
         n_free_ = n_free;
+        n_box_ = n_box;
         pad();
+        if (dependent) return unsettled;
         // Outside the band the cut of the exact polytope is a disk; check it anyway.
         return n_pairs == n_new ? cut : unsettled;
     }
@@ -200,7 +243,7 @@ public:
         for (int v = 0; v < used_; ++v) {
             const int* pl = plane_[v];
             if (pl[0] < 0) continue;
-            if (std::min(pl[0], std::min(pl[1], pl[2])) < cc_box_planes) return reached_box_ = true, false;
+            if (on_box(pl)) return reached_box_ = true, false;
             const double ax = x_[v], ay = y_[v], az = z_[v];
             if constexpr (WithMoments) {
                 const double vx = ax + shift[0], vy = ay + shift[1], vz = az + shift[2];
@@ -227,7 +270,8 @@ public:
             if constexpr (WithMoments) sums.moment[k][0] = sums.moment[k][1] = sums.moment[k][2] = 0.0;
         }
         double volume = 0.0;
-        const double small = tolerance * clip_perimeter_per_box * box_;  // clip's sliver candidates
+        // Faces clip may treat as slivers (its candidates in its larger box) go to clip.
+        const double small = tolerance * clip_perimeter_per_box * clip_box_retry;
         for (int p = cc_box_planes; p < n_planes_; ++p) {
             const int k = id_[p];
             const double a = 0.5 * fa_[p];
@@ -252,6 +296,21 @@ public:
     int plane_count() const noexcept { return n_planes_ - cc_box_planes; }  // planes that cut
 
 private:
+    // c ? a : b on the bits (no branch: c is data-dependent).
+    static double select(bool c, double a, double b) noexcept {
+        std::uint64_t x, y;
+        std::memcpy(&x, &a, sizeof x);
+        std::memcpy(&y, &b, sizeof y);
+        const std::uint64_t m = -static_cast<std::uint64_t>(c);
+        const std::uint64_t r = (x & m) | (y & ~m);
+        double out;
+        std::memcpy(&out, &r, sizeof out);
+        return out;
+    }
+    // Does a vertex (its three planes) lie on the box?  Without a branch.
+    static int on_box(const int* pl) noexcept {
+        return (pl[0] < cc_box_planes) | (pl[1] < cc_box_planes) | (pl[2] < cc_box_planes);
+    }
     // 0 -> 1 -> 2 -> 0 without a branch (a data-dependent slot would be mispredicted).
     static constexpr int next_slot[3] = {1, 2, 0};
     static int next(int s) noexcept { return next_slot[s]; }
@@ -302,6 +361,22 @@ private:
         return n_removed;
     }
 
+    // The point on planes p, q1, q2 (Cramer's rule) in (x, y, z); returns the determinant
+    // of their normals (the point is meaningless when it is close to 0).
+    double solve_vertex(int p, int q1, int q2, double& x, double& y, double& z) const noexcept {
+        const double ax = nx_[p], ay = ny_[p], az = nz_[p], bx = nx_[q1], by = ny_[q1], bz = nz_[q1];
+        const double cx = nx_[q2], cy = ny_[q2], cz = nz_[q2];
+        const double bcx = by * cz - bz * cy, bcy = bz * cx - bx * cz, bcz = bx * cy - by * cx;  // n_q1 x n_q2
+        const double det = ax * bcx + ay * bcy + az * bcz;
+        const double cax = cy * az - cz * ay, cay = cz * ax - cx * az, caz = cx * ay - cy * ax;  // n_q2 x n_p
+        const double abx = ay * bz - az * by, aby = az * bx - ax * bz, abz = ax * by - ay * bx;  // n_p x n_q1
+        const double hp = h_[p], h1 = h_[q1], h2 = h_[q2], inv = 1.0 / det;
+        x = (hp * bcx + h1 * cax + h2 * abx) * inv;
+        y = (hp * bcy + h1 * cay + h2 * aby) * inv;
+        z = (hp * bcz + h1 * caz + h2 * abz) * inv;
+        return det;
+    }
+
     // New vertex u meets plane q (edge slot s of u); links it to the other new vertex on
     // q.  Branch-free (first and second visits alternate at random): the first visit
     // leaves u as a placeholder that the second one overwrites.  Returns 1 when it closes
@@ -323,6 +398,7 @@ private:
     double box_ = 0.0;
     bool reached_box_ = false;
     int n_planes_ = 0, used_ = 0, n_free_ = 0, cut_id_ = 0;
+    int n_box_ = 0;  // live vertices on a box plane
     // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
     double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
     int id_[cc_max_planes];
@@ -351,19 +427,15 @@ enum class Settled { yes, to_clip, to_lasserre };
 template <bool WithMoments>
 Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
     ConvexCell poly;
-    // As clip: the tight box, then, for a cell that reaches it, the large one.  Both
-    // engines then build the same polytope in the same box; a cell that reaches the large
-    // box too is one that clip gives to Lasserre.
-    for (const double box : {clip_box, clip_box_retry}) {
-        poly.start_box(box);
-        for (int a = 0; a < cell.n_active; ++a) {
-            const double* nrm = cell.normal[a];
-            if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
-        }
-        if (poly.finish<WithMoments>(sums, cell.n_active, cell.shift)) return Settled::yes;
-        if (!poly.reached_box()) return Settled::to_clip;
+    // One build in the engine's box: a cell still on it at the end reaches clip's large box
+    // too, which clip would give to Lasserre.
+    poly.start_box(convex_cell_box);
+    for (int a = 0; a < cell.n_active; ++a) {
+        const double* nrm = cell.normal[a];
+        if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
     }
-    return Settled::to_lasserre;
+    if (poly.finish<WithMoments>(sums, cell.n_active, cell.shift)) return Settled::yes;
+    return poly.reached_box() ? Settled::to_lasserre : Settled::to_clip;
 }
 
 }  // namespace detail

@@ -285,14 +285,35 @@ Result run(Engine engine, const Cell& c) {
 
 int g_failures = 0;
 
-// The filtered engine (convex_cell.hpp) builds clip's polytope where it settles a cell and
-// hands every other cell to clip, so all its outputs must equal clip's bit for bit: every
-// cell this program gives to clip is checked (all outputs, and the volume-only path).
+// The filtered engine (convex_cell.hpp) builds the same polytope as clip where it settles
+// a cell (its own box, and cell vertices next to the box solved from their planes, so the
+// rounding differs) and hands every other cell to clip, so all its outputs must equal
+// clip's to rounding: every cell this program gives to clip is checked (all outputs, and
+// the volume-only path).  Same status and face count; V to fast_volume_rtol relative; per-row
+// outputs to fast_row_rtol of the cell's largest entry (clip against Lasserre on the degenerate
+// mixtures: both engines round differently on rows ~1e-6 from a vertex).
+constexpr double fast_volume_rtol = 1e-12, fast_row_rtol = 1e-9;
 long g_fast_checked = 0, g_fast_bad = 0;
+double g_fast_dv = 0.0, g_fast_drow = 0.0;
 
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
-bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
-    return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0);
+// Largest |a - b| over the largest |b| (0 when both are all zero); NaN must match NaN.
+double row_diff(const std::vector<double>& a, const std::vector<double>& b) {
+    if (a.size() != b.size()) return std::numeric_limits<double>::infinity();
+    double scale = 0.0, d = 0.0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        if (std::isnan(a[i]) || std::isnan(b[i])) {
+            if (!(std::isnan(a[i]) && std::isnan(b[i]))) return std::numeric_limits<double>::infinity();
+            continue;
+        }
+        scale = std::max(scale, std::fabs(b[i]));
+        d = std::max(d, std::fabs(a[i] - b[i]));
+    }
+    return d == 0.0 ? 0.0 : d / scale;
+}
+double volume_diff(double a, double b) {
+    if (same_bits(a, b) || a == b) return 0.0;
+    return std::fabs(a - b) / std::fabs(b);
 }
 
 Result run_clip(const Cell& c) {
@@ -301,16 +322,25 @@ Result run_clip(const Cell& c) {
     const vt::CellSummary v = vt::convex_cell_cell(c.R.data(), c.fptr(), c.n());
     const vt::CellSummary w = vt::clip_cell(c.R.data(), c.fptr(), c.n());
     ++g_fast_checked;
-    const bool same = f.s.status == a.s.status && f.s.n_faces == a.s.n_faces && same_bits(f.s.volume, a.s.volume) &&
-                      same_bits(f.s.max_vertex_distance, a.s.max_vertex_distance) && same_bits(f.A, a.A) &&
-                      same_bits(f.C, a.C) && same_bits(f.G, a.G) && same_bits(f.GR, a.GR) && same_bits(f.Gf, a.Gf) &&
-                      v.status == w.status && same_bits(v.volume, w.volume) && v.n_faces == w.n_faces;
+    const double dv = std::max({volume_diff(f.s.volume, a.s.volume), volume_diff(v.volume, w.volume),
+                                volume_diff(f.s.max_vertex_distance, a.s.max_vertex_distance)});
+    const double drow = std::max({row_diff(f.A, a.A), row_diff(f.C, a.C), row_diff(f.G, a.G), row_diff(f.GR, a.GR),
+                                  row_diff(f.Gf, a.Gf)});
+    g_fast_dv = std::max(g_fast_dv, dv);
+    g_fast_drow = std::max(g_fast_drow, drow);
+    const bool same = f.s.status == a.s.status && f.s.n_faces == a.s.n_faces && v.status == w.status &&
+                      v.n_faces == w.n_faces && dv <= fast_volume_rtol && drow <= fast_row_rtol;
     if (!same) {
         ++g_fast_bad;
         ++g_failures;
-        if (g_fast_bad <= 5)
-            std::printf("    FAIL fast engine differs from clip, n=%d: %s V=%.17g vs %s V=%.17g\n", c.n(),
-                        vt::status_name(f.s.status), f.s.volume, vt::status_name(a.s.status), a.s.volume);
+        if (g_fast_bad <= 12) {
+            const Result l = run(vt::lasserre_cell, c);
+            std::printf("    FAIL fast engine differs from clip, n=%d: %s V=%.17g vs %s V=%.17g (dV %.2e, rows %.2e)\n"
+                        "      A %.2e C %.2e G %.2e GR %.2e Gf %.2e; vs lasserre: fast G %.2e C %.2e, clip G %.2e C %.2e\n",
+                        c.n(), vt::status_name(f.s.status), f.s.volume, vt::status_name(a.s.status), a.s.volume, dv,
+                        drow, row_diff(f.A, a.A), row_diff(f.C, a.C), row_diff(f.G, a.G), row_diff(f.GR, a.GR),
+                        row_diff(f.Gf, a.Gf), row_diff(f.G, l.G), row_diff(f.C, l.C), row_diff(a.G, l.G), row_diff(a.C, l.C));
+        }
     }
     return a;
 }
@@ -893,8 +923,9 @@ int main(int argc, char**) {
                 "%ld sent to Lasserre\n",
                 g_structure_checked, g_structure_bad, g_retries, g_fallbacks);
     if (g_structure_bad) ++g_failures;
-    std::printf("  fast engine (convex_cell.hpp) bitwise equal to clip on %ld cells, %ld differ: %s\n",
-                g_fast_checked, g_fast_bad, g_fast_bad ? "FAIL" : "ok");
+    std::printf("  fast engine (convex_cell.hpp) against clip on %ld cells: max rel dV %.2e, max per-row %.2e, "
+                "%ld differ: %s\n",
+                g_fast_checked, g_fast_dv, g_fast_drow, g_fast_bad, g_fast_bad ? "FAIL" : "ok");
 
     // ---------------- timing (print only)
     {
