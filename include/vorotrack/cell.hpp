@@ -497,15 +497,12 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
             if (is_face(sums.area[a])) ++summary.n_faces;
         return summary;
     }
-    for (int k = 0; k < n; ++k) {
-        if (out.face_areas) out.face_areas[k] = 0.0;
-        if (out.gradient_f) out.gradient_f[k] = 0.0;
-        for (int l = 0; l < 3; ++l) {
-            if (out.face_centroids) out.face_centroids[3 * k + l] = 0.0;
-            if (out.gradient) out.gradient[3 * k + l] = 0.0;
-            if (out.gradient_R) out.gradient_R[3 * k + l] = 0.0;
-        }
-    }
+    // Rows without a face are 0 (one pass per array asked for).
+    if (out.face_areas) std::fill(out.face_areas, out.face_areas + n, 0.0);
+    if (out.gradient_f) std::fill(out.gradient_f, out.gradient_f + n, 0.0);
+    if (out.face_centroids) std::fill(out.face_centroids, out.face_centroids + 3 * n, 0.0);
+    if (out.gradient) std::fill(out.gradient, out.gradient + 3 * n, 0.0);
+    if (out.gradient_R) std::fill(out.gradient_R, out.gradient_R + 3 * n, 0.0);
     const detail::Pow2Scale L1(E), L2(2 * E), L3(3 * E);
     for (int a = 0; a < cell.n_active; ++a) {
         // Areas at the level of rounding noise (vertex or edge contact) are not faces.
@@ -515,7 +512,9 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
         const int k = cell.index[a];
         const int e = cell.row_exp[k];  // |r_k| = norm 2^e
         const double inv_norm = 1.0 / cell.row_norm[k];
-        const detail::Pow2Scale per_r2(2 * E - e), per_r3(3 * E - e);
+        // e = 0 (rows in the safe range, the common case): the cell's own scales.
+        const detail::Pow2Scale per_r2 = e == 0 ? L2 : detail::Pow2Scale(2 * E - e);
+        const detail::Pow2Scale per_r3 = e == 0 ? L3 : detail::Pow2Scale(3 * E - e);
         if (out.face_areas) out.face_areas[k] = L2(area_n);
         if (out.gradient_f) out.gradient_f[k] = per_r2(area_n * inv_norm);  // A_k / |r_k|   SPEC (E21)
         if (!(out.face_centroids || out.gradient || out.gradient_R)) continue;
@@ -535,7 +534,7 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
         // G = G^R + 2 (A_k / |r_k|) r_k, the second term as 2 A_k r_hat_k (SPEC E20): both in
         // units of L^2 when L / |r_k| is representable, so that they cancel before scaling
         // (tied f: G ~ A, G^R ~ A |c| / |r| may each be out of range while G is not).
-        const detail::Pow2Scale per_r1(E - e);
+        const detail::Pow2Scale per_r1 = e == 0 ? L1 : detail::Pow2Scale(E - e);
         for (int l = 0; l < 3; ++l) {
             const double gR_n = -moment[l] * inv_norm;  // G^R in units of L^3 / 2^e   SPEC (E21)
             if (out.face_centroids) out.face_centroids[3 * k + l] = L1(moment[l] / area_n);

@@ -292,6 +292,21 @@ public:
 
     // After a false finish(): was it for a box face (the cell reaches the box)?
     bool reached_box() const noexcept { return reached_box_; }
+    // Does a vertex still lie on the box?
+    bool touches_box() const noexcept { return n_box_ > 0; }
+    // Slot v holds a vertex (removed slots are dead until a later cut reuses them).
+    bool alive(int v) const noexcept { return v >= 0 && v < used_ && plane_[v][0] >= 0; }
+    // The farthest vertex from the origin: its slot, and |v|^2 in r2.
+    int farthest_vertex(double& r2) const noexcept {
+        int far = -1;
+        r2 = -1.0;
+        for (int v = 0; v < used_; ++v) {
+            if (plane_[v][0] < 0) continue;
+            const double q = x_[v] * x_[v] + y_[v] * y_[v] + z_[v] * z_[v];
+            if (q > r2) r2 = q, far = v;
+        }
+        return far;
+    }
     int vertex_count() const noexcept { return alive_count(); }
     int plane_count() const noexcept { return n_planes_ - cc_box_planes; }  // planes that cut
 
@@ -439,6 +454,113 @@ Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept 
 }
 
 }  // namespace detail
+
+// The incremental interface of ClipSession (clip.hpp), for a cell search that adds
+// neighbour planes in distance order, with this engine: the same box (64 L, L the power of
+// two ClipSession picks), the same cut / missed / empty / failed answers, the same kept
+// rows, the farthest vertex and the box test, and finish() with V, faces and G.  Outside
+// the band every answer is the exact one, so ClipSession gives the same; when a plane
+// leaves the cell unsettled (a vertex within the band: touching, duplicated or lattice
+// planes), or when finish() cannot settle it directly, the session replays its kept rows
+// into a ClipSession, which then answers everything (ClipSession's results exactly).
+// Settled cells equal ClipSession's to rounding (tests/cpp/test_convex_cell.cpp).
+// ~100 KB: keep one per thread.
+class ConvexSession {
+public:
+    using Clip = ClipSession::Clip;
+
+    void start(double half_width) noexcept {
+        half_width_ = half_width;
+        const int E = detail::pow2_exponent_above(half_width / detail::clip_box_retry);
+        const bool in_range = E >= -1000 && E <= 1000;
+        length_ = in_range ? detail::pow2(E) : 1.0;
+        cell_.n_input = cell_.n_active = 0;
+        cell_.scale_exp = in_range ? E : 0;
+        cell_.rotated = cell_.has_slab = false;
+        for (int l = 0; l < 3; ++l) cell_.shift[l] = 0.0;
+        poly_.start_box(detail::clip_box_retry);
+        rho2_ = 3.0 * detail::clip_box_retry * detail::clip_box_retry;
+        far_ = -1;
+        on_clip_ = !in_range;  // beyond the double range: ClipSession's own path
+        if (on_clip_) clip_.start(half_width);
+    }
+
+    Clip clip(const double r[3], double f) noexcept {
+        if (on_clip_) return clip_.clip(r, f);
+        const int p = cell_.n_active;
+        const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        if (p >= max_rows || !(norm > 0.0) || !std::isfinite(norm) || !std::isfinite(f)) return hand_over(r, f);
+        const double n[3] = {r[0] / norm, r[1] / norm, r[2] / norm};
+        const double h = f / (norm * length_);
+        switch (poly_.clip(n[0], n[1], n[2], h, p)) {
+            case detail::ConvexCell::missed: return Clip::missed;
+            case detail::ConvexCell::unsettled: return hand_over(r, f);
+            default: break;
+        }
+        for (int l = 0; l < 3; ++l) cell_.normal[p][l] = n[l], R_[3 * p + l] = r[l];
+        cell_.offset[p] = h;
+        f_[p] = f;
+        cell_.index[p] = p;
+        cell_.row_norm[p] = norm;
+        cell_.row_exp[p] = 0;
+        cell_.n_active = cell_.n_input = p + 1;
+        // New vertices lie on old edges: the farthest one changes only if it was removed.
+        if (far_ < 0 || !poly_.alive(far_)) far_ = poly_.farthest_vertex(rho2_);
+        return Clip::cut;
+    }
+
+    double farthest_vertex() const noexcept { return on_clip_ ? clip_.farthest_vertex() : std::sqrt(rho2_) * length_; }
+    bool touches_box() const noexcept { return on_clip_ ? clip_.touches_box() : poly_.touches_box(); }
+    bool failed() const noexcept { return on_clip_ && clip_.failed(); }
+    int n_rows() const noexcept { return on_clip_ ? clip_.n_rows() : cell_.n_active; }
+    const double* rows() const noexcept { return on_clip_ ? clip_.rows() : R_; }
+    const double* offsets() const noexcept { return on_clip_ ? clip_.offsets() : f_; }
+    // Did a plane or finish() hand the cell to ClipSession?
+    bool handed_over() const noexcept { return on_clip_; }
+
+    // V and what `out` asks for (indexed by kept row), max_vertex_distance always filled:
+    // from this polytope when it is closed by the rows, the origin strictly inside and no
+    // face a sliver candidate; otherwise ClipSession's finish on the same rows.
+    CellSummary finish(const CellOutputs& out) noexcept {
+        if (!on_clip_) {
+            const int n = cell_.n_active;
+            bool direct = n >= 4 && !poly_.touches_box();
+            for (int a = 0; a < n && direct; ++a) direct = cell_.offset[a] > tolerance;  // origin strictly inside
+            const double no_shift[3] = {0.0, 0.0, 0.0};
+            if (direct && (out.wants_moments() ? poly_.finish<true>(sums_, n, no_shift)
+                                               : poly_.finish<false>(sums_, n, no_shift))) {
+                CellSummary summary = write_cell_outputs(R_, cell_, sums_, Status::bounded, out);
+                summary.max_vertex_distance = farthest_vertex();
+                return summary;
+            }
+            replay();
+        }
+        return clip_.finish(out);
+    }
+
+private:
+    // ClipSession from the start with the rows kept so far (each one cut there too: outside
+    // the band the decisions are the exact ones).
+    void replay() noexcept {
+        on_clip_ = true;
+        clip_.start(half_width_);
+        for (int p = 0; p < cell_.n_active; ++p) clip_.clip(R_ + 3 * p, f_[p]);
+    }
+    Clip hand_over(const double r[3], double f) noexcept {
+        replay();
+        return clip_.clip(r, f);
+    }
+
+    detail::ConvexCell poly_;
+    NormalisedCell cell_;
+    FaceSums sums_;
+    ClipSession clip_;
+    double R_[3 * max_rows];
+    double f_[max_rows];
+    double half_width_ = 0.0, length_ = 1.0, rho2_ = 0.0;
+    int far_ = -1;
+    bool on_clip_ = false;
+};
 
 // Face areas, first moments and volume of a normalised cell, as clip_face_sums: the cells
 // the filtered engine settles, and the others by clip_face_sums (whose own hard cases go

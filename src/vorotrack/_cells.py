@@ -20,6 +20,9 @@ STATUS_NAMES = ("bounded", "unbounded", "empty", "too_many_rows", "non_finite", 
 _STATUS_NAME_ARRAY = np.array(STATUS_NAMES)  # a numpy str array: names of m cells by one index
 #: The exact engines; "auto" picks the fastest one that is exact for the input.
 ENGINES = {"auto": 0, "lasserre": 1, "clip": 2, "fast": 3}
+#: The per-row outputs of cell_geometries, in the core's order; ``outputs=`` picks a subset.
+ROW_OUTPUTS = ("face_areas", "face_centroids", "gradient", "gradient_R", "gradient_f")
+_ROW_SHAPES = {"face_areas": (), "face_centroids": (3,), "gradient": (3,), "gradient_R": (3,), "gradient_f": ()}
 #: The core's one geometric tolerance (relative zero tests, SPEC §3.8).
 TOLERANCE: float = float(_core.TOLERANCE)
 
@@ -97,18 +100,19 @@ class CellGeometries:
     face_centroids, gradient, gradient_R : ndarray, shape (N, 3)
     gradient_f : ndarray, shape (N,)
 
-    Units and conventions as in :class:`CellGeometry`.
+    Units and conventions as in :class:`CellGeometry`.  A per-row output left out by
+    ``cell_geometries(..., outputs=...)`` is None (here and in ``cell(c)``).
     """
 
     volumes: np.ndarray
     status: np.ndarray
     n_faces: np.ndarray
     offsets: np.ndarray
-    face_areas: np.ndarray
-    face_centroids: np.ndarray
-    gradient: np.ndarray
-    gradient_R: np.ndarray
-    gradient_f: np.ndarray
+    face_areas: np.ndarray | None
+    face_centroids: np.ndarray | None
+    gradient: np.ndarray | None
+    gradient_R: np.ndarray | None
+    gradient_f: np.ndarray | None
 
     def __len__(self) -> int:
         return len(self.volumes)
@@ -121,13 +125,31 @@ class CellGeometries:
             raise IndexError(f"cell index {c} out of range for {m} cells")
         c %= m
         a, b = int(self.offsets[c]), int(self.offsets[c + 1])
-        return CellGeometry(float(self.volumes[c]), self.face_areas[a:b], self.face_centroids[a:b],
-                            self.gradient[a:b], self.gradient_R[a:b], self.gradient_f[a:b],
-                            str(self.status[c]), int(self.n_faces[c]))
+        rows = (None if x is None else x[a:b] for x in (self.face_areas, self.face_centroids, self.gradient,
+                                                         self.gradient_R, self.gradient_f))
+        return CellGeometry(float(self.volumes[c]), *rows, str(self.status[c]), int(self.n_faces[c]))
+
+
+def _row_outputs(outputs) -> tuple:
+    """The per-row outputs asked for (None: all of them), as a tuple of flags in ROW_OUTPUTS order."""
+    if outputs is None:
+        return (True,) * len(ROW_OUTPUTS)
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        names = list(outputs)
+    except TypeError:
+        raise InputTypeError(f"outputs must be None or a sequence of names from {ROW_OUTPUTS}, got {outputs!r}") from None
+    for name in names:
+        if not isinstance(name, str) or name not in _ROW_SHAPES:
+            raise ValueError(f"outputs: unknown output {name!r}; choose from {ROW_OUTPUTS}")
+    return tuple(name in names for name in ROW_OUTPUTS)
 
 
 def _run(R, offsets, f, engine, threads, with_faces):
-    """Validate, allocate, call the core once; returns the raw arrays."""
+    """Validate, allocate, call the core once; returns the raw arrays.  with_faces: False
+    (none), True (all per-row outputs) or a tuple of flags in ROW_OUTPUTS order; the
+    per-row arrays not asked for are None and are not computed."""
     R = as_rows(R, offsets=None if offsets is None else _safe_offsets(offsets))
     # A single cell is the batch [0, n]: the capacity check there names cell 0 and its row.
     offs = as_csr_offsets(np.array([0, len(R)]) if offsets is None else offsets, len(R))
@@ -137,11 +159,10 @@ def _run(R, offsets, f, engine, threads, with_faces):
     status = np.empty(m, dtype=np.int32)
     n_faces = np.empty(m, dtype=np.int32)
     bad_row = np.empty(m, dtype=np.int32)
-    faces = None
-    if with_faces:
-        faces = (np.empty(N), np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3)), np.empty(N))
+    wanted = (with_faces,) * len(ROW_OUTPUTS) if isinstance(with_faces, bool) else with_faces
+    faces = tuple(np.empty((N,) + _ROW_SHAPES[name]) if w else None for name, w in zip(ROW_OUTPUTS, wanted))
     _core.compute_cells(R, f, offs, _engine_code(engine), _threads(threads), volumes, status,
-                        n_faces, bad_row, *(faces if faces else (None,) * 5))
+                        n_faces, bad_row, *faces)
     bad = np.flatnonzero((status == 3) | (status == 4))  # too_many_rows, non_finite
     if bad.size:  # validation above should make this unreachable; never return garbage
         c = int(bad[0])
@@ -218,12 +239,19 @@ def cell_volumes(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None, *
 
 
 def cell_geometries(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto",
-                    threads: int | None = None) -> CellGeometries:
+                    threads: int | None = None, outputs=None) -> CellGeometries:
     """Volumes, face areas, centroids and gradients of m stacked cells (CSR offsets).
 
-    Parameters as in :func:`cell_volumes`.  Returns a :class:`CellGeometries` whose per-row
-    arrays are stacked like R.
+    Parameters as in :func:`cell_volumes`, and
+
+    outputs : sequence of str, optional
+        The per-row outputs to compute, a subset of ``ROW_OUTPUTS`` ("face_areas",
+        "face_centroids", "gradient", "gradient_R", "gradient_f"); default all.  The others
+        are neither computed nor allocated: their attributes are None.  ``outputs=()`` gives
+        volumes, status and face counts only.
+
+    Returns a :class:`CellGeometries` whose per-row arrays are stacked like R.
     """
-    offs, volumes, status, n_faces, faces = _run(R, offsets, f, engine, threads, True)
+    offs, volumes, status, n_faces, faces = _run(R, offsets, f, engine, threads, _row_outputs(outputs))
     names = _STATUS_NAME_ARRAY[status]
     return CellGeometries(volumes, names, n_faces.astype(np.int64), offs, *faces)

@@ -3,6 +3,7 @@
 // for bit, on all of its cells, and clip against Lasserre and exact references).
 //
 //   g++ -std=c++17 -O2 -Wall -Wextra -Werror -Iinclude tests/cpp/test_convex_cell.cpp -o test_convex_cell
+#include <vorotrack/clip.hpp>
 #include <vorotrack/convex_cell.hpp>
 #include <vorotrack/lasserre.hpp>
 
@@ -57,6 +58,89 @@ bool build(Cell& c, const vt::NormalisedCell& cell, const std::vector<int>& orde
     return true;
 }
 
+
+// ConvexSession against ClipSession, plane by plane on the same sequence (as a cell search
+// feeds them): the same answers and kept rows, the farthest vertex and the box test to
+// rounding, and the same status, faces, V and per-row outputs at the end.
+struct SessionCheck {
+    long cells = 0, closed = 0, handed_over = 0, mismatches = 0;  // handed_over: of the closed cells
+    double max_dv = 0.0, max_drow = 0.0, max_dfar = 0.0;
+};
+
+double rel(double a, double b) { return a == b ? 0.0 : std::fabs(a - b) / std::max(std::fabs(a), std::fabs(b)); }
+
+void check_session(const std::vector<double>& R, double half_width, SessionCheck& st) {
+    static vt::ClipSession ref;
+    static vt::ConvexSession ses;
+    ref.start(half_width);
+    ses.start(half_width);
+    bool same = true;
+    const int n = static_cast<int>(R.size() / 3);
+    for (int k = 0; k < n; ++k) {
+        const double* r = R.data() + 3 * k;
+        const double f = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+        same &= ref.clip(r, f) == ses.clip(r, f);
+        same &= ref.touches_box() == ses.touches_box() && ref.n_rows() == ses.n_rows() && ref.failed() == ses.failed();
+        const double df = rel(ref.farthest_vertex(), ses.farthest_vertex());
+        st.max_dfar = std::max(st.max_dfar, df);
+        same &= df <= 1e-12;
+    }
+    for (int k = 0; k < 3 * ref.n_rows() && same; ++k) same &= ref.rows()[k] == ses.rows()[k];
+    const int m = ref.n_rows();
+    const bool closed = !ref.touches_box();  // an open cell goes to clip_cell in both sessions
+    std::vector<double> A[2], C[2], G[2];
+    vt::CellSummary s[2];
+    for (int e = 0; e < 2; ++e) {
+        A[e].assign(m, 0.0), C[e].assign(3 * m, 0.0), G[e].assign(3 * m, 0.0);
+        vt::CellOutputs o;
+        o.face_areas = A[e].data(), o.face_centroids = C[e].data(), o.gradient = G[e].data();
+        s[e] = e == 0 ? ref.finish(o) : ses.finish(o);
+    }
+    st.handed_over += closed && ses.handed_over();
+    st.closed += closed;
+    ++st.cells;
+    same &= s[0].status == s[1].status && s[0].n_faces == s[1].n_faces;
+    if (std::isfinite(s[0].volume)) {
+        const double dv = std::max(rel(s[0].volume, s[1].volume), rel(s[0].max_vertex_distance, s[1].max_vertex_distance));
+        st.max_dv = std::max(st.max_dv, dv);
+        same &= dv <= 1e-12;
+        for (const auto* x : {A, C, G}) {
+            double scale = 0.0, d = 0.0;
+            for (size_t i = 0; i < x[0].size(); ++i) scale = std::max(scale, std::fabs(x[0][i])), d = std::max(d, std::fabs(x[0][i] - x[1][i]));
+            const double dr = d == 0.0 ? 0.0 : d / scale;
+            st.max_drow = std::max(st.max_drow, dr);
+            same &= dr <= 1e-9;
+        }
+    } else {
+        same &= std::isinf(s[0].volume) == std::isinf(s[1].volume) && std::isnan(s[0].volume) == std::isnan(s[1].volume);
+    }
+    if (!same && ++st.mismatches <= 5)
+        std::printf("    FAIL session differs from ClipSession, n=%d: %s V=%.17g vs %s V=%.17g\n", n,
+                    vt::status_name(s[1].status), s[1].volume, vt::status_name(s[0].status), s[0].volume);
+}
+
+// n isotropic directions (some cells long, some open within the box), |r| ~ U[0.45, 0.5].
+std::vector<double> isotropic(Rng& rng, int n) {
+    std::vector<double> R;
+    for (int k = 0; k < n; ++k) {
+        double d[3] = {rng.normal(), rng.normal(), rng.normal()};
+        const double len = rng.uniform(0.45, 0.5) / std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        for (double x : d) R.push_back(x * len);
+    }
+    return R;
+}
+
+// Rows sorted by length, as a cell search adds them (nearest first).
+std::vector<double> by_distance(std::vector<double> R) {
+    const size_t n = R.size() / 3;
+    std::vector<size_t> order(n);
+    for (size_t k = 0; k < n; ++k) order[k] = k;
+    auto len2 = [&](size_t k) { return R[3 * k] * R[3 * k] + R[3 * k + 1] * R[3 * k + 1] + R[3 * k + 2] * R[3 * k + 2]; };
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return len2(a) < len2(b); });
+    std::vector<double> out;
+    for (size_t k : order) out.insert(out.end(), R.begin() + 3 * k, R.begin() + 3 * k + 3);
+    return out;
+}
 }  // namespace
 
 int main() {
@@ -169,6 +253,70 @@ int main() {
         bool unsettled = false;
         for (int k = 0; k < 12; ++k) unsettled |= c.clip(fcc[k][0], fcc[k][1], fcc[k][2], h, k) == Cell::unsettled;
         check(unsettled, "fcc: degenerate vertices are unsettled");
+    }
+
+    // The session against ClipSession on the same plane sequences.
+    {
+        Rng rng(11);
+        SessionCheck random_st, degenerate_st;
+        for (int n = 4; n <= 40; n += 2)
+            for (int t = 0; t < 30; ++t) {
+                std::vector<double> R = t % 2 ? fibonacci(rng, n) : isotropic(rng, n);
+                // far planes that miss the cell, mixed in
+                for (int k = 0; k < 3; ++k) {
+                    const double z[3] = {rng.normal(), rng.normal(), rng.normal()};
+                    const double len = 3.0 / std::sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2]);
+                    for (double x : z) R.push_back(x * len);
+                }
+                check_session(t % 3 ? by_distance(R) : R, t % 4 == 0 ? 1.0 : 4.0, random_st);
+            }
+        // Degenerate: the cube with a duplicated face, a plane through an edge and one
+        // through a vertex; SC (26 neighbours) and FCC lattice cells, plain and rotated.
+        const std::vector<double> cube = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
+        std::vector<std::vector<double>> cases;
+        {
+            auto c = cube;
+            c.insert(c.end(), {1, 0, 0});
+            cases.push_back(c);
+            c = cube;
+            c.insert(c.end(), {1, 1, 0});
+            cases.push_back(c);
+            c = cube;
+            c.insert(c.end(), {0.6667, 0.6667, 0.6667});
+            cases.push_back(c);
+            std::vector<double> sc, fcc;
+            for (int i = -1; i <= 1; ++i)
+                for (int j = -1; j <= 1; ++j)
+                    for (int k = -1; k <= 1; ++k) {
+                        if (i == 0 && j == 0 && k == 0) continue;
+                        sc.insert(sc.end(), {double(i), double(j), double(k)});
+                        if ((i + j + k) % 2 == 0 && std::abs(i) + std::abs(j) + std::abs(k) == 2)
+                            fcc.insert(fcc.end(), {double(i), double(j), double(k)});
+                    }
+            cases.push_back(sc);
+            cases.push_back(fcc);
+        }
+        for (const auto& c : cases)
+            for (int rot = 0; rot < 4; ++rot) {
+                std::vector<double> R = c;
+                if (rot) {
+                    const auto q = vorotrack_test::random_rotation(rng);
+                    for (size_t k = 0; k < R.size(); k += 3) {
+                        const double d[3] = {R[k], R[k + 1], R[k + 2]};
+                        for (int i = 0; i < 3; ++i) R[k + i] = q.m[i][0] * d[0] + q.m[i][1] * d[1] + q.m[i][2] * d[2];
+                    }
+                }
+                for (double& x : R) x *= 0.5;
+                check_session(rot % 2 ? by_distance(R) : R, 4.0, degenerate_st);
+            }
+        for (const auto* st : {&random_st, &degenerate_st})
+            std::printf("  session vs ClipSession (%s): %ld cells, %ld closed in the box, %ld of them handed over; "
+                        "max rel dV %.2e, per-row %.2e, farthest vertex %.2e; %ld differ\n",
+                        st == &random_st ? "random" : "degenerate", st->cells, st->closed, st->handed_over, st->max_dv,
+                        st->max_drow, st->max_dfar, st->mismatches);
+        check(random_st.mismatches == 0 && degenerate_st.mismatches == 0, "session: same as ClipSession");
+        check(random_st.handed_over * 20 <= random_st.closed, "session: at least 95% of closed random cells on the fast engine");
+        check(degenerate_st.handed_over > 0, "session: degenerate cells handed to ClipSession");
     }
 
     std::printf("test_convex_cell: %s (%d failures)\n", g_failures ? "FAILED" : "passed", g_failures);
