@@ -100,6 +100,29 @@ struct Codes {
     }
 };
 
+// How the fast engine settles the cells: by itself, or handing them to clip (a vertex in
+// the band, nearly dependent planes, a sliver face, a cut that is not a disk) or to Lasserre
+// (the cell reaches its box); tied f also sends the cells whose planes span 16x in distance
+// to clip before the engine runs.  Outside the timing.
+void print_handover(const Cells& cells) {
+    long by[3] = {0, 0, 0}, span = 0;
+    vt::NormalisedCell cell;
+    vt::FaceSums sums;
+    int bad = -1;
+    for (int64_t c = 0; c < cells.m; ++c) {
+        if (vt::normalise_cell(cells.cell(c), nullptr, cells.rows(c), cell, bad, false) != vt::Status::bounded) continue;
+        double lo = cell.offset[0], hi = cell.offset[0];
+        for (int a = 1; a < cell.n_active; ++a) lo = std::min(lo, cell.offset[a]), hi = std::max(hi, cell.offset[a]);
+        if (!(2.0 * lo * vt::slab_alignment_aspect >= hi)) {
+            ++span;
+            continue;
+        }
+        ++by[static_cast<int>(vt::detail::convex_cell_settle<true>(cell, sums))];
+    }
+    std::printf("fast engine: %ld cells settled, %ld to clip, %ld to Lasserre, %ld to clip by the offset-span rule\n",
+                by[0], by[1], by[2], span);
+}
+
 double max_rel_diff(const std::vector<double>& a, const std::vector<double>& b) {
     double d = 0.0;
     for (size_t i = 0; i < a.size(); ++i) d = std::max(d, std::fabs(a[i] - b[i]) / std::fabs(b[i]));
@@ -143,5 +166,6 @@ int main(int argc, char** argv) {
                     t[i][repeats / 2] / ref, t[i].front() * 1e6, t[i].back() * 1e6);
     std::printf("max rel |V - V_voro++|: clip %.2e fast %.2e; fast vs clip %.2e\n", max_rel_diff(vols[2], vols[0]),
                 max_rel_diff(vols[4], vols[0]), max_rel_diff(vols[4], vols[2]));
+    print_handover(cells);
     return 0;
 }

@@ -175,3 +175,26 @@ def test_batch_bitwise_identical_for_any_thread_count(engine):
 def test_engine_argument_is_validated():
     with pytest.raises(ValueError, match="engine"):
         vt.cell_volume(cube(), engine="voro++")
+
+
+def test_outputs_on_request():
+    """cell_geometries(outputs=...) computes only what is asked for, with the same values."""
+    rng = np.random.default_rng(9)
+    cells = [random_cell(rng, n) for n in range(4, 20)]
+    R = np.vstack(cells)
+    offsets = np.concatenate([[0], np.cumsum([len(c) for c in cells])])
+    full = vt.cell_geometries(R, offsets, threads=1)
+    for outputs in [("gradient",), ("face_areas", "gradient"), ("face_centroids",), (), "gradient_f"]:
+        got = vt.cell_geometries(R, offsets, threads=1, outputs=outputs)
+        wanted = (outputs,) if isinstance(outputs, str) else outputs
+        assert np.array_equal(got.volumes, full.volumes) and np.array_equal(got.status, full.status)
+        assert np.array_equal(got.n_faces, full.n_faces)
+        for name in PER_CELL:
+            if name in wanted:
+                assert np.array_equal(getattr(got, name), getattr(full, name)), name
+            else:
+                assert getattr(got, name) is None and getattr(got.cell(0), name) is None, name
+    with pytest.raises(ValueError, match="unknown output 'volume'"):
+        vt.cell_geometries(R, offsets, outputs=("volume",))
+    with pytest.raises(TypeError, match="outputs must be None or a sequence"):
+        vt.cell_geometries(R, offsets, outputs=3)

@@ -3,31 +3,36 @@
 //
 // Same polytope as the clip engine (clip.hpp), built the same way — a box cut by each
 // row in index order, vertices stored as counter-clockwise triangles of plane indices
-// with their coordinates, new vertices interpolated along the cut edges, the same slots
-// and boxes — but only on the cells where no choice can depend on rounding.  Every cut
-// first computes the signed distance of every vertex to the plane in one branch-free pass
-// (coordinates in SoA, two vertices per SSE2 instruction) that also lists the vertices
-// outside and notes any within `convex_cell_band` of the plane.  A plane that misses the
-// cell costs only that pass.  When a vertex lies in the band (touching, duplicated or
-// nearly parallel planes, lattice cells: the cases clip.hpp and Lasserre settle by their
-// rules), the cell is *unsettled* and goes to the clip engine unchanged, which hands its
-// own hard cases to Lasserre.  Outside the band the signs of all vertex distances are
-// those of exact arithmetic (stored vertices carry ~1e-15 of rounding), so the removed
-// region is a disk, clip takes exactly the same decisions, and every output equals clip's
-// bit for bit (tests/cpp/test_clip.cpp checks it on every cell of its suite).
+// with their coordinates, new vertices on the cut edges, clip's slots — but only on the
+// cells where no choice can depend on rounding.  Every cut first computes the signed
+// distance of every vertex to the plane in one branch-free pass (coordinates in SoA, two
+// vertices per SSE2 instruction) that also lists the vertices outside and notes any within
+// `convex_cell_band` of the plane.  A plane that misses the cell costs only that pass.
+// When a vertex lies in the band (touching, duplicated or nearly parallel planes, lattice
+// cells: the cases clip.hpp and Lasserre settle by their rules), the cell is *unsettled*
+// and goes to the clip engine unchanged, which hands its own hard cases to Lasserre.
+// Outside the band the signs of all vertex distances are those of exact arithmetic
+// (stored vertices carry <~1e-13 of rounding), so the removed region is a disk and clip
+// takes the same decisions: the outputs equal clip's to rounding (tests/cpp/test_clip.cpp
+// checks every cell of its suite).
 //
-// What makes it faster than clip.hpp: no near-plane slow paths on the common path, data-
-// dependent selects kept branch-free (slots, pairing of the new face's vertices), counters
-// in locals, face sums in the cell's own arrays, and, for tied f, no O(n^2) pair test in
-// the normalisation (merge_dependent_rows runs only for the cells handed to clip).
-// docs/engine.md has the measurements.
+// Unlike clip, every cell is built once, in one large box (convex_cell_box): while the
+// polytope still has a vertex on the box, new cell vertices are solved from their three
+// planes, so the box's rounding never reaches the cell (clip instead builds in a tight box
+// and again in a larger one for the cells that reach it).
 //
-// Incremental use (a per-particle search adding neighbours in distance order):
-//     detail::ConvexCell c; c.start_box(detail::clip_box);
+// What makes it faster than clip.hpp: one build per cell, no near-plane slow paths on the
+// common path, data-dependent selects kept branch-free (slots, pairing of the new face's
+// vertices, the vertex formula), counters in locals, face sums in the cell's own arrays,
+// and, for tied f, no O(n^2) pair test in the normalisation (merge_dependent_rows runs
+// only for the cells handed to clip).  docs/engine.md has the measurements.
+//
+// Incremental use: ConvexSession below (ClipSession's interface), or directly
+//     detail::ConvexCell c; c.start_box(convex_cell_box);
 //     for each plane: if (c.clip(nx, ny, nz, h, id) == ConvexCell::unsettled) -> clip engine
-//     c.max_vertex_norm2()                 // the security radius test
-//     c.finish<true>(sums, n_ids, shift)   // false -> clip engine (reached_box(): the
-//                                          // large box first, as clip does)
+//     c.farthest_vertex(r2), c.touches_box()   // a search's stop tests
+//     c.finish<true>(sums, n_ids, shift)       // false -> clip engine (reached_box():
+//                                              // the cell reaches the box)
 // Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).  After
 // `unsettled` the cell must be started again.
 #pragma once

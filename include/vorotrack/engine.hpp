@@ -14,8 +14,9 @@ enum class Engine : int {
                     // cases (unbounded, empty, flat, huge) to Lasserre
     lasserre = 1,   // Lasserre's recursive projection (the reference, SPEC §2)
     clip = 2,       // incremental plane clipping (clip.hpp)
-    fast = 3,       // filtered clipping (convex_cell.hpp): clip's polytope, bit for bit, on
-                    // the cells where no decision is near rounding; the others go to clip
+    fast = 3,       // filtered clipping (convex_cell.hpp): clip's polytope (outputs equal to
+                    // rounding) on the cells where no decision is near rounding; the others go
+                    // to clip
 };
 
 inline const char* engine_name(Engine e) noexcept {

@@ -191,8 +191,8 @@ def cell_volume(R: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto
     engine : {"auto", "lasserre", "clip", "fast"}
         Exact engine: "lasserre" is Lasserre's recursive projection (the reference),
         "clip" incremental plane clipping, "fast" the same clipping filtered (clip's
-        outputs bit for bit; cells with a vertex near a cut plane go to clip); "auto" is
-        fast.  Clip hands the cells it cannot settle (unbounded, empty, flat, huge) to
+        polytope, built once in one box; outputs equal clip's to rounding; cells with a
+        vertex near a cut plane go to clip); "auto" is fast.  Clip hands the cells it cannot settle (unbounded, empty, flat, huge) to
         Lasserre.
 
     Returns
