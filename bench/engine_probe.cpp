@@ -166,6 +166,12 @@ int main(int argc, char** argv) {
                     t[i][repeats / 2] / ref, t[i].front() * 1e6, t[i].back() * 1e6);
     std::printf("max rel |V - V_voro++|: clip %.2e fast %.2e; fast vs clip %.2e\n", max_rel_diff(vols[2], vols[0]),
                 max_rel_diff(vols[4], vols[0]), max_rel_diff(vols[4], vols[2]));
+    // Cells where the fast engine and voro++ differ by more than 1e-12 relative (at most 10),
+    // for an exact verdict by engine_probe.py.
+    int listed = 0;
+    for (int64_t c = 0; c < cells.m && listed < 10; ++c)
+        if (std::fabs(vols[4][c] - vols[0][c]) > 1e-12 * std::fabs(vols[0][c]))
+            std::printf("volume-diff %lld %.17g %.17g\n", static_cast<long long>(c), vols[4][c], vols[0][c]), ++listed;
     print_handover(cells);
     return 0;
 }

@@ -38,6 +38,20 @@ def read_cells(path: Path):
     return R, offsets
 
 
+def settle(path: Path, diffs) -> None:
+    """An exact verdict (rational arithmetic, tests/_reference.py) on each listed cell."""
+    if not diffs:
+        return
+    exact_volume = bench_run.exact_reference()
+    R, offsets = read_cells(path)
+    for c, a, b in diffs:
+        c, a, b = int(c), float(a), float(b)
+        e = exact_volume(R[offsets[c]:offsets[c + 1]])
+        ea, eb = abs(a - e) / e, abs(b - e) / e
+        who = "vorotrack" if ea < eb else "voro++" if eb < ea else "neither"
+        print(f"cell {c}: exact {e:.17g}; vorotrack fast off by {ea:.1e}, voro++ by {eb:.1e}: {who} is closer")
+
+
 def python_overhead(path: Path, cpp_us: dict, repeats: int) -> None:
     """cell_geometries(threads=1) on the file's cells against the C++ fast V + G median."""
     import vorotrack
@@ -83,6 +97,7 @@ def main(argv=None) -> int:
             print(f"== {fam} n={n}, {args.cells} cells, medians of {args.repeats}")
             print(out.stdout, end="")
             times = {line.split()[0]: float(line.split()[1]) for line in out.stdout.splitlines() if " us " in line}
+            settle(path, [line.split()[1:] for line in out.stdout.splitlines() if line.startswith("volume-diff")])
             python_overhead(path, times, args.repeats)
             sys.stdout.flush()
     if not args.keep:
