@@ -3,37 +3,43 @@
 //
 // Same polytope as the clip engine (clip.hpp), built the same way — a box cut by each
 // row in index order, vertices stored as counter-clockwise triangles of plane indices
-// with their coordinates, new vertices interpolated along the cut edges, the same slots
-// and boxes — but only on the cells where no choice can depend on rounding.  Every cut
-// first computes the signed distance of every vertex to the plane in one branch-free pass
-// (coordinates in SoA, two vertices per SSE2 instruction) that also lists the vertices
-// outside and notes any within `convex_cell_band` of the plane.  A plane that misses the
-// cell costs only that pass.  When a vertex lies in the band (touching, duplicated or
-// nearly parallel planes, lattice cells: the cases clip.hpp and Lasserre settle by their
-// rules), the cell is *unsettled* and goes to the clip engine unchanged, which hands its
-// own hard cases to Lasserre.  Outside the band the signs of all vertex distances are
-// those of exact arithmetic (stored vertices carry ~1e-15 of rounding), so the removed
-// region is a disk, clip takes exactly the same decisions, and every output equals clip's
-// bit for bit (tests/cpp/test_clip.cpp checks it on every cell of its suite).
+// with their coordinates, new vertices on the cut edges, clip's slots — but only on the
+// cells where no choice can depend on rounding.  Every cut first computes the signed
+// distance of every vertex to the plane in one branch-free pass (coordinates in SoA, two
+// vertices per SSE2 instruction) that also lists the vertices outside and notes any within
+// `convex_cell_band` of the plane.  A plane that misses the cell costs only that pass.
+// When a vertex lies in the band (touching, duplicated or nearly parallel planes, lattice
+// cells: the cases clip.hpp and Lasserre settle by their rules), the cell is *unsettled*
+// and goes to the clip engine unchanged, which hands its own hard cases to Lasserre.
+// Outside the band the signs of all vertex distances are those of exact arithmetic
+// (stored vertices carry <~1e-13 of rounding), so the removed region is a disk and clip
+// takes the same decisions: the outputs equal clip's to rounding (tests/cpp/test_clip.cpp
+// checks every cell of its suite).
 //
-// What makes it faster than clip.hpp: no near-plane slow paths on the common path, data-
-// dependent selects kept branch-free (slots, pairing of the new face's vertices), counters
-// in locals, face sums in the cell's own arrays, and, for tied f, no O(n^2) pair test in
-// the normalisation (merge_dependent_rows runs only for the cells handed to clip).
-// docs/engine.md has the measurements.
+// Unlike clip, every cell is built once, in one large box (convex_cell_box): while the
+// polytope still has a vertex on the box, new cell vertices are solved from their three
+// planes, so the box's rounding never reaches the cell (clip instead builds in a tight box
+// and again in a larger one for the cells that reach it).
 //
-// Incremental use (a per-particle search adding neighbours in distance order):
-//     detail::ConvexCell c; c.start_box(detail::clip_box);
+// What makes it faster than clip.hpp: one build per cell, no near-plane slow paths on the
+// common path, data-dependent selects kept branch-free (slots, pairing of the new face's
+// vertices, the vertex formula), counters in locals, face sums in the cell's own arrays,
+// and, for tied f, no O(n^2) pair test in the normalisation (merge_dependent_rows runs
+// only for the cells handed to clip).  docs/engine.md has the measurements.
+//
+// Incremental use: ConvexSession below (ClipSession's interface), or directly
+//     detail::ConvexCell c; c.start_box(convex_cell_box);
 //     for each plane: if (c.clip(nx, ny, nz, h, id) == ConvexCell::unsettled) -> clip engine
-//     c.max_vertex_norm2()                 // the security radius test
-//     c.finish<true>(sums, n_ids, shift)   // false -> clip engine (reached_box(): the
-//                                          // large box first, as clip does)
+//     c.farthest_vertex(r2), c.touches_box()   // a search's stop tests
+//     c.finish<true>(sums, n_ids, shift)       // false -> clip engine (reached_box():
+//                                              // the cell reaches the box)
 // Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).  After
 // `unsettled` the cell must be started again.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 
@@ -55,6 +61,20 @@ namespace vorotrack {
 // to clip.  Random cells meet it about once in 10^4 cuts.
 inline constexpr double convex_cell_band = detail::clip_near_tolerance;
 
+// The engine's one box, [-B, B]^3 in normalised units (every plane within 1 of the
+// origin).  Vertices on the box carry rounding ~ u B (2e-13 here), far inside the band, so
+// no decision depends on it; cell vertices next to the box are solved from their planes
+// (ConvexCell::solve_vertex), so none of it reaches the result.  Large, so that long cells
+// (iso directions: 70 % of the n = 6 cells reach 4, 5 % reach 64) are built once.
+inline constexpr double convex_cell_box = 1024.0;
+
+// A cell vertex next to the box is solved from its three planes when |det| of their
+// normals exceeds this: the solve's rounding, ~ u / |det|, then stays below ~1e-13.  For a
+// smaller |det| (nearly dependent planes: an edge nearly parallel to the cut, which would
+// amplify the rounding of its endpoints by 1 / |det|, ~ u B for box-derived ones) the cell
+// is unsettled and goes to clip, whose tight box keeps that rounding at ~ u.
+inline constexpr double convex_cell_min_det = 1e-3;
+
 namespace detail {
 
 inline constexpr int cc_box_planes = 6;
@@ -75,15 +95,22 @@ public:
     enum Outcome { missed = 0, cut = 1, unsettled = 2 };
 
     // The box [-B, B]^3 (planes 0..5: +x, -x, +y, -y, +z, -z); cell planes get indices
-    // 6, 7, ... in clip order.  The box planes' equations are never needed again: a cell
-    // that still has a box face at the end is handed over.
+    // 6, 7, ... in clip order (their equations are stored for solve_vertex); a cell that
+    // still has a box face at the end is handed over.
     void start_box(double half_width) noexcept {
         box_ = half_width;
         n_planes_ = cc_box_planes;
         used_ = 8;
         n_free_ = 0;
         cut_id_ = 0;
-        for (int p = 0; p < cc_box_planes; ++p) tag_[p] = 0;
+        n_box_ = 8;
+        for (int p = 0; p < cc_box_planes; ++p) {  // +x, -x, +y, -y, +z, -z at distance B
+            tag_[p] = 0;
+            nx_[p] = p == 0 ? 1.0 : p == 1 ? -1.0 : 0.0;
+            ny_[p] = p == 2 ? 1.0 : p == 3 ? -1.0 : 0.0;
+            nz_[p] = p == 4 ? 1.0 : p == 5 ? -1.0 : 0.0;
+            h_[p] = half_width;
+        }
         for (int v = 0; v < 8; ++v) {
             x_[v] = (v & 1) ? half_width : -half_width;
             y_[v] = (v & 2) ? half_width : -half_width;
@@ -124,17 +151,35 @@ public:
         if (n_new > n_free + (cc_max_vertices - 2 - used)) return unsettled;  // storage (Euler: cannot happen)
         const int base = 2 * ++cut_id_;  // tags of older cuts are below base + 1
         int n_pairs = 0;
+        const bool open = n_box_ > 0;
+        int n_box = n_box_;
+        bool dependent = false;
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
             const int u = slots[n_free - 1 - e];
-            const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
-            x_[u] = x_[w] + t * (x_[v] - x_[w]);
-            y_[u] = y_[w] + t * (y_[v] - y_[w]);
-            z_[u] = z_[w] + t * (z_[v] - z_[w]);
             // u is v with plane i replaced by p (same orientation).
             const int s1 = next_slot[i], s2 = next_slot[s1];
             const int q1 = plane_[v][s1], q2 = plane_[v][s2];
+            // Along the edge (q1, q2) from w to v, as clip.  While the polytope still has a
+            // vertex on the box (`open`: the first few cuts), its edges carry the box's
+            // rounding (~u B), so a new cell vertex (no box plane) is solved from its three
+            // planes instead (~u |u|, as in a box of the cell's own size); a vertex on the box
+            // keeps the edge's rounding (it is cut away later, or the cell is handed over).
+            // Both are computed and one is selected: `open` changes once per cell, the kind of
+            // vertex at random.
+            const bool cell_vertex = (q1 >= cc_box_planes) & (q2 >= cc_box_planes);
+            double ux, uy, uz;
+            if (open && cell_vertex) {
+                dependent |= !(std::fabs(solve_vertex(p, q1, q2, ux, uy, uz)) > convex_cell_min_det);
+            } else {
+                const double dw = d_[w], t = dw / (dw - d_[v]);  // dw < -band < band < d[v]
+                ux = x_[w] + t * (x_[v] - x_[w]);
+                uy = y_[w] + t * (y_[v] - y_[w]);
+                uz = z_[w] + t * (z_[v] - z_[w]);
+            }
+            n_box += !cell_vertex;
+            x_[u] = ux, y_[u] = uy, z_[u] = uz;
             int* pu = plane_[u];
             int* au = adj_[u];
             pu[i] = p, pu[s1] = q1, pu[s2] = q2;
@@ -162,12 +207,15 @@ public:
         const double nan = std::numeric_limits<double>::quiet_NaN();
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
+            if (open) n_box -= on_box(plane_[v]);
             x_[v] = y_[v] = z_[v] = nan;
             plane_[v][0] = -1;
             slots[n_free++] = v;
         }
         n_free_ = n_free;
+        n_box_ = n_box;
         pad();
+        if (dependent) return unsettled;
         // Outside the band the cut of the exact polytope is a disk; check it anyway.
         return n_pairs == n_new ? cut : unsettled;
     }
@@ -200,7 +248,7 @@ public:
         for (int v = 0; v < used_; ++v) {
             const int* pl = plane_[v];
             if (pl[0] < 0) continue;
-            if (std::min(pl[0], std::min(pl[1], pl[2])) < cc_box_planes) return reached_box_ = true, false;
+            if (on_box(pl)) return reached_box_ = true, false;
             const double ax = x_[v], ay = y_[v], az = z_[v];
             if constexpr (WithMoments) {
                 const double vx = ax + shift[0], vy = ay + shift[1], vz = az + shift[2];
@@ -227,7 +275,8 @@ public:
             if constexpr (WithMoments) sums.moment[k][0] = sums.moment[k][1] = sums.moment[k][2] = 0.0;
         }
         double volume = 0.0;
-        const double small = tolerance * clip_perimeter_per_box * box_;  // clip's sliver candidates
+        // Faces clip may treat as slivers (its candidates in its larger box) go to clip.
+        const double small = tolerance * clip_perimeter_per_box * clip_box_retry;
         for (int p = cc_box_planes; p < n_planes_; ++p) {
             const int k = id_[p];
             const double a = 0.5 * fa_[p];
@@ -248,10 +297,40 @@ public:
 
     // After a false finish(): was it for a box face (the cell reaches the box)?
     bool reached_box() const noexcept { return reached_box_; }
+    // Does a vertex still lie on the box?
+    bool touches_box() const noexcept { return n_box_ > 0; }
+    // Slot v holds a vertex (removed slots are dead until a later cut reuses them).
+    bool alive(int v) const noexcept { return v >= 0 && v < used_ && plane_[v][0] >= 0; }
+    // The farthest vertex from the origin: its slot, and |v|^2 in r2.
+    int farthest_vertex(double& r2) const noexcept {
+        int far = -1;
+        r2 = -1.0;
+        for (int v = 0; v < used_; ++v) {
+            if (plane_[v][0] < 0) continue;
+            const double q = x_[v] * x_[v] + y_[v] * y_[v] + z_[v] * z_[v];
+            if (q > r2) r2 = q, far = v;
+        }
+        return far;
+    }
     int vertex_count() const noexcept { return alive_count(); }
     int plane_count() const noexcept { return n_planes_ - cc_box_planes; }  // planes that cut
 
 private:
+    // c ? a : b on the bits (no branch: c is data-dependent).
+    static double select(bool c, double a, double b) noexcept {
+        std::uint64_t x, y;
+        std::memcpy(&x, &a, sizeof x);
+        std::memcpy(&y, &b, sizeof y);
+        const std::uint64_t m = -static_cast<std::uint64_t>(c);
+        const std::uint64_t r = (x & m) | (y & ~m);
+        double out;
+        std::memcpy(&out, &r, sizeof out);
+        return out;
+    }
+    // Does a vertex (its three planes) lie on the box?  Without a branch.
+    static int on_box(const int* pl) noexcept {
+        return (pl[0] < cc_box_planes) | (pl[1] < cc_box_planes) | (pl[2] < cc_box_planes);
+    }
     // 0 -> 1 -> 2 -> 0 without a branch (a data-dependent slot would be mispredicted).
     static constexpr int next_slot[3] = {1, 2, 0};
     static int next(int s) noexcept { return next_slot[s]; }
@@ -302,6 +381,22 @@ private:
         return n_removed;
     }
 
+    // The point on planes p, q1, q2 (Cramer's rule) in (x, y, z); returns the determinant
+    // of their normals (the point is meaningless when it is close to 0).
+    double solve_vertex(int p, int q1, int q2, double& x, double& y, double& z) const noexcept {
+        const double ax = nx_[p], ay = ny_[p], az = nz_[p], bx = nx_[q1], by = ny_[q1], bz = nz_[q1];
+        const double cx = nx_[q2], cy = ny_[q2], cz = nz_[q2];
+        const double bcx = by * cz - bz * cy, bcy = bz * cx - bx * cz, bcz = bx * cy - by * cx;  // n_q1 x n_q2
+        const double det = ax * bcx + ay * bcy + az * bcz;
+        const double cax = cy * az - cz * ay, cay = cz * ax - cx * az, caz = cx * ay - cy * ax;  // n_q2 x n_p
+        const double abx = ay * bz - az * by, aby = az * bx - ax * bz, abz = ax * by - ay * bx;  // n_p x n_q1
+        const double hp = h_[p], h1 = h_[q1], h2 = h_[q2], inv = 1.0 / det;
+        x = (hp * bcx + h1 * cax + h2 * abx) * inv;
+        y = (hp * bcy + h1 * cay + h2 * aby) * inv;
+        z = (hp * bcz + h1 * caz + h2 * abz) * inv;
+        return det;
+    }
+
     // New vertex u meets plane q (edge slot s of u); links it to the other new vertex on
     // q.  Branch-free (first and second visits alternate at random): the first visit
     // leaves u as a placeholder that the second one overwrites.  Returns 1 when it closes
@@ -323,6 +418,7 @@ private:
     double box_ = 0.0;
     bool reached_box_ = false;
     int n_planes_ = 0, used_ = 0, n_free_ = 0, cut_id_ = 0;
+    int n_box_ = 0;  // live vertices on a box plane
     // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
     double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
     int id_[cc_max_planes];
@@ -351,22 +447,125 @@ enum class Settled { yes, to_clip, to_lasserre };
 template <bool WithMoments>
 Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
     ConvexCell poly;
-    // As clip: the tight box, then, for a cell that reaches it, the large one.  Both
-    // engines then build the same polytope in the same box; a cell that reaches the large
-    // box too is one that clip gives to Lasserre.
-    for (const double box : {clip_box, clip_box_retry}) {
-        poly.start_box(box);
-        for (int a = 0; a < cell.n_active; ++a) {
-            const double* nrm = cell.normal[a];
-            if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
-        }
-        if (poly.finish<WithMoments>(sums, cell.n_active, cell.shift)) return Settled::yes;
-        if (!poly.reached_box()) return Settled::to_clip;
+    // One build in the engine's box: a cell still on it at the end reaches clip's large box
+    // too, which clip would give to Lasserre.
+    poly.start_box(convex_cell_box);
+    for (int a = 0; a < cell.n_active; ++a) {
+        const double* nrm = cell.normal[a];
+        if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
     }
-    return Settled::to_lasserre;
+    if (poly.finish<WithMoments>(sums, cell.n_active, cell.shift)) return Settled::yes;
+    return poly.reached_box() ? Settled::to_lasserre : Settled::to_clip;
 }
 
 }  // namespace detail
+
+// The incremental interface of ClipSession (clip.hpp), for a cell search that adds
+// neighbour planes in distance order, with this engine: the same box (64 L, L the power of
+// two ClipSession picks), the same cut / missed / empty / failed answers, the same kept
+// rows, the farthest vertex and the box test, and finish() with V, faces and G.  Outside
+// the band every answer is the exact one, so ClipSession gives the same; when a plane
+// leaves the cell unsettled (a vertex within the band: touching, duplicated or lattice
+// planes), or when finish() cannot settle it directly, the session replays its kept rows
+// into a ClipSession, which then answers everything (ClipSession's results exactly).
+// Settled cells equal ClipSession's to rounding (tests/cpp/test_convex_cell.cpp).
+// ~100 KB: keep one per thread.
+class ConvexSession {
+public:
+    using Clip = ClipSession::Clip;
+
+    void start(double half_width) noexcept {
+        half_width_ = half_width;
+        const int E = detail::pow2_exponent_above(half_width / detail::clip_box_retry);
+        const bool in_range = E >= -1000 && E <= 1000;
+        length_ = in_range ? detail::pow2(E) : 1.0;
+        cell_.n_input = cell_.n_active = 0;
+        cell_.scale_exp = in_range ? E : 0;
+        cell_.rotated = cell_.has_slab = false;
+        for (int l = 0; l < 3; ++l) cell_.shift[l] = 0.0;
+        poly_.start_box(detail::clip_box_retry);
+        rho2_ = 3.0 * detail::clip_box_retry * detail::clip_box_retry;
+        far_ = -1;
+        on_clip_ = !in_range;  // beyond the double range: ClipSession's own path
+        if (on_clip_) clip_.start(half_width);
+    }
+
+    Clip clip(const double r[3], double f) noexcept {
+        if (on_clip_) return clip_.clip(r, f);
+        const int p = cell_.n_active;
+        const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        if (p >= max_rows || !(norm > 0.0) || !std::isfinite(norm) || !std::isfinite(f)) return hand_over(r, f);
+        const double n[3] = {r[0] / norm, r[1] / norm, r[2] / norm};
+        const double h = f / (norm * length_);
+        switch (poly_.clip(n[0], n[1], n[2], h, p)) {
+            case detail::ConvexCell::missed: return Clip::missed;
+            case detail::ConvexCell::unsettled: return hand_over(r, f);
+            default: break;
+        }
+        for (int l = 0; l < 3; ++l) cell_.normal[p][l] = n[l], R_[3 * p + l] = r[l];
+        cell_.offset[p] = h;
+        f_[p] = f;
+        cell_.index[p] = p;
+        cell_.row_norm[p] = norm;
+        cell_.row_exp[p] = 0;
+        cell_.n_active = cell_.n_input = p + 1;
+        // New vertices lie on old edges: the farthest one changes only if it was removed.
+        if (far_ < 0 || !poly_.alive(far_)) far_ = poly_.farthest_vertex(rho2_);
+        return Clip::cut;
+    }
+
+    double farthest_vertex() const noexcept { return on_clip_ ? clip_.farthest_vertex() : std::sqrt(rho2_) * length_; }
+    bool touches_box() const noexcept { return on_clip_ ? clip_.touches_box() : poly_.touches_box(); }
+    bool failed() const noexcept { return on_clip_ && clip_.failed(); }
+    int n_rows() const noexcept { return on_clip_ ? clip_.n_rows() : cell_.n_active; }
+    const double* rows() const noexcept { return on_clip_ ? clip_.rows() : R_; }
+    const double* offsets() const noexcept { return on_clip_ ? clip_.offsets() : f_; }
+    // Did a plane or finish() hand the cell to ClipSession?
+    bool handed_over() const noexcept { return on_clip_; }
+
+    // V and what `out` asks for (indexed by kept row), max_vertex_distance always filled:
+    // from this polytope when it is closed by the rows, the origin strictly inside and no
+    // face a sliver candidate; otherwise ClipSession's finish on the same rows.
+    CellSummary finish(const CellOutputs& out) noexcept {
+        if (!on_clip_) {
+            const int n = cell_.n_active;
+            bool direct = n >= 4 && !poly_.touches_box();
+            for (int a = 0; a < n && direct; ++a) direct = cell_.offset[a] > tolerance;  // origin strictly inside
+            const double no_shift[3] = {0.0, 0.0, 0.0};
+            if (direct && (out.wants_moments() ? poly_.finish<true>(sums_, n, no_shift)
+                                               : poly_.finish<false>(sums_, n, no_shift))) {
+                CellSummary summary = write_cell_outputs(R_, cell_, sums_, Status::bounded, out);
+                summary.max_vertex_distance = farthest_vertex();
+                return summary;
+            }
+            replay();
+        }
+        return clip_.finish(out);
+    }
+
+private:
+    // ClipSession from the start with the rows kept so far (each one cut there too: outside
+    // the band the decisions are the exact ones).
+    void replay() noexcept {
+        on_clip_ = true;
+        clip_.start(half_width_);
+        for (int p = 0; p < cell_.n_active; ++p) clip_.clip(R_ + 3 * p, f_[p]);
+    }
+    Clip hand_over(const double r[3], double f) noexcept {
+        replay();
+        return clip_.clip(r, f);
+    }
+
+    detail::ConvexCell poly_;
+    NormalisedCell cell_;
+    FaceSums sums_;
+    ClipSession clip_;
+    double R_[3 * max_rows];
+    double f_[max_rows];
+    double half_width_ = 0.0, length_ = 1.0, rho2_ = 0.0;
+    int far_ = -1;
+    bool on_clip_ = false;
+};
 
 // Face areas, first moments and volume of a normalised cell, as clip_face_sums: the cells
 // the filtered engine settles, and the others by clip_face_sums (whose own hard cases go
