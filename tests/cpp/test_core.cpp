@@ -20,6 +20,7 @@
 #include <utility>
 #include <vector>
 
+#include "test_groups.hpp"
 #include "test_random.hpp"
 
 namespace vt = vorotrack;
@@ -43,30 +44,6 @@ __attribute__((noinline)) void operator delete(void* p, std::size_t) noexcept { 
 __attribute__((noinline)) void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 namespace {
-
-// ---------------------------------------------------------------- checks
-int g_failures = 0;
-int g_checks = 0;
-
-#define CHECK(cond)                                                                   \
-    do {                                                                              \
-        ++g_checks;                                                                   \
-        if (!(cond)) {                                                                \
-            ++g_failures;                                                             \
-            std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                             \
-    } while (0)
-
-#define CHECK_NEAR(a, b, tol)                                                             \
-    do {                                                                                  \
-        ++g_checks;                                                                       \
-        const double a_ = (a), b_ = (b), t_ = (tol);                                      \
-        if (!(std::fabs(a_ - b_) <= t_)) {                                                \
-            ++g_failures;                                                                 \
-            std::fprintf(stderr, "%s:%d: CHECK_NEAR failed: %s = %.17g, %s = %.17g, tol %.3g\n", \
-                         __FILE__, __LINE__, #a, a_, #b, b_, t_);                         \
-        }                                                                                 \
-    } while (0)
 
 // ---------------------------------------------------------------- cells
 struct Cell {
@@ -933,10 +910,7 @@ void test_tracker() {
     }
 }
 
-struct Group {
-    const char* name;
-    void (*fn)();
-};
+using vorotrack_test::Group;
 
 const Group groups[] = {
     {"known_cells", test_known_cells}, {"degenerate", test_degenerate}, {"gradient", test_gradient},
@@ -947,18 +921,5 @@ const Group groups[] = {
 }  // namespace
 
 int main(int argc, char** argv) {
-    int ran = 0;
-    for (const Group& g : groups) {
-        if (argc > 1 && std::strcmp(argv[1], g.name) != 0) continue;
-        const int f0 = g_failures, c0 = g_checks;
-        g.fn();
-        std::printf("%-14s %6d checks, %d failed\n", g.name, g_checks - c0, g_failures - f0);
-        ++ran;
-    }
-    if (ran == 0) {
-        std::fprintf(stderr, "unknown test group '%s'\n", argc > 1 ? argv[1] : "");
-        return 2;
-    }
-    std::printf("%s: %d checks, %d failures\n", g_failures ? "FAILED" : "OK", g_checks, g_failures);
-    return g_failures ? 1 : 0;
+    return vorotrack_test::run_groups(groups, static_cast<int>(sizeof groups / sizeof groups[0]), argc, argv);
 }

@@ -19,23 +19,12 @@
 #include <string>
 #include <vector>
 
+#include "test_groups.hpp"
 #include "test_random.hpp"
 
 namespace vt = vorotrack;
 
 namespace {
-
-int g_failures = 0;
-int g_checks = 0;
-
-#define CHECK(cond)                                                                       \
-    do {                                                                                  \
-        ++g_checks;                                                                       \
-        if (!(cond)) {                                                                    \
-            ++g_failures;                                                                 \
-            std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                                 \
-    } while (0)
 
 const double nan = std::numeric_limits<double>::quiet_NaN();
 const double inf = std::numeric_limits<double>::infinity();
@@ -388,10 +377,7 @@ void test_batch_inputs() {
     }
 }
 
-struct Group {
-    const char* name;
-    void (*fn)();
-};
+using vorotrack_test::Group;
 
 const Group groups[] = {
     {"header", test_header},
@@ -404,17 +390,5 @@ const Group groups[] = {
 }  // namespace
 
 int main(int argc, char** argv) {
-    int ran = 0;
-    for (const Group& g : groups) {
-        if (argc > 1 && std::strcmp(argv[1], g.name) != 0) continue;
-        const int f0 = g_failures, c0 = g_checks;
-        g.fn();
-        std::printf("%-14s %6d checks, %d failed\n", g.name, g_checks - c0, g_failures - f0);
-        ++ran;
-    }
-    if (ran == 0) {
-        std::fprintf(stderr, "unknown group %s\n", argc > 1 ? argv[1] : "");
-        return 2;
-    }
-    return g_failures == 0 ? 0 : 1;
+    return vorotrack_test::run_groups(groups, static_cast<int>(sizeof groups / sizeof groups[0]), argc, argv);
 }
