@@ -59,6 +59,9 @@ class Model:
 
     # The tolerance rule's limits (tracker.hpp, ToleranceRuleLimits), written out here.
     MIN_FACTOR, MAX_FACTOR, MAX_THRESHOLD, VOLUME_GUARD = 0.2, 2.0, 0.1, 2.0
+    # An open cell has a recession direction when its cone's margin exceeds this
+    # (tracker.hpp, OpenCellLimits::min_margin).
+    OPEN_MARGIN = 1e-6
 
     def __init__(self, epsilon, r0, mode="approx", rule="paper", tol=None):
         self.eps, self.r0, self.mode, self.rule, self.tol = epsilon, r0, mode, rule, tol
@@ -73,8 +76,30 @@ class Model:
     def remove(self, cell_id):
         self.ref.pop(cell_id, None)
 
-    def step(self, cells, ids, r0=None):
-        """Returns the expected volumes and evaluation names of one tracker step."""
+    @staticmethod
+    def recession_margin(R) -> float:
+        """The largest rho with n_k . u + rho <= 0 for the unit normals of R's rows and
+        +-u_l + rho <= 1 (a ball of radius rho around a recession direction u, inside the
+        box): scipy's LP solver, independent of the tracker's simplex."""
+        from scipy.optimize import linprog
+
+        R = np.asarray(R, float)
+        norms = np.linalg.norm(R, axis=1)
+        n = R[norms > 0] / norms[norms > 0, None]
+        box = np.vstack([np.eye(3), -np.eye(3)])
+        A = np.hstack([np.vstack([n, box]), np.ones((len(n) + 6, 1))])
+        b = np.concatenate([np.zeros(len(n)), np.ones(6)])
+        res = linprog([0, 0, 0, -1], A_ub=A, b_ub=b, bounds=[(-1, 1)] * 3 + [(None, None)], method="highs")
+        return -res.fun if res.status == 0 else 0.0
+
+    def step(self, cells, ids, r0=None, observed=None):
+        """Returns the expected volumes and evaluation names of one tracker step.
+
+        An open reference with a recession direction (margin > OPEN_MARGIN) is recomputed
+        when the direction fails; which direction the tracker keeps is its own choice (the
+        LP has many optima), so there the model takes the tracker's `observed` evaluation
+        name, and checks it: "approximate" (still open, not recomputed) only while the cell
+        is open, "unbounded" (recomputed) whenever it has closed."""
         vols, whys = [], []
         self.thresholds = []
         for c, (keys, R) in enumerate(cells):
@@ -88,6 +113,13 @@ class Model:
                 why = "every_step"
             elif len(keys) != len(ref["pos"]) or set(int(k) for k in keys) != set(ref["pos"]):
                 why = "contact_change"
+            elif ref["status"] == "unbounded" and ref["recession"]:
+                still_open = not math.isfinite(vt.cell_geometry(R).volume)
+                seen = observed[c] if observed is not None else "approximate"
+                why = (seen if seen in ("approximate", "unbounded") else "approximate") if still_open else "unbounded"
+                V_approx = ref["V0"]
+                if why == "approximate":
+                    self.counts["unbounded"] += 1
             elif ref["status"] != "bounded":
                 # an open reference stays open while the rows move less than eps r0 (E34)
                 idx = [ref["pos"][int(k)] for k in keys]
@@ -114,7 +146,9 @@ class Model:
                 delta = self._next_threshold(why, R, ref, geo, keys, rr) if self.rule == "tolerance" else None
                 self.ref[cid] = ref = {"pos": {int(k): i for i, k in enumerate(keys)}, "R0": R.copy(),
                                        "G0": geo.gradient.copy(), "V0": geo.volume, "status": geo.status,
-                                       "delta": delta}
+                                       "delta": delta,
+                                       "recession": geo.status == "unbounded" and
+                                       self.recession_margin(R) > self.OPEN_MARGIN}
                 if not math.isfinite(geo.volume):
                     self.counts["unbounded"] += 1
                 vols.append(geo.volume)
@@ -145,8 +179,8 @@ def check_step(tracker, model, cells, ids, r0=None, **kw):
     """Step tracker and model on the same cells and compare volume by volume."""
     keys, R, offsets = stack(cells)
     got = tracker.step(keys, R, offsets, cell_ids=ids, r0=r0, **kw)
-    want, whys = model.step(cells, ids, r0)
     names = [vt.EVALUATIONS[int(e)] for e in tracker.last_evaluations]
+    want, whys = model.step(cells, ids, r0, observed=names)
     assert names == whys
     for c, why in enumerate(whys):
         if why == "approximate" and not math.isfinite(want[c]):  # an open cell stays open
@@ -198,7 +232,9 @@ def trajectory(seed, m, steps, unbounded_fraction=0.04, jitter=(1e-4, 3e-4, 7e-4
         n = int(rng.integers(6, 17))
         R = random_cell(rng, n)
         if rng.random() < unbounded_fraction:
-            R[:, 2] = np.abs(R[:, 2])
+            # open: a cone (a recession direction with a margin) or a prism open along z
+            # (none: followed by the threshold)
+            R[:, 2] = np.abs(R[:, 2]) if rng.random() < 0.5 else 0.0
         state[cid] = (rng.permutation(10 * n)[:n].astype(np.int64), R)
 
     for cid in range(m):

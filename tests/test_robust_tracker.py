@@ -7,6 +7,7 @@ trajectories, rules and modes.
 The layout of a save (format 3) is the documented one of VolumeTracker::save:
 [magic, 3, epsilon, r0, mode, engine, rule, tol, 8 counters, cells, (id bits, state) x
 cells], a state being [n, V0, status, vertex radius, threshold, keys x n, (R0, G0) x n].
+(A tracker with untied cells writes format 4, each state preceded by its size: test_tracker.)
 Expected results: the uncorrupted tracker itself (the continuation of the saved run).
 """
 from __future__ import annotations
@@ -73,7 +74,8 @@ def _refused_and_unchanged(t, buf, match=None):
     (P_COUNTERS, np.nan, "counter"), (P_COUNTERS + 3, -1.0, "counter"), (P_COUNTERS + 5, 1.5, "counter"),
     (P_COUNTERS + 7, 1e300, "counter"), (P_COUNTERS + 7, 2.0**63, "counter"),
     (P_CELLS, np.nan, "cell count"), (P_CELLS, 1e300, "cell count"), (P_CELLS, -1.0, "cell count"),
-    (0, 1.0, "marker"), (1, 4.0, "format"),
+    (0, 1.0, "marker"), (1, 5.0, "format"), (1, 1.0, "format"),
+    (1, 4.0, "cell 0"),  # format 3 read as format 4: its first state's n is taken for a size
 ])
 def test_corrupted_header_is_refused(pos, value, match):
     good = _made_tracker().save()

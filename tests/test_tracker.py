@@ -681,3 +681,139 @@ def test_threads_give_identical_results():
             assert same(a, b) if a.dtype.kind == "f" else np.array_equal(a, b)
         assert saved.tobytes() == s1.tobytes()
     assert c1["threshold"] > 100 and c1["approximate"] > 1000
+
+
+# --------------------------------------------------------------------------- untied rows
+
+def _untied_cell(rng, n, outside=False):
+    """A bounded random cell in untied form (R = s r_hat, f = s h, s in [0.5, 2]) with a wall
+    through the centre (R = a n, f = 0, SPEC §3.6) or, `outside`, just beyond it (f < 0: the
+    centre outside, as a radical row with lambda <= 0, SPEC E48)."""
+    R = random_cell(rng, n)
+    h = np.linalg.norm(R, axis=1)
+    s = rng.uniform(0.5, 2.0, n)
+    R_u, f = R / h[:, None] * s[:, None], s * h
+    w = rng.normal(size=3)
+    a = rng.uniform(0.5, 1.0)
+    R_u = np.vstack([R_u, a * w / np.linalg.norm(w)])
+    return R_u, np.append(f, -0.05 * a if outside else 0.0)
+
+
+def test_untied_gradient_f_is_the_derivative_of_the_volume():
+    """dV/df = A_k / |r_k| (SPEC E21) against central differences of exact volumes."""
+    rng = np.random.default_rng(5)
+    for trial in range(6):
+        R, f = _untied_cell(rng, 10, outside=trial % 2 == 1)
+        g = vt.cell_geometry(R, f)
+        assert g.status == "bounded"
+        h = 1e-6
+        for k in range(len(f)):
+            up, down = f.copy(), f.copy()
+            up[k] += h
+            down[k] -= h
+            fd = (vt.cell_volume(R, up) - vt.cell_volume(R, down)) / (2 * h)
+            assert abs(fd - g.gradient_f[k]) <= 1e-6 * np.abs(g.gradient_f).max()
+            area_over_norm = g.face_areas[k] / np.linalg.norm(R[k])
+            assert abs(g.gradient_f[k] - area_over_norm) <= 1e-12 * g.face_areas.max()
+
+
+def test_untied_cells_are_tracked_to_second_order():
+    """Untied cells follow V0 + G^R0 : dR + G^f0 . df: against exact volumes the error is
+    far below the offsets' own first-order change; a tied cell beside them is unchanged."""
+    rng = np.random.default_rng(6)
+    cells = [_untied_cell(rng, 9), _untied_cell(rng, 11, outside=True)]
+    tied = random_cell(rng, 10)
+    t = vt.VolumeTracker(epsilon=1e9)  # never a threshold update
+    plain = vt.VolumeTracker(epsilon=1e9)
+
+    def step(cells, tied):
+        R = np.vstack([c[0] for c in cells] + [tied])
+        f = np.concatenate([c[1] for c in cells] + [np.zeros(len(tied))])  # the tied cell's f unread
+        offs = np.cumsum([0] + [len(c[1]) for c in cells] + [len(tied)])
+        keys = np.concatenate([np.arange(len(c[1])) for c in cells] + [np.arange(len(tied))])
+        v = t.step(keys, R, offs, f=f, untied=np.array([True, True, False]))
+        w = plain.step(np.arange(len(tied)), tied, [0, len(tied)])
+        return v, w, R, f, offs
+
+    v0, _, _, _, _ = step(cells, tied)
+    assert list(t.last_evaluations) == [1, 1, 1]
+    moved = [(R + 1e-3 * rng.uniform(-1, 1, R.shape), f + 1e-3 * rng.uniform(-1, 1, f.shape)) for R, f in cells]
+    tied_moved = tied + 1e-3 * rng.uniform(-1, 1, tied.shape)
+    v, w, R, f, offs = step(moved, tied_moved)
+    assert list(t.last_evaluations) == [0, 0, 0]
+    for c, (Rc, fc) in enumerate(moved):
+        exact = vt.cell_volume(Rc, fc)
+        offsets_only = abs(vt.cell_volume(cells[c][0], fc) - v0[c])  # the offsets' part of the change
+        assert offsets_only > 1e-5 * exact
+        assert abs(v[c] - exact) <= 0.02 * offsets_only
+    assert same(v[2:], w)  # the tied cell takes the tied path, bit for bit
+
+
+def test_untied_save_restores_and_continues():
+    rng = np.random.default_rng(7)
+    (R1, f1), (R2, f2) = _untied_cell(rng, 8), _untied_cell(rng, 9, outside=True)
+    t = vt.VolumeTracker(rule="tolerance", tol=1e-5)
+    R, f = np.vstack([R1, R2]), np.concatenate([f1, f2])
+    keys, offs = np.concatenate([np.arange(9), np.arange(10)]), [0, 9, 19]
+    t.step(keys, R, offs, cell_ids=[3, -4], f=f)
+    saved = t.save()
+    assert saved[1] == 4  # untied states: format 4
+    state = t.export_cell(3)
+    assert len(state) == 5 + 9 * 9
+    u, w = vt.VolumeTracker(), vt.VolumeTracker(rule="tolerance", tol=1e-5)
+    u.restore(saved)
+    w.import_cell(3, state)
+    w.import_cell(-4, t.export_cell(-4))
+    for s in range(5):
+        R = R + 2e-4 * rng.uniform(-1, 1, R.shape)
+        f = f + 2e-4 * rng.uniform(-1, 1, f.shape)
+        a = t.step(keys, R, offs, cell_ids=[3, -4], f=f)
+        assert same(a, u.step(keys, R, offs, cell_ids=[3, -4], f=f))
+        assert same(a, w.step(keys, R, offs, cell_ids=[3, -4], f=f))
+    bad = state.copy()
+    bad[5 + 7 * 9] = np.nan  # an f0
+    with pytest.raises(ValueError, match="cell 8: .*offsets f0"):
+        w.import_cell(8, bad)
+
+
+def test_untied_bad_input_names_the_argument_cell_and_row():
+    rng = np.random.default_rng(8)
+    R, f = _untied_cell(rng, 8)
+    t = vt.VolumeTracker()
+    keys, offs = np.arange(9), [0, 9]
+    with pytest.raises(ValueError, match="f must have shape"):
+        t.step(keys, R, offs, f=f[:-1])
+    with pytest.raises(ValueError, match="untied must be 1 booleans"):
+        t.step(keys, R, offs, f=f, untied=np.array([True, False]))
+    with pytest.raises(ValueError, match="untied must be booleans"):
+        t.step(keys, R, offs, f=f, untied=np.array([1]))
+    with pytest.raises(ValueError, match="pass f"):
+        t.step(keys, R, offs, untied=np.array([True]))
+    bad = f.copy()
+    bad[4] = np.nan
+    with pytest.raises(ValueError, match="cell 0, row 4: non-finite offset f"):
+        t.step(keys, R, offs, f=bad)
+    t.step(keys, R, offs, f=f)  # a valid step after the invalid one: a new cell
+    assert t.counters["new_cell"] == 1
+
+
+# --------------------------------------------------------------------------- open cells
+
+def test_open_cell_with_a_recession_direction_is_not_recomputed():
+    """A cone's rows move far past the threshold without closing it: no exact update; a
+    row that closes it: an exact update at that step."""
+    rng = np.random.default_rng(9)
+    d = rng.normal(size=(4, 3))
+    d[:, 2] = -np.abs(d[:, 2]) - 0.3  # every normal below the horizontal: open along +z
+    R = 0.5 * d / np.linalg.norm(d, axis=1)[:, None]
+    t = vt.VolumeTracker(epsilon=1e-3)
+    one(t, np.arange(4), R)
+    for _ in range(20):
+        R = R * (1 + 0.02 * rng.uniform(-1, 1, R.shape))  # 20x the paper threshold
+        assert np.isinf(vt.cell_volume(R))
+        v, why = one(t, np.arange(4), R)
+        assert why == "approximate" and np.isinf(v)
+    assert t.counters["unbounded_reference"] == 0
+    closing = np.vstack([R, [0.0, 0.0, 0.3]])  # a lid: a new contact
+    v, why = one(t, np.arange(5), closing)
+    assert why == "contact_change" and np.isfinite(v)

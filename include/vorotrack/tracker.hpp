@@ -8,8 +8,17 @@
 // The tolerance rule (UpdateRule::tolerance) replaces E34 by a per-cell threshold on
 // ||R - R0||_F that adapts to the cell's curvature so that |eps_V| stays near a volume
 // tolerance the user gives (docs/update-rules.md).
+// Untied cells (rows r_k . x <= f_k with f given, SPEC §3.6: a wall through the centre,
+// radical rows with lambda <= 0, SPEC E48) are tracked in (R, f): the reference adds f0
+// and G^f0 = dV/df (SPEC E21), V ~ V0 + G^R0 : dR + G^f0 . df, and a row's offset change
+// counts as the plane shift df_k / |r0_k| beside dR in the rule's threshold.
+// An open (unbounded) reference keeps a recession direction u with r_k . u < 0 for every
+// row (OpenCellLimits): while every row still has r_k(t) . u <= 0 (and, untied, the centre
+// is still inside: f_k >= 0) the cell is open for certain and nothing is recomputed.
 // Reference states live in one arena, row-interleaved [R0_k, G0_k], in the order cells
-// first appeared, so the approximate step streams through memory.
+// first appeared, so the approximate step streams through memory; untied cells keep
+// [f0_k, G^f0_k] in a second arena with the same row index, made when the first untied
+// cell appears.
 #pragma once
 
 #include <algorithm>
@@ -23,6 +32,7 @@
 
 #include "batch.hpp"
 #include "cell.hpp"
+#include "chebyshev.hpp"
 #include "engine.hpp"
 
 namespace vorotrack {
@@ -73,13 +83,25 @@ struct ToleranceRuleLimits {
     static constexpr double volume_guard = 2.0;
 };
 
+// The recession direction of an open reference cell (SPEC §3.5): u maximises the margin
+// rho in  n_k . u + rho <= 0  (unit normals n_k of the rows) within the box |u_l| <= 1, a
+// Chebyshev centre (chebyshev.hpp).  A cone without interior (rho at rounding level: a
+// slab, a prism open along one line) gives no direction that survives motion; such a cell
+// is followed by the rule's threshold as before.
+struct OpenCellLimits {
+    // rho must exceed this (a sine: the angle by which every row must turn before u stops
+    // being a recession direction); below it the cone is taken as flat.
+    static constexpr double min_margin = 1e3 * tolerance;
+};
+
 // What a cell got at a step.
 enum class Evaluation : int32_t {
     approximate = 0,     // V0 + G0 : dR
     new_cell = 1,        // exact: first time seen
     contact_change = 2,  // exact: keys added, removed or replaced
     threshold = 3,       // exact: the cell passed its threshold (max |dR| > eps r0, or ||dR||_F > Delta)
-    unbounded = 4,       // exact: the reference cell was unbounded and its rows passed eps r0
+    unbounded = 4,       // exact: the reference cell was open and its recession direction failed
+                         // (some r_k . u > 0), or, without one, its rows passed the threshold
     every_step = 5,      // exact: mode exact
     invalid = -1,        // non-finite row or duplicate key: nothing stored, volume NaN
 };
@@ -135,57 +157,102 @@ public:
     // One step over m cells: rows R (offsets[m] x 3), keys (offsets[m]), CSR offsets
     // (m + 1, validated by the caller), cell ids (m; null = 0..m-1), per-cell r0 (m; null =
     // the tracker's r0).  Fills `out`.  step_number labels update records (negative: the
-    // tracker's own step count).
+    // tracker's own step count).  Untied rows: f (offsets[m] offsets, null = every cell
+    // tied) and `untied` (m flags; null with f given = every cell untied): cell c is the
+    // polyhedron R x <= f when f && (!untied || untied[c]), else tied (f_k = |r_k|^2, its f
+    // entries unread).  A cell whose form changes (tied <-> untied) is updated exactly, as a
+    // contact change.
     void step(const double* R, const int64_t* keys, const int64_t* offsets, int64_t m,
               const int64_t* cell_ids, const double* r0, const StepOutputs& out, int threads = 1,
-              int64_t step_number = -1) {
+              int64_t step_number = -1, const double* f = nullptr, const uint8_t* untied = nullptr) {
         const int64_t label = step_number >= 0 ? step_number : counters_.steps;
-        // Serial pass: find or make each cell's slot and room for its rows.
-        std::vector<int32_t>& slot_of_cell = scratch_slots_;
-        slot_of_cell.resize(static_cast<size_t>(m));
-        for (int64_t c = 0; c < m; ++c) {
-            const int64_t id = cell_ids ? cell_ids[c] : c;
-            const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
-            slot_of_cell[c] = ensure_slot(id, n);
-        }
-        maybe_compact();
         const int blocks = std::max(1, std::min<int>(threads <= 0 ? hardware_threads() : threads,
                                                      static_cast<int>(std::min<int64_t>(m, 1 << 20))));
         std::vector<TrackerCounters> part(static_cast<size_t>(blocks));
         std::vector<std::vector<UpdateRecord>> part_records(static_cast<size_t>(blocks));
+        std::vector<std::vector<int64_t>>& deferred = scratch_deferred_;
+        deferred.resize(static_cast<size_t>(blocks));
         const int64_t per = (m + blocks - 1) / std::max(1, blocks);
+        auto id_of = [&](int64_t c) { return cell_ids ? cell_ids[c] : c; };
+        auto rows_of = [&](int64_t c) { return static_cast<int>(offsets[c + 1] - offsets[c]); };
+        auto untied_cell = [&](int64_t c) { return f != nullptr && (untied == nullptr || untied[c] != 0); };
+        // One cell at its slot: the rule's step and the outputs.
+        auto run = [&](int64_t c, int32_t slot, int b) {
+            const double r0c = r0 ? r0[c] : r0_;
+            const int n = rows_of(c);
+            double* areas = out.face_areas ? out.face_areas + offsets[c] : nullptr;
+            const double* fc = untied_cell(c) ? f + offsets[c] : nullptr;
+            const Evaluation e =
+                rule_ == UpdateRule::tolerance
+                    ? step_cell<UpdateRule::tolerance>(slot, R + 3 * offsets[c], fc, keys + offsets[c], n, r0c,
+                                                       out.volumes[c], areas, part[b], part_records[b], label)
+                    : step_cell<UpdateRule::paper>(slot, R + 3 * offsets[c], fc, keys + offsets[c], n, r0c,
+                                                   out.volumes[c], areas, part[b], part_records[b], label);
+            if (out.evaluations) out.evaluations[c] = static_cast<int32_t>(e);
+            if (out.update_threshold)
+                out.update_threshold[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
+                                          : rule_ == UpdateRule::paper ? epsilon_ * r0c
+                                                                       : slots_[slot].threshold;
+            if (out.vertex_radius)
+                out.vertex_radius[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
+                                                                : slots_[slot].vertex_radius;
+        };
+        // The slot of cell c if it can be stepped in place (known, its block big enough, the
+        // untied arena there if it needs it), else -1: then its slot is made serially below.
+        auto ready_slot = [&](int64_t c) {
+            const int32_t slot = find_slot(id_of(c));
+            if (slot < 0 || slots_[slot].capacity < rows_of(c) || (fref_.empty() && untied_cell(c))) return -1;
+            return slot;
+        };
+        // Pass 1, the kernel with the slot lookup folded in: each block steps its known
+        // cells and defers the others.  Nothing here changes the slot table or the arena.
         parallel_blocks(blocks, blocks, [&](int64_t b0, int64_t b1) {
             for (int64_t b = b0; b < b1; ++b) {
                 const int64_t begin = std::min(m, b * per), end = std::min(m, begin + per);
+                std::vector<int64_t>& later = deferred[static_cast<size_t>(b)];
+                later.clear();
+                // The slots of the next two cells, looked up ahead so that their reference
+                // blocks can be asked for early (a hint; no effect on results).
+                int32_t next1 = begin < end ? ready_slot(begin) : -1;
+                int32_t next2 = begin + 1 < end ? ready_slot(begin + 1) : -1;
                 for (int64_t c = begin; c < end; ++c) {
-                    // The reference blocks are not where the current rows are: ask for the
-                    // next cell's ahead of time (a hint; no effect on results).
-                    if (c + 2 < end) {
-                        const Slot& ahead = slots_[slot_of_cell[c + 2]];
+                    const int32_t slot = next1;
+                    next1 = next2;
+                    next2 = c + 2 < end ? ready_slot(c + 2) : -1;
+                    if (next2 >= 0) {
+                        const Slot& ahead = slots_[next2];
                         const char* p = reinterpret_cast<const char*>(ref_.data() + 6 * ahead.row);
-                        for (int64_t b = 0; b < 48 * ahead.n; b += 64) prefetch(p + b);
+                        for (int64_t o = 0; o < 48 * ahead.n; o += 64) prefetch(p + o);
                         prefetch(keys_.data() + ahead.row);
                     }
-                    const double r0c = r0 ? r0[c] : r0_;
-                    const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
-                    double* areas = out.face_areas ? out.face_areas + offsets[c] : nullptr;
-                    const Evaluation e =
-                        rule_ == UpdateRule::tolerance
-                            ? step_cell<UpdateRule::tolerance>(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c], n,
-                                                               r0c, out.volumes[c], areas, part[b], part_records[b], label)
-                            : step_cell<UpdateRule::paper>(slot_of_cell[c], R + 3 * offsets[c], keys + offsets[c], n,
-                                                           r0c, out.volumes[c], areas, part[b], part_records[b], label);
-                    if (out.evaluations) out.evaluations[c] = static_cast<int32_t>(e);
-                    if (out.update_threshold)
-                        out.update_threshold[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
-                                                  : rule_ == UpdateRule::paper ? epsilon_ * r0c
-                                                                               : slots_[slot_of_cell[c]].threshold;
-                    if (out.vertex_radius)
-                        out.vertex_radius[c] = e == Evaluation::invalid ? std::numeric_limits<double>::quiet_NaN()
-                                                                        : slots_[slot_of_cell[c]].vertex_radius;
+                    if (slot < 0) later.push_back(c);
+                    else run(c, slot, static_cast<int>(b));
                 }
             }
         });
+        // Pass 2: slots for the new and grown cells (serial: it changes the table and the
+        // arena), then their steps, all exact updates.
+        int64_t n_deferred = 0;
+        for (const auto& later : deferred) n_deferred += static_cast<int64_t>(later.size());
+        if (n_deferred > 0) {
+            std::vector<int32_t>& slot_of = scratch_slots_;
+            slot_of.clear();
+            for (const auto& later : deferred)
+                for (int64_t c : later) {
+                    if (untied_cell(c)) ensure_untied_arena();
+                    slot_of.push_back(ensure_slot(id_of(c), rows_of(c)));
+                }
+            std::vector<int64_t> cells;
+            cells.reserve(static_cast<size_t>(n_deferred));
+            for (const auto& later : deferred) cells.insert(cells.end(), later.begin(), later.end());
+            const int64_t per2 = (n_deferred + blocks - 1) / blocks;
+            parallel_blocks(blocks, blocks, [&](int64_t b0, int64_t b1) {
+                for (int64_t b = b0; b < b1; ++b)
+                    for (int64_t i = std::min(n_deferred, b * per2); i < std::min(n_deferred, (b + 1) * per2); ++i)
+                        run(cells[static_cast<size_t>(i)], slot_of[static_cast<size_t>(i)], static_cast<int>(b));
+            });
+        }
+        maybe_compact();
         for (int b = 0; b < blocks; ++b) {
             add(counters_, part[b]);
             records_.insert(records_.end(), part_records[b].begin(), part_records[b].end());
@@ -210,15 +277,20 @@ public:
     }
 
     // One cell's state as doubles: [n, V0, status, vertex radius, threshold, keys (bit copies)
-    // x n, (R0, G0) x n] = 5 + 7 n values, or an empty vector for an unknown id.  The
-    // threshold is the tolerance rule's Delta (the paper rule does not use it).
+    // x n, (R0, G0) x n] = 5 + 7 n values for a tied cell; an untied cell (n >= 1) appends
+    // (f0, G^f0) x n: 5 + 9 n values, with G^R0 in place of G0.  Empty for an unknown id.
+    // The threshold is the tolerance rule's Delta (the paper rule does not use it).
     static constexpr int state_size(int n) { return 5 + 7 * n; }
+    static constexpr int untied_state_size(int n) { return 5 + 9 * n; }
+    // The longest state of a cell (buffers that carry states, e.g. a fix's exchange).
+    static constexpr int max_state_size = 5 + 9 * max_rows;  // untied_state_size(max_rows)
     std::vector<double> export_cell(int64_t id) const {
         std::vector<double> out;
         const int32_t slot = find_slot(id);
         if (slot < 0) return out;
         const Slot& s = slots_[slot];
-        out.resize(static_cast<size_t>(state_size(s.n)));
+        const bool untied = s.untied && s.n > 0;
+        out.resize(static_cast<size_t>(untied ? untied_state_size(s.n) : state_size(s.n)));
         out[0] = s.n;
         out[1] = s.V0;
         out[2] = s.status;
@@ -228,6 +300,7 @@ public:
             std::memcpy(out.data() + 5, keys_.data() + s.row, sizeof(int64_t) * s.n);
             std::memcpy(out.data() + 5 + s.n, ref_.data() + 6 * s.row, sizeof(double) * 6 * s.n);
         }
+        if (untied) std::memcpy(out.data() + state_size(s.n), fref_.data() + 2 * s.row, sizeof(double) * 2 * s.n);
         return out;
     }
     // Install a state made by export_cell (replacing any state of that id).  Returns false
@@ -240,6 +313,8 @@ public:
             return false;
         }
         const int n = static_cast<int>(state[0]);
+        const bool untied = n > 0 && size == untied_state_size(n);
+        if (untied) ensure_untied_arena();
         const int32_t slot = ensure_slot(id, n);
         Slot& s = slots_[slot];
         s.n = n;
@@ -248,32 +323,38 @@ public:
         s.vertex_radius = state[3];
         s.threshold = state[4];
         s.has_reference = true;
+        s.untied = untied;
         if (n > 0) {  // a cell of no rows may own no block: memcpy must not see its null pointer
             std::memcpy(keys_.data() + s.row, state + 5, sizeof(int64_t) * n);
             std::memcpy(ref_.data() + 6 * s.row, state + 5 + n, sizeof(double) * 6 * n);
         }
+        if (untied) std::memcpy(fref_.data() + 2 * s.row, state + state_size(n), sizeof(double) * 2 * n);
+        set_recession(s);
         return true;
     }
     // Why `state` (export_cell's layout) is not one an exact update could have stored, or
-    // empty if it is: n a whole number in 0..max_rows and 5 + 7 n values; a status an exact
-    // update stores, with the volume and vertex radius that status has (bounded: finite,
-    // >= 0, n >= 4 rows, finite G0; unbounded: both +inf; empty: both 0); unique keys;
-    // finite R0; a threshold > 0 and finite, or -1 (not set).  Every double that becomes an
-    // integer is range-checked before the conversion.
+    // empty if it is: n a whole number in 0..max_rows and 5 + 7 n values (or 5 + 9 n, n >= 1,
+    // untied); a status an exact update stores, with the volume and vertex radius that
+    // status has (bounded: finite, >= 0, n >= 4 rows, finite G0 (untied: and G^f0); unbounded:
+    // both +inf; empty: both 0); unique keys; finite R0 (and f0); a threshold > 0 and finite,
+    // or -1 (not set).  Every double that becomes an integer is range-checked before the
+    // conversion.
     static std::string state_problem(const double* state, int64_t size) {
         if (size < 5) return "a cell state has at least 5 values, got " + std::to_string(size);
         if (!whole_in_range(state[0], 0.0, max_rows))
             return "its row count n is not a whole number in 0.." + std::to_string(max_rows);
         const int n = static_cast<int>(state[0]);
-        if (size != state_size(n))
+        const bool untied = n > 0 && size == untied_state_size(n);
+        if (size != state_size(n) && !untied)
             return "a state of n = " + std::to_string(n) + " rows has " + std::to_string(state_size(n)) +
-                   " values, got " + std::to_string(size);
+                   " values (" + std::to_string(untied_state_size(n)) + " untied), got " + std::to_string(size);
         const double V0 = state[1], vertex_radius = state[3], threshold = state[4];
         if (!whole_in_range(state[2], 0.0, std::numeric_limits<int32_t>::max()) ||
             !stored_status(static_cast<Status>(static_cast<int32_t>(state[2]))))
             return "its status is not bounded, unbounded, empty, underflow or overflow";
         const double inf = std::numeric_limits<double>::infinity();
         const double* ref = state + 5 + n;
+        const double* fref = state + state_size(n);  // untied only
         switch (static_cast<Status>(static_cast<int32_t>(state[2]))) {
             case Status::bounded:
             case Status::underflow:  // bounded, its volume below the normal range (0 or subnormal)
@@ -281,9 +362,12 @@ public:
                 if (!(std::isfinite(vertex_radius) && vertex_radius >= 0.0))
                     return "a bounded state needs a finite vertex radius >= 0";
                 if (n < 4) return "a bounded state needs at least 4 rows";
-                for (int i = 0; i < n; ++i)
+                for (int i = 0; i < n; ++i) {
                     for (int l = 3; l < 6; ++l)
                         if (!std::isfinite(ref[6 * i + l])) return "a bounded state needs a finite gradient G0";
+                    if (untied && !std::isfinite(fref[2 * i + 1]))
+                        return "a bounded untied state needs a finite offset gradient G^f0";
+                }
                 break;
             case Status::unbounded:
                 if (!(V0 == inf && vertex_radius == inf)) return "an unbounded state has V0 and vertex radius +inf";
@@ -298,9 +382,11 @@ public:
             case Status::non_finite:
                 break;  // refused by stored_status above
         }
-        for (int i = 0; i < n; ++i)
+        for (int i = 0; i < n; ++i) {
             for (int l = 0; l < 3; ++l)
                 if (!std::isfinite(ref[6 * i + l])) return "its reference rows R0 are not all finite";
+            if (untied && !std::isfinite(fref[2 * i])) return "its reference offsets f0 are not all finite";
+        }
         if (!(threshold == -1.0 || (threshold > 0.0 && std::isfinite(threshold))))
             return "its threshold is neither > 0 and finite nor -1 (not set)";
         int64_t keys[max_rows];
@@ -332,27 +418,33 @@ public:
 
     // The whole tracker (parameters, counters, every cell's state) as doubles; update
     // records are a log, not state, and are not included.  Layout (format 3):
-    // [magic, 3, epsilon, r0, mode, engine, rule, tol, 8 counters, cells, (id bits, state) x cells].
+    // [magic, 3, epsilon, r0, mode, engine, rule, tol, 8 counters, cells, (id bits, state) x cells];
+    // a tracker holding an untied cell writes format 4, whose cells are (id bits, state size,
+    // state), since an untied state's length is not a function of its n alone.  A save of
+    // tied cells only is format 3, as readers of that format expect.
     std::vector<double> save() const {
-        std::vector<double> out = {save_magic, 3.0, epsilon_, r0_, static_cast<double>(mode_),
+        const std::vector<int64_t> ids = cell_ids();
+        bool any_untied = false;
+        for (const Slot& s : slots_) any_untied = any_untied || (s.capacity > 0 && s.untied && s.n > 0);
+        std::vector<double> out = {save_magic, any_untied ? 4.0 : 3.0, epsilon_, r0_, static_cast<double>(mode_),
                                    static_cast<double>(engine_), static_cast<double>(rule_), tol_};
         const TrackerCounters& c = counters_;
         for (int64_t v : {c.new_cell, c.contact_change, c.threshold, c.unbounded_reference, c.every_step,
                           c.approximate, c.unbounded, c.steps})
             out.push_back(static_cast<double>(v));
-        const std::vector<int64_t> ids = cell_ids();
         out.push_back(static_cast<double>(ids.size()));
         for (int64_t id : ids) {
             double bits;
             std::memcpy(&bits, &id, sizeof bits);
             out.push_back(bits);
             const std::vector<double> state = export_cell(id);
+            if (any_untied) out.push_back(static_cast<double>(state.size()));
             out.insert(out.end(), state.begin(), state.end());
         }
         return out;
     }
-    // Replace everything by a saved tracker (format 3, or format 2 of the paper-rule-only
-    // tracker).  Returns false (tracker unchanged) when the buffer is not a valid save; *why,
+    // Replace everything by a saved tracker (format 4 or 3, or format 2 of the
+    // paper-rule-only tracker).  Returns false (tracker unchanged) when the buffer is not a valid save; *why,
     // if given, then says what is wrong.  Everything is checked (parameters as the
     // constructor's callers require them, counters whole and >= 0, each cell's state as
     // import_cell requires, no id twice) into a new tracker, which then replaces this one
@@ -402,11 +494,12 @@ private:
     // restore()'s work: the save in data[0, size) into t (a default tracker), or false with
     // the reason in `why`.
     static bool restore_into(VolumeTracker& t, const double* data, int64_t size, std::string& why) {
-        if (size < 2 || data[0] != save_magic || (data[1] != 2.0 && data[1] != 3.0)) {
-            why = "it does not start with the save marker and format 2 or 3";
+        if (size < 2 || data[0] != save_magic || (data[1] != 2.0 && data[1] != 3.0 && data[1] != 4.0)) {
+            why = "it does not start with the save marker and format 2, 3 or 4";
             return false;
         }
         const bool format2 = data[1] == 2.0;  // no rule and tol; its cell states have no threshold
+        const bool sized = data[1] == 4.0;    // each state preceded by its size
         const int params = format2 ? 6 : 8;
         const int64_t header = params + 8 + 1;
         if (size < header) {
@@ -449,14 +542,15 @@ private:
         const int64_t cells = static_cast<int64_t>(cells_d);
         int64_t pos = header;
         for (int64_t i = 0; i < cells; ++i) {
-            if (pos + 1 >= size) {
+            const int64_t at = pos + 1 + (sized ? 1 : 0);  // the state's first value
+            if (at >= size) {
                 why = "cell " + std::to_string(i) + ": the buffer ends before its state";
                 return false;
             }
             int64_t id;
             std::memcpy(&id, data + pos, sizeof id);
             const std::string cell = "cell " + std::to_string(i) + " (id " + std::to_string(id) + ")";
-            if (!whole_in_range(data[pos + 1], 0.0, max_rows)) {
+            if (!whole_in_range(data[at], 0.0, max_rows)) {
                 why = cell + ": its row count n is not a whole number in 0.." + std::to_string(max_rows);
                 return false;
             }
@@ -464,24 +558,31 @@ private:
                 why = cell + ": the id appears twice";
                 return false;
             }
-            const int64_t len = state_size(static_cast<int>(data[pos + 1])) - (format2 ? 1 : 0);
-            if (pos + 1 + len > size) {
+            int64_t len = state_size(static_cast<int>(data[at])) - (format2 ? 1 : 0);
+            if (sized) {
+                if (!whole_in_range(data[pos + 1], 0.0, max_state_size)) {
+                    why = cell + ": its state size is not a whole number in 0.." + std::to_string(max_state_size);
+                    return false;
+                }
+                len = static_cast<int64_t>(data[pos + 1]);
+            }
+            if (at + len > size) {
                 why = cell + ": the buffer ends inside its state";
                 return false;
             }
             std::string problem;
             bool ok;
             if (format2) {
-                const std::vector<double> state = state_from_format2(data + pos + 1, len);
+                const std::vector<double> state = state_from_format2(data + at, len);
                 ok = t.import_cell(id, state.data(), static_cast<int64_t>(state.size()), &problem);
             } else {
-                ok = t.import_cell(id, data + pos + 1, len, &problem);
+                ok = t.import_cell(id, data + at, len, &problem);
             }
             if (!ok) {
                 why = cell + ": " + problem;
                 return false;
             }
-            pos += 1 + len;
+            pos = at + len;
         }
         if (pos != size) {
             why = std::to_string(size - pos) + " values after the last cell";
@@ -500,6 +601,9 @@ private:
         bool has_reference = false;
         double vertex_radius = 0.0;
         double threshold = -1.0;  // tolerance rule: Delta (length); <= 0: not set yet
+        bool untied = false;      // the reference is in (R, f): f0, G^f0 in fref_
+        bool has_recession = false;  // an open reference with its recession direction
+        double recession[3] = {0.0, 0.0, 0.0};
     };
 
     static int hardware_threads() { return static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
@@ -572,8 +676,18 @@ private:
             ref_.resize(ref_.size() + 6 * static_cast<size_t>(s.capacity));
             std::copy(keys_.begin() + old_row, keys_.begin() + old_row + old_capacity, keys_.begin() + s.row);
             std::copy(ref_.begin() + 6 * old_row, ref_.begin() + 6 * (old_row + old_capacity), ref_.begin() + 6 * s.row);
+            if (!fref_.empty()) {
+                fref_.resize(2 * keys_.size() + 2);
+                std::copy(fref_.begin() + 2 * old_row, fref_.begin() + 2 * (old_row + old_capacity),
+                          fref_.begin() + 2 * s.row);
+            }
         }
         return slot;
+    }
+
+    // The untied arena (f0, G^f0 per row), row for row beside keys_, made when first needed.
+    void ensure_untied_arena() {
+        if (fref_.empty()) fref_.assign(2 * keys_.size() + 2, 0.0);  // + 2: never empty once made
     }
 
     // Rebuild the arena in slot order when more than half of it is dead blocks.
@@ -581,7 +695,7 @@ private:
         const int64_t total = static_cast<int64_t>(keys_.size());
         if (wasted_ * 2 <= total || total < 4096) return;
         std::vector<int64_t> keys;
-        std::vector<double> ref;
+        std::vector<double> ref, fref;
         keys.reserve(static_cast<size_t>(total - wasted_));
         ref.reserve(6 * static_cast<size_t>(total - wasted_));
         for (Slot& s : slots_) {
@@ -589,10 +703,13 @@ private:
             const int64_t row = static_cast<int64_t>(keys.size());
             keys.insert(keys.end(), keys_.begin() + s.row, keys_.begin() + s.row + s.capacity);
             ref.insert(ref.end(), ref_.begin() + 6 * s.row, ref_.begin() + 6 * (s.row + s.capacity));
+            if (!fref_.empty()) fref.insert(fref.end(), fref_.begin() + 2 * s.row, fref_.begin() + 2 * (s.row + s.capacity));
             s.row = row;
         }
+        if (!fref_.empty()) fref.resize(2 * keys.size() + 2, 0.0);
         keys_.swap(keys);
         ref_.swap(ref);
+        fref_.swap(fref);
         wasted_ = 0;
     }
 
@@ -624,8 +741,14 @@ private:
             kblock[i] = k0[perm[i]];
             for (int l = 0; l < 6; ++l) block[6 * i + l] = ref[6 * perm[i] + l];
         }
-        std::memcpy(keys_.data() + s.row, kblock, sizeof(int64_t) * n);
-        std::memcpy(ref, block, sizeof(double) * 6 * n);
+        std::copy(kblock, kblock + n, keys_.data() + s.row);
+        std::copy(block, block + 6 * n, ref);
+        if (s.untied) {
+            double* fref = fref_.data() + 2 * s.row;
+            for (int i = 0; i < n; ++i)
+                for (int l = 0; l < 2; ++l) block[2 * i + l] = fref[2 * perm[i] + l];
+            std::copy(block, block + 2 * n, fref);
+        }
         return true;
     }
 
@@ -653,6 +776,75 @@ private:
         return rule == UpdateRule::paper ? std::max(mx, std::max(my, mz)) : (mx + my) + mz;
     }
 
+    // The offsets' part of an untied cell's step (SPEC E21): G^f0 . df added to `dot`, and
+    // each row's plane shift at fixed normal, |df_k| / |r0_k|, joined to `moved` in the
+    // rule's measure (max for the paper rule, sum of squares for the tolerance rule).
+    template <UpdateRule rule>
+    static void add_offset_terms(const double* f, const double* fref, const double* ref, int n, double& dot,
+                                 double& moved) {
+        double dotf = 0.0, m = 0.0;
+        for (int i = 0; i < n; ++i) {
+            const double df = f[i] - fref[2 * i];
+            dotf += fref[2 * i + 1] * df;
+            const double* q = ref + 6 * i;
+            const double norm2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
+            // A zero reference row (no plane: 0 <= f) has no shift; any change of its f
+            // moves nothing the rows can see.
+            const double shift2 = norm2 > 0.0 ? df * df / norm2 : 0.0;
+            if constexpr (rule == UpdateRule::paper) m = std::max(m, std::sqrt(shift2));
+            else m += shift2;
+            if (!std::isfinite(df)) m = std::numeric_limits<double>::quiet_NaN();
+        }
+        dot += dotf;
+        moved = rule == UpdateRule::paper ? std::max(moved, m) : moved + m;
+        if (std::isnan(m)) moved = m;
+    }
+
+    // The recession direction of an open cell with rows R (n x 3) for its slot, or none
+    // (OpenCellLimits).  No rows: P = R^3, every direction.
+    static bool recession_direction(const double* R, int n, double u[3], int stride = 3) {
+        double normal[max_rows + 6][3], h[max_rows + 6];
+        int m = 0;
+        for (int i = 0; i < n; ++i) {
+            const double* r = R + stride * i;
+            const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+            if (!(norm > 0.0) || !std::isfinite(norm)) continue;  // a zero row has no plane
+            for (int l = 0; l < 3; ++l) normal[m][l] = r[l] / norm;
+            h[m++] = 0.0;
+        }
+        if (m == 0) {
+            u[0] = 1.0, u[1] = u[2] = 0.0;
+            return true;
+        }
+        for (int l = 0; l < 6; ++l) {  // the box |u_l| <= 1
+            normal[m][0] = normal[m][1] = normal[m][2] = 0.0;
+            normal[m][l / 2] = l % 2 ? -1.0 : 1.0;
+            h[m++] = 1.0;
+        }
+        double rho = 0.0;
+        if (detail::chebyshev_centre(normal, h, m, u, rho) != detail::CentreOutcome::found) return false;
+        if (!(rho > OpenCellLimits::min_margin)) return false;
+        // Sound by itself, whatever the LP's rounding: every row must see u strictly inside.
+        for (int i = 0; i < n; ++i) {
+            const double* r = R + stride * i;
+            if (r[0] * u[0] + r[1] * u[1] + r[2] * u[2] >= 0.0 && (r[0] != 0.0 || r[1] != 0.0 || r[2] != 0.0))
+                return false;
+        }
+        return true;
+    }
+
+    // Is the open cell (rows R, offsets f or tied) still open by its recession direction u:
+    // r_k . u <= 0 for every row, and the centre inside (tied, or every f_k >= 0), so that
+    // the ray {t u} lies in P (SPEC §3.5)?
+    static bool still_open(const double* R, const double* f, int n, const double u[3]) {
+        for (int i = 0; i < n; ++i) {
+            const double* r = R + 3 * i;
+            if (!(r[0] * u[0] + r[1] * u[1] + r[2] * u[2] <= 0.0)) return false;
+            if (f && !(f[i] >= 0.0)) return false;
+        }
+        return true;
+    }
+
     // The rule's bound on displacement<rule> for this cell.
     template <UpdateRule rule>
     double bound(Slot& s, double r0) const {
@@ -665,31 +857,42 @@ private:
     }
 
     template <UpdateRule rule>
-    Evaluation step_cell(int32_t slot, const double* R, const int64_t* keys, int n, double r0,
+    Evaluation step_cell(int32_t slot, const double* R, const double* f, const int64_t* keys, int n, double r0,
                          double& volume, double* face_areas, TrackerCounters& count,
                          std::vector<UpdateRecord>& records, int64_t label) {
         Slot& s = slots_[slot];
+        const bool untied = f != nullptr;
         Evaluation why;
         double V_approx = 0.0;
         double moved = 0.0;  // displacement<rule> at a threshold update
+        auto invalid = [&]() {
+            s.has_reference = false;
+            volume = std::numeric_limits<double>::quiet_NaN();
+            return Evaluation::invalid;
+        };
         if (!s.has_reference) {
             why = Evaluation::new_cell;
         } else if (mode_ == TrackMode::exact) {
             why = Evaluation::every_step;
-        } else if (!same_contacts(s, keys, n)) {
+        } else if (s.untied != untied || !same_contacts(s, keys, n)) {
             why = Evaluation::contact_change;
         } else if (s.status != static_cast<int32_t>(Status::bounded)) {
-            // An open reference cell has no linearisation.  It stays open while its rows
-            // stay within the rule's threshold (SPEC E34 for the paper rule: a cell that
-            // opens or closes within it would be far larger than its particle); past the
-            // threshold it is recomputed.
-            const double d = displacement<rule>(R, ref_.data() + 6 * s.row, n);
-            if (!std::isfinite(d)) {
-                s.has_reference = false;
-                volume = std::numeric_limits<double>::quiet_NaN();
-                return Evaluation::invalid;
+            // An open reference cell has no linearisation.  With a recession direction it
+            // stays open, exactly, while the direction holds.  Without one (and for empty,
+            // underflow and overflow references) it stays while its rows stay within the
+            // rule's threshold (SPEC E34 for the paper rule: a cell that opens or closes
+            // within it would be far larger than its particle); past the threshold it is
+            // recomputed.
+            bool keep;
+            if (s.has_recession) {
+                keep = still_open(R, f, n, s.recession);
+            } else {
+                double d = displacement<rule>(R, ref_.data() + 6 * s.row, n), dot = 0.0;
+                if (untied) add_offset_terms<rule>(f, fref_.data() + 2 * s.row, ref_.data() + 6 * s.row, n, dot, d);
+                if (!std::isfinite(d) || !std::isfinite(dot)) return invalid();
+                keep = !(d > bound<rule>(s, r0));
             }
-            if (!(d > bound<rule>(s, r0))) {
+            if (keep) {
                 volume = s.V0;
                 ++count.approximate;
                 if (std::isinf(s.V0)) ++count.unbounded;
@@ -705,7 +908,7 @@ private:
             double mx = 0.0, my = 0.0, mz = 0.0;  // max |dR| (paper) or sum dR^2 (tolerance)
             for (int i = 0; i < n; ++i) {
                 const double* r = R + 3 * i;
-                const double* q = ref + 6 * i;  // R0_i, G0_i
+                const double* q = ref + 6 * i;  // R0_i, G0_i (untied: G^R0_i)
                 const double dx = r[0] - q[0], dy = r[1] - q[1], dz = r[2] - q[2];
                 if (i & 1) {
                     bx += q[3] * dx; by += q[4] * dy; bz += q[5] * dz;
@@ -722,13 +925,11 @@ private:
                     mz += dz * dz;
                 }
             }
-            const double dot = ((ax + bx) + (ay + by)) + (az + bz);
+            double dot = ((ax + bx) + (ay + by)) + (az + bz);
             moved = rule == UpdateRule::paper ? std::max(mx, std::max(my, mz)) : (mx + my) + mz;
-            if (!std::isfinite(dot)) {
-                s.has_reference = false;
-                volume = std::numeric_limits<double>::quiet_NaN();
-                return Evaluation::invalid;
-            }
+            // Untied: + G^f0 . df (SPEC E21), and the planes' shifts join the threshold test.
+            if (untied) add_offset_terms<rule>(f, fref_.data() + 2 * s.row, ref, n, dot, moved);
+            if (!std::isfinite(dot)) return invalid();
             V_approx = s.V0 + dot;
             const bool volume_moved = rule == UpdateRule::tolerance && std::fabs(dot) > volume_guard_ * s.V0;
             if (!(moved > bound<rule>(s, r0)) && !volume_moved) {
@@ -740,22 +941,20 @@ private:
         }
         // Keys are checked for duplicates whenever they are (or may be) new.
         if ((why == Evaluation::new_cell || why == Evaluation::contact_change || why == Evaluation::every_step) &&
-            has_duplicate_key(keys, n)) {
-            s.has_reference = false;
-            volume = std::numeric_limits<double>::quiet_NaN();
-            return Evaluation::invalid;
-        }
-        // Exact update: SPEC §5 step 1.
-        double G[3 * max_rows];
+            has_duplicate_key(keys, n))
+            return invalid();
+        // Exact update: SPEC §5 step 1.  Tied: G = dV/dR (SPEC E20); untied: G^R and G^f (E21).
+        double G[3 * max_rows], Gf[max_rows];
         CellOutputs out;
-        out.gradient = G;
-        out.face_areas = face_areas;
-        const CellSummary cs = compute_cell(engine_, R, nullptr, n, out);
-        if (cs.status == Status::non_finite || cs.status == Status::too_many_rows) {
-            s.has_reference = false;
-            volume = std::numeric_limits<double>::quiet_NaN();
-            return Evaluation::invalid;
+        if (untied) {
+            out.gradient_R = G;
+            out.gradient_f = Gf;
+        } else {
+            out.gradient = G;
         }
+        out.face_areas = face_areas;
+        const CellSummary cs = compute_cell(engine_, R, f, n, out);
+        if (cs.status == Status::non_finite || cs.status == Status::too_many_rows) return invalid();
         volume = cs.volume;
         if (cs.status == Status::unbounded) ++count.unbounded;
         if (why == Evaluation::threshold) records.push_back({label, s.id, s.V0, cs.volume, V_approx});
@@ -767,12 +966,23 @@ private:
             default: ++count.every_step; break;
         }
         if constexpr (rule == UpdateRule::tolerance)
-            s.threshold = next_threshold(why, std::sqrt(moved), ref_.data() + 6 * s.row, G, n, cs, r0);
+            s.threshold = next_threshold(why, std::sqrt(moved), ref_.data() + 6 * s.row,
+                                         s.untied && untied ? fref_.data() + 2 * s.row : nullptr, G,
+                                         untied ? Gf : nullptr, R, n, cs, r0);
+        store_reference(s, R, f, keys, n, cs, G, Gf);
+        return why;
+    }
+
+    // The reference of an exact update (or of an imported state): keys, (R0, G0), untied
+    // (f0, G^f0), and the open cell's recession direction.
+    void store_reference(Slot& s, const double* R, const double* f, const int64_t* keys, int n,
+                         const CellSummary& cs, const double* G, const double* Gf) {
         s.n = n;
         s.V0 = cs.volume;
         s.status = static_cast<int32_t>(cs.status);
         s.vertex_radius = cs.max_vertex_distance;
         s.has_reference = true;
+        s.untied = f != nullptr;
         std::memcpy(keys_.data() + s.row, keys, sizeof(int64_t) * n);
         double* ref = ref_.data() + 6 * s.row;
         for (int i = 0; i < n; ++i)
@@ -780,21 +990,44 @@ private:
                 ref[6 * i + l] = R[3 * i + l];
                 ref[6 * i + 3 + l] = G[3 * i + l];
             }
-        return why;
+        if (f) {
+            double* fref = fref_.data() + 2 * s.row;
+            for (int i = 0; i < n; ++i) {
+                fref[2 * i] = f[i];
+                fref[2 * i + 1] = Gf[i];
+            }
+        }
+        set_recession(s);
+    }
+
+    // An open reference's recession direction, from its rows R0 (a function of the state
+    // alone, so an imported state gets the one its exact update made).
+    void set_recession(Slot& s) {
+        s.has_recession = s.status == static_cast<int32_t>(Status::unbounded) &&
+                          recession_direction(ref_.data() + 6 * s.row, s.n, s.recession, 6);
     }
 
     // The tolerance rule's Delta after an exact update (see UpdateRule).  `ref` still holds
-    // (R0, G0) of the interval that ended; d = ||R1 - R0||_F; G1 the new gradient.
-    double next_threshold(Evaluation why, double d, const double* ref, const double* G1, int n,
-                          const CellSummary& cs, double r0) const {
+    // (R0, G0) of the interval that ended, `fref` its (f0, G^f0) when both ends are untied
+    // (else null); d = ||R1 - R0||_F (untied: with the planes' shifts); G1 (and Gf1) the new
+    // gradient, R1 the new rows.  Untied, the offsets' gradient enters as the change of
+    // G^f_k |r_k| = A_k, the volume's derivative with respect to the plane shift.
+    double next_threshold(Evaluation why, double d, const double* ref, const double* fref, const double* G1,
+                          const double* Gf1, const double* R1, int n, const CellSummary& cs, double r0) const {
         const double start = r0 * sqrt_tol_;
         if (why != Evaluation::threshold || cs.status != Status::bounded || !(cs.volume > 0.0)) return start;
         double dG2 = 0.0;
-        for (int i = 0; i < n; ++i)
+        for (int i = 0; i < n; ++i) {
             for (int l = 0; l < 3; ++l) {
                 const double g = G1[3 * i + l] - ref[6 * i + 3 + l];
                 dG2 += g * g;
             }
+            if (fref && Gf1) {
+                const double* r = R1 + 3 * i;
+                const double g = (Gf1[i] - fref[2 * i + 1]) * std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+                dG2 += g * g;
+            }
+        }
         const double e = d * std::sqrt(dG2) / (2.0 * cs.volume);  // estimated |eps_V| at the update
         const double factor = e > 0.0 ? std::min(ToleranceRuleLimits::max_factor,
                                                  std::max(ToleranceRuleLimits::min_factor, std::sqrt(tol_ / e)))
@@ -816,8 +1049,10 @@ private:
     std::vector<int32_t> free_slots_;
     std::vector<int64_t> keys_;
     std::vector<double> ref_;
+    std::vector<double> fref_;  // untied cells: (f0, G^f0) per row; empty, or 2 keys_.size() + 2
     int64_t wasted_ = 0;
     std::vector<int32_t> scratch_slots_;
+    std::vector<std::vector<int64_t>> scratch_deferred_;
 };
 
 }  // namespace vorotrack

@@ -59,20 +59,24 @@ static nb::ndarray<nb::numpy, T, nb::shape<-1>> to_numpy(std::vector<T>&& v) {
     return nb::ndarray<nb::numpy, T, nb::shape<-1>>(heap->data(), {heap->size()}, owner);
 }
 
+using InFlags = nb::ndarray<const uint8_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;
+
 static void tracker_step(VolumeTracker& t, InRows R, InKeys keys, InOffsets offsets,
                          std::optional<InKeys> cell_ids, std::optional<InVec> r0, OutVec volumes,
                          OutInt evaluations, OutVec vertex_radius, OutVec update_threshold, int threads,
-                         int64_t step_number) {
+                         int64_t step_number, std::optional<InVec> f, std::optional<InFlags> untied) {
     const int64_t m = static_cast<int64_t>(offsets.shape(0)) - 1;
     const int64_t* ids = cell_ids ? cell_ids->data() : nullptr;
     const double* r0p = r0 ? r0->data() : nullptr;
+    const double* fp = f ? f->data() : nullptr;
+    const uint8_t* up = untied ? untied->data() : nullptr;
     nb::gil_scoped_release release;
     StepOutputs out;
     out.volumes = volumes.data();
     out.evaluations = evaluations.data();
     out.vertex_radius = vertex_radius.data();
     out.update_threshold = update_threshold.data();
-    t.step(R.data(), keys.data(), offsets.data(), m, ids, r0p, out, threads, step_number);
+    t.step(R.data(), keys.data(), offsets.data(), m, ids, r0p, out, threads, step_number, fp, up);
 }
 
 static nb::dict tracker_counters(const VolumeTracker& t) {
@@ -127,7 +131,7 @@ NB_MODULE(_core, m) {
         .def("step", &tracker_step, nb::arg("R"), nb::arg("keys"), nb::arg("offsets"),
              nb::arg("cell_ids").none(), nb::arg("r0").none(), nb::arg("volumes"),
              nb::arg("evaluations"), nb::arg("vertex_radius"), nb::arg("update_threshold"), nb::arg("threads"),
-             nb::arg("step_number"))
+             nb::arg("step_number"), nb::arg("f").none(), nb::arg("untied").none())
         .def("counters", &tracker_counters)
         .def("records", &tracker_records)
         .def("clear_records", &VolumeTracker::clear_records)

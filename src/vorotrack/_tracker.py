@@ -74,12 +74,31 @@ def _saved_parameters(saved: np.ndarray) -> tuple:
     """(mode, engine, rule) of a save (the layout of VolumeTracker::save in tracker.hpp;
     format 2, of the paper-rule-only tracker, has no rule and tol), decoded before anything
     is replaced; the C++ side checks everything else."""
-    if len(saved) < 8 or saved[1] not in (2.0, 3.0):
-        raise ValueError("not a valid saved tracker: too short, or not format 2 or 3")
+    if len(saved) < 8 or saved[1] not in (2.0, 3.0, 4.0):
+        raise ValueError("not a valid saved tracker: too short, or not format 2, 3 or 4")
     mode = _name_of(MODES, saved[4], "mode")
     engine = _name_of(_cells.ENGINES, saved[5], "engine")
-    rule = _name_of(RULES, saved[6], "rule") if saved[1] == 3 else "paper"
+    rule = _name_of(RULES, saved[6], "rule") if saved[1] >= 3 else "paper"
     return mode, engine, rule
+
+
+def _untied_inputs(f, untied, rows: int, m: int):
+    """The step's offsets (N,) and per-cell untied flags (m,) as the core takes them, or None."""
+    if f is None:
+        if untied is not None:
+            raise ValueError("untied cells need their offsets: pass f (one per row of R)")
+        return None, None
+    fs = as_real_array(f, "f")  # non-finite offsets are allowed: they make their cell invalid
+    if fs.shape != (rows,):
+        raise ValueError(f"f must have shape ({rows},) (one per row of R), got {fs.shape}")
+    if untied is None:
+        return fs, None
+    flags = np.asarray(untied)
+    if flags.dtype != np.bool_:
+        raise ValueError(f"untied must be booleans (one per cell), got dtype {flags.dtype}")
+    if flags.shape != (m,):
+        raise ValueError(f"untied must be {m} booleans (one per cell), got shape {flags.shape}")
+    return fs, np.ascontiguousarray(flags, dtype=np.uint8)
 
 
 class VolumeTracker:
@@ -88,7 +107,17 @@ class VolumeTracker:
     A cell is updated exactly (SPEC §5) when it is new, when its set of contact keys
     changed (rows are matched by key: a reordering is not a change), or when its rows
     moved past the rule's threshold; otherwise the step returns V0 + G0 : (R - R0)
-    (SPEC E33).  f is tied (f_k = |r_k|^2).
+    (SPEC E33).  Rows are tied (f_k = |r_k|^2) unless :meth:`step` is given offsets ``f``:
+    an untied cell {x : R x <= f} (SPEC §3.6, E48: a wall through the centre, a radical row
+    with lambda <= 0) is tracked in (R, f), V0 + G^R0 : (R - R0) + G^f0 . (f - f0) with
+    G^R = dV/dR at fixed f and G^f = dV/df = A_k / |r_k| (SPEC E21); each row's plane shift
+    at fixed normal, |f - f0|_k / |r0_k|, counts beside |R - R0| in the threshold.
+
+    An open (unbounded) cell keeps, from its exact update, a recession direction u with
+    r_k . u < 0 for every row; while every row keeps r_k . u <= 0 (untied: and f_k >= 0,
+    the centre inside) the cell is open for certain and is not recomputed, however far its
+    rows move.  An open cell whose rows leave no such direction with a margin (a slab, a
+    prism open along a line) is recomputed once its rows pass the threshold.
 
     Two rules set the threshold:
 
@@ -155,7 +184,8 @@ class VolumeTracker:
         self.tol = tol if rule == "tolerance" else None
 
     def step(self, keys: ArrayLike, R: ArrayLike, offsets: ArrayLike, cell_ids: ArrayLike | None = None, *,
-             r0: float | ArrayLike | None = None, threads: int | None = 1, step_number: int | None = None) -> np.ndarray:
+             r0: float | ArrayLike | None = None, threads: int | None = 1, step_number: int | None = None,
+             f: ArrayLike | None = None, untied: ArrayLike | None = None) -> np.ndarray:
         """Volumes of m cells at this step.
 
         Parameters
@@ -174,6 +204,13 @@ class VolumeTracker:
             Worker threads (default 1; None = all cores).  Results do not depend on it.
         step_number : int, optional
             Label for the update records (default: the number of steps so far).
+        f : array_like, shape (N,), optional
+            Offsets of the rows (length^2): the untied cells are {x : R x <= f}.  Default:
+            every cell tied (f_k = |r_k|^2).
+        untied : array_like of bool, shape (m,), optional
+            Which cells are untied (their f is read); the others are tied and their entries
+            of ``f`` unused.  Default with ``f``: every cell.  A cell that changes form
+            (tied <-> untied) is updated exactly, counted as a contact change.
 
         Returns
         -------
@@ -224,26 +261,33 @@ class VolumeTracker:
             bad = np.flatnonzero(~(np.isfinite(r0s) & (r0s > 0)))
             if bad.size:
                 raise ValueError(f"cell {bad[0]}: r0 must be positive and finite, got {r0s[bad[0]]}")
+        fs, flags = _untied_inputs(f, untied, len(R), m)
         volumes = np.empty(m)
         evaluations = np.empty(m, dtype=np.int32)
         vertex_radius = np.empty(m)
         update_threshold = np.empty(m)
         self._t.step(R, keys, offs, ids, r0s, volumes, evaluations, vertex_radius, update_threshold,
-                     _threads(threads), label)
+                     _threads(threads), label, fs, flags)
         self.last_evaluations = evaluations
         self.last_vertex_radius = vertex_radius
         self.last_update_threshold = update_threshold
         bad = np.flatnonzero(evaluations < 0)
         if bad.size:
-            raise ValueError(self._explain(int(bad[0]), R, keys, offs))
+            c = int(bad[0])
+            cell_f = None if fs is None or (flags is not None and not flags[c]) else fs
+            raise ValueError(self._explain(c, R, keys, offs, cell_f))
         return volumes
 
     @staticmethod
-    def _explain(c: int, R, keys, offs) -> str:
+    def _explain(c: int, R, keys, offs, f=None) -> str:
         a, b = int(offs[c]), int(offs[c + 1])
         rows = np.flatnonzero(~np.isfinite(R[a:b]).all(axis=1))
         if rows.size:
             return f"cell {c}, row {rows[0]}: non-finite value in R: {R[a + rows[0]].tolist()}"
+        if f is not None:
+            rows = np.flatnonzero(~np.isfinite(f[a:b]))
+            if rows.size:
+                return f"cell {c}, row {rows[0]}: non-finite offset f: {f[a + rows[0]]}"
         if b - a > MAX_ROWS:
             return f"cell {c}, row {MAX_ROWS}: the cell has {b - a} rows; at most {MAX_ROWS} are supported"
         k = keys[a:b]
@@ -289,7 +333,8 @@ class VolumeTracker:
 
     def export_cell(self, cell_id) -> np.ndarray:
         """One cell's reference state as a float64 array (empty if the id is unknown):
-        [n, V0, status, vertex radius, threshold, keys (int64 bits) x n, (R0, G0) x n]."""
+        [n, V0, status, vertex radius, threshold, keys (int64 bits) x n, (R0, G0) x n]; an
+        untied cell appends (f0, G^f0) x n (and holds G^R0 in place of G0)."""
         return np.asarray(self._t.export_cell(as_int64(cell_id, "cell_id")))
 
     def import_cell(self, cell_id, state) -> None:
@@ -323,4 +368,4 @@ class VolumeTracker:
         if why:
             raise ValueError(why)
         self.mode, self.engine = mode, engine
-        self._set_parameters(float(saved[2]), float(saved[3]), rule, float(saved[7]) if saved[1] == 3 else 1e-5)
+        self._set_parameters(float(saved[2]), float(saved[3]), rule, float(saved[7]) if saved[1] >= 3 else 1e-5)

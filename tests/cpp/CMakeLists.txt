@@ -62,6 +62,16 @@ foreach(group header cell_state format2 mutations batch_inputs)
   set_tests_properties(restore.${group} PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 600)
 endforeach()
 
+# The tracker's untied rows, open cells and folded step; the format-3 save fixture in data/
+# (its generator, data/make_format3_save.cpp, is built against an earlier revision's headers
+# by hand, not here).
+vorotrack_test_executable(test_tracking test_tracking.cpp)
+target_compile_definitions(test_tracking PRIVATE VOROTRACK_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
+foreach(group untied_gradient untied_tracking untied_state format3 open_cells folded_step)
+  add_test(NAME tracking.${group} COMMAND test_tracking ${group})
+  set_tests_properties(tracking.${group} PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 300)
+endforeach()
+
 # A DEM code's view: only the public header, the FCC cell's volume and gradient.
 vorotrack_test_executable(fcc_example fcc_example.cpp)
 add_test(NAME fcc_example COMMAND fcc_example)
