@@ -22,8 +22,10 @@ place 20 or 30 directions).  Volumes are checked against voro++'s; a cell differ
 than 1e-12 relative is settled against an exact rational volume.  Instruction counts
 (valgrind --tool=callgrind) back the headline ratio, vorotrack V + G / voro++ volume only.
 Then the batch throughput on 1 and 2 threads and the tracker's approximate step against a
-plain read of every byte it touches (the streaming floor).  Writes bench.csv (times) and
-callgrind.csv (instructions per cell).
+plain read of every byte it touches (the streaming floor); with `--baseline REV`, the same
+step of the tracker of git revision REV beside it (built from that revision's headers),
+the two run in alternation on the same cells.  Writes bench.csv (times) and callgrind.csv
+(instructions per cell).
 """
 from __future__ import annotations
 
@@ -109,12 +111,18 @@ def geogram_flags() -> list[str] | None:
     return ["-DVOROTRACK_BENCH_GEOGRAM", f"-I{inc}", str(lib), str(tbb[0]), f"-Wl,-rpath,{libs}", "-fopenmp", "-ldl"]
 
 
-def build(exe: Path) -> bool:
-    """Build cells_bench (with geogram when its wheel is installed); True if geogram is in."""
+def build(exe: Path, include: Path = ROOT / "include", geogram: bool = True) -> bool:
+    """Build cells_bench against the headers in `include` (with geogram when its wheel is
+    installed and `geogram`); True if geogram is in."""
     # The flags of the Python extension's Release build, so that C++ and Python time the same code.
     cxx = os.environ.get("CXX", shutil.which("g++") or "c++")
-    cmd = [cxx, "-std=c++17", "-O3", "-DNDEBUG", f"-I{ROOT / 'include'}", str(HERE / "cells_bench.cpp"), "-o",
+    cmd = [cxx, "-std=c++17", "-O3", "-DNDEBUG", f"-I{include}", str(HERE / "cells_bench.cpp"), "-o",
            str(exe), "-lvoro++", "-pthread"]
+    if not geogram:
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode:
+            sys.exit("building the C++ bench failed\n" + " ".join(cmd) + "\n" + res.stderr)
+        return False
     geo = geogram_flags()
     if geo and subprocess.run(cmd + geo, capture_output=True, text=True).returncode == 0:
         return True
@@ -282,6 +290,9 @@ def main(argv=None) -> int:
                     help="only where the Python batch path's time goes (fib cells, n = 6 ... 30)")
     ap.add_argument("--stream-only", action="store_true",
                     help="only the tracker step (both update rules) against the streaming floor")
+    ap.add_argument("--baseline", metavar="REV", default=None,
+                    help="also time the tracker step of git revision REV (its include/ headers), in "
+                         "alternation with this one on the same cells")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     out = Path(args.out)
@@ -358,20 +369,55 @@ def main(argv=None) -> int:
                   f"on {os.cpu_count()} cores")
         path = tmp / "stream.bin"
         write_cells(path, fib_cells(14, stream_m, rng))
-        got, _ = run_cpp(exe, "stream", path, repeats)
+        base_exe = build_baseline(args.baseline, tmp) if args.baseline else None
+        runs = {"this": [], "baseline": []}
+        for _ in range(STREAM_ROUNDS if base_exe else 1):  # alternate: the machine's load hits both alike
+            got, _ = run_cpp(exe, "stream", path, repeats)
+            runs["this"].append({r["code"]: r["seconds"] for r in got})
+            if base_exe:
+                got_b, _ = run_cpp(base_exe, "stream", path, repeats)
+                runs["baseline"].append({r["code"]: r["seconds"] for r in got_b})
         for r in got:
             r["family"] = "fib"
         rows += got
-        t_of = {r["code"]: r["seconds"] for r in got}
-        ts, tt, tf = t_of["tracker-step"], t_of["tracker-step-tolerance"], t_of["stream-floor"]
+        codes = ("tracker-step", "tracker-step-tolerance", "stream-floor")
+        med = {k: {c: float(np.median([x[c] for x in v])) for c in codes} for k, v in runs.items() if v}
+        ts, tt, tf = (med["this"][c] for c in codes)
         print(f"tracker step (thread-CPU time), n=14, {stream_m} cells, all approximate: paper rule {ts * 1e9:.1f} ns/cell, "
               f"tolerance rule {tt * 1e9:.1f} ns/cell; streaming floor {tf * 1e9:.1f} ns/cell; "
               f"ratios {ts / tf:.2f} and {tt / tf:.2f}")
+        if base_exe:
+            print(f"tracker step, this tree beside revision {args.baseline}: medians of {STREAM_ROUNDS} alternating "
+                  f"runs (each a median of {repeats}), ns per cell, and ÷ the streaming floor of the same run; "
+                  f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (a shared machine: noisy)")
+            print(f"    {'':22s} {'baseline':>10s} {'÷ floor':>8s} {'this':>10s} {'÷ floor':>8s} {'this ÷ baseline':>16s}")
+            for c, name in zip(codes, ("paper rule", "tolerance rule", "streaming floor")):
+                b, t = med["baseline"][c], med["this"][c]
+                fb, ft = med["baseline"]["stream-floor"], med["this"]["stream-floor"]
+                print(f"    {name:22s} {b * 1e9:10.1f} {b / fb:8.2f} {t * 1e9:10.1f} {t / ft:8.2f} {t / b:16.2f}")
     write_csv(out / "bench.csv", rows, ["family", "code", "what", "n", "cells", "seconds"])
     if counts:
         write_csv(out / "callgrind.csv", counts, ["family", "n", "code", "what", "cells", "instructions_per_cell"])
     print(f"wrote {out / 'bench.csv'}" + (f" and {out / 'callgrind.csv'}" if counts else ""))
     return 0
+
+
+#: Alternating runs of this tree's and the baseline's stream mode (--baseline).
+STREAM_ROUNDS = 5
+
+
+def build_baseline(rev: str, tmp: Path) -> Path:
+    """cells_bench built from the include/ headers of git revision `rev` (same compiler and
+    flags); exits naming the revision if it has no such tree."""
+    tree = tmp / "baseline"
+    tree.mkdir()
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "include"], capture_output=True)
+    if archive.returncode:
+        sys.exit(f"--baseline {rev}: git archive failed: {archive.stderr.decode().strip()}")
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+    exe = tmp / "cells_bench_baseline"
+    build(exe, tree / "include", geogram=False)
+    return exe
 
 
 def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:

@@ -22,6 +22,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -599,12 +600,13 @@ private:
         double V0 = 0.0;
         int32_t status = 0;
         bool has_reference = false;
+        bool untied = false;         // the reference is in (R, f): f0, G^f0 in fref_
+        bool has_recession = false;  // an open reference with its direction in recession_
         double vertex_radius = 0.0;
         double threshold = -1.0;  // tolerance rule: Delta (length); <= 0: not set yet
-        bool untied = false;      // the reference is in (R, f): f0, G^f0 in fref_
-        bool has_recession = false;  // an open reference with its recession direction
-        double recession[3] = {0.0, 0.0, 0.0};
     };
+    // Slots are read for every cell at every step: kept to 56 bytes (the recession
+    // directions, needed by open cells only, live beside them).
 
     static int hardware_threads() { return static_cast<int>(std::max(1u, std::thread::hardware_concurrency())); }
 
@@ -658,6 +660,7 @@ private:
             } else {
                 slot = static_cast<int32_t>(slots_.size());
                 slots_.emplace_back();
+                recession_.emplace_back();
             }
             slots_[slot] = Slot{};
             slots_[slot].id = id;
@@ -716,7 +719,7 @@ private:
     // Same keys as the reference, possibly in another order?  On a reorder the stored rows
     // are permuted into the new order, so the next steps take the fast path again.
     bool same_contacts(Slot& s, const int64_t* keys, int n) {
-        if (s.n != n) return false;
+        if (s.n != n || n < 0 || n > max_rows) return false;
         const int64_t* k0 = keys_.data() + s.row;
         int first_diff = 0;
         while (first_diff < n && k0[first_diff] == keys[first_diff]) ++first_diff;
@@ -856,6 +859,43 @@ private:
         }
     }
 
+    // SPEC (E33) and the rule's displacement in one pass over a bounded reference of n rows:
+    // dot = G0 : (R - R0) and `moved` (max |dR| or ||dR||_F^2), the keys compared on the
+    // way.  False (dot and moved unusable) when a key differs from the stored one at its
+    // place.  Six partial sums break the add-latency chain; a non-finite row makes the dot
+    // product non-finite (G0 is finite for a bounded reference), so one test catches it.
+    template <UpdateRule rule>
+    bool linear_terms(const Slot& s, const double* R, const int64_t* keys, int n, double& dot, double& moved) const {
+        const double* ref = ref_.data() + 6 * s.row;
+        const int64_t* k0 = keys_.data() + s.row;
+        double ax = 0.0, ay = 0.0, az = 0.0, bx = 0.0, by = 0.0, bz = 0.0;  // partial sums
+        double mx = 0.0, my = 0.0, mz = 0.0;  // max |dR| (paper) or sum dR^2 (tolerance)
+        int64_t differ = 0;
+        for (int i = 0; i < n; ++i) {
+            const double* r = R + 3 * i;
+            const double* q = ref + 6 * i;  // R0_i, G0_i (untied: G^R0_i)
+            differ |= keys[i] ^ k0[i];
+            const double dx = r[0] - q[0], dy = r[1] - q[1], dz = r[2] - q[2];
+            if (i & 1) {
+                bx += q[3] * dx; by += q[4] * dy; bz += q[5] * dz;
+            } else {
+                ax += q[3] * dx; ay += q[4] * dy; az += q[5] * dz;
+            }
+            if constexpr (rule == UpdateRule::paper) {
+                mx = std::max(mx, std::fabs(dx));
+                my = std::max(my, std::fabs(dy));
+                mz = std::max(mz, std::fabs(dz));
+            } else {
+                mx += dx * dx;
+                my += dy * dy;
+                mz += dz * dz;
+            }
+        }
+        dot = ((ax + bx) + (ay + by)) + (az + bz);
+        moved = rule == UpdateRule::paper ? std::max(mx, std::max(my, mz)) : (mx + my) + mz;
+        return differ == 0;
+    }
+
     template <UpdateRule rule>
     Evaluation step_cell(int32_t slot, const double* R, const double* f, const int64_t* keys, int n, double r0,
                          double& volume, double* face_areas, TrackerCounters& count,
@@ -874,9 +914,33 @@ private:
             why = Evaluation::new_cell;
         } else if (mode_ == TrackMode::exact) {
             why = Evaluation::every_step;
-        } else if (s.untied != untied || !same_contacts(s, keys, n)) {
+        } else if (s.untied != untied) {
             why = Evaluation::contact_change;
-        } else if (s.status != static_cast<int32_t>(Status::bounded)) {
+        } else if (s.status == static_cast<int32_t>(Status::bounded)) {
+            // The streaming kernel, the keys compared in the same pass; keys in another
+            // order are matched (and the reference permuted) by same_contacts, then the
+            // kernel runs again.
+            double dot = 0.0;
+            bool in_order = s.n == n && linear_terms<rule>(s, R, keys, n, dot, moved);
+            if (!in_order && same_contacts(s, keys, n)) in_order = linear_terms<rule>(s, R, keys, n, dot, moved);
+            if (!in_order) {
+                why = Evaluation::contact_change;
+            } else {
+                // Untied: + G^f0 . df (SPEC E21), and the planes' shifts join the threshold test.
+                if (untied) add_offset_terms<rule>(f, fref_.data() + 2 * s.row, ref_.data() + 6 * s.row, n, dot, moved);
+                if (!std::isfinite(dot)) return invalid();
+                V_approx = s.V0 + dot;
+                const bool volume_moved = rule == UpdateRule::tolerance && std::fabs(dot) > volume_guard_ * s.V0;
+                if (!(moved > bound<rule>(s, r0)) && !volume_moved) {
+                    volume = V_approx;
+                    ++count.approximate;
+                    return Evaluation::approximate;
+                }
+                why = Evaluation::threshold;
+            }
+        } else if (!same_contacts(s, keys, n)) {
+            why = Evaluation::contact_change;
+        } else {
             // An open reference cell has no linearisation.  With a recession direction it
             // stays open, exactly, while the direction holds.  Without one (and for empty,
             // underflow and overflow references) it stays while its rows stay within the
@@ -885,7 +949,7 @@ private:
             // recomputed.
             bool keep;
             if (s.has_recession) {
-                keep = still_open(R, f, n, s.recession);
+                keep = still_open(R, f, n, recession_[static_cast<size_t>(slot)].data());
             } else {
                 double d = displacement<rule>(R, ref_.data() + 6 * s.row, n), dot = 0.0;
                 if (untied) add_offset_terms<rule>(f, fref_.data() + 2 * s.row, ref_.data() + 6 * s.row, n, dot, d);
@@ -899,45 +963,6 @@ private:
                 return Evaluation::approximate;
             }
             why = Evaluation::unbounded;
-        } else {
-            // The streaming kernel: SPEC (E33) and the rule's test in one pass.  Six partial
-            // sums break the add-latency chain; a non-finite row makes the dot product
-            // non-finite (G0 is finite for a bounded reference), so one test catches it.
-            const double* ref = ref_.data() + 6 * s.row;
-            double ax = 0.0, ay = 0.0, az = 0.0, bx = 0.0, by = 0.0, bz = 0.0;  // partial sums
-            double mx = 0.0, my = 0.0, mz = 0.0;  // max |dR| (paper) or sum dR^2 (tolerance)
-            for (int i = 0; i < n; ++i) {
-                const double* r = R + 3 * i;
-                const double* q = ref + 6 * i;  // R0_i, G0_i (untied: G^R0_i)
-                const double dx = r[0] - q[0], dy = r[1] - q[1], dz = r[2] - q[2];
-                if (i & 1) {
-                    bx += q[3] * dx; by += q[4] * dy; bz += q[5] * dz;
-                } else {
-                    ax += q[3] * dx; ay += q[4] * dy; az += q[5] * dz;
-                }
-                if constexpr (rule == UpdateRule::paper) {
-                    mx = std::max(mx, std::fabs(dx));
-                    my = std::max(my, std::fabs(dy));
-                    mz = std::max(mz, std::fabs(dz));
-                } else {
-                    mx += dx * dx;
-                    my += dy * dy;
-                    mz += dz * dz;
-                }
-            }
-            double dot = ((ax + bx) + (ay + by)) + (az + bz);
-            moved = rule == UpdateRule::paper ? std::max(mx, std::max(my, mz)) : (mx + my) + mz;
-            // Untied: + G^f0 . df (SPEC E21), and the planes' shifts join the threshold test.
-            if (untied) add_offset_terms<rule>(f, fref_.data() + 2 * s.row, ref, n, dot, moved);
-            if (!std::isfinite(dot)) return invalid();
-            V_approx = s.V0 + dot;
-            const bool volume_moved = rule == UpdateRule::tolerance && std::fabs(dot) > volume_guard_ * s.V0;
-            if (!(moved > bound<rule>(s, r0)) && !volume_moved) {
-                volume = V_approx;
-                ++count.approximate;
-                return Evaluation::approximate;
-            }
-            why = Evaluation::threshold;
         }
         // Keys are checked for duplicates whenever they are (or may be) new.
         if ((why == Evaluation::new_cell || why == Evaluation::contact_change || why == Evaluation::every_step) &&
@@ -1003,8 +1028,9 @@ private:
     // An open reference's recession direction, from its rows R0 (a function of the state
     // alone, so an imported state gets the one its exact update made).
     void set_recession(Slot& s) {
+        std::array<double, 3>& u = recession_[static_cast<size_t>(&s - slots_.data())];
         s.has_recession = s.status == static_cast<int32_t>(Status::unbounded) &&
-                          recession_direction(ref_.data() + 6 * s.row, s.n, s.recession, 6);
+                          recession_direction(ref_.data() + 6 * s.row, s.n, u.data(), 6);
     }
 
     // The tolerance rule's Delta after an exact update (see UpdateRule).  `ref` still holds
@@ -1043,6 +1069,7 @@ private:
     TrackerCounters counters_;
     std::vector<UpdateRecord> records_;
     std::vector<Slot> slots_;
+    std::vector<std::array<double, 3>> recession_;  // per slot: an open reference's direction
     std::vector<int32_t> dense_;
     std::unordered_map<int64_t, int32_t> sparse_;
     int64_t live_ = 0;
