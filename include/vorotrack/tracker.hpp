@@ -964,6 +964,8 @@ private:
             }
             why = Evaluation::unbounded;
         }
+        // More rows than the engines hold: nothing to compute (and no room to sort keys).
+        if (n > max_rows) return invalid();
         // Keys are checked for duplicates whenever they are (or may be) new.
         if ((why == Evaluation::new_cell || why == Evaluation::contact_change || why == Evaluation::every_step) &&
             has_duplicate_key(keys, n))

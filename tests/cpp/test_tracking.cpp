@@ -436,6 +436,26 @@ void test_folded_step() {
         }
     }
     CHECK(same_bits(one.save(), two.save()));
+    // A cell of more rows than the engines hold is invalid (NaN), beside a valid one.
+    {
+        std::vector<double> R;
+        std::vector<int64_t> keys;
+        const int n = vt::max_rows + 2;
+        for (int k = 0; k < n + 6; ++k) {
+            double u[3];
+            rng.unit(u);
+            for (double x : u) R.push_back(0.5 * x);
+            keys.push_back(k);
+        }
+        const int64_t offsets[3] = {0, n, n + 6}, ids[2] = {5000, 5001};
+        double V[2];
+        int32_t e[2];
+        vt::StepOutputs out;
+        out.volumes = V, out.evaluations = e;
+        one.step(R.data(), keys.data(), offsets, 2, ids, nullptr, out);
+        CHECK(e[0] == static_cast<int32_t>(vt::Evaluation::invalid) && std::isnan(V[0]));
+        CHECK(e[1] == static_cast<int32_t>(vt::Evaluation::new_cell));
+    }
     CHECK(one.counters().new_cell > 0 && one.counters().contact_change > 0 && one.counters().approximate > 0);
 }
 
