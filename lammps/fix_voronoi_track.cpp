@@ -6,8 +6,10 @@
 
    The fix is a thin layer over the vorotrack core (../include/vorotrack, BSD-3-Clause):
    it turns LAMMPS neighbours and walls into cell rows with the core's row policy
-   (vorotrack/particle_rows.hpp), hands them to vorotrack::VolumeTracker (SPEC section 5)
-   and publishes the results.  It computes no cell geometry of its own.  See README.md in this folder for the syntax and the outputs.
+   (vorotrack/particle_rows.hpp) -- in neighbors cutoff mode through the core's cell search
+   (vorotrack/cell_search.hpp), which keeps only the planes that cut the cell -- hands them
+   to vorotrack::VolumeTracker (SPEC section 5) and publishes the results.  It computes no
+   cell geometry of its own.  See README.md in this folder for the syntax and the outputs.
 ------------------------------------------------------------------------- */
 
 #include "fix_voronoi_track.h"
@@ -61,6 +63,16 @@ constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes 
 // curvature radius; after this many refinements a curved wall's normal is exact to rounding.
 constexpr double WALL_PROBE_DISTANCE = 1e-6;
 constexpr int WALL_PROBE_ROUNDS = 3;
+// cutoff mode: the cell search's first shell holds about this many candidates (as
+// ParticleCells' initial_neighbors; shells only group candidates, the cell is the same)
+constexpr double FIRST_SHELL_NEIGHBORS = 12.0;
+// cutoff mode, tracked cells (README.md, "Tracking true Voronoi cells"): a candidate that
+// is no tracked row forces a new selection once its plane comes within the reference's
+// farthest vertex plus CUTOFF_REACH_MARGIN row-motion bounds (the margin completeness uses);
+// a selection keeps every candidate within CUTOFF_KEEP_MARGIN bounds as a tracked row, so
+// that a candidate just outside does not force the next selection at once
+constexpr double CUTOFF_REACH_MARGIN = 2.0;
+constexpr double CUTOFF_KEEP_MARGIN = 4.0;
 
 // status column (README.md)
 enum : int {
@@ -86,6 +98,21 @@ enum : int {
 };
 
 }    // namespace
+
+// cutoff mode: one cell's candidates (from the neighbour list and the reverse-comm
+// entries) and walls, as the core's cell search takes them, and its scratch
+struct FixVoronoiTrack::CutoffSearch {
+  vorotrack::CellSearch search;
+  std::vector<vorotrack::Neighbor> cands;    // Neighbor::j: index into radius / tag
+  std::vector<double> radius;
+  std::vector<tagint> tag;
+  std::vector<vorotrack::Wall> walls;        // tangent planes of the walls near the centre
+  std::vector<vorotrack::WallCandidate> wall_cands;    // the same, sorted by gap
+  double area[vorotrack::max_rows];          // face areas of the search's rows
+  std::vector<char> used;                    // per candidate, then per wall: a row already
+  std::vector<std::pair<int64_t, int>> ref_keys;    // reference keys (sorted), their slots
+  std::vector<char> filled;
+};
 
 /* ---------------------------------------------------------------------- */
 
@@ -254,16 +281,20 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
       rule_tolerance ? vorotrack::UpdateRule::tolerance : vorotrack::UpdateRule::paper,
       rule_tolerance ? tol : 1.0e-5);
 
+  if (neighbor_mode == CUTOFF) search = std::make_unique<CutoffSearch>();
+
   last_eval_step = -1;
   image_keys = 0;
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
-  amax = coincident_distance2 = 0.0;
+  amax = mean_spacing = coincident_distance2 = 0.0;
   now_overflow = now_coincident = now_wall_unknown = 0;
   coincident_tag = 0;
   eps_sum = eps_max = 0.0;
   eps_count = 0;
   untied_evals = invalid_evals = steps_evaluated = 0;
+  candidate_selections = 0;
+  fix_time = 0.0;
   now_cells = now_unbounded = now_incomplete = 0;
   check_sum[0] = check_sum[1] = check_max[0] = check_max[1] = 0.0;
   check_count[0] = check_count[1] = 0;
@@ -402,10 +433,12 @@ void FixVoronoiTrack::setup(int /*vflag*/)
     error->all(FLERR, "Fix voronoi/track: a periodic triclinic box smaller than twice the "
                       "neighbour cutoff is not supported");
 
+  const double start = MPI_Wtime();
   remove_departed();
   // a step already evaluated (a second run, a restart, a rerun snapshot) is evaluated again
   // for the per-atom outputs, but not counted
   evaluate(update->ntimestep == last_eval_step);
+  fix_time += MPI_Wtime() - start;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -413,12 +446,14 @@ void FixVoronoiTrack::setup(int /*vflag*/)
 void FixVoronoiTrack::post_force(int /*vflag*/)
 {
   if (update->ntimestep == last_eval_step) return;
+  const double start = MPI_Wtime();
   if (neighbor->ago == 0) remove_departed();
   evaluate(false);
   if (steps_evaluated % RECORD_FLUSH_EVERY == 0) {
     flush_gathered(records);
     flush_gathered(cell_rows);
   }
+  fix_time += MPI_Wtime() - start;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -432,8 +467,10 @@ void FixVoronoiTrack::min_setup(int vflag)
 // one step: each is evaluated, so the outputs belong to the last one, counted once per step.
 void FixVoronoiTrack::min_post_force(int /*vflag*/)
 {
+  const double start = MPI_Wtime();
   if (neighbor->ago == 0) remove_departed();
   evaluate(update->ntimestep == last_eval_step);
+  fix_time += MPI_Wtime() - start;
 }
 
 /* ---------------------------------------------------------------------- */
@@ -586,13 +623,15 @@ void FixVoronoiTrack::unpack_reverse_comm(int n, int *list_in, double *buf)
 void FixVoronoiTrack::evaluate(bool silent)
 {
   const vorotrack::TrackerCounters saved = tracker->counters();
+  const bigint saved_selections = candidate_selections;
   build_entries();
   build_rows();
   step_tracker();
   publish_tracked(silent);
-  publish_untied(silent);
+  publish_direct(silent);
   if (silent) {
     tracker->set_counters(saved);
+    candidate_selections = saved_selections;
     tracker->clear_records();
   } else
     account();
@@ -604,8 +643,10 @@ void FixVoronoiTrack::evaluate(bool silent)
 
 /* ----------------------------------------------------------------------
    building rows: every local atom of the group gets its cell's rows (particles, then
-   walls); tracked cells go to the CSR rows_* / offsets / cell_*, cells with an untied
-   row to untied_*, invalid cells and cells over the core's capacity are published at once
+   walls); tracked cells go to the CSR rows_* / offsets / cell_*, cells the fix evaluates
+   itself (an untied row; cutoff mode exact) to direct_*, invalid cells and cells over the
+   core's capacity are published at once.  Contact mode: a row per contact and per wall
+   contact.  Cutoff mode: the core's cell search over the candidates (cutoff_cell).
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::build_rows()
@@ -631,12 +672,16 @@ void FixVoronoiTrack::build_rows()
   cell_r0.clear();
   cell_atom.clear();
   cell_walls.clear();
-  untied_atoms.clear();
-  untied_first.assign(1, 0);
-  untied_walls.clear();
-  untied_R.clear();
-  untied_f.clear();
-  untied_key.clear();
+  direct_atoms.clear();
+  direct_first.assign(1, 0);
+  direct_walls.clear();
+  direct_eval.clear();
+  direct_R.clear();
+  direct_f.clear();
+  direct_key.clear();
+  direct_area.clear();
+  direct_volume.clear();
+  direct_vradius.clear();
   leaving_ids.clear();
   now_overflow = now_coincident = now_wall_unknown = 0;
   coincident_tag = 0;
@@ -646,6 +691,10 @@ void FixVoronoiTrack::build_rows()
   for (int i = 0; i < nlocal; i++) {
     if (!(mask[i] & groupbit)) {
       publish_not_in_group(i);
+      continue;
+    }
+    if (neighbor_mode == CUTOFF) {
+      cutoff_cell(i);
       continue;
     }
     const size_t start = rows_key.size();
@@ -672,8 +721,8 @@ void FixVoronoiTrack::group_scales()
   MPI_Allreduce(&local[0], &global[0], 1, MPI_DOUBLE, MPI_MAX, world);
   MPI_Allreduce(&local[1], &global[1], 1, MPI_DOUBLE, MPI_SUM, world);
   amax = (neighbor_mode == CUTOFF && radical) ? global[0] : 0.0;
-  const double spacing = std::cbrt(domain->xprd * domain->yprd * domain->zprd / std::max(global[1], 1.0));
-  const double near = vorotrack::coincident_tolerance * spacing;
+  mean_spacing = std::cbrt(domain->xprd * domain->yprd * domain->zprd / std::max(global[1], 1.0));
+  const double near = vorotrack::coincident_tolerance * mean_spacing;
   coincident_distance2 = near * near;
 }
 
@@ -741,9 +790,14 @@ int FixVoronoiTrack::particle_rows(int i)
 }
 
 // one wall row of atom i (the row policy: tied, or untied near the centre) from the wall's
-// tangent plane at its closest point p with outward normal n
+// tangent plane at its closest point p with outward normal n; in cutoff mode the plane
+// becomes a candidate of the cell search instead (named by its key)
 int FixVoronoiTrack::put_wall_row(int i, const double p[3], const double n[3], int64_t key)
 {
+  if (neighbor_mode == CUTOFF) {
+    search->walls.push_back(vorotrack::Wall::tangent_plane(p, n, static_cast<int>(key)));
+    return 0;
+  }
   const vorotrack::Wall wall = vorotrack::Wall::tangent_plane(p, n, -1);
   vorotrack::Row row;
   vorotrack::wall_row(wall, atom->x[i], atom->radius[i], row);    // SPEC E44, E44a, section 3.6
@@ -843,7 +897,7 @@ int FixVoronoiTrack::wallfix_rows(int i, int &nwall)
       flags |= put_wall_row(i, p, n, key);
     } else {
       flags |= CELL_WALL_UNKNOWN;
-      put_row(vorotrack::Row{{0.0, 0.0, 0.0}, 0.0, true}, key);
+      if (neighbor_mode == CONTACT) put_row(vorotrack::Row{{0.0, 0.0, 0.0}, 0.0, true}, key);
     }
     nwall++;
   }
@@ -880,13 +934,20 @@ void FixVoronoiTrack::file_cell(int i, size_t start, int nwall, int flags)
     return;
   }
   if (flags & CELL_UNTIED) {
-    // the cell leaves the tracker: it has an untied row (SPEC E48, section 3.6)
-    untied_atoms.push_back(i);
-    untied_walls.push_back(nwall);
-    untied_R.insert(untied_R.end(), rows_R.begin() + 3 * start, rows_R.end());
-    untied_f.insert(untied_f.end(), rows_f.begin() + start, rows_f.end());
-    untied_key.insert(untied_key.end(), rows_key.begin() + start, rows_key.end());
-    untied_first.push_back(static_cast<int>(untied_key.size()));
+    // the cell leaves the tracker: it has an untied row (SPEC E48, section 3.6); the fix
+    // computes it exactly, every step
+    const size_t first = direct_key.size();
+    direct_R.insert(direct_R.end(), rows_R.begin() + 3 * start, rows_R.end());
+    direct_f.insert(direct_f.end(), rows_f.begin() + start, rows_f.end());
+    direct_key.insert(direct_key.end(), rows_key.begin() + start, rows_key.end());
+    direct_area.resize(direct_key.size());
+    face_area_scratch.resize(3 * static_cast<size_t>(std::max(n, 1)));
+    vorotrack::CellOutputs co;
+    co.face_areas = direct_area.data() + first;
+    co.face_centroids = face_area_scratch.data();
+    const vorotrack::CellSummary cs = vorotrack::compute_cell(
+        vorotrack::Engine::automatic, direct_R.data() + 3 * first, direct_f.data() + first, n, co);
+    add_direct(i, nwall, cs.volume, cs.max_vertex_distance, EV_UNTIED);
     drop_rows();
     leaving_ids.push_back(id);
     return;
@@ -896,6 +957,321 @@ void FixVoronoiTrack::file_cell(int i, size_t start, int nwall, int flags)
   cell_r0.push_back(r0_value > 0.0 ? r0_value : atom->radius[i]);
   cell_atom.push_back(i);
   cell_walls.push_back(nwall);
+}
+
+// closes the direct cell of atom i whose rows were just appended to direct_*
+void FixVoronoiTrack::add_direct(int i, int nwall, double V, double vr, int ev)
+{
+  direct_atoms.push_back(i);
+  direct_walls.push_back(nwall);
+  direct_first.push_back(static_cast<int>(direct_key.size()));
+  direct_volume.push_back(V);
+  direct_vradius.push_back(vr);
+  direct_eval.push_back(ev);
+}
+
+/* ----------------------------------------------------------------------
+   cutoff mode: the cell of atom i from its candidates (every neighbour closer than D and
+   the walls within the security radius) by the core's cell search, which clips them in
+   order of distance and keeps only the planes that cut (vorotrack/cell_search.hpp; D only
+   sets how far LAMMPS provides neighbours and ghosts).  Mode exact: the search's cell is
+   published as it is (direct).  Tracked: the reference's rows while they still hold the
+   cell (tracked_rows), else a new selection (select_rows).
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::cutoff_cell(int i)
+{
+  const int flags = gather_candidates(i);
+  const int ncand = static_cast<int>(search->cands.size() + search->walls.size());
+  const int nwall_cand = static_cast<int>(search->walls.size());
+  const int64_t id = static_cast<int64_t>(atom->tag[i]);
+  auto leave = [&]() {
+    if (!exact_mode) leaving_ids.push_back(id);
+  };
+  if (flags & CELL_WALL_UNKNOWN) {
+    now_wall_unknown++;
+    leave();
+    publish_unevaluated(i, ST_INVALID, ncand, nwall_cand);
+    return;
+  }
+  if (!exact_mode && tracked_rows(i)) return;
+  const vorotrack::CellSearchResult res = run_search(i, exact_mode && faces);
+  if (res.error == vorotrack::ParticleError::coincident) {
+    now_coincident++;
+    if (!coincident_tag || atom->tag[i] < coincident_tag) coincident_tag = atom->tag[i];
+    leave();
+    publish_unevaluated(i, ST_INVALID, ncand, nwall_cand);
+    return;
+  }
+  if (res.error != vorotrack::ParticleError::none) {    // more cutting rows than max_rows
+    now_overflow++;
+    leave();
+    publish_unevaluated(i, ST_TOO_MANY_ROWS, res.n_rows, nwall_cand);
+    return;
+  }
+  const vorotrack::RowSource *src = search->search.sources();
+  bool untied = false;
+  for (int k = 0; k < res.n_rows; k++) untied = untied || !src[k].tied;
+  if (exact_mode || untied) {
+    file_direct(i, res, untied ? EV_UNTIED : static_cast<int>(vorotrack::Evaluation::every_step));
+    leave();
+  } else
+    select_rows(i, res);
+}
+
+// the candidates of atom i's cell (search->cands, ->walls, ->wall_cands); flags a wall fix
+// contact at the centre (CELL_WALL_UNKNOWN)
+int FixVoronoiTrack::gather_candidates(int i)
+{
+  CutoffSearch &s = *search;
+  double **x = atom->x;
+  const double *radius = atom->radius;
+  const tagint *tag = atom->tag;
+  const double xi[3] = {x[i][0], x[i][1], x[i][2]};
+  s.cands.clear();
+  s.radius.clear();
+  s.tag.clear();
+  auto add = [&](const double *d, double aj, tagint tj) {
+    vorotrack::Neighbor nb;
+    nb.j = static_cast<int64_t>(s.radius.size());
+    nb.image[0] = nb.image[1] = nb.image[2] = 0;
+    for (int l = 0; l < 3; l++) nb.d[l] = d[l];
+    nb.dist2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    s.cands.push_back(nb);
+    s.radius.push_back(aj);
+    s.tag.push_back(tj);
+  };
+  for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
+    const int j = nbr_index[k];
+    const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
+    add(d, radius[j], tag[j]);
+  }
+  for (const Entry &e : remote[i]) add(e.d, e.radius, e.tag);
+  s.walls.clear();
+  int nwall = 0;
+  const int flags = region_wall_rows(i, nwall) | wallfix_rows(i, nwall);
+  s.wall_cands.clear();
+  for (const vorotrack::Wall &w : s.walls) {
+    const vorotrack::WallContact c = vorotrack::wall_contact(w, xi);
+    vorotrack::WallCandidate wc;
+    wc.gap = std::max(0.0, c.gap);
+    for (int l = 0; l < 3; l++) wc.normal[l] = c.normal[l];
+    wc.wall = &w;
+    s.wall_cands.push_back(wc);
+  }
+  std::stable_sort(s.wall_cands.begin(), s.wall_cands.end(),
+                   [](const vorotrack::WallCandidate &a, const vorotrack::WallCandidate &b) {
+                     return a.gap < b.gap;
+                   });
+  return flags;
+}
+
+// the true cell of atom i from its gathered candidates (face areas of its rows into
+// search->area when asked for)
+vorotrack::CellSearchResult FixVoronoiTrack::run_search(int i, bool want_areas)
+{
+  CutoffSearch &s = *search;
+  vorotrack::CellSearchParams p;
+  p.x_i = atom->x[i];
+  p.a_i = atom->radius[i];
+  p.a_max = amax;
+  p.radical = radical != 0;
+  p.radius = cutoff;
+  p.first_shell = std::min(cutoff, mean_spacing * std::cbrt(3.0 * FIRST_SHELL_NEIGHBORS / (4.0 * M_PI)));
+  p.coincident_scale = mean_spacing;
+  vorotrack::CellOutputs co;
+  if (want_areas) co.face_areas = s.area;
+  auto fetch = [&](double inner, double outer, std::vector<vorotrack::Neighbor> &into) {
+    const double in2 = inner < 0.0 ? -1.0 : inner * inner, out2 = outer * outer;
+    for (const vorotrack::Neighbor &nb : s.cands)
+      if (nb.dist2 > in2 && nb.dist2 <= out2) into.push_back(nb);
+  };
+  return s.search.run(p, s.radius.data(), fetch, s.wall_cands, co);
+}
+
+// the key of row k of the last search (neighbour: the row policy's key of its image; wall:
+// the wall's key, which named its plane)
+int64_t FixVoronoiTrack::search_row_key(int k) const
+{
+  const vorotrack::RowSource &src = search->search.sources()[k];
+  if (src.origin == vorotrack::RowOrigin::wall) return static_cast<int64_t>(src.neighbor);
+  return neighbor_key(src.d, search->tag[static_cast<size_t>(src.neighbor)]);
+}
+
+// the search's cell of atom i, published as it is (mode exact, or an untied row)
+void FixVoronoiTrack::file_direct(int i, const vorotrack::CellSearchResult &res, int ev)
+{
+  const int n = res.n_rows;
+  const double *R = search->search.R();
+  const double *f = search->search.f();
+  const vorotrack::RowSource *src = search->search.sources();
+  int nwall = 0;
+  for (int k = 0; k < n; k++) {
+    direct_R.insert(direct_R.end(), R + 3 * k, R + 3 * k + 3);
+    direct_f.push_back(f[k]);
+    direct_key.push_back(search_row_key(k));
+    direct_area.push_back(exact_mode && faces ? search->area[k] : 0.0);
+    if (src[k].origin == vorotrack::RowOrigin::wall) nwall++;
+  }
+  if (!(exact_mode && faces) && ev == EV_UNTIED) {
+    // the face areas of an untied tracked-mode cell (the search was run without them)
+    vorotrack::CellOutputs co;
+    co.face_areas = direct_area.data() + (direct_area.size() - n);
+    vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
+  }
+  add_direct(i, nwall, res.cell.volume, res.cell.max_vertex_distance, ev);
+}
+
+// The rule's bound on how far any one row moves between exact updates: paper, every
+// component of dR within eps r0, so |dr| <= sqrt(3) eps r0; tolerance, ||dR||_F <= Delta
+// bounds every row's |dr| (threshold: the cell's Delta; <= 0: the rule's first one)
+double FixVoronoiTrack::row_motion_bound(double ai, double threshold) const
+{
+  const double r0i = r0_value > 0.0 ? r0_value : ai;
+  if (!rule_tolerance) return std::sqrt(3.0) * epsilon * r0i;
+  return threshold > 0.0 ? threshold : r0i * std::sqrt(tol);
+}
+
+// Tracked cutoff cell, between selections: the rows of the reference's keys, in its order,
+// while no other candidate's plane comes within the reference's farthest vertex plus
+// CUTOFF_REACH_MARGIN row-motion bounds (README.md, "Tracking true Voronoi cells").  False
+// (nothing appended) when the cell needs a new selection: no bounded reference, a
+// reference key no longer a candidate, a row no longer tied, or a candidate that may cut.
+bool FixVoronoiTrack::tracked_rows(int i)
+{
+  const auto ref = tracker->reference(static_cast<int64_t>(atom->tag[i]));
+  if (!ref.keys || ref.status != static_cast<int32_t>(vorotrack::Status::bounded) ||
+      !std::isfinite(ref.vertex_radius))
+    return false;
+  CutoffSearch &s = *search;
+  const double *xi = atom->x[i];
+  const double ai = atom->radius[i];
+  const double reach = ref.vertex_radius + CUTOFF_REACH_MARGIN * row_motion_bound(ai, ref.threshold);
+  // candidates farther than this have their planes beyond `reach` (the row policy's bound)
+  const double far = vorotrack::needed_distance(reach, ai, amax, radical != 0);
+  const double far2 = far * far;
+  const int n = ref.n;
+  s.ref_keys.resize(n);
+  for (int k = 0; k < n; k++) s.ref_keys[k] = {ref.keys[k], k};
+  std::sort(s.ref_keys.begin(), s.ref_keys.end());
+  s.filled.assign(n, 0);
+  const size_t start = rows_key.size();
+  rows_R.resize(3 * (start + n));
+  rows_f.resize(start + n);
+  rows_key.resize(start + n);
+  auto fail = [&]() {
+    rows_R.resize(3 * start);
+    rows_f.resize(start);
+    rows_key.resize(start);
+    return false;
+  };
+  // the reference slot of a key, -1 for a candidate that is no tracked row
+  auto slot_of = [&](int64_t key) {
+    auto it = std::lower_bound(s.ref_keys.begin(), s.ref_keys.end(), std::make_pair(key, -1));
+    return (it == s.ref_keys.end() || it->first != key) ? -1 : it->second;
+  };
+  auto store = [&](int slot, const vorotrack::Row &row, int64_t key) {
+    const size_t r = start + static_cast<size_t>(slot);
+    for (int l = 0; l < 3; l++) rows_R[3 * r + l] = row.r[l];
+    rows_f[r] = row.f;
+    rows_key[r] = key;
+    s.filled[slot] = 1;
+  };
+  for (const vorotrack::Neighbor &nb : s.cands) {
+    const size_t q = static_cast<size_t>(nb.j);
+    if (nb.dist2 <= coincident_distance2) return fail();    // the search reports it
+    const int64_t key = neighbor_key(nb.d, s.tag[q]);
+    const int slot = slot_of(key);
+    if (slot < 0) {
+      if (nb.dist2 < far2 &&
+          vorotrack::row_lambda(nb.d, ai, s.radius[q], radical != 0) * std::sqrt(nb.dist2) < reach)
+        return fail();    // its plane may reach the cell
+      continue;
+    }
+    vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
+    vorotrack::neighbor_row(nb.d, ai, s.radius[q], radical != 0, row);
+    if (!row.tied) return fail();
+    store(slot, row, key);
+  }
+  int nwall = 0;
+  for (const vorotrack::Wall &w : s.walls) {
+    const int64_t key = static_cast<int64_t>(w.id);
+    const int slot = slot_of(key);
+    if (slot < 0) {
+      if (vorotrack::wall_contact(w, xi).gap < reach) return fail();
+      continue;
+    }
+    vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
+    vorotrack::wall_row(w, xi, ai, row);
+    if (!row.tied) return fail();
+    store(slot, row, key);
+  }
+  for (int k = 0; k < n; k++) {
+    if (!s.filled[k]) return fail();
+    if (ref.keys[k] < 0) nwall++;
+  }
+  file_cell(i, start, nwall, 0);
+  return true;
+}
+
+// A new selection of a tracked cutoff cell: the search's rows, plus every other candidate
+// whose plane lies within the cell's farthest vertex plus CUTOFF_KEEP_MARGIN row-motion
+// bounds (tracked rows with zero gradient until they cut).  A cell that is not bounded
+// and complete, or that would exceed max_rows, keeps the search's rows only (and is
+// selected again at the next step).
+void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
+{
+  CutoffSearch &s = *search;
+  const double *xi = atom->x[i];
+  const double ai = atom->radius[i];
+  const int n = res.n_rows;
+  const double *R = s.search.R();
+  const vorotrack::RowSource *src = s.search.sources();
+  const size_t start = rows_key.size();
+  const size_t ncand = s.cands.size();
+  s.used.assign(ncand + s.walls.size(), 0);
+  int nwall = 0;
+  for (int k = 0; k < n; k++) {
+    put_row(vorotrack::Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, s.search.f()[k], true},
+            search_row_key(k));
+    if (src[k].origin == vorotrack::RowOrigin::wall) {
+      s.used[ncand + static_cast<size_t>(src[k].wall - s.walls.data())] = 1;
+      nwall++;
+    } else
+      s.used[static_cast<size_t>(src[k].neighbor)] = 1;
+  }
+  candidate_selections++;
+  const double rho = res.cell.max_vertex_distance;
+  if (res.cell.status == vorotrack::Status::bounded && res.complete && std::isfinite(rho)) {
+    const double keep = rho + CUTOFF_KEEP_MARGIN * row_motion_bound(ai, 0.0);
+    const double far = vorotrack::needed_distance(keep, ai, amax, radical != 0);
+    int extra_walls = 0;
+    for (const vorotrack::Neighbor &nb : s.cands) {
+      const size_t q = static_cast<size_t>(nb.j);
+      if (s.used[q] || !(nb.dist2 < far * far)) continue;
+      if (vorotrack::row_lambda(nb.d, ai, s.radius[q], radical != 0) * std::sqrt(nb.dist2) >= keep)
+        continue;
+      vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
+      vorotrack::neighbor_row(nb.d, ai, s.radius[q], radical != 0, row);
+      if (row.tied) put_row(row, neighbor_key(nb.d, s.tag[q]));
+    }
+    for (size_t w = 0; w < s.walls.size(); w++) {
+      if (s.used[ncand + w] || !(vorotrack::wall_contact(s.walls[w], xi).gap < keep)) continue;
+      vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
+      vorotrack::wall_row(s.walls[w], xi, ai, row);
+      if (row.tied) {
+        put_row(row, static_cast<int64_t>(s.walls[w].id));
+        extra_walls++;
+      }
+    }
+    if (rows_key.size() - start > static_cast<size_t>(vorotrack::max_rows)) {
+      rows_R.resize(3 * (start + n));
+      rows_f.resize(start + n);
+      rows_key.resize(start + n);
+    } else
+      nwall += extra_walls;
+  }
+  file_cell(i, start, nwall, 0);
 }
 
 /* ----------------------------------------------------------------------
@@ -922,7 +1298,7 @@ void FixVoronoiTrack::step_tracker()
   }
   tracker->step(rows_R.data(), rows_key.data(), offsets.data(), m, cell_ids.data(), cell_r0.data(),
                 outs, 1, static_cast<int64_t>(update->ntimestep));
-  now_cells = static_cast<int>(m + untied_atoms.size());
+  now_cells = static_cast<int>(m + direct_atoms.size());
   now_unbounded = now_incomplete = 0;
 }
 
@@ -950,22 +1326,26 @@ void FixVoronoiTrack::publish_tracked(bool silent)
   }
 }
 
-// untied cells are computed here, exactly, every step
-void FixVoronoiTrack::publish_untied(bool silent)
+// the cells the fix evaluated itself (computed while building rows): exact, every step
+void FixVoronoiTrack::publish_direct(bool silent)
 {
-  for (size_t u = 0; u < untied_atoms.size(); u++) {
-    const int i = untied_atoms[u];
-    const int first = untied_first[u], n = untied_first[u + 1] - first;
-    face_area_scratch.resize(4 * static_cast<size_t>(std::max(n, 1)));
-    vorotrack::CellOutputs co;
-    co.face_areas = face_area_scratch.data();
-    co.face_centroids = face_area_scratch.data() + n;
-    const vorotrack::CellSummary cs = vorotrack::compute_cell(
-        vorotrack::Engine::automatic, untied_R.data() + 3 * first, untied_f.data() + first, n, co);
-    store_face_areas(i, untied_key.data() + first, face_area_scratch.data(), n,
-                     cs.status == vorotrack::Status::bounded);
-    if (!silent) untied_evals++;
-    publish(i, cs.volume, EV_UNTIED, cs.max_vertex_distance, n, untied_walls[u], true, 0.0, silent);
+  int64_t search_exact = 0;    // mode exact: counted as the tracker's mode-exact updates
+  for (size_t u = 0; u < direct_atoms.size(); u++) {
+    const int i = direct_atoms[u];
+    const int first = direct_first[u], n = direct_first[u + 1] - first;
+    const double V = direct_volume[u];
+    store_face_areas(i, direct_key.data() + first, direct_area.data() + first, n,
+                     std::isfinite(V) && V > 0.0);
+    if (direct_eval[u] == EV_UNTIED) {
+      if (!silent) untied_evals++;
+    } else
+      search_exact++;
+    publish(i, V, direct_eval[u], direct_vradius[u], n, direct_walls[u], true, 0.0, silent);
+  }
+  if (search_exact > 0) {
+    vorotrack::TrackerCounters c = tracker->counters();
+    c.every_step += search_exact;
+    tracker->set_counters(c);
   }
 }
 
@@ -1093,8 +1473,9 @@ void FixVoronoiTrack::report_problems()
   if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, flags, 4, MPI_INT, MPI_SUM, world);
   if (flags[0] > 0)
     error->all(FLERR, "Fix voronoi/track: {} cell(s) have more than {} rows, the capacity of the "
-                      "vorotrack core (vorotrack::max_rows); use a smaller neighbors cutoff",
-               flags[0], vorotrack::max_rows);
+                      "vorotrack core (vorotrack::max_rows): {}", flags[0], vorotrack::max_rows,
+               neighbor_mode == CONTACT ? "more contacts and wall contacts than that"
+                                        : "more planes that cut the cell than that");
   if (flags[1] > 0 && !warned_incomplete) {
     if (comm->me == 0)
       error->warning(FLERR, "Fix voronoi/track: {} cell(s) at step {} are not complete within the "
@@ -1123,10 +1504,12 @@ void FixVoronoiTrack::report_problems()
 }
 /* ----------------------------------------------------------------------
    check N: |eps_V| = |V_tracked - V_exact| / V_exact of this step's tracked cells.  The
-   exact volume is computed from the same rows as the tracker's, by the core's free
-   function (the tracker state is not touched).  Cells updated exactly at this step have
-   error 0 and count; only cells bounded (finite V > 0) both tracked and exact count.
-   Untied cells are computed exactly every step and count with error 0.
+   exact volume is the cell the fix would compute in mode exact: in contact mode from the
+   same rows as the tracker's, in cutoff mode the complete cell rebuilt by the cell search
+   from every candidate (so a candidate the tracked rows miss shows); the tracker state is
+   not touched.  Cells updated exactly at this step have error 0 and count; only cells
+   bounded (finite V > 0) both tracked and exact count.  Cells the fix evaluates itself
+   (direct) are exact every step and count with error 0.
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::check_volumes()
@@ -1148,9 +1531,17 @@ void FixVoronoiTrack::check_volumes()
     if (!(std::isfinite(V) && V > 0.0)) continue;
     const int ev = out_eval[c];
     if (ev == static_cast<int>(vorotrack::Evaluation::approximate)) {
-      const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
-      const vorotrack::CellSummary cs = vorotrack::compute_cell(
-          vorotrack::Engine::automatic, RR + 3 * offsets[c], nullptr, n, vorotrack::CellOutputs{});
+      vorotrack::CellSummary cs;
+      if (neighbor_mode == CUTOFF) {
+        gather_candidates(cell_atom[c]);
+        const vorotrack::CellSearchResult res = run_search(cell_atom[c], false);
+        if (res.error != vorotrack::ParticleError::none) continue;
+        cs = res.cell;
+      } else {
+        const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
+        cs = vorotrack::compute_cell(vorotrack::Engine::automatic, RR + 3 * offsets[c], nullptr, n,
+                                     vorotrack::CellOutputs{});
+      }
       if (!(cs.status == vorotrack::Status::bounded && std::isfinite(cs.volume) && cs.volume > 0.0))
         continue;
       add(cell_atom[c], cs.volume, std::fabs(V - cs.volume) / cs.volume);
@@ -1158,7 +1549,7 @@ void FixVoronoiTrack::check_volumes()
       add(cell_atom[c], V, 0.0);    // exact at this step: error 0
     }
   }
-  for (int i : untied_atoms) {
+  for (int i : direct_atoms) {
     const double V = array_atom[i][VoronoiTrackColumns::VOLUME];
     if (std::isfinite(V) && V > 0.0 && array_atom[i][VoronoiTrackColumns::STATUS] == ST_BOUNDED)
       add(i, V, 0.0);
@@ -1171,12 +1562,14 @@ void FixVoronoiTrack::check_volumes()
 
 void FixVoronoiTrack::reduce_vector()
 {
+  static_assert(sizeof(vector_cache) / sizeof(vector_cache[0]) == NVECTOR,
+                "vector_cache holds the global vector");
   using namespace VoronoiTrackColumns;
   const auto &c = tracker->counters();
   // summed over ranks
   enum { NEW, CONTACT, THRESH, OPEN_REF, EXACT, APPROX, OPEN_NOW, OPEN_STEPS, INCOMPLETE, INVALID,
          UNTIED_EVALS, CELLS_NOW, COINCIDENT_NOW, EPS_SUM, EPS_COUNT, CHECK_SUM, CHECK_COUNT,
-         CHECK_COMPACT_SUM, CHECK_COMPACT_COUNT, NSUM };
+         CHECK_COMPACT_SUM, CHECK_COMPACT_COUNT, SELECTED, NSUM };
   double loc[NSUM] = {static_cast<double>(c.new_cell),
                       static_cast<double>(c.contact_change),
                       static_cast<double>(c.threshold),
@@ -1195,11 +1588,12 @@ void FixVoronoiTrack::reduce_vector()
                       check_sum[0],
                       static_cast<double>(check_count[0]),
                       check_sum[1],
-                      static_cast<double>(check_count[1])};
+                      static_cast<double>(check_count[1]),
+                      static_cast<double>(candidate_selections)};
   double sum[NSUM];
   MPI_Allreduce(loc, sum, NSUM, MPI_DOUBLE, MPI_SUM, world);
-  double max_loc[3] = {eps_max, check_max[0], check_max[1]}, maxes[3];
-  MPI_Allreduce(max_loc, maxes, 3, MPI_DOUBLE, MPI_MAX, world);
+  double max_loc[4] = {eps_max, check_max[0], check_max[1], fix_time}, maxes[4];
+  MPI_Allreduce(max_loc, maxes, 4, MPI_DOUBLE, MPI_MAX, world);
   auto mean = [](double total, double count) { return count > 0.0 ? total / count : 0.0; };
   double *v = vector_cache;
   v[NEW_CELL] = sum[NEW];
@@ -1226,6 +1620,8 @@ void FixVoronoiTrack::reduce_vector()
   v[CHECK_COMPACT_MEAN_EPS_V] = mean(sum[CHECK_COMPACT_SUM], sum[CHECK_COMPACT_COUNT]);
   v[CHECK_COMPACT_CELL_STEPS] = sum[CHECK_COMPACT_COUNT];
   v[COINCIDENT_CELLS] = sum[COINCIDENT_NOW];
+  v[SELECTIONS] = sum[SELECTED];
+  v[FIX_TIME] = maxes[3];
   vector_step = update->ntimestep;
 }
 
@@ -1316,10 +1712,10 @@ void FixVoronoiTrack::collect_cell_rows()
   for (size_t c = 0; c + 1 < offsets.size(); c++)
     add_cell(cell_atom[c], rows_R.data() + 3 * offsets[c], nullptr, rows_key.data() + offsets[c],
              static_cast<int>(offsets[c + 1] - offsets[c]));
-  for (size_t u = 0; u < untied_atoms.size(); u++) {
-    const int first = untied_first[u];
-    add_cell(untied_atoms[u], untied_R.data() + 3 * first, untied_f.data() + first,
-             untied_key.data() + first, untied_first[u + 1] - first);
+  for (size_t u = 0; u < direct_atoms.size(); u++) {
+    const int first = direct_first[u];
+    add_cell(direct_atoms[u], direct_R.data() + 3 * first, direct_f.data() + first,
+             direct_key.data() + first, direct_first[u + 1] - first);
   }
 }
 

@@ -19,6 +19,7 @@
 namespace vorotrack {
 class VolumeTracker;
 struct Row;
+struct CellSearchResult;
 }
 
 namespace LAMMPS_NS {
@@ -94,6 +95,9 @@ class FixVoronoiTrack : public Fix {
 
   class NeighList *list;
   std::unique_ptr<vorotrack::VolumeTracker> tracker;
+  // cutoff mode: one cell's candidates and the core's cell search (defined in the .cpp)
+  struct CutoffSearch;
+  std::unique_ptr<CutoffSearch> search;
 
   // per-atom persistent data (moves with atoms, goes into restart files)
   double *face_particles, *face_walls;    // at the last exact update
@@ -109,9 +113,11 @@ class FixVoronoiTrack : public Fix {
   std::vector<double> cell_r0, out_volume, out_vradius, out_face_area, out_threshold;
   std::vector<int32_t> out_eval;
   std::vector<int> cell_atom, cell_walls;
-  std::vector<int> untied_atoms, untied_first, untied_walls;
-  std::vector<double> untied_R, untied_f;
-  std::vector<int64_t> untied_key;
+  // cells the fix evaluates exactly itself, outside the tracker: cells with an untied row,
+  // and every cell of cutoff mode exact (the core's cell search computes it)
+  std::vector<int> direct_atoms, direct_first, direct_walls, direct_eval;
+  std::vector<double> direct_R, direct_f, direct_area, direct_volume, direct_vradius;
+  std::vector<int64_t> direct_key;
   std::vector<double> face_area_scratch;
 
   // bookkeeping
@@ -122,6 +128,7 @@ class FixVoronoiTrack : public Fix {
 
   // this step's evaluation
   double amax;                             // largest radius of the group (radical rows)
+  double mean_spacing;                     // cube root of the box volume per atom of the group
   double coincident_distance2;             // neighbours closer than its root coincide
   std::vector<int64_t> leaving_ids;        // cells taken out of the tracker (untied, invalid)
   struct RegionContact {
@@ -136,6 +143,8 @@ class FixVoronoiTrack : public Fix {
   double eps_sum, eps_max;
   bigint eps_count;
   bigint untied_evals, invalid_evals, steps_evaluated;
+  bigint candidate_selections;             // cutoff mode approx: rows chosen by the cell search
+  double fix_time;                         // wall time spent in the fix so far (this rank)
   int now_cells, now_unbounded, now_incomplete;
   // |eps_V| at check steps (check N): [0] every bounded cell, [1] compact cells only (at most
   // check_compact_volumes particle volumes)
@@ -144,7 +153,7 @@ class FixVoronoiTrack : public Fix {
 
   // cached global vector
   bigint vector_step;
-  double vector_cache[23];
+  double vector_cache[25];    // VoronoiTrackColumns::NUM_GLOBAL (checked in the .cpp)
 
   // one step's evaluation (evaluate), in its stages
   void evaluate(bool silent);
@@ -161,11 +170,20 @@ class FixVoronoiTrack : public Fix {
                                 double n[3]);
   int wallfix_rows(int i, int &nwall);
   void file_cell(int i, size_t start, int nwall, int flags);
+  void cutoff_cell(int i);
+  int gather_candidates(int i);
+  vorotrack::CellSearchResult run_search(int i, bool want_areas);
+  int64_t search_row_key(int k) const;
+  void add_direct(int i, int nwall, double V, double vr, int ev);
+  bool tracked_rows(int i);
+  void select_rows(int i, const vorotrack::CellSearchResult &res);
+  void file_direct(int i, const vorotrack::CellSearchResult &res, int ev);
+  double row_motion_bound(double ai, double threshold) const;
   // stepping the tracker
   void step_tracker();
   // publishing the per-atom outputs
   void publish_tracked(bool silent);
-  void publish_untied(bool silent);
+  void publish_direct(bool silent);
   void store_face_areas(int i, const int64_t *keys, const double *areas, int n, bool has_faces);
   void publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now, double thr,
                bool silent);

@@ -76,6 +76,8 @@ enum Global : int {
   CHECK_COMPACT_MEAN_EPS_V,
   CHECK_COMPACT_CELL_STEPS,
   COINCIDENT_CELLS,
+  SELECTIONS,
+  FIX_TIME,
   NUM_GLOBAL
 };
 
@@ -103,6 +105,8 @@ inline constexpr Column GLOBAL_VECTOR[NUM_GLOBAL] = {
     {21, "check_compact_mean_eps_v", "check N, compact cells: mean |eps_V| so far"},
     {22, "check_compact_cell_steps", "check N, compact cells: checked cell-steps so far"},
     {23, "coincident_cells", "cells at this step whose centre coincides with a neighbour's"},
+    {24, "selections", "cutoff mode: tracked cells whose rows the cell search chose again so far"},
+    {25, "fix_time", "wall time in seconds spent in the fix so far (the largest over ranks)"},
 };
 
 // every table lists its entries in index order

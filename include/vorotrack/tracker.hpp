@@ -132,6 +132,30 @@ public:
     int64_t size() const { return live_; }
     bool contains(int64_t id) const { return find_slot(id) >= 0; }
 
+    // A cell's reference state (its last exact update), for a caller that chooses the rows
+    // it hands over from the reference (the LAMMPS fix in cutoff mode): its keys (valid
+    // until the next step, import or remove), status, vertex radius and the tolerance rule's
+    // threshold (<= 0: not set).  keys == nullptr for an unknown id or no reference.
+    struct Reference {
+        const int64_t* keys = nullptr;
+        int n = 0;
+        int32_t status = 0;
+        double vertex_radius = 0.0;
+        double threshold = 0.0;
+    };
+    Reference reference(int64_t id) const {
+        Reference r;
+        const int32_t slot = find_slot(id);
+        if (slot < 0 || !slots_[slot].has_reference) return r;
+        const Slot& s = slots_[slot];
+        r.keys = keys_.data() + s.row;
+        r.n = s.n;
+        r.status = s.status;
+        r.vertex_radius = s.vertex_radius;
+        r.threshold = s.threshold;
+        return r;
+    }
+
     // One step over m cells: rows R (offsets[m] x 3), keys (offsets[m]), CSR offsets
     // (m + 1, validated by the caller), cell ids (m; null = 0..m-1), per-cell r0 (m; null =
     // the tracker's r0).  Fills `out`.  step_number labels update records (negative: the

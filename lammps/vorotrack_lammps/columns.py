@@ -27,7 +27,7 @@ GLOBAL_VECTOR = _indexed(
     "incomplete_cells", "invalid_cell_steps", "untied", "cells", "steps",
     "check_max_eps_v", "check_mean_eps_v", "check_cell_steps",
     "check_compact_max_eps_v", "check_compact_mean_eps_v", "check_compact_cell_steps",
-    "coincident_cells")
+    "coincident_cells", "selections", "fix_time")
 
 
 def reference(fix_id: str, name: str) -> str:

@@ -86,3 +86,46 @@ dump v all custom 40 vol.dump id f_vt[1] f_vt[2] f_vt[3] f_vt[7]
 dump_modify v format float %.17g sort id
 rerun traj.dump dump x y z
 """
+
+
+def sphere_box(bounds: str, boundary: str = "p p p", lattice: str = "") -> str:
+    """The start of a deck of spheres in LJ units (atoms mapped by an array): the box
+    ``region box block <bounds>`` (in lattice units after ``lattice <lattice>``, if given)
+    with ``boundary <boundary>``, one atom type."""
+    lattice_line = f"lattice {lattice}\n" if lattice else ""
+    return f"""
+units lj
+atom_style sphere
+atom_modify map array
+boundary {boundary}
+{lattice_line}region box block {bounds}
+create_box 1 box
+"""
+
+
+# no forces: the atoms stay where the deck puts them
+NO_FORCES = """
+pair_style zero 1.0
+pair_coeff * *
+"""
+
+# A dense periodic packing of spheres (solid fraction 0.60 for diameter 1: an fcc lattice
+# of 256 atoms, every atom displaced at random by up to 0.2 along each axis), diameter 1
+# or (${diameters}) polydisperse from 0.8 to 1.2; no forces.  ${vt} is the fix line.
+DENSE_PACKING = sphere_box("0 4 0 4 0 4", lattice="fcc 1.1459") + """create_atoms 1 box
+displace_atoms all random 0.2 0.2 0.2 5119 units box
+variable d atom 0.8+0.4*random(0,1,3313)
+set type 1 diameter 1.0
+${diameters}
+variable r atom radius
+""" + NO_FORCES + """
+neighbor 0.3 bin
+comm_modify cutoff ${ghost}
+${vt}
+compute va all voronoi/atom ${va}
+dump d all custom 1 vt.dump id f_vt[1] c_va[1] f_vt[2] f_vt[3] f_vt[8]
+dump_modify d format float %.17g sort id
+thermo_style custom step f_vt[1] f_vt[6] f_vt[12] f_vt[15]
+thermo_modify norm no
+run 0
+"""

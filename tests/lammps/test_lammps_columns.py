@@ -75,7 +75,8 @@ def test_names_are_unique_across_tables():
     c = _python_names()
     assert not set(c.PER_ATOM_COLUMNS) & set(c.GLOBAL_VECTOR)
     assert c.reference("vt", "volume") == "f_vt[1]"
-    assert c.reference("vt", "coincident_cells") == f"f_vt[{len(c.GLOBAL_VECTOR)}]"
+    assert c.reference("vt", "coincident_cells") == "f_vt[23]"
+    assert c.reference("vt", "fix_time") == f"f_vt[{len(c.GLOBAL_VECTOR)}]"
     with pytest.raises(ValueError, match="no output"):
         c.reference("vt", "volumes")
     with pytest.raises(TypeError, match="name"):
@@ -103,7 +104,7 @@ def test_the_fix_has_exactly_these_outputs(lammps_plugin, tmp_path):
     c = _python_names()
     n = len(c.GLOBAL_VECTOR)
     res = run_lmp(DECK.format(last=n), tmp_path / "ok")
-    assert res.thermo()[-1][f"f_vt[{n}]"] == 0 and res.thermo()[-1]["f_vt[15]"] == 40
+    assert res.thermo()[-1][f"f_vt[{n}]"] > 0 and res.thermo()[-1]["f_vt[15]"] == 40
     bad = run_lmp(DECK.format(last=n + 1), tmp_path / "bad", check=False)
     assert bad.returncode != 0 and f"f_vt[{n + 1}]" in bad.output and "ERROR" in bad.output
 
@@ -123,3 +124,32 @@ def test_compaction_study_reads_the_fix_entries_it_names():
         assert fix.GLOBAL_VECTOR[STUDY_TO_FIX.get(name, name)] == index, name
     for name, index in columns.PER_ATOM.items():
         assert fix.PER_ATOM_COLUMNS[name] == index, name
+
+
+TIMED = DECK.replace("thermo_style custom step f_vt[{last}] f_vt[15]\nrun 0\n", """
+velocity all create 0.5 1717 dist gaussian mom yes
+fix nve all nve
+thermo_style custom step f_vt[{last}]
+thermo_modify format float %.17g
+thermo 10
+run 0
+run 20
+run 20
+""")
+
+
+def test_the_fix_times_itself(lammps_plugin, tmp_path):
+    """The global-vector entry fix_time: the fix's own wall time so far, in seconds; it
+    grows with every evaluated run and stays below the wall time of the whole LAMMPS process."""
+    import time
+
+    n = _python_names().GLOBAL_VECTOR["fix_time"]
+    t0 = time.perf_counter()
+    res = run_lmp(TIMED.format(last=n), tmp_path)
+    wall = time.perf_counter() - t0
+    times = [row[f"f_vt[{n}]"] for row in res.thermo()]
+    assert len(times) >= 5
+    assert times[0] > 0.0
+    assert all(b >= a for a, b in zip(times, times[1:])), times
+    assert times[-1] > times[0], times
+    assert times[-1] < wall, (times[-1], wall)

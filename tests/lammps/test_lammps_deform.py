@@ -15,19 +15,13 @@ import numpy as np
 import pytest
 
 import vorotrack
+from _decks import NO_FORCES, sphere_box
 from _lmp import run_lmp
 
-SETUP = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary p p p
-region box block 0 6 0 6 0 6
-create_box 1 box
+SETUP = sphere_box("0 6 0 6 0 6") + """
 create_atoms 1 random 150 9151 NULL overlap 0.6 maxtry 2000
 set type 1 diameter 1.0
-pair_style zero 1.0
-pair_coeff * *
+""" + NO_FORCES + """
 neighbor 0.3 bin
 neigh_modify delay 0 every 1 check yes
 comm_modify cutoff 3.4
@@ -109,13 +103,7 @@ def test_moving_atoms_volumes_belong_to_the_dumped_positions(lammps_plugin, tmp_
         assert rel.max() <= 1e-12, f"step {step}: max relative difference {rel.max():.3e}"
 
 
-MINIMIZE = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary p p p
-region box block 0 6 0 6 0 6
-create_box 1 box
+MINIMIZE = sphere_box("0 6 0 6 0 6") + """
 create_atoms 1 random 200 9151 NULL overlap 0.5 maxtry 2000
 set type 1 diameter 1.0
 pair_style soft 1.0

@@ -15,21 +15,15 @@ import numpy as np
 import pytest
 
 import vorotrack
+from _decks import NO_FORCES, sphere_box
 from _lmp import read_dump, run_lmp
 
-COINCIDENT = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary p p p
-region box block 0 5 0 5 0 5
-create_box 1 box
+COINCIDENT = sphere_box("0 5 0 5 0 5") + """
 create_atoms 1 single 2.5 2.5 2.5
 create_atoms 1 single 2.5 2.5 2.5
 create_atoms 1 random 100 5151 NULL overlap 0.7 maxtry 5000
 set type 1 diameter 1.0
-pair_style zero 1.0
-pair_coeff * *
+""" + NO_FORCES + """
 comm_modify cutoff 3.7
 fix vt all voronoi/track ${nbr} ${mode}
 thermo_style custom step f_vt[13] f_vt[15] f_vt[23]
@@ -87,13 +81,7 @@ def test_coincident_atoms_in_contact_mode(lammps_plugin, tmp_path):
 
 # a jittered simple-cubic lattice between two plane walls, with the bottom and top layers'
 # centres exactly on the walls (jittered along the walls only)
-ON_PLANE = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary p p f
-region box block 0 5 0 5 -1 6
-create_box 1 box
+ON_PLANE = sphere_box("0 5 0 5 -1 6", "p p f") + """
 lattice sc 1.0
 region layers block INF INF INF INF -0.01 5.01 units box
 create_atoms 1 region layers
@@ -103,8 +91,7 @@ group faces subtract all middle
 displace_atoms middle random 0.1 0.1 0.1 7171 units box
 displace_atoms faces random 0.1 0.1 0.0 7272 units box
 set type 1 diameter 1.0
-pair_style zero 1.0
-pair_coeff * *
+""" + NO_FORCES + """
 comm_modify cutoff 3.1
 region slab block INF INF INF INF 0 5 side in units box
 fix vt all voronoi/track neighbors cutoff 2.4 mode ${mode} wall region slab
@@ -114,13 +101,7 @@ run 0
 """
 
 # a jittered lattice inside a cylinder, and four particles with their centres on it
-ON_CYLINDER = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary f f p
-region box block 0 5 0 5 0 4
-create_box 1 box
+ON_CYLINDER = sphere_box("0 5 0 5 0 4", "f f p") + """
 create_atoms 1 single 4.5 2.5 0.4
 create_atoms 1 single 2.5 0.5 1.2
 create_atoms 1 single 0.5 2.5 2.0
@@ -134,8 +115,7 @@ set atom 2 x 2.5 y 0.5 z 1.2
 set atom 3 x 0.5 y 2.5 z 2.0
 set atom 4 x 2.5 y 4.5 z 2.8
 set type 1 diameter 0.5
-pair_style zero 1.0
-pair_coeff * *
+""" + NO_FORCES + """
 comm_modify cutoff 2.0
 region can cylinder z 2.5 2.5 2.0 INF INF side in units box
 fix vt all voronoi/track neighbors cutoff 1.3 mode ${mode} wall region can
@@ -183,20 +163,13 @@ def test_centre_on_a_cylinder_wall(lammps_plugin, tmp_path, mode):
 
 
 # a cube obstacle (a 'side out' region) and a particle centre on one of its faces
-ON_OBSTACLE = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary p p p
-region box block 0 5 0 5 0 5
-create_box 1 box
+ON_OBSTACLE = sphere_box("0 5 0 5 0 5") + """
 region cube block 2 3 2 3 2 3 side out units box
 create_atoms 1 single 2.0 2.5 2.5 units box
 region away block 1.6 3.4 1.6 3.4 1.6 3.4 side out units box
 create_atoms 1 random 110 6161 away overlap 0.6 maxtry 5000
 set type 1 diameter 0.6
-pair_style zero 1.0
-pair_coeff * *
+""" + NO_FORCES + """
 comm_modify cutoff 3.4
 fix vt all voronoi/track neighbors cutoff 2.8 mode exact wall region cube
 dump d all custom 1 vt.dump id x y z f_vt[1] f_vt[2] f_vt[7] f_vt[9]

@@ -48,8 +48,6 @@ CASES = {
                                "needs ghost atoms up to 3.6"),
     "atom style without radius": ({"style": "atomic", "setd": "", "args": "epsilon 1e-3"},
                                   "Fix voronoi/track requires atom attribute radius"),
-    "capacity exceeded": ({"args": "neighbors cutoff 4.0", "comm": "4.7"},
-                          "more than 128 rows, the capacity of the vorotrack core"),
     "rule bogus": ({"args": "rule bogus"},
                    "Fix voronoi/track rule must be paper or tolerance TOL, got bogus"),
     "rule missing value": ({"args": "rule"}, "Fix voronoi/track keyword rule needs 1 value(s)"),
@@ -98,12 +96,36 @@ def test_bad_argument_is_a_clear_error(lammps_plugin, tmp_path, case):
     assert message in err, err
 
 
-def test_capacity_error_on_two_ranks_is_collective(lammps_plugin, tmp_path):
+# One sphere of diameter 5 among 600 of diameter 1 (about 200 of them overlap it; the pair
+# cutoff makes the neighbour list reach them): in contact mode its cell has a row per
+# contact, more than the core's 128.  (In cutoff mode
+# only planes that cut are rows, and a cell has far fewer faces than that.)
+CROWD = """
+units lj
+atom_style sphere
+boundary p p p
+region box block 0 7 0 7 0 7
+create_box 1 box
+create_atoms 1 random 600 5511 NULL overlap 0.5 maxtry 2000
+create_atoms 1 single 3.5 3.5 3.5
+set type 1 diameter 1.0
+set atom 601 diameter 5.0
+pair_style zero 3.5
+pair_coeff * *
+comm_modify cutoff 4.0
+fix vt all voronoi/track neighbors contact
+run 0
+"""
+
+
+@pytest.mark.parametrize("np_", [1, 2])
+def test_capacity_error_is_clear_and_collective(lammps_plugin, tmp_path, np_):
     # error->all after a collective check: every rank stops, no hang, one clear message
-    v = dict(SPHERE, args="neighbors cutoff 4.0", comm="4.7")
-    res = run_lmp(BASE, tmp_path, np_=2, variables=v, check=False, timeout=120)
+    res = run_lmp(CROWD, tmp_path, np_=np_, check=False, timeout=120)
     assert res.returncode != 0
-    assert "more than 128 rows" in (res.error_message() or "")
+    err = res.error_message() or ""
+    assert "1 cell(s) have more than 128 rows, the capacity of the vorotrack core" in err, err
+    assert "more contacts and wall contacts than that" in err, err
 
 
 WALLS = """

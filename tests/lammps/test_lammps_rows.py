@@ -1,9 +1,11 @@
-"""The fix builds its rows with the core's row policy, like ParticleCells: on one snapshot
-the fix's rows (its `cell_rows` output: every cell's keys, rows and face areas) are the
-rows of the closed forms (bisector d/2, radical plane lambda d, SPEC E46) from the dumped
-positions within 1e-14 relative, and their keys, face areas and volumes are those of
-`vorotrack.ParticleCells` on the same snapshot (the keys of the faces identical, the
-areas and volumes within 1e-12), monodisperse and radical, on 1 and 2 ranks."""
+"""The fix builds its rows with the core's row policy and cell search, like ParticleCells:
+on one snapshot (neighbors cutoff, mode exact) the fix's rows (its `cell_rows` output:
+every cell's keys, rows and face areas) are the rows `vorotrack.ParticleCells(rows=True)`
+selects -- the same neighbours in the same order, only the planes that cut the cell --
+within 1e-14 relative, and are the rows of the closed forms (bisector d/2, radical plane
+lambda d, SPEC E46) from the dumped positions within 1e-14 relative; their face keys,
+areas and volumes are ParticleCells' (areas and volumes within 1e-12), monodisperse and
+radical, on 1 and 2 ranks."""
 from __future__ import annotations
 
 import numpy as np
@@ -64,19 +66,25 @@ def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path,
     radical = radii == "polydisperse"
     cells = read_cell_rows(tmp_path / "rows.txt")
     assert sorted(cells) == ids.tolist()
-    ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, derivatives=False)
+    ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, derivatives=False,
+                                  rows=True, cutoff=2.8)
     assert (np.abs(V - ref.volumes) / ref.volumes).max() <= 1e-12
     faces = ref.faces
-    worst_row = worst_area = 0.0
+    worst_row = worst_ref = worst_area = 0.0
+    n_rows = []
     for c, i in enumerate(ids):
         keys, R, f, tied, area = cells[int(i)]
-        # every candidate within the cutoff is a row, keyed by its atom ID (box > 2 x cutoff)
+        # ParticleCells' rows of this cell: the same neighbours in the same order (its keys
+        # are input indices with the image code; the fix's are atom IDs of the minimum
+        # image, as the box is larger than twice the neighbour cutoff)
+        R_ref, f_ref, tied_ref, key_ref = ref.rows.cell(c)
+        assert np.all(key_ref >= 0)
+        assert keys.tolist() == ids[key_ref & 0xFFFFFFFF].tolist(), f"atom {i}: rows differ"
+        assert np.all(tied) and np.all(tied_ref)
+        worst_ref = max(worst_ref, (np.abs(R - R_ref).max(axis=1) / np.linalg.norm(R_ref, axis=1)).max())
+        n_rows.append(len(keys))
         dd = x - x[c]
         dd -= L * np.round(dd / L)
-        dist = np.linalg.norm(dd, axis=1)
-        within = (dist < 2.8) & (ids != i)
-        assert sorted(keys.tolist()) == sorted(ids[within].tolist())
-        assert np.all(tied)
         for k, key in enumerate(keys):
             j = int(np.searchsorted(ids, key))
             want = closed_form_row(dd[j], a[c], a[j], radical)
@@ -92,4 +100,7 @@ def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path,
         for kk, A in ours.items():
             worst_area = max(worst_area, abs(A - theirs[kk]) / total)
     assert worst_row <= 1e-14, f"max relative row difference {worst_row:.3e}"
+    assert worst_ref <= 1e-14, f"max relative row difference to ParticleCells {worst_ref:.3e}"
+    # only the planes that cut: far fewer rows than the ~80 candidates within the cutoff
+    assert max(n_rows) < 60
     assert worst_area <= 1e-12, f"max face-area difference {worst_area:.3e} of the cell's area"
