@@ -63,10 +63,10 @@ def write_data(path: Path, x: np.ndarray, radii: np.ndarray, L: float) -> None:
     with path.open("w") as fh:
         fh.write(f"dense packing\n\n{len(x)} atoms\n1 atom types\n\n")
         for a in "xyz":
-            fh.write(f"0 {L!r} {a}lo {a}hi\n")
+            fh.write(f"0 {L:.17g} {a}lo {a}hi\n")
         fh.write("\nAtoms # sphere\n\n")
         for i, (p, r) in enumerate(zip(x, radii)):
-            fh.write(f"{i + 1} 1 {2 * r!r} 1.0 {p[0]!r} {p[1]!r} {p[2]!r}\n")
+            fh.write(f"{i + 1} 1 {2 * r:.17g} 1.0 {p[0]:.17g} {p[1]:.17g} {p[2]:.17g}\n")
 
 
 def run_lammps(cmd, env, work: Path, fix: str, steps: int, ghost: float, dump: bool) -> str:
@@ -75,17 +75,16 @@ def run_lammps(cmd, env, work: Path, fix: str, steps: int, ghost: float, dump: b
     return _lammps.run(deck, work, None, timeout=3600, env=env, launcher=cmd).stdout
 
 
-def particle_cells_time(x, a, L, radical, repeats):
+def particle_cells_time(x, a, L, radical):
+    """(seconds, volumes) of one ParticleCells call, volumes only, 1 thread."""
     import vorotrack as vt
 
-    times, cells = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        cells = vt.ParticleCells(x, a, box=vt.Box(L), radical=radical, faces=False,
-                                 derivatives=False, threads=1)
-        times.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    cells = vt.ParticleCells(x, a, box=vt.Box(L), radical=radical, faces=False,
+                             derivatives=False, threads=1)
+    dt = time.perf_counter() - t0
     assert cells.complete.all()
-    return times, cells.volumes
+    return dt, cells.volumes
 
 
 def main(argv=None) -> int:
@@ -108,38 +107,46 @@ def main(argv=None) -> int:
         x, a, L, radical, note = points(args.n, kind, np.random.default_rng(args.seed))
         print(f"# {kind}: {note}, box {L:.4f}", flush=True)
         write_data(work / "packing.data", x, a, L)
-        pc_times, pc_volumes = particle_cells_time(x, a, L, radical, args.repeats)
-        pc_us = 1e6 * statistics.median(pc_times) / len(x)
         for D in args.cutoffs:
             ghost = D + 2 * SKIN
             fix = FIX.format(D=D, radical="yes" if radical else "no")
             modify = {"bare": [], "exact": []}
-            fix_time = []
+            fix_time, pc_times = [], []
             for rep in range(args.repeats):
-                for config in (("bare", "exact") if rep % 2 == 0 else ("exact", "bare")):
+                # interleaved: ParticleCells, bare, exact (reversed every other repeat)
+                for config in (("cells", "bare", "exact") if rep % 2 == 0 else ("exact", "bare", "cells")):
+                    if config == "cells":
+                        dt, pc_volumes = particle_cells_time(x, a, L, radical)
+                        pc_times.append(dt)
+                        continue
                     out = run_lammps(cmd, env, work, fix if config == "exact" else "", args.steps,
                                      ghost, dump=config == "exact" and rep == 0)
                     modify[config].append(section_times(out).get("Modify", float("nan")))
                     if config == "exact":
                         th = _lammps.thermo_rows(out)[-1]
-                        assert th["f_vt[12]"] == 0, "every cell complete"
+                        incomplete = int(th["f_vt[12]"])
                         fix_time.append(th["f_vt[25]"])
+            pc_us = 1e6 * statistics.median(pc_times) / len(x)
             per = len(x) * args.steps
             fix_us = 1e6 * (statistics.median(modify["exact"]) - statistics.median(modify["bare"])) / per
             timer_us = 1e6 * statistics.median(fix_time) / (len(x) * (args.steps + 1))  # + the setup's
             frame, = _lammps.read_dump_frames(work / "vt.dump")
-            V = frame.data[:, 1]
-            diff = float(np.max(np.abs(V - pc_volumes) / pc_volumes))
-            rows.append((kind, D, fix_us, timer_us, pc_us, fix_us / pc_us, diff))
+            V, status = frame.data[:, 1], frame.data[:, 2]
+            ok = status == 0  # incomplete cells (status 5) are bounds, not Voronoi cells
+            diff = float(np.max(np.abs(V - pc_volumes)[ok] / pc_volumes[ok]))
+            rows.append((kind, D, fix_us, timer_us, pc_us, fix_us / pc_us, diff, incomplete))
             print(f"  {kind:10s} D = {D:3.1f}: fix {fix_us:7.2f} us (fix_time {timer_us:7.2f} us) "
                   f"ParticleCells {pc_us:7.2f} us per particle", flush=True)
     print()
     print(f"{'packing':10s} {'D':>4s} {'fix us/particle-step':>21s} {'fix_time us':>12s} "
-          f"{'ParticleCells us':>17s} {'ratio':>6s} {'max |dV|/V':>11s}")
-    for kind, D, fix_us, timer_us, pc_us, ratio, diff in rows:
-        print(f"{kind:10s} {D:4.1f} {fix_us:21.2f} {timer_us:12.2f} {pc_us:17.2f} {ratio:6.2f} {diff:11.1e}")
+          f"{'ParticleCells us':>17s} {'ratio':>6s} {'max |dV|/V':>11s} {'incomplete':>10s}")
+    for kind, D, fix_us, timer_us, pc_us, ratio, diff, incomplete in rows:
+        print(f"{kind:10s} {D:4.1f} {fix_us:21.2f} {timer_us:12.2f} {pc_us:17.2f} {ratio:6.2f} {diff:11.1e}"
+              f" {incomplete:10d}")
     print("# fix: (Modify time of mode exact - Modify time of bare) / (particles x steps); "
-          "fix_time: the fix's own timer (setup included); ratio = fix / ParticleCells")
+          "fix_time: the fix's own timer (setup included); ratio = fix / ParticleCells; "
+          "max |dV|/V over the fix's complete cells; incomplete: cells of status 5 (the "
+          "cutoff is too short for them; ParticleCells grows its radius)")
     return 0
 
 

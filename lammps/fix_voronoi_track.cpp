@@ -103,13 +103,17 @@ enum : int {
 // entries) and walls, as the core's cell search takes them, and its scratch
 struct FixVoronoiTrack::CutoffSearch {
   vorotrack::CellSearch search;
-  std::vector<vorotrack::Neighbor> cands;    // Neighbor::j: index into radius / tag
+  // A candidate is named by j: an atom index (j < nall, a neighbour-list entry) or nall + k
+  // (the cell's k-th reverse-comm entry); radius[j] its radius (the atoms' radii, then the
+  // cell's entries)
+  int nall = 0;
   std::vector<double> radius;
-  std::vector<tagint> tag;
+  int ncand = 0;                             // candidates of the cell
   std::vector<vorotrack::Wall> walls;        // tangent planes of the walls near the centre
   std::vector<vorotrack::WallCandidate> wall_cands;    // the same, sorted by gap
   double area[vorotrack::max_rows];          // face areas of the search's rows
-  std::vector<char> used;                    // per candidate, then per wall: a row already
+  std::vector<int64_t> rows_j;               // select_rows: candidates among the search's rows
+  std::vector<char> wall_used;               // select_rows: walls among them
   std::vector<std::pair<int64_t, int>> ref_keys;    // reference keys (sorted), their slots
   std::vector<char> filled;
 };
@@ -653,6 +657,11 @@ void FixVoronoiTrack::build_rows()
 {
   for (Region *r : regions) r->prematch();
   group_scales();
+  if (neighbor_mode == CUTOFF) {
+    // the candidates' radii: every atom's, then per cell its reverse-comm entries'
+    search->nall = atom->nlocal + atom->nghost;
+    search->radius.assign(atom->radius, atom->radius + search->nall);
+  }
 
   // an upper bound of this step's rows (neighbours, remote entries, wall contacts), so
   // that appending a row never reallocates
@@ -982,7 +991,7 @@ void FixVoronoiTrack::add_direct(int i, int nwall, double V, double vr, int ev)
 void FixVoronoiTrack::cutoff_cell(int i)
 {
   const int flags = gather_candidates(i);
-  const int ncand = static_cast<int>(search->cands.size() + search->walls.size());
+  const int ncand = search->ncand + static_cast<int>(search->walls.size());
   const int nwall_cand = static_cast<int>(search->walls.size());
   const int64_t id = static_cast<int64_t>(atom->tag[i]);
   auto leave = [&]() {
@@ -1019,34 +1028,39 @@ void FixVoronoiTrack::cutoff_cell(int i)
     select_rows(i, res);
 }
 
-// the candidates of atom i's cell (search->cands, ->walls, ->wall_cands); flags a wall fix
-// contact at the centre (CELL_WALL_UNKNOWN)
-int FixVoronoiTrack::gather_candidates(int i)
+// every candidate of atom i's cell, in list order: f(d, |d|^2, j) with j as in CutoffSearch;
+// stops when f returns false
+template <class F> void FixVoronoiTrack::for_each_candidate(int i, F &&f) const
 {
-  CutoffSearch &s = *search;
   double **x = atom->x;
-  const double *radius = atom->radius;
-  const tagint *tag = atom->tag;
   const double xi[3] = {x[i][0], x[i][1], x[i][2]};
-  s.cands.clear();
-  s.radius.clear();
-  s.tag.clear();
-  auto add = [&](const double *d, double aj, tagint tj) {
-    vorotrack::Neighbor nb;
-    nb.j = static_cast<int64_t>(s.radius.size());
-    nb.image[0] = nb.image[1] = nb.image[2] = 0;
-    for (int l = 0; l < 3; l++) nb.d[l] = d[l];
-    nb.dist2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    s.cands.push_back(nb);
-    s.radius.push_back(aj);
-    s.tag.push_back(tj);
-  };
   for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
     const int j = nbr_index[k];
     const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
-    add(d, radius[j], tag[j]);
+    if (!f(d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], static_cast<int64_t>(j))) return;
   }
-  for (const Entry &e : remote[i]) add(e.d, e.radius, e.tag);
+  const int64_t nall = search->nall;
+  for (size_t k = 0; k < remote[i].size(); k++) {
+    const double *d = remote[i][k].d;
+    if (!f(d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], nall + static_cast<int64_t>(k))) return;
+  }
+}
+
+// the atom ID of candidate j of atom i's cell
+tagint FixVoronoiTrack::candidate_tag(int i, int64_t j) const
+{
+  return j < search->nall ? atom->tag[j] : remote[i][static_cast<size_t>(j - search->nall)].tag;
+}
+
+// atom i's cell: the radii of its reverse-comm candidates (search->radius), its walls
+// (search->walls, ->wall_cands); flags a wall fix contact at the centre (CELL_WALL_UNKNOWN)
+int FixVoronoiTrack::gather_candidates(int i)
+{
+  CutoffSearch &s = *search;
+  const double *xi = atom->x[i];
+  s.ncand = nbr_first[i + 1] - nbr_first[i] + static_cast<int>(remote[i].size());
+  s.radius.resize(static_cast<size_t>(s.nall) + remote[i].size());
+  for (size_t k = 0; k < remote[i].size(); k++) s.radius[s.nall + k] = remote[i][k].radius;
   s.walls.clear();
   int nwall = 0;
   const int flags = region_wall_rows(i, nwall) | wallfix_rows(i, nwall);
@@ -1083,19 +1097,28 @@ vorotrack::CellSearchResult FixVoronoiTrack::run_search(int i, bool want_areas)
   if (want_areas) co.face_areas = s.area;
   auto fetch = [&](double inner, double outer, std::vector<vorotrack::Neighbor> &into) {
     const double in2 = inner < 0.0 ? -1.0 : inner * inner, out2 = outer * outer;
-    for (const vorotrack::Neighbor &nb : s.cands)
-      if (nb.dist2 > in2 && nb.dist2 <= out2) into.push_back(nb);
+    for_each_candidate(i, [&](const double *d, double dd, int64_t j) {
+      if (dd > in2 && dd <= out2) {
+        vorotrack::Neighbor nb;
+        nb.j = j;
+        nb.image[0] = nb.image[1] = nb.image[2] = 0;
+        for (int l = 0; l < 3; l++) nb.d[l] = d[l];
+        nb.dist2 = dd;
+        into.push_back(nb);
+      }
+      return true;
+    });
   };
   return s.search.run(p, s.radius.data(), fetch, s.wall_cands, co);
 }
 
-// the key of row k of the last search (neighbour: the row policy's key of its image; wall:
-// the wall's key, which named its plane)
-int64_t FixVoronoiTrack::search_row_key(int k) const
+// the key of row k of the last search, for atom i's cell (neighbour: the row policy's key
+// of its image; wall: the wall's key, which named its plane)
+int64_t FixVoronoiTrack::search_row_key(int i, int k) const
 {
   const vorotrack::RowSource &src = search->search.sources()[k];
   if (src.origin == vorotrack::RowOrigin::wall) return static_cast<int64_t>(src.neighbor);
-  return neighbor_key(src.d, search->tag[static_cast<size_t>(src.neighbor)]);
+  return neighbor_key(src.d, candidate_tag(i, src.neighbor));
 }
 
 // the search's cell of atom i, published as it is (mode exact, or an untied row)
@@ -1109,7 +1132,7 @@ void FixVoronoiTrack::file_direct(int i, const vorotrack::CellSearchResult &res,
   for (int k = 0; k < n; k++) {
     direct_R.insert(direct_R.end(), R + 3 * k, R + 3 * k + 3);
     direct_f.push_back(f[k]);
-    direct_key.push_back(search_row_key(k));
+    direct_key.push_back(search_row_key(i, k));
     direct_area.push_back(exact_mode && faces ? search->area[k] : 0.0);
     if (src[k].origin == vorotrack::RowOrigin::wall) nwall++;
   }
@@ -1177,22 +1200,24 @@ bool FixVoronoiTrack::tracked_rows(int i)
     rows_key[r] = key;
     s.filled[slot] = 1;
   };
-  for (const vorotrack::Neighbor &nb : s.cands) {
-    const size_t q = static_cast<size_t>(nb.j);
-    if (nb.dist2 <= coincident_distance2) return fail();    // the search reports it
-    const int64_t key = neighbor_key(nb.d, s.tag[q]);
+  bool holds = true;
+  for_each_candidate(i, [&](const double *d, double dd, int64_t j) {
+    const double aj = s.radius[static_cast<size_t>(j)];
+    if (dd <= coincident_distance2) return holds = false;    // the search reports it
+    const int64_t key = neighbor_key(d, candidate_tag(i, j));
     const int slot = slot_of(key);
     if (slot < 0) {
-      if (nb.dist2 < far2 &&
-          vorotrack::row_lambda(nb.d, ai, s.radius[q], radical != 0) * std::sqrt(nb.dist2) < reach)
-        return fail();    // its plane may reach the cell
-      continue;
+      // not a tracked row: may its plane reach the cell?
+      holds = !(dd < far2 && vorotrack::row_lambda(d, ai, aj, radical != 0) * std::sqrt(dd) < reach);
+      return holds;
     }
     vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-    vorotrack::neighbor_row(nb.d, ai, s.radius[q], radical != 0, row);
-    if (!row.tied) return fail();
+    vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
+    if (!row.tied) return holds = false;
     store(slot, row, key);
-  }
+    return true;
+  });
+  if (!holds) return fail();
   int nwall = 0;
   for (const vorotrack::Wall &w : s.walls) {
     const int64_t key = static_cast<int64_t>(w.id);
@@ -1228,35 +1253,37 @@ void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
   const double *R = s.search.R();
   const vorotrack::RowSource *src = s.search.sources();
   const size_t start = rows_key.size();
-  const size_t ncand = s.cands.size();
-  s.used.assign(ncand + s.walls.size(), 0);
+  s.rows_j.clear();
+  s.wall_used.assign(s.walls.size(), 0);
   int nwall = 0;
   for (int k = 0; k < n; k++) {
     put_row(vorotrack::Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, s.search.f()[k], true},
-            search_row_key(k));
+            search_row_key(i, k));
     if (src[k].origin == vorotrack::RowOrigin::wall) {
-      s.used[ncand + static_cast<size_t>(src[k].wall - s.walls.data())] = 1;
+      s.wall_used[static_cast<size_t>(src[k].wall - s.walls.data())] = 1;
       nwall++;
     } else
-      s.used[static_cast<size_t>(src[k].neighbor)] = 1;
+      s.rows_j.push_back(src[k].neighbor);
   }
+  std::sort(s.rows_j.begin(), s.rows_j.end());
   candidate_selections++;
   const double rho = res.cell.max_vertex_distance;
   if (res.cell.status == vorotrack::Status::bounded && res.complete && std::isfinite(rho)) {
     const double keep = rho + CUTOFF_KEEP_MARGIN * row_motion_bound(ai, 0.0);
     const double far = vorotrack::needed_distance(keep, ai, amax, radical != 0);
     int extra_walls = 0;
-    for (const vorotrack::Neighbor &nb : s.cands) {
-      const size_t q = static_cast<size_t>(nb.j);
-      if (s.used[q] || !(nb.dist2 < far * far)) continue;
-      if (vorotrack::row_lambda(nb.d, ai, s.radius[q], radical != 0) * std::sqrt(nb.dist2) >= keep)
-        continue;
+    for_each_candidate(i, [&](const double *d, double dd, int64_t j) {
+      const double aj = s.radius[static_cast<size_t>(j)];
+      if (!(dd < far * far) || std::binary_search(s.rows_j.begin(), s.rows_j.end(), j) ||
+          vorotrack::row_lambda(d, ai, aj, radical != 0) * std::sqrt(dd) >= keep)
+        return true;
       vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-      vorotrack::neighbor_row(nb.d, ai, s.radius[q], radical != 0, row);
-      if (row.tied) put_row(row, neighbor_key(nb.d, s.tag[q]));
-    }
+      vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
+      if (row.tied) put_row(row, neighbor_key(d, candidate_tag(i, j)));
+      return true;
+    });
     for (size_t w = 0; w < s.walls.size(); w++) {
-      if (s.used[ncand + w] || !(vorotrack::wall_contact(s.walls[w], xi).gap < keep)) continue;
+      if (s.wall_used[w] || !(vorotrack::wall_contact(s.walls[w], xi).gap < keep)) continue;
       vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
       vorotrack::wall_row(s.walls[w], xi, ai, row);
       if (row.tied) {

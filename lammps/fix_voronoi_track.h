@@ -173,7 +173,9 @@ class FixVoronoiTrack : public Fix {
   void cutoff_cell(int i);
   int gather_candidates(int i);
   vorotrack::CellSearchResult run_search(int i, bool want_areas);
-  int64_t search_row_key(int k) const;
+  int64_t search_row_key(int i, int k) const;
+  template <class F> void for_each_candidate(int i, F &&f) const;
+  tagint candidate_tag(int i, int64_t j) const;
   void add_direct(int i, int nwall, double V, double vr, int ev);
   bool tracked_rows(int i);
   void select_rows(int i, const vorotrack::CellSearchResult &res);
