@@ -104,3 +104,38 @@ def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path,
     # only the planes that cut: far fewer rows than the ~80 candidates within the cutoff
     assert max(n_rows) < 60
     assert worst_area <= 1e-12, f"max face-area difference {worst_area:.3e} of the cell's area"
+
+
+@pytest.mark.parametrize("radii", ["equal", "polydisperse"])
+def test_tracked_selection_adds_the_candidates_near_the_cell(lammps_plugin, tmp_path, radii):
+    """mode approx, at the first step (every cell new, selected by the search): a cell's
+    tracked rows are ParticleCells' rows, in their order, then every other neighbour whose
+    plane lies within the cell's farthest vertex rho plus 4 b (b = sqrt(3) eps r0, the paper
+    rule's bound on a row's motion; r0 the radius, eps 1e-3) -- README.md, "Tracking true
+    Voronoi cells"."""
+    setting = "set group all diameter v_d" if radii == "polydisperse" else ""
+    run_lmp(DECK.replace("${radii}", setting).replace("mode exact", "mode approx"), tmp_path)
+    (_, cols, d), = read_dump(tmp_path / "vt.dump")
+    ids, x, a = d[:, 0].astype(np.int64), d[:, 1:4], d[:, 4]
+    radical = radii == "polydisperse"
+    cells = read_cell_rows(tmp_path / "rows.txt")
+    ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, faces=False,
+                                  derivatives=False, rows=True, cutoff=2.8)
+    extra_total = 0
+    for c, i in enumerate(ids):
+        keys = cells[int(i)][0]
+        key_ref = ref.rows.cell(c)[3]
+        n = len(key_ref)
+        assert keys[:n].tolist() == ids[key_ref & 0xFFFFFFFF].tolist(), f"atom {i}"
+        dd = x - x[c]
+        dd -= L * np.round(dd / L)
+        dist2 = np.einsum("ij,ij->i", dd, dd)
+        lam = 0.5 + (0.5 * (a[c] - a) * (a[c] + a) / np.where(dist2 > 0, dist2, 1.0) if radical else 0.0)
+        plane = lam * np.sqrt(dist2)
+        keep = ref.max_vertex_distance[c] + 4 * np.sqrt(3.0) * 1e-3 * a[c]
+        near = (dist2 > 0) & (dist2 < 2.8 ** 2) & (plane < keep)
+        want = set(ids[near].tolist()) - set(keys[:n].tolist())
+        assert set(keys[n:].tolist()) == want, f"atom {i}: extra rows"
+        assert len(keys[n:]) == len(want)
+        extra_total += len(want)
+    assert extra_total > 0, "some second-shell planes lie within the farthest-vertex ball"
