@@ -15,7 +15,7 @@ neighbour lists nor ghosts change; --repeats each, interleaved):
 
 The fix's cost per particle-step is LAMMPS's Modify time of `exact` minus that of `bare`
 (medians), divided by particles x steps; ParticleCells' is one call (volumes only, faces
-and derivatives off, 1 thread) on the same positions and radii, divided by particles.  It
+and derivatives off, 1 thread) on the same positions and radii (5 calls per repeat, median), divided by particles.  It
 prints both side by side with their ratio, the fix's fix_time entry per particle-step, and
 the largest relative volume difference between the two.  The machine may be shared:
 medians of --repeats, one run.  A measurement, not a test.
@@ -38,6 +38,7 @@ from particles import points  # noqa: E402
 from vorotrack import _lammps  # noqa: E402
 
 SKIN = 0.3
+PC_CALLS = 5  # ParticleCells calls per repeat (each far shorter than a LAMMPS run)
 DECK = """
 units lj
 atom_style sphere
@@ -115,9 +116,10 @@ def main(argv=None) -> int:
             for rep in range(args.repeats):
                 # interleaved: ParticleCells, bare, exact (reversed every other repeat)
                 for config in (("cells", "bare", "exact") if rep % 2 == 0 else ("exact", "bare", "cells")):
-                    if config == "cells":
-                        dt, pc_volumes = particle_cells_time(x, a, L, radical)
-                        pc_times.append(dt)
+                    if config == "cells":  # a short call: several per slot
+                        for _ in range(PC_CALLS):
+                            dt, pc_volumes = particle_cells_time(x, a, L, radical)
+                            pc_times.append(dt)
                         continue
                     out = run_lammps(cmd, env, work, fix if config == "exact" else "", args.steps,
                                      ghost, dump=config == "exact" and rep == 0)

@@ -73,6 +73,10 @@ constexpr double FIRST_SHELL_NEIGHBORS = 12.0;
 // that a candidate just outside does not force the next selection at once
 constexpr double CUTOFF_REACH_MARGIN = 2.0;
 constexpr double CUTOFF_KEEP_MARGIN = 4.0;
+// cutoff mode: each cell's candidates are kept in two groups, closer and farther than this
+// many mean spacings, so that the search's first shell (which usually settles a cell: it
+// stops at about twice the farthest vertex, ~2 spacings) scans the near group only
+constexpr double NEAR_CANDIDATE_SPACINGS = 2.5;
 
 // status column (README.md)
 enum : int {
@@ -292,6 +296,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
   amax = mean_spacing = coincident_distance2 = 0.0;
+  near_distance2 = std::numeric_limits<double>::infinity();
   now_overflow = now_coincident = now_wall_unknown = 0;
   coincident_tag = 0;
   eps_sum = eps_max = 0.0;
@@ -522,9 +527,14 @@ void FixVoronoiTrack::build_entries()
   const double cutsq = cutoff * cutoff;
   const bool contact = neighbor_mode == CONTACT;
 
+  // cutoff mode: near and far candidates (NEAR_CANDIDATE_SPACINGS), near first in the CSR
+  near_distance2 = contact ? std::numeric_limits<double>::infinity()
+                           : std::pow(NEAR_CANDIDATE_SPACINGS * mean_spacing, 2);
   nbr_first.assign(nall + 1, 0);
   int *count = nbr_first.data() + 1;
+  near_count.assign(nall, 0);
   pairs.clear();
+  far_pairs.clear();
   const int inum = list->inum;
   const int *ilist = list->ilist;
   const int *numneigh = list->numneigh;
@@ -545,9 +555,15 @@ void FixVoronoiTrack::build_entries()
         if (rsq > radsum * radsum) continue;    // rows from contacts: overlap >= 0
       } else if (!(rsq < cutsq))
         continue;
-      pairs.emplace_back(i, j);
+      const bool both = j < nlocal || newton_list;
       count[i]++;
-      if (j < nlocal || newton_list) count[j]++;
+      if (both) count[j]++;
+      if (rsq < near_distance2) {
+        pairs.emplace_back(i, j);
+        near_count[i]++;
+        if (both) near_count[j]++;
+      } else
+        far_pairs.emplace_back(i, j);
     }
   }
   for (int k = 0; k < nall; k++) nbr_first[k + 1] += nbr_first[k];
@@ -557,7 +573,21 @@ void FixVoronoiTrack::build_entries()
     nbr_index[nbr_fill[pr.first]++] = pr.second;
     if (pr.second < nlocal || newton_list) nbr_index[nbr_fill[pr.second]++] = pr.first;
   }
+  for (const auto &pr : far_pairs) {
+    nbr_index[nbr_fill[pr.first]++] = pr.second;
+    if (pr.second < nlocal || newton_list) nbr_index[nbr_fill[pr.second]++] = pr.first;
+  }
+  nbr_near_end.resize(nall);
+  for (int k = 0; k < nall; k++) nbr_near_end[k] = nbr_first[k] + near_count[k];
   if (newton_list) comm->reverse_comm_variable(this);
+  // the received entries of each atom: near ones first, as in the CSR
+  if (static_cast<int>(remote_near.size()) < nall) remote_near.resize(nall, 0);
+  for (int k : touched) {
+    auto mid = std::partition(remote[k].begin(), remote[k].end(), [&](const Entry &e) {
+      return e.d[0] * e.d[0] + e.d[1] * e.d[1] + e.d[2] * e.d[2] < near_distance2;
+    });
+    remote_near[k] = static_cast<int>(mid - remote[k].begin());
+  }
 }
 
 /* ---------------------------------------------------------------------- */
@@ -628,6 +658,7 @@ void FixVoronoiTrack::evaluate(bool silent)
 {
   const vorotrack::TrackerCounters saved = tracker->counters();
   const bigint saved_selections = candidate_selections;
+  group_scales();
   build_entries();
   build_rows();
   step_tracker();
@@ -656,7 +687,6 @@ void FixVoronoiTrack::evaluate(bool silent)
 void FixVoronoiTrack::build_rows()
 {
   for (Region *r : regions) r->prematch();
-  group_scales();
   if (neighbor_mode == CUTOFF) {
     // the candidates' radii: every atom's, then per cell its reverse-comm entries'
     search->nall = atom->nlocal + atom->nghost;
@@ -1028,19 +1058,23 @@ void FixVoronoiTrack::cutoff_cell(int i)
     select_rows(i, res);
 }
 
-// every candidate of atom i's cell, in list order: f(d, |d|^2, j) with j as in CutoffSearch;
-// stops when f returns false
-template <class F> void FixVoronoiTrack::for_each_candidate(int i, F &&f) const
+// every candidate of atom i's cell (with reach2 at most near_distance2: at least the
+// candidates closer than sqrt(reach2), the near group), in list order: f(d, |d|^2, j) with
+// j as in CutoffSearch; stops when f returns false
+template <class F> void FixVoronoiTrack::for_each_candidate(int i, F &&f, double reach2) const
 {
   double **x = atom->x;
   const double xi[3] = {x[i][0], x[i][1], x[i][2]};
-  for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
+  const bool all = reach2 >= near_distance2;
+  const int end = all ? nbr_first[i + 1] : nbr_near_end[i];
+  for (int k = nbr_first[i]; k < end; k++) {
     const int j = nbr_index[k];
     const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
     if (!f(d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], static_cast<int64_t>(j))) return;
   }
   const int64_t nall = search->nall;
-  for (size_t k = 0; k < remote[i].size(); k++) {
+  const size_t nremote = all ? remote[i].size() : static_cast<size_t>(remote_near[i]);
+  for (size_t k = 0; k < nremote; k++) {
     const double *d = remote[i][k].d;
     if (!f(d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], nall + static_cast<int64_t>(k))) return;
   }
@@ -1097,17 +1131,20 @@ vorotrack::CellSearchResult FixVoronoiTrack::run_search(int i, bool want_areas)
   if (want_areas) co.face_areas = s.area;
   auto fetch = [&](double inner, double outer, std::vector<vorotrack::Neighbor> &into) {
     const double in2 = inner < 0.0 ? -1.0 : inner * inner, out2 = outer * outer;
-    for_each_candidate(i, [&](const double *d, double dd, int64_t j) {
-      if (dd > in2 && dd <= out2) {
-        vorotrack::Neighbor nb;
-        nb.j = j;
-        nb.image[0] = nb.image[1] = nb.image[2] = 0;
-        for (int l = 0; l < 3; l++) nb.d[l] = d[l];
-        nb.dist2 = dd;
-        into.push_back(nb);
-      }
-      return true;
-    });
+    for_each_candidate(
+        i,
+        [&](const double *d, double dd, int64_t j) {
+          if (dd > in2 && dd <= out2) {
+            vorotrack::Neighbor nb;
+            nb.j = j;
+            nb.image[0] = nb.image[1] = nb.image[2] = 0;
+            for (int l = 0; l < 3; l++) nb.d[l] = d[l];
+            nb.dist2 = dd;
+            into.push_back(nb);
+          }
+          return true;
+        },
+        out2);
   };
   return s.search.run(p, s.radius.data(), fetch, s.wall_cands, co);
 }

@@ -12,6 +12,7 @@
 #include "fix.h"
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -105,7 +106,11 @@ class FixVoronoiTrack : public Fix {
   // per-step work arrays
   std::vector<int> nbr_first, nbr_index;      // CSR over local+ghost atoms: neighbour indices
   std::vector<int> nbr_fill;
-  std::vector<std::pair<int, int>> pairs;      // accepted pairs of the half list
+  std::vector<std::pair<int, int>> pairs, far_pairs;    // accepted pairs of the half list
+  // near candidates (cutoff mode: closer than sqrt(near_distance2)) come first: atom k's
+  // CSR entries nbr_first[k] .. nbr_near_end[k] - 1 and remote[k][0 .. remote_near[k] - 1]
+  std::vector<int> near_count, nbr_near_end, remote_near;
+  double near_distance2;
   std::vector<std::vector<Entry>> remote;     // entries received by reverse comm, per atom
   std::vector<int> touched;                   // atoms with remote entries
   std::vector<double> rows_R, rows_f;
@@ -174,7 +179,9 @@ class FixVoronoiTrack : public Fix {
   int gather_candidates(int i);
   vorotrack::CellSearchResult run_search(int i, bool want_areas);
   int64_t search_row_key(int i, int k) const;
-  template <class F> void for_each_candidate(int i, F &&f) const;
+  template <class F>
+  void for_each_candidate(int i, F &&f,
+                          double reach2 = std::numeric_limits<double>::infinity()) const;
   tagint candidate_tag(int i, int64_t j) const;
   void add_direct(int i, int nwall, double V, double vr, int ev);
   bool tracked_rows(int i);
