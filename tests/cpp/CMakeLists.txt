@@ -57,7 +57,7 @@ endforeach()
 
 # The tracker's restore and import paths on damaged buffers, one ctest test per group.
 vorotrack_test_executable(test_restore test_restore.cpp)
-foreach(group header cell_state format2 mutations batch_inputs)
+foreach(group header cell_state format2 mutations batch_inputs reference)
   add_test(NAME restore.${group} COMMAND test_restore ${group})
   set_tests_properties(restore.${group} PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 600)
 endforeach()

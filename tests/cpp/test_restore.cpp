@@ -4,7 +4,7 @@
 // can neither convert out of range nor read out of bounds.
 //
 //   test_restore            # every group
-//   test_restore GROUP      # one group: header cell_state format2 mutations batch_inputs
+//   test_restore GROUP      # one group: header cell_state format2 mutations batch_inputs reference
 //
 // Each corrupted buffer must be refused with a reason and leave the tracker exactly as it
 // was; a buffer that is accepted must give a tracker whose own save restores again and
@@ -393,12 +393,41 @@ struct Group {
     void (*fn)();
 };
 
+// reference(id): the keys, status, vertex radius and threshold of a cell's stored state,
+// as export_cell writes them; none for an unknown or removed id; an imported state's own.
+void test_reference() {
+    vorotrack_test::Rng rng(6, 0x7E57);
+    Fixture f = make_cells(rng, 8);
+    vt::VolumeTracker t = made_tracker(f, rng);
+    for (int64_t id : f.ids) {
+        const vt::VolumeTracker::Reference r = t.reference(id);
+        const std::vector<double> s = t.export_cell(id);
+        CHECK(r.keys != nullptr && !s.empty());
+        if (!r.keys || s.empty()) continue;
+        CHECK(r.n == static_cast<int>(s[0]));
+        CHECK(r.status == static_cast<int32_t>(s[2]));
+        CHECK(std::memcmp(&r.vertex_radius, &s[3], sizeof(double)) == 0);
+        CHECK(std::memcmp(&r.threshold, &s[4], sizeof(double)) == 0);
+        CHECK(std::memcmp(r.keys, s.data() + 5, sizeof(int64_t) * r.n) == 0);
+    }
+    CHECK(t.reference(123456).keys == nullptr);
+    const int64_t gone = f.ids[1];
+    const std::vector<double> state = t.export_cell(gone);
+    t.remove(&gone, 1);
+    CHECK(t.reference(gone).keys == nullptr);
+    CHECK(t.import_cell(gone, state.data(), static_cast<int64_t>(state.size())));
+    const vt::VolumeTracker::Reference back = t.reference(gone);
+    CHECK(back.keys != nullptr && back.n == static_cast<int>(state[0]) &&
+          std::memcmp(&back.vertex_radius, &state[3], sizeof(double)) == 0);
+}
+
 const Group groups[] = {
     {"header", test_header},
     {"cell_state", test_cell_state},
     {"format2", test_format2},
     {"mutations", [] { test_mutations(4000); }},
     {"batch_inputs", test_batch_inputs},
+    {"reference", test_reference},
 };
 
 }  // namespace
