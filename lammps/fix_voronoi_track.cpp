@@ -1279,8 +1279,8 @@ bool FixVoronoiTrack::tracked_rows(int i)
 // A new selection of a tracked cutoff cell: the search's rows, plus every other candidate
 // whose plane lies within the cell's farthest vertex plus CUTOFF_KEEP_MARGIN row-motion
 // bounds (tracked rows with zero gradient until they cut).  A cell that is not bounded
-// and complete, or that would exceed max_rows, keeps the search's rows only (and is
-// selected again at the next step).
+// and complete, or that would exceed max_rows, keeps the search's rows only (an open one
+// is selected again at every step: tracked_rows needs a bounded reference).
 void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
 {
   CutoffSearch &s = *search;
