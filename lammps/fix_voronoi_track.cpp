@@ -517,8 +517,14 @@ void FixVoronoiTrack::build_entries()
 {
   const int nlocal = atom->nlocal;
   const int nall = nlocal + atom->nghost;
-  if (static_cast<int>(remote.size()) < nall) remote.resize(nall);
-  for (int k : touched) remote[k].clear();
+  if (static_cast<int>(remote.size()) < nall) {
+    remote.resize(nall);
+    remote_near.resize(nall, 0);
+  }
+  for (int k : touched) {
+    remote[k].clear();
+    remote_near[k] = 0;
+  }
   touched.clear();
 
   double **x = atom->x;
@@ -581,7 +587,6 @@ void FixVoronoiTrack::build_entries()
   for (int k = 0; k < nall; k++) nbr_near_end[k] = nbr_first[k] + near_count[k];
   if (newton_list) comm->reverse_comm_variable(this);
   // the received entries of each atom: near ones first, as in the CSR
-  if (static_cast<int>(remote_near.size()) < nall) remote_near.resize(nall, 0);
   for (int k : touched) {
     auto mid = std::partition(remote[k].begin(), remote[k].end(), [&](const Entry &e) {
       return e.d[0] * e.d[0] + e.d[1] * e.d[1] + e.d[2] * e.d[2] < near_distance2;
