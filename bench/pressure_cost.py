@@ -46,7 +46,7 @@ comm_modify cutoff 2.6
 timestep 0.002
 fix integrate all nve/sphere
 fix vt all voronoi/track {nbr} mode {mode} {pressure}
-thermo_style custom step f_vt[1] f_vt[25]
+thermo_style custom step f_vt[1] f_vt[27]
 thermo {steps}
 run {steps}
 """
@@ -85,7 +85,7 @@ def main() -> None:
                 seconds, steps = res.loop_time()
                 times[(name, with_p)].append(seconds / steps * 1e6)
                 last = res.thermo()[-1]
-                counters[(name, with_p)] = (last["f_vt[1]"], last["f_vt[25]"])
+                counters[(name, with_p)] = (last["f_vt[1]"], last["f_vt[27]"])
     print(f"{natoms} particles, 1 rank, {args.repeats} repeats, medians; steps: "
           + ", ".join(f"{name} {n}" for name, n in nsteps.items()))
     print(f"{'configuration':<16} {'us/step w/o':>12} {'with':>8} {'CPU s w/o':>10} {'with':>8} "

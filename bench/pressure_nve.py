@@ -58,7 +58,7 @@ fix_modify vt energy yes
 fix nve all nve
 velocity all create {T} {seed} mom yes
 timestep {dt}
-thermo_style custom step ke pe etotal f_vt[12] f_vt[26]
+thermo_style custom step ke pe etotal f_vt[12] f_vt[28]
 thermo_modify norm no format float %.17g
 thermo {every}
 run {nsteps}
@@ -75,7 +75,7 @@ def run_nve(seed: int, dt: float, nsteps: int, workdir: Path) -> dict:
     rows = res.thermo()
     ke = np.array([r["KinEng"] for r in rows])
     etot = np.array([r["TotEng"] for r in rows])
-    lost = max(max(r["f_vt[12]"], r["f_vt[26]"]) for r in rows)
+    lost = max(max(r["f_vt[12]"], r["f_vt[28]"]) for r in rows)
     return {"ke": ke, "E": etot, "lost_cells": lost}
 
 

@@ -95,6 +95,8 @@ enum Global : int {
   CHECK_COMPACT_MEAN_EPS_V,
   CHECK_COMPACT_CELL_STEPS,
   COINCIDENT_CELLS,
+  SELECTIONS,
+  FIX_TIME,
   PRESSURE_ENERGY_SUM,
   PRESSURE_CELLS,
   NO_PRESSURE_CELLS,
@@ -125,9 +127,11 @@ inline constexpr Column GLOBAL_VECTOR[NUM_GLOBAL] = {
     {21, "check_compact_mean_eps_v", "check N, compact cells: mean |eps_V| so far"},
     {22, "check_compact_cell_steps", "check N, compact cells: checked cell-steps so far"},
     {23, "coincident_cells", "cells at this step whose centre coincides with a neighbour's"},
-    {24, "pressure_energy_sum", "keyword pressure: sum of the cells' energies E at this step"},
-    {25, "pressure_cells", "keyword pressure: cells with p > 0 at this step"},
-    {26, "no_pressure_cells", "keyword pressure: cells at this step not bounded (open, empty, ...)"},
+    {24, "selections", "cutoff mode: tracked cells whose rows the cell search chose again so far"},
+    {25, "fix_time", "wall time in seconds spent in the fix so far (the largest over ranks)"},
+    {26, "pressure_energy_sum", "keyword pressure: sum of the cells' energies E at this step"},
+    {27, "pressure_cells", "keyword pressure: cells with p > 0 at this step"},
+    {28, "no_pressure_cells", "keyword pressure: cells at this step not bounded (open, empty, ...)"},
 };
 // keyword pressure: after the table, 3 entries per wall (regions, then wall fixes, in the
 // order given): the x, y, z components of the cells' reaction force on that wall

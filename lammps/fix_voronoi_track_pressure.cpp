@@ -151,29 +151,29 @@ void FixVoronoiTrack::compute_pressure()
                   ref + 3, 6, nullptr, p);
   }
 
-  // cells with an untied row: the exact gradient at fixed f and at fixed R
+  // cells evaluated directly (an untied row; cutoff mode exact): the exact gradient at fixed f and at fixed R
   std::vector<double> G_R, G_f;
-  for (size_t u = 0; u < untied_atoms.size(); u++) {
-    const int i = untied_atoms[u];
+  for (size_t u = 0; u < direct_atoms.size(); u++) {
+    const int i = direct_atoms[u];
     const double p = cell_term(i);
     if (!(p > 0.0)) continue;
-    const int first = untied_first[u], n = untied_first[u + 1] - first;
+    const int first = direct_first[u], n = direct_first[u + 1] - first;
     G_R.assign(3 * static_cast<size_t>(n), 0.0);
     G_f.assign(static_cast<size_t>(n), 0.0);
     vorotrack::CellOutputs co;
     co.gradient_R = G_R.data();
     co.gradient_f = G_f.data();
-    vorotrack::compute_cell(vorotrack::Engine::automatic, untied_R.data() + 3 * first,
-                            untied_f.data() + first, n, co);
-    pressure_cell(i, untied_R.data() + 3 * first, untied_f.data() + first,
-                  untied_key.data() + first, n, G_R.data(), 3, G_f.data(), p);
+    vorotrack::compute_cell(vorotrack::Engine::automatic, direct_R.data() + 3 * first,
+                            direct_f.data() + first, n, co);
+    pressure_cell(i, direct_R.data() + 3 * first, direct_f.data() + first,
+                  direct_key.data() + first, n, G_R.data(), 3, G_f.data(), p);
   }
 
   // the other local atoms of the group had no cell (invalid rows, or too many rows)
   bigint in_group = 0;
   for (int i = 0; i < nlocal; i++)
     if (atom->mask[i] & groupbit) in_group++;
-  pressure_now[1] += in_group - m - static_cast<bigint>(untied_atoms.size());
+  pressure_now[1] += in_group - m - static_cast<bigint>(direct_atoms.size());
 
   // forces on ghost atoms to their owners (newton on or off: the fix's own forces)
   reverse_forces = 1;

@@ -28,7 +28,8 @@ GLOBAL_VECTOR = _indexed(
     "incomplete_cells", "invalid_cell_steps", "untied", "cells", "steps",
     "check_max_eps_v", "check_mean_eps_v", "check_cell_steps",
     "check_compact_max_eps_v", "check_compact_mean_eps_v", "check_compact_cell_steps",
-    "coincident_cells", "pressure_energy_sum", "pressure_cells", "no_pressure_cells")
+    "coincident_cells", "selections", "fix_time", "pressure_energy_sum", "pressure_cells",
+    "no_pressure_cells")
 
 #: Keyword pressure: after GLOBAL_VECTOR, the x, y, z components of the cells' reaction
 #: force on each wall (regions, then wall fixes, in the order the fix was given them).

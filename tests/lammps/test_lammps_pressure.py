@@ -42,7 +42,7 @@ comm_modify cutoff 2.6
 {regions}
 fix vt all voronoi/track {nbr} mode {mode} {walls} pressure {K} {phi_c}
 fix_modify vt energy yes virial yes
-thermo_style custom step pe f_vt[24] f_vt[25] f_vt[26] {reactions}
+thermo_style custom step pe f_vt[26] f_vt[27] f_vt[28] {reactions}
 thermo_modify norm no format float %.17g
 """
 
@@ -67,7 +67,7 @@ NBR = {"cutoff": "neighbors cutoff 2.2", "contact": "neighbors contact"}
 def deck(geometry, nbr="cutoff", newton="on", mode="exact"):
     g = dict(GEOMETRIES[geometry])
     nwalls = g["walls"].count("wall region")
-    reactions = " ".join(f"f_vt[{26 + k}]" for k in range(1, 3 * nwalls + 1))
+    reactions = " ".join(f"f_vt[{28 + k}]" for k in range(1, 3 * nwalls + 1))
     if geometry == "cylinder":    # the lattice's atoms outside the can go
         g["regions"] += "\ngroup inside region can\ngroup outside subtract all inside\ndelete_atoms group outside"
     text = HEAD.format(newton=newton, mode=mode, nbr=NBR[nbr], K=K, phi_c=PHI_C, reactions=reactions, **g)
@@ -145,17 +145,17 @@ def test_forces_are_minus_energy_gradient(lammps_plugin, tmp_path, geometry, nbr
     thermo = res.thermo()[-1]
     reaction = np.zeros(3)
     for k in range(1, 100):
-        if f"f_vt[{26 + k}]" not in thermo:
+        if f"f_vt[{28 + k}]" not in thermo:
             break
-        reaction[(k - 1) % 3] += thermo[f"f_vt[{26 + k}]"]
+        reaction[(k - 1) % 3] += thermo[f"f_vt[{28 + k}]"]
     assert np.abs(F.sum(axis=0) + reaction).max() <= 1e-10 * scale * len(F)
     if geometry == "periodic":
         assert np.abs(F.sum(axis=0)).max() <= 1e-12 * scale * len(F)
     else:
         assert np.abs(reaction).max() > 1e-3 * scale, "the walls take a reaction"
     # the energy is the sum of the per-atom column, and E, p follow phi (docs/pressure.md)
-    assert thermo["f_vt[24]"] == pytest.approx(data[:, 10].sum(), rel=1e-12)
-    assert thermo["PotEng"] == pytest.approx(thermo["f_vt[24]"], rel=1e-12)
+    assert thermo["f_vt[26]"] == pytest.approx(data[:, 10].sum(), rel=1e-12)
+    assert thermo["PotEng"] == pytest.approx(thermo["f_vt[26]"], rel=1e-12)
 
 
 @pytest.mark.parametrize("nbr", ["cutoff", "contact"])
@@ -193,7 +193,7 @@ comm_modify cutoff 2.6
 fix vt all voronoi/track neighbors cutoff 2.2 mode exact pressure {K} {phi_c}
 fix_modify vt energy yes virial yes
 compute pv all pressure NULL virial
-thermo_style custom step pe vol lx ly lz xy xz yz c_pv[1] c_pv[2] c_pv[3] c_pv[4] c_pv[5] c_pv[6] f_vt[25] f_vt[26]
+thermo_style custom step pe vol lx ly lz xy xz yz c_pv[1] c_pv[2] c_pv[3] c_pv[4] c_pv[5] c_pv[6] f_vt[27] f_vt[28]
 thermo_modify norm no format float %.17g
 run 0
 """
@@ -225,7 +225,7 @@ def test_virial_matches_strain_derivative_of_energy(lammps_plugin, tmp_path):
                       f'print "FD {name}_{tag} $(pe:%.17g)"', f"change_box all {back.format(**arg)} remap units box"]
     res = run_lmp(text + "\n".join(lines) + "\n", tmp_path)
     t0 = res.thermo()[0]
-    assert t0["f_vt[25]"] >= 100 and t0["f_vt[26]"] == 0, "cells under pressure, none open"
+    assert t0["f_vt[27]"] >= 100 and t0["f_vt[28]"] == 0, "cells under pressure, none open"
     assert t0["Xy"] != 0 and t0["Xz"] != 0 and t0["Yz"] != 0
     V = t0["Volume"]
     W = V * np.array([[t0["c_pv[1]"], t0["c_pv[4]"], t0["c_pv[5]"]],
@@ -328,14 +328,14 @@ def test_rerun_gives_each_snapshot_its_forces(lammps_plugin, tmp_path):
     scale = np.abs(ref[:, 4:7]).max()
     assert np.abs(got[:, 1:4] - ref[:, 4:7]).max() <= 1e-12 * scale
     assert np.allclose(got[:, 4:6], ref[:, 9:11], rtol=1e-12, atol=0)
-    assert res.thermo()[-1]["f_vt[24]"] == pytest.approx(ref[:, 10].sum(), rel=1e-12)
+    assert res.thermo()[-1]["f_vt[26]"] == pytest.approx(ref[:, 10].sum(), rel=1e-12)
 
 
 RESTART_FIX = """
 fix nve all nve/sphere
 fix vt all voronoi/track epsilon 1e-3 pressure 50.0 0.5
 fix_modify vt energy yes
-thermo_style custom step f_vt[1] f_vt[2] f_vt[24] f_vt[25]
+thermo_style custom step f_vt[1] f_vt[2] f_vt[26] f_vt[27]
 thermo_modify norm no format float %.17g
 thermo 100
 dump p all custom 300 p.dump id f_vt[11] f_vt[12] f_vt[7]
@@ -356,9 +356,9 @@ def test_restart_restores_the_tracked_pressures(lammps_plugin, tmp_path):
     c = run_lmp(read_restart_deck("half.restart") + RESTART_FIX + "run 0\n", tmp_path / "c")
     before = [r for r in b.thermo() if r["Step"] == 300][-1]
     after = [r for r in c.thermo() if r["Step"] == 300][-1]
-    assert before["f_vt[25]"] > 50, "cells under pressure"
+    assert before["f_vt[27]"] > 50, "cells under pressure"
     assert after["f_vt[2]"] == before["f_vt[2]"], "no new cells after the restart"
-    assert after["f_vt[24]"] == pytest.approx(before["f_vt[24]"], rel=1e-12)
+    assert after["f_vt[26]"] == pytest.approx(before["f_vt[26]"], rel=1e-12)
     pb = [d for s, _, d in read_dump(tmp_path / "b" / "p.dump") if s == 300][-1]
     pc = [d for s, _, d in read_dump(tmp_path / "c" / "p.dump") if s == 300][-1]
     assert np.array_equal(pb[:, 0], pc[:, 0])

@@ -1,9 +1,11 @@
-"""The fix builds its rows with the core's row policy, like ParticleCells: on one snapshot
-the fix's rows (its `cell_rows` output: every cell's keys, rows and face areas) are the
-rows of the closed forms (bisector d/2, radical plane lambda d, SPEC E46) from the dumped
-positions within 1e-14 relative, and their keys, face areas and volumes are those of
-`vorotrack.ParticleCells` on the same snapshot (the keys of the faces identical, the
-areas and volumes within 1e-12), monodisperse and radical, on 1 and 2 ranks."""
+"""The fix builds its rows with the core's row policy and cell search, like ParticleCells:
+on one snapshot (neighbors cutoff, mode exact) the fix's rows (its `cell_rows` output:
+every cell's keys, rows and face areas) are the rows `vorotrack.ParticleCells(rows=True)`
+selects -- the same neighbours in the same order, only the planes that cut the cell --
+within 1e-14 relative, and are the rows of the closed forms (bisector d/2, radical plane
+lambda d, SPEC E46) from the dumped positions within 1e-14 relative; their face keys,
+areas and volumes are ParticleCells' (areas and volumes within 1e-12), monodisperse and
+radical, on 1 and 2 ranks."""
 from __future__ import annotations
 
 import numpy as np
@@ -64,19 +66,25 @@ def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path,
     radical = radii == "polydisperse"
     cells = read_cell_rows(tmp_path / "rows.txt")
     assert sorted(cells) == ids.tolist()
-    ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, derivatives=False)
+    ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, derivatives=False,
+                                  rows=True, cutoff=2.8)
     assert (np.abs(V - ref.volumes) / ref.volumes).max() <= 1e-12
     faces = ref.faces
-    worst_row = worst_area = 0.0
+    worst_row = worst_ref = worst_area = 0.0
+    n_rows = []
     for c, i in enumerate(ids):
         keys, R, f, tied, area = cells[int(i)]
-        # every candidate within the cutoff is a row, keyed by its atom ID (box > 2 x cutoff)
+        # ParticleCells' rows of this cell: the same neighbours in the same order (its keys
+        # are input indices with the image code; the fix's are atom IDs of the minimum
+        # image, as the box is larger than twice the neighbour cutoff)
+        R_ref, f_ref, tied_ref, key_ref = ref.rows.cell(c)
+        assert np.all(key_ref >= 0)
+        assert keys.tolist() == ids[key_ref & 0xFFFFFFFF].tolist(), f"atom {i}: rows differ"
+        assert np.all(tied) and np.all(tied_ref)
+        worst_ref = max(worst_ref, (np.abs(R - R_ref).max(axis=1) / np.linalg.norm(R_ref, axis=1)).max())
+        n_rows.append(len(keys))
         dd = x - x[c]
         dd -= L * np.round(dd / L)
-        dist = np.linalg.norm(dd, axis=1)
-        within = (dist < 2.8) & (ids != i)
-        assert sorted(keys.tolist()) == sorted(ids[within].tolist())
-        assert np.all(tied)
         for k, key in enumerate(keys):
             j = int(np.searchsorted(ids, key))
             want = closed_form_row(dd[j], a[c], a[j], radical)
@@ -92,4 +100,42 @@ def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path,
         for kk, A in ours.items():
             worst_area = max(worst_area, abs(A - theirs[kk]) / total)
     assert worst_row <= 1e-14, f"max relative row difference {worst_row:.3e}"
+    assert worst_ref <= 1e-14, f"max relative row difference to ParticleCells {worst_ref:.3e}"
+    # only the planes that cut: far fewer rows than the ~80 candidates within the cutoff
+    assert max(n_rows) < 60
     assert worst_area <= 1e-12, f"max face-area difference {worst_area:.3e} of the cell's area"
+
+
+@pytest.mark.parametrize("radii", ["equal", "polydisperse"])
+def test_tracked_selection_adds_the_candidates_near_the_cell(lammps_plugin, tmp_path, radii):
+    """mode approx, at the first step (every cell new, selected by the search): a cell's
+    tracked rows are ParticleCells' rows, in their order, then every other neighbour whose
+    plane lies within the cell's farthest vertex rho plus 4 b (b = sqrt(3) eps r0, the paper
+    rule's bound on a row's motion; r0 the radius, eps 1e-3) -- README.md, "Tracking true
+    Voronoi cells"."""
+    setting = "set group all diameter v_d" if radii == "polydisperse" else ""
+    run_lmp(DECK.replace("${radii}", setting).replace("mode exact", "mode approx"), tmp_path)
+    (_, cols, d), = read_dump(tmp_path / "vt.dump")
+    ids, x, a = d[:, 0].astype(np.int64), d[:, 1:4], d[:, 4]
+    radical = radii == "polydisperse"
+    cells = read_cell_rows(tmp_path / "rows.txt")
+    ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, faces=False,
+                                  derivatives=False, rows=True, cutoff=2.8)
+    extra_total = 0
+    for c, i in enumerate(ids):
+        keys = cells[int(i)][0]
+        key_ref = ref.rows.cell(c)[3]
+        n = len(key_ref)
+        assert keys[:n].tolist() == ids[key_ref & 0xFFFFFFFF].tolist(), f"atom {i}"
+        dd = x - x[c]
+        dd -= L * np.round(dd / L)
+        dist2 = np.einsum("ij,ij->i", dd, dd)
+        lam = 0.5 + (0.5 * (a[c] - a) * (a[c] + a) / np.where(dist2 > 0, dist2, 1.0) if radical else 0.0)
+        plane = lam * np.sqrt(dist2)
+        keep = ref.max_vertex_distance[c] + 4 * np.sqrt(3.0) * 1e-3 * a[c]
+        near = (dist2 > 0) & (dist2 < 2.8 ** 2) & (plane < keep)
+        want = set(ids[near].tolist()) - set(keys[:n].tolist())
+        assert set(keys[n:].tolist()) == want, f"atom {i}: extra rows"
+        assert len(keys[n:]) == len(want)
+        extra_total += len(want)
+    assert extra_total > 0, "some second-shell planes lie within the farthest-vertex ball"
