@@ -105,8 +105,10 @@ struct CellSearchResult {
 // Per-thread scratch and the rows of the last cell.
 class CellSearch {
 public:
-    // The true cell (cutoff mode).  `radii[j]` is the radius of candidate j; `walls` sorted by
-    // gap; `out` (indexed by row) as compute_cell's.
+    // The true cell (cutoff mode).  `radii[j]` is the radius of candidate j, or null when
+    // the fetch fills Neighbor::a_j itself (our grid built with the radii, which spares a
+    // read per candidate in input order); `walls` sorted by gap; `out` (indexed by row) as
+    // compute_cell's.
     template <class Fetch>
     CellSearchResult run(const CellSearchParams& p, const double* radii, Fetch&& fetch,
                          const std::vector<WallCandidate>& walls, const CellOutputs& out) {
@@ -130,7 +132,7 @@ public:
         if (cands.size() + walls.size() > static_cast<size_t>(max_rows)) return too_many_rows(res);
         for (const Neighbor& nb : cands) {
             Row row{{0.0, 0.0, 0.0}, 0.0, true};
-            if (!neighbor_candidate(p, radii, nb, row, res)) return res;
+            if (!neighbor_candidate(p, radii[nb.j], nb, row, res)) return res;
             append_neighbor(nb, radii[nb.j], row);
         }
         for (const WallCandidate& w : walls) {
@@ -205,6 +207,8 @@ private:
         for (;;) {
             shell_.clear();
             fetch(inner, outer, shell_);
+            if (radii)
+                for (Neighbor& nb : shell_) nb.a_j = radii[nb.j];
             res.n_candidates += static_cast<int64_t>(shell_.size());
             // Sorted lazily: candidates go to buckets of |d|^2 (about 4 each), and a bucket is
             // sorted only when the search reaches it; the stop test on a bucket's lower edge
@@ -233,10 +237,10 @@ private:
                     }
                     // A plane beyond the farthest vertex misses: no row needed (its distance
                     // lambda |d| from the row policy's lambda, before building the row).
-                    if (nb.dist2 > 0.0 && row_lambda(nb.d, p.a_i, radii[nb.j], p.radical) * dist >= reach()) continue;
+                    if (nb.dist2 > 0.0 && row_lambda(nb.d, p.a_i, nb.a_j, p.radical) * dist >= reach()) continue;
                     Row row{{0.0, 0.0, 0.0}, 0.0, true};
-                    if (!neighbor_candidate(p, radii, nb, row, res)) return res;
-                    if (!take(row, [&] { append_neighbor(nb, radii[nb.j], row); })) return too_many_rows(res);
+                    if (!neighbor_candidate(p, nb.a_j, nb, row, res)) return res;
+                    if (!take(row, [&] { append_neighbor(nb, nb.a_j, row); })) return too_many_rows(res);
                     if (empty) break;
                 }
             }
@@ -292,9 +296,9 @@ private:
 
     // The row of a candidate; false (with the error recorded) for coincident centres, which
     // the core's relative zero-row test would silently drop.
-    static bool neighbor_candidate(const CellSearchParams& p, const double* radii, const Neighbor& nb, Row& row,
+    static bool neighbor_candidate(const CellSearchParams& p, double a_j, const Neighbor& nb, Row& row,
                                    CellSearchResult& res) {
-        if (neighbor_row(nb.d, p.a_i, radii[nb.j], p.radical, row) != RowStatus::ok ||
+        if (neighbor_row(nb.d, p.a_i, a_j, p.radical, row) != RowStatus::ok ||
             std::sqrt(nb.dist2) <= coincident_tolerance * p.coincident_scale) {
             res.error = ParticleError::coincident;
             res.partner = nb.j;

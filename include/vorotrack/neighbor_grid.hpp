@@ -18,19 +18,37 @@ namespace vorotrack {
 // Slack of the bin-skipping bounds of a query, in bin widths: far above the rounding of a
 // fractional coordinate (~1e-16), far below a bin.
 inline constexpr double query_slack = 1e-9;
+// The grid has at most this many bins per particle (plus grid_min_bins): more bins would
+// mostly be empty and cost memory and empty visits.
+inline constexpr double grid_bins_per_particle = 4.0;
+inline constexpr double grid_min_bins = 64.0;
+// Bins per axis at most (keeps bin indices and memory small).
+inline constexpr int grid_max_bins_per_axis = 1024;
+// An open system's bounding box is at least this fraction of its largest extent thick on
+// every axis (flat point sets still get a proper grid).
+inline constexpr double grid_min_thickness = 1e-6;
+// Offsets per axis the per-centre tables of a query hold (2 M + 1 <= this); wider queries
+// take query_wide, which skips nothing.
+inline constexpr int query_table = 64;
+// Bin offsets per axis of a query at most (a radius of this many bins reaches any image a
+// double can index).
+inline constexpr double query_max_offset = 1.0e6;
 
 struct Neighbor {
     int64_t j;
     int32_t image[3];
     double d[3];   // x_j + H image - x_i
     double dist2;  // |d|^2
+    double a_j;    // radius of j, read with its position (0 when the grid has no radii)
 };
 
 class NeighborGrid {
 public:
     // Bins of width >= bin_width (fewer when the grid would have more than ~4 bins per
     // particle).  Positions must be prepared (wrapped) already.
-    NeighborGrid(const double* x, int64_t n, const ParticleDomain& dom, double bin_width)
+    // `radius` (optional) fills Neighbor::a_j.
+    NeighborGrid(const double* x, int64_t n, const ParticleDomain& dom, double bin_width,
+                 const double* radius = nullptr)
         : x_(x), n_(n) {
         if (dom.has_box) {
             for (int l = 0; l < 3; ++l) lo_[l] = dom.lo[l];
@@ -46,7 +64,7 @@ public:
             for (int k = 0; k < 9; ++k) H_[k] = 0.0;
             for (int l = 0; l < 3; ++l) {
                 lo_[l] = lo[l];
-                H_[4 * l] = std::max(hi[l] - lo[l], 1e-6 * ext);
+                H_[4 * l] = std::max(hi[l] - lo[l], grid_min_thickness * ext);
                 periodic_[l] = false;
             }
         }
@@ -58,9 +76,10 @@ public:
             height_[a] = 1.0 / std::sqrt(g2);
         }
         const double want = bin_width > 0.0 && std::isfinite(bin_width) ? bin_width : height_[0];
-        const double cap = 4.0 * static_cast<double>(n) + 64.0;
+        const double cap = grid_bins_per_particle * static_cast<double>(n) + grid_min_bins;
         for (int a = 0; a < 3; ++a)
-            nb_[a] = static_cast<int>(std::max(1.0, std::min(std::floor(height_[a] / want), 1024.0)));
+            nb_[a] = static_cast<int>(
+                std::max(1.0, std::min(std::floor(height_[a] / want), static_cast<double>(grid_max_bins_per_axis))));
         while (static_cast<double>(nb_[0]) * nb_[1] * nb_[2] > cap) {
             int a = 0;
             if (nb_[1] > nb_[a]) a = 1;
@@ -90,12 +109,15 @@ public:
         std::vector<int64_t> fill(start_.begin(), start_.end() - 1);
         for (int64_t i = 0; i < n; ++i) items_[static_cast<size_t>(fill[static_cast<size_t>(flat[static_cast<size_t>(i)])]++)] = i;
         // The positions in bin order, so that a query reads contiguous memory.
-        xs_.resize(static_cast<size_t>(3 * n));
+        // With the radii: a candidate's radius is read with its position, not from the
+        // caller's array in input order (a cache miss per candidate).
+        xs_.resize(static_cast<size_t>(4 * n));
         rank_.resize(static_cast<size_t>(n));
         for (int64_t q = 0; q < n; ++q) {
             const int64_t i = items_[static_cast<size_t>(q)];
             rank_[static_cast<size_t>(i)] = q;
-            for (int l = 0; l < 3; ++l) xs_[static_cast<size_t>(3 * q + l)] = x[3 * i + l];
+            for (int l = 0; l < 3; ++l) xs_[static_cast<size_t>(4 * q + l)] = x[3 * i + l];
+            xs_[static_cast<size_t>(4 * q + 3)] = radius ? radius[i] : 0.0;
         }
     }
 
@@ -119,7 +141,7 @@ public:
         int M[3];
         for (int a = 0; a < 3; ++a) {
             const double m = std::ceil(radius / width_[a]);
-            M[a] = static_cast<int>(std::min(m, 1.0e6));
+            M[a] = static_cast<int>(std::min(m, query_max_offset));
             if (!periodic_[a]) M[a] = std::min(M[a], nb_[a]);
         }
         const int* bi = &bin_of_[static_cast<size_t>(3 * i)];
@@ -130,7 +152,7 @@ public:
         // triclinic box the axes are not orthogonal, so only the largest lower bound counts
         // and no bin is skipped as too near.
         const double u[3] = {xi[0] - lo_[0], xi[1] - lo_[1], xi[2] - lo_[2]};
-        constexpr int table = 64;  // offsets per axis the tables hold; wider queries skip nothing
+        constexpr int table = query_table;
         if (2 * M[0] + 1 > table || 2 * M[1] + 1 > table || 2 * M[2] + 1 > table) {
             query_wide(i, radius, out, inner);
             return;
@@ -191,7 +213,7 @@ private:
         const int64_t b = (static_cast<int64_t>(tz) * nb_[1] + ty) * nb_[0] + tx;
         const bool self_image = ix == 0 && iy == 0 && iz == 0;
         for (int64_t q = start_[static_cast<size_t>(b)]; q < start_[static_cast<size_t>(b + 1)]; ++q) {
-            const double* xj = &xs_[static_cast<size_t>(3 * q)];
+            const double* xj = &xs_[static_cast<size_t>(4 * q)];
             Neighbor nb;
             // (x_j + H image) - x_i, in that order: what a code that shifts its ghosts computes
             nb.d[0] = xj[0] + shift[0] - xi[0];
@@ -202,6 +224,7 @@ private:
             const int64_t j = items_[static_cast<size_t>(q)];
             if (self_image && j == i) continue;
             nb.j = j;
+            nb.a_j = xj[3];
             nb.image[0] = ix;
             nb.image[1] = iy;
             nb.image[2] = iz;
@@ -215,7 +238,7 @@ private:
         const double r2 = radius * radius, inner2 = inner < 0.0 ? -1.0 : inner * inner;
         int M[3];
         for (int a = 0; a < 3; ++a) {
-            M[a] = static_cast<int>(std::min(std::ceil(radius / width_[a]), 1.0e6));
+            M[a] = static_cast<int>(std::min(std::ceil(radius / width_[a]), query_max_offset));
             if (!periodic_[a]) M[a] = std::min(M[a], nb_[a]);
         }
         const int* bi = &bin_of_[static_cast<size_t>(3 * i)];
@@ -261,7 +284,7 @@ private:
     std::vector<int64_t> start_;
     std::vector<int64_t> items_;
     std::vector<int64_t> rank_;
-    std::vector<double> xs_;
+    std::vector<double> xs_;  // x, y, z, radius of each particle, in bin order
 };
 
 

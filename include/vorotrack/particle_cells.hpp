@@ -126,7 +126,7 @@ class ParticleCellBuilder {
 public:
     ParticleCellBuilder(const double* x, const double* radius, int64_t n, const ParticleDomain& dom,
                         const ParticleCellOptions& opt)
-        : x_(x), radius_(radius), n_(n), opt_(opt), grid_(x, n, dom, bin_width(x, radius, n, dom, opt)) {
+        : x_(x), radius_(radius), n_(n), opt_(opt), grid_(x, n, dom, bin_width(x, radius, n, dom, opt), radius) {
         // Every wall behind one interface: the box's faces, then the user's walls.
         walls_ = box_face_walls(dom);
         walls_.insert(walls_.end(), dom.walls.begin(), dom.walls.end());
@@ -188,7 +188,7 @@ public:
                 auto fetch = [&](double inner, double outer, std::vector<Neighbor>& into) {
                     grid_.query(i, outer, into, inner);
                 };
-                r = sc.search.run(p, radius_, fetch, sc.walls, co);
+                r = sc.search.run(p, nullptr, fetch, sc.walls, co);  // the grid fills a_j
                 if (r.error != ParticleError::none) break;
                 // Growing stops at a candidate count no cell could use (a safeguard; in an
                 // open system the radius stops growing anyway once every particle is a candidate).
