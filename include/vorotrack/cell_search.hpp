@@ -129,7 +129,6 @@ public:
         CellSearchResult res;
         n_ = 0;
         res.n_candidates = static_cast<int64_t>(cands.size());
-        if (cands.size() + walls.size() > static_cast<size_t>(max_rows)) return too_many_rows(res);
         for (const Neighbor& nb : cands) {
             Row row{{0.0, 0.0, 0.0}, 0.0, true};
             if (!neighbor_candidate(p, radii[nb.j], nb, row, res)) return res;
@@ -140,16 +139,23 @@ public:
             wall_row(*w.wall, p.x_i, p.a_i, row);
             append_wall(w, row);
         }
-        res.cell = compute_cell(p.engine, R_, f_, n_, out);
+        double reach = 0.0;  // the heap path's box: beyond every plane
+        for (int k = 0; k < n_; ++k)
+            reach = std::max(reach, std::fabs(f_[k]) / std::sqrt(R_[3 * k] * R_[3 * k] + R_[3 * k + 1] * R_[3 * k + 1] +
+                                                                 R_[3 * k + 2] * R_[3 * k + 2]));
+        res.cell = compute_rows(p.engine, out, search_box_per_radius * std::max(reach, p.radius));
         res.n_rows = n_;
         res.complete = true;
         return res;
     }
 
     int n_rows() const noexcept { return n_; }
-    const double* R() const noexcept { return R_; }
-    const double* f() const noexcept { return f_; }
-    const RowSource* sources() const noexcept { return src_; }
+    const double* R() const noexcept { return R_.data(); }
+    const double* f() const noexcept { return f_.data(); }
+    const RowSource* sources() const noexcept { return src_.data(); }
+    // The per-row outputs of the last cell: the caller's `out`, or the search's own buffers
+    // when the cell had more rows than max_rows (the heap path).
+    const CellOutputs& outputs() const noexcept { return outputs_; }
 
 private:
     template <class Fetch>
@@ -181,7 +187,6 @@ private:
                 }
                 collecting = true;  // failed: rho stays the last good one
             }
-            if (n_ >= max_rows) return false;
             append();
             return true;
         };
@@ -266,16 +271,14 @@ private:
             res.complete = p.everything;
             return res;
         }
-        if (collecting) {
-            // The reference on the collected rows; rho (for completeness) from its vertices.
+        if (collecting || p.engine == Engine::lasserre) {
+            // The reference on the collected rows (the heap path beyond max_rows); rho (for
+            // completeness) from its vertices.
             CellOutputs o = out;
-            if (!o.wants_moments()) o.face_centroids = centroid_;
-            res.cell = compute_cell(p.engine, R_, f_, n_, o);
-        } else if (p.engine == Engine::lasserre) {
-            CellOutputs o = out;
-            if (!o.wants_moments()) o.face_centroids = centroid_;
-            res.cell = compute_cell(Engine::lasserre, R_, f_, n_, o);
+            if (!o.wants_moments()) o.face_centroids = centroid_.data();
+            res.cell = compute_rows(collecting ? p.engine : Engine::lasserre, o, box);
         } else {
+            outputs_ = out;
             res.cell = session_.finish(out);
         }
         if (res.cell.status == Status::empty) {  // a superset of planes leaves it empty too
@@ -318,6 +321,7 @@ private:
     }
 
     void append_neighbor(const Neighbor& nb, double a_j, const Row& row) {
+        reserve_row();
         RowSource& s = src_[n_];
         s.origin = RowOrigin::neighbor;
         s.neighbor = nb.j;
@@ -333,6 +337,7 @@ private:
     }
 
     void append_wall(const WallCandidate& w, const Row& row) {
+        reserve_row();
         RowSource& s = src_[n_];
         s.origin = RowOrigin::wall;
         s.neighbor = w.wall->id;
@@ -351,6 +356,35 @@ private:
         for (int l = 0; l < 3; ++l) R_[3 * n_ + l] = row.r[l];
         f_[n_] = row.f;
         ++n_;
+    }
+
+    // Room for one more row (the heap path: beyond max_rows the storage grows).
+    void reserve_row() {
+        const size_t need = static_cast<size_t>(n_) + 1;
+        if (need <= f_.size()) return;
+        const size_t cap = 2 * f_.size();
+        R_.resize(3 * cap);
+        f_.resize(cap);
+        centroid_.resize(3 * cap);
+        src_.resize(cap);
+    }
+
+    // The cell of the collected rows: the engine within max_rows, the heap path beyond.
+    CellSummary compute_rows(Engine engine, const CellOutputs& out, double box) {
+        if (n_ <= max_rows) {
+            outputs_ = out;
+            return compute_cell(engine, R_.data(), f_.data(), n_, out);
+        }
+        const size_t n = static_cast<size_t>(n_);
+        HeapCellOutputs& h = heap_out_;
+        CellOutputs o;
+        if (out.face_areas) o.face_areas = (h.area.resize(n), h.area.data());
+        if (out.face_centroids) o.face_centroids = (h.centroid.resize(3 * n), h.centroid.data());
+        if (out.gradient) o.gradient = (h.gradient.resize(3 * n), h.gradient.data());
+        if (out.gradient_R) o.gradient_R = (h.gradient_R.resize(3 * n), h.gradient_R.data());
+        if (out.gradient_f) o.gradient_f = (h.gradient_f.resize(n), h.gradient_f.data());
+        outputs_ = o;
+        return heap_clip_cell(R_.data(), f_.data(), n_, box, o);
     }
 
     // The candidates of shell_ in buckets of |d|^2: bucket b holds order_[bucket_start_[b] ..
@@ -382,10 +416,13 @@ private:
     std::vector<double> bucket_edge2_;
     double last_reach_ = 0.0;  // where the previous search stopped
     int n_ = 0;
-    double R_[3 * max_rows];
-    double f_[max_rows];
-    double centroid_[3 * max_rows];
-    RowSource src_[max_rows];
+    // Rows of the cell (grown past max_rows only by a cell that takes the heap path; no
+    // allocation per cell otherwise).
+    std::vector<double> R_ = std::vector<double>(3 * max_rows), f_ = std::vector<double>(max_rows);
+    std::vector<double> centroid_ = std::vector<double>(3 * max_rows);
+    std::vector<RowSource> src_ = std::vector<RowSource>(max_rows);
+    HeapCellOutputs heap_out_;
+    CellOutputs outputs_;  // where the last cell's per-row outputs are
 };
 
 }  // namespace vorotrack

@@ -36,8 +36,11 @@
 //     vertices); storage overflow (cannot happen by Euler's formula, checked anyway).
 #pragma once
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "cell.hpp"
 #include "lasserre.hpp"
@@ -578,6 +581,180 @@ inline CellSummary ClipSession::finish(const CellOutputs& out) noexcept {
     CellOutputs o = out;
     if (!o.wants_moments()) o.face_centroids = centroid_;
     return clip_cell(R_, f_, n, o);
+}
+
+}  // namespace vorotrack
+
+namespace vorotrack {
+
+// ---------------------------------------------------------------------------------------
+// The heap path: the cell {x : R x <= f} of any number of rows (a cell with more faces than
+// max_rows, which sizes the engines' fixed storage).  The box [-half_width, half_width]^3
+// is kept as convex polygons, each row clips every polygon and closes the cut with a new
+// one (its intersection points in angular order around the row's normal); the volume from
+// the pyramids of SPEC (E5), faces, centroids and gradients (SPEC E20, E21) from the
+// polygons.  Vertices within heap_clip_snap of a plane (relative to the box) are on it.
+// Slower than the clip engine (every polygon tested per row) and without its degenerate-case
+// rules, so only cells beyond the fast path's capacity take it; tests compare it to voro++.
+inline constexpr double heap_clip_snap = 1e-13;
+
+struct HeapCellOutputs {
+    std::vector<double> area, centroid, gradient, gradient_R, gradient_f;
+};
+
+inline CellSummary heap_clip_cell(const double* R, const double* f, int n, double half_width, const CellOutputs& out) {
+    using P3 = std::array<double, 3>;
+    struct Face {
+        int row;  // < 0: a face of the box
+        std::vector<P3> v;
+    };
+    const double B = half_width;
+    const double eps = heap_clip_snap * B;
+    std::vector<Face> faces;
+    // The box, each face counter-clockwise seen from outside.
+    const int quad[6][4] = {{0, 2, 6, 4}, {1, 5, 7, 3}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 1, 3, 2}, {4, 6, 7, 5}};
+    P3 corner[8];
+    for (int c = 0; c < 8; ++c) corner[c] = {c & 1 ? B : -B, c & 2 ? B : -B, c & 4 ? B : -B};
+    for (int q = 0; q < 6; ++q) faces.push_back(Face{-1 - q, {corner[quad[q][0]], corner[quad[q][1]], corner[quad[q][2]], corner[quad[q][3]]}});
+    std::vector<double> norm(static_cast<size_t>(n));
+    std::vector<P3> cap, kept;
+    std::vector<double> d;
+    for (int k = 0; k < n; ++k) {
+        const double* r = R + 3 * k;
+        const double nr = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
+        norm[static_cast<size_t>(k)] = nr;
+        if (!(nr > 0.0)) continue;
+        const P3 u = {r[0] / nr, r[1] / nr, r[2] / nr};
+        const double h = f[k] / nr;
+        cap.clear();
+        size_t w = 0;
+        for (size_t q = 0; q < faces.size(); ++q) {
+            Face& F = faces[q];
+            const size_t m = F.v.size();
+            d.resize(m);
+            bool any_out = false;
+            for (size_t a = 0; a < m; ++a) {
+                d[a] = u[0] * F.v[a][0] + u[1] * F.v[a][1] + u[2] * F.v[a][2] - h;
+                any_out |= d[a] > eps;
+            }
+            if (any_out) {
+                kept.clear();
+                for (size_t a = 0; a < m; ++a) {
+                    const size_t b = (a + 1) % m;
+                    const bool in_a = d[a] <= eps;
+                    if (in_a) kept.push_back(F.v[a]);
+                    if (in_a && d[a] >= -eps) cap.push_back(F.v[a]);
+                    if ((d[a] < -eps && d[b] > eps) || (d[b] < -eps && d[a] > eps)) {
+                        const double t = d[a] / (d[a] - d[b]);
+                        const P3 p = {F.v[a][0] + t * (F.v[b][0] - F.v[a][0]), F.v[a][1] + t * (F.v[b][1] - F.v[a][1]),
+                                      F.v[a][2] + t * (F.v[b][2] - F.v[a][2])};
+                        kept.push_back(p);
+                        cap.push_back(p);
+                    }
+                }
+                F.v.swap(kept);
+            }
+            if (F.v.size() >= 3) {
+                if (w != q) faces[w] = std::move(F);
+                ++w;
+            }
+        }
+        faces.resize(w);
+        if (faces.empty()) break;
+        if (cap.size() < 3) continue;
+        // The cap: the cut points in angular order around u (a frame e1, e2 in its plane).
+        const P3 a0 = std::fabs(u[0]) < 0.9 ? P3{1.0, 0.0, 0.0} : P3{0.0, 1.0, 0.0};
+        P3 e1 = {u[1] * a0[2] - u[2] * a0[1], u[2] * a0[0] - u[0] * a0[2], u[0] * a0[1] - u[1] * a0[0]};
+        const double l1 = std::sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
+        for (double& c : e1) c /= l1;
+        const P3 e2 = {u[1] * e1[2] - u[2] * e1[1], u[2] * e1[0] - u[0] * e1[2], u[0] * e1[1] - u[1] * e1[0]};
+        P3 mid = {0.0, 0.0, 0.0};
+        for (const P3& p : cap)
+            for (int l = 0; l < 3; ++l) mid[l] += p[l] / static_cast<double>(cap.size());
+        auto angle = [&](const P3& p) {
+            const double x = (p[0] - mid[0]) * e1[0] + (p[1] - mid[1]) * e1[1] + (p[2] - mid[2]) * e1[2];
+            const double y = (p[0] - mid[0]) * e2[0] + (p[1] - mid[1]) * e2[1] + (p[2] - mid[2]) * e2[2];
+            return std::atan2(y, x);
+        };
+        std::sort(cap.begin(), cap.end(), [&](const P3& p, const P3& q) { return angle(p) < angle(q); });
+        Face F{k, {}};
+        for (const P3& p : cap) {
+            if (!F.v.empty()) {
+                const P3& b = F.v.back();
+                if (std::fabs(p[0] - b[0]) <= eps && std::fabs(p[1] - b[1]) <= eps && std::fabs(p[2] - b[2]) <= eps) continue;
+            }
+            F.v.push_back(p);
+        }
+        while (F.v.size() > 1) {
+            const P3& p = F.v.front();
+            const P3& b = F.v.back();
+            if (!(std::fabs(p[0] - b[0]) <= eps && std::fabs(p[1] - b[1]) <= eps && std::fabs(p[2] - b[2]) <= eps)) break;
+            F.v.pop_back();
+        }
+        if (F.v.size() >= 3) faces.push_back(std::move(F));  // e1 x e2 = u: counter-clockwise from outside
+    }
+    CellSummary summary;
+    for (int k = 0; k < n; ++k) {
+        if (out.face_areas) out.face_areas[k] = 0.0;
+        if (out.gradient_f) out.gradient_f[k] = 0.0;
+        for (int l = 0; l < 3; ++l) {
+            if (out.face_centroids) out.face_centroids[3 * k + l] = 0.0;
+            if (out.gradient) out.gradient[3 * k + l] = 0.0;
+            if (out.gradient_R) out.gradient_R[3 * k + l] = 0.0;
+        }
+    }
+    if (faces.empty()) {
+        summary.status = Status::empty;
+        return summary;
+    }
+    double volume = 0.0, rho2 = 0.0, scale = 0.0;
+    for (int k = 0; k < n; ++k)
+        if (norm[static_cast<size_t>(k)] > 0.0) scale = std::max(scale, std::fabs(f[k]) / norm[static_cast<size_t>(k)]);
+    for (const Face& F : faces) {
+        // Area vector and first moment by a fan of triangles from the first vertex.
+        double A[3] = {0.0, 0.0, 0.0}, M[3] = {0.0, 0.0, 0.0};
+        const P3& o = F.v[0];
+        for (size_t a = 1; a + 1 < F.v.size(); ++a) {
+            const P3& p = F.v[a];
+            const P3& q = F.v[a + 1];
+            const double x[3] = {p[0] - o[0], p[1] - o[1], p[2] - o[2]}, y[3] = {q[0] - o[0], q[1] - o[1], q[2] - o[2]};
+            const double c[3] = {0.5 * (x[1] * y[2] - x[2] * y[1]), 0.5 * (x[2] * y[0] - x[0] * y[2]), 0.5 * (x[0] * y[1] - x[1] * y[0])};
+            const double t = std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+            for (int l = 0; l < 3; ++l) {
+                A[l] += c[l];
+                M[l] += t * (o[l] + p[l] + q[l]) / 3.0;
+            }
+        }
+        for (const P3& p : F.v) rho2 = std::max(rho2, p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
+        const double area = std::sqrt(A[0] * A[0] + A[1] * A[1] + A[2] * A[2]);
+        volume += (A[0] * o[0] + A[1] * o[1] + A[2] * o[2]) / 3.0;  // SPEC (E5)
+        if (F.row < 0) {
+            if (area > face_area_tolerance * scale * scale) summary.status = Status::unbounded;
+            continue;
+        }
+        if (!(area > face_area_tolerance * scale * scale)) continue;
+        const int k = F.row;
+        const double nr = norm[static_cast<size_t>(k)];
+        ++summary.n_faces;
+        if (out.face_areas) out.face_areas[k] = area;
+        if (out.gradient_f) out.gradient_f[k] = area / nr;  // SPEC (E21)
+        for (int l = 0; l < 3; ++l) {
+            const double gR = -M[l] / nr;  // SPEC (E21)
+            if (out.face_centroids) out.face_centroids[3 * k + l] = M[l] / area;
+            if (out.gradient_R) out.gradient_R[3 * k + l] = gR;
+            if (out.gradient) out.gradient[3 * k + l] = gR + 2.0 * (area / nr) * R[3 * k + l];  // SPEC (E20)
+        }
+    }
+    if (summary.status == Status::unbounded) {
+        summary.volume = std::numeric_limits<double>::infinity();
+        summary.max_vertex_distance = std::numeric_limits<double>::infinity();
+        summary.n_faces = 0;
+        return summary;
+    }
+    summary.status = Status::bounded;
+    summary.volume = volume;
+    summary.max_vertex_distance = std::sqrt(rho2);
+    return summary;
 }
 
 }  // namespace vorotrack

@@ -38,6 +38,13 @@ namespace vorotrack {
 
 enum class NeighborMode : int { contact = 0, cutoff = 1 };
 
+// Growing the search radius of an incomplete cell stops once its search examined this many
+// candidates (no cell of a sane system needs them; a safeguard against runaway radii).
+inline constexpr int64_t grow_candidate_limit = 64 * static_cast<int64_t>(max_rows);
+// Particles per work item of the thread pool: small enough to balance two threads, large
+// enough that taking an item (one atomic add) costs nothing.
+inline constexpr int64_t particles_per_chunk = 64;
+
 // Per-particle results.
 struct ParticleCellSummary {
     double volume = 0.0;
@@ -192,7 +199,7 @@ public:
                 if (r.error != ParticleError::none) break;
                 // Growing stops at a candidate count no cell could use (a safeguard; in an
                 // open system the radius stops growing anyway once every particle is a candidate).
-                const bool flooded = !all_open_ && r.n_candidates > 64 * static_cast<int64_t>(max_rows);
+                const bool flooded = !all_open_ && r.n_candidates > grow_candidate_limit;
                 if (r.complete || !opt_.grow || round >= opt_.max_grow_rounds || p.everything || flooded) break;
                 // At most double per round: the cell of the few candidates found so far can be
                 // far larger than the true one, and so can its needed radius.
@@ -229,7 +236,7 @@ public:
         std::stable_sort(order.begin(), order.end(), [&](int64_t p, int64_t q) {
             return grid_.rank(which ? which[p] : p) < grid_.rank(which ? which[q] : q);
         });
-        const int64_t chunk = 64;
+        const int64_t chunk = particles_per_chunk;
         const int64_t n_chunks = (m + chunk - 1) / chunk;
         res.cells.assign(static_cast<size_t>(m), ParticleCellSummary{});
         const bool extra = opt_.want_faces || opt_.want_derivatives || opt_.want_rows;
@@ -380,18 +387,20 @@ private:
         const double* xi = x_ + 3 * i;
         const double a_i = radius_[i];
         const bool bounded = cs.status == Status::bounded;
+        // The per-row outputs: the scratch below, or the search's own (heap path).
+        const CellOutputs& o = sc.search.outputs();
         int64_t faces = 0;
         if (opt_.want_faces && bounded) {
             for (int k = 0; k < n; ++k) {
-                if (!(sc.area[k] > 0.0)) continue;
+                if (!(o.face_areas[k] > 0.0)) continue;
                 const RowSource& s = src[k];
                 out->face_neighbor.push_back(s.neighbor);
                 for (int l = 0; l < 3; ++l) {
                     out->face_image.push_back(s.image[l]);
                     out->face_normal.push_back(s.normal[l]);
-                    out->face_centroid.push_back(xi[l] + sc.centroid[3 * k + l]);
+                    out->face_centroid.push_back(xi[l] + o.face_centroids[3 * k + l]);
                 }
-                out->face_area.push_back(sc.area[k]);
+                out->face_area.push_back(o.face_areas[k]);
                 ++faces;
             }
         }
@@ -402,7 +411,7 @@ private:
             E.clear();
             detail::ParticleScratch::Entry self{i, {0.0, 0.0, 0.0}, 0.0};
             for (int k = 0; k < n; ++k) {
-                if (!(sc.area[k] > 0.0)) continue;
+                if (!(o.face_areas[k] > 0.0)) continue;
                 const RowSource& s = src[k];
                 // The row's Jacobian from the same input that built it (particle_rows.hpp).
                 const Row row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, F[k], s.tied};
@@ -411,7 +420,7 @@ private:
                     neighbor_row_jacobian(s.d, a_i, s.a_j, opt_.radical, row, J);  // SPEC (E43), (E47), (E48)
                 else
                     wall_row_jacobian(*s.wall, xi, a_i, row, J);  // SPEC (E44), (E44a)
-                const RowDerivative g = chain_rule(J, sc.gradient_R + 3 * k, sc.gradient_f[k]);
+                const RowDerivative g = chain_rule(J, o.gradient_R + 3 * k, o.gradient_f[k]);
                 if (s.origin == RowOrigin::neighbor) {
                     // dV_i/dx_j = dV/dd; dV_i/dx_i gets -dV/dd.
                     E.push_back(detail::ParticleScratch::Entry{s.neighbor, {g.dv[0], g.dv[1], g.dv[2]}, g.daj});

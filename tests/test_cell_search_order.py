@@ -1,0 +1,128 @@
+"""The cell search beyond the fast path and on inputs where the order of the candidates is
+degenerate: cells with more faces than the engines' fixed capacity (vt.MAX_ROWS, the heap
+path) against voro++ and finite differences; lattices with tiny jitter (planes through
+vertices, many equal distances), duplicated images, walls and radical radii against voro++."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import vorotrack as vt
+from _voro import voro_volumes
+
+
+def rel(a, b):
+    return np.abs(np.asarray(a) / np.asarray(b) - 1)
+
+
+def sphere_cluster(m, centre=5.0, radius=1.0):
+    """A particle at the centre of m points on a sphere (spherical Fibonacci): its cell has
+    m faces."""
+    k = np.arange(m) + 0.5
+    z = 1 - 2 * k / m
+    r = np.sqrt(1 - z * z)
+    phi = k * np.pi * (3 - np.sqrt(5))
+    pts = np.column_stack([r * np.cos(phi), r * np.sin(phi), z]) * radius
+    return np.vstack([[0.0, 0.0, 0.0], pts]) + centre
+
+
+@pytest.mark.parametrize("m", [200, 300])
+def test_more_faces_than_max_rows_take_the_heap_path(voro_bin, m):
+    assert m > vt.MAX_ROWS
+    x = sphere_cluster(m)
+    L = 10.0
+    cells = vt.ParticleCells(x, 0.0, box=vt.Box(L), radical=False)
+    ref = voro_volumes(voro_bin, x, 0.0, (0, 0, 0), (L, L, L), (1, 1, 1), radical=False)
+    assert cells.status[0] == "bounded"
+    assert cells.n_faces[0] == m
+    assert rel(cells.volumes, ref).max() < 1e-10
+    # Every face lies at distance 1/2 from the centre: V = (1/3) (1/2) sum of the areas.
+    f = cells.faces
+    mine = f.particle == 0
+    assert mine.sum() == m
+    assert f.area[mine].sum() / 6 == pytest.approx(cells.volumes[0], rel=1e-12)
+    # Face centroids lie on their planes: (c - x_0) . n = 1/2.
+    c = f.centroid[mine] - x[0]
+    assert np.abs(np.einsum("ij,ij->i", c, f.normal[mine]) - 0.5).max() < 1e-12
+
+
+def test_heap_path_derivatives_match_finite_differences():
+    m = 200
+    x = sphere_cluster(m)
+    L = 10.0
+    cells = vt.ParticleCells(x, 0.0, box=vt.Box(L), radical=False)
+    D = cells.derivatives
+    h = 1e-6
+    for j in (0, 7, 150):
+        sel = (D.i == 0) & (D.j == j)
+        assert sel.sum() == 1
+        g = D.dV_dx[sel][0]
+        for l in range(3):
+            xp, xm = x.copy(), x.copy()
+            xp[j, l] += h
+            xm[j, l] -= h
+            vp = vt.ParticleCells(xp, 0.0, box=vt.Box(L), radical=False, faces=False, derivatives=False).volumes[0]
+            vm = vt.ParticleCells(xm, 0.0, box=vt.Box(L), radical=False, faces=False, derivatives=False).volumes[0]
+            assert g[l] == pytest.approx((vp - vm) / (2 * h), abs=1e-7)
+
+
+def test_contact_mode_with_more_contacts_than_max_rows(voro_bin):
+    """Contact mode: every touching neighbour is a row, 200 of them."""
+    m = 200
+    x = sphere_cluster(m)
+    a = np.full(m + 1, 0.55)  # every sphere point touches the centre (distance 1 < 1.1)
+    L = 10.0
+    cells = vt.ParticleCells(x, a, box=vt.Box(L), neighbors="contact")
+    ref = voro_volumes(voro_bin, x, a, (0, 0, 0), (L, L, L), (1, 1, 1), radical=True)
+    assert cells.n_faces[0] == m
+    assert rel(cells.volumes[0], ref[0]) < 1e-10
+
+
+def lattice(kind, m, jitter, rng):
+    base = {"sc": [[0, 0, 0]], "fcc": [[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]]}[kind]
+    g = np.array([[i, j, k] for i in range(m) for j in range(m) for k in range(m)], dtype=float)
+    x = (g[:, None, :] + np.array(base, dtype=float)[None]).reshape(-1, 3) + 0.25
+    return x + rng.uniform(-1, 1, x.shape) * jitter, float(m)
+
+
+@pytest.mark.parametrize("kind", ["sc", "fcc"])
+@pytest.mark.parametrize("jitter", [0.0, 1e-13, 1e-11, 1e-6])
+def test_lattices_with_tiny_jitter_match_voro(voro_bin, kind, jitter):
+    rng = np.random.default_rng(3)
+    x, L = lattice(kind, 4, jitter, rng)
+    cells = vt.ParticleCells(x, 0.0, box=vt.Box(L), radical=False, threads=2)
+    assert cells.complete.all()
+    # The lattice's cell (1 / atoms per unit cube), moved by the jitter at first order; the
+    # sum tiles the box (the core snaps planes within its tolerance, 1e-9, SPEC §3.8).
+    exact = 1.0 / (1 if kind == "sc" else 4)
+    assert np.abs(cells.volumes / exact - 1).max() <= 100 * jitter + 1e-12
+    assert abs(cells.volumes.sum() / L ** 3 - 1) < 1e-9
+    if jitter == 0.0 or jitter >= 1e-6:  # voro++'s own tolerance (1e-11 of its cell) misreads jitters in between
+        ref = voro_volumes(voro_bin, x, 0.0, (0, 0, 0), (L, L, L), (1, 1, 1), radical=False)
+        assert rel(cells.volumes, ref).max() < 1e-9
+    one = vt.ParticleCells(x, 0.0, box=vt.Box(L), radical=False, threads=1)
+    assert np.array_equal(one.volumes, cells.volumes)  # nothing depends on the thread count
+
+
+def test_images_of_a_tiny_box_and_radical_radii_match_voro(voro_bin):
+    """Several images of every particle at equal distances (a box of 3 particles)."""
+    rng = np.random.default_rng(8)
+    box = vt.Box((1.0, 1.1, 0.9))
+    x = rng.uniform(0, 1, (3, 3)) * box.lengths
+    a = np.array([0.2, 0.3, 0.25])
+    cells = vt.ParticleCells(x, a, box=box, cutoff=3.0)
+    ref = voro_volumes(voro_bin, x, a, (0, 0, 0), box.lengths, (1, 1, 1), radical=True)
+    assert rel(cells.volumes, ref).max() < 1e-10
+
+
+def test_walls_and_radical_radii_match_voro(voro_bin):
+    rng = np.random.default_rng(5)
+    n, L = 300, 6.0
+    x = rng.uniform(0, L, (n, 3))
+    a = rng.uniform(0.2, 0.5, n)
+    box = vt.Box(L, periodic=(True, True, False))
+    cells = vt.ParticleCells(x, a, box=box)
+    ref = voro_volumes(voro_bin, x, a, (0, 0, 0), (L, L, L), (1, 1, 0), radical=True)
+    full = ref > 0
+    assert np.array_equal(cells.volumes > 0, full)
+    assert rel(cells.volumes[full], ref[full]).max() < 1e-10
