@@ -9,7 +9,8 @@
 // So once plane_distance_bound(|d|) >= rho (1 + search_security_margin) for the next
 // candidate, no later one can cut: the cell is complete.  Walls (few) join in order of
 // their gap and stop the same way (gap >= rho (1 + margin)).  Only rows that cut reach the
-// engine, so the row capacity (max_rows) limits faces, not candidates.
+// engine, so the row capacity (max_rows) limits faces, not candidates; and max_rows only
+// sizes the fast path: a cell with more rows takes the heap path (heap_clip_cell, clip.hpp).
 //
 // Candidates come in shells of growing radius from a source (`fetch(inner, outer, out)`
 // appends every neighbour with inner < |d| <= outer): the first shell is small, so a cell
@@ -22,8 +23,8 @@
 // degenerate vertex, an empty or flat cell, more than max_rows rows) switches the search
 // to collecting every remaining candidate and wall whose plane lies within the last good
 // farthest vertex, and the cell of those rows is computed by compute_cell (clip, which
-// hands what it cannot settle to Lasserre); so do cells whose centre lies on or outside a
-// face (ClipSession::finish).  A polytope that still reaches the clipping box after every
+// hands what it cannot settle to Lasserre), or beyond max_rows rows by heap_clip_cell; so
+// do cells whose centre lies on or outside a face (ClipSession::finish).  A polytope that still reaches the clipping box after every
 // candidate is unbounded as far as the candidates tell (with every particle a candidate,
 // the box grows up to `open_cell_limit` times the system's extent first).
 #pragma once
