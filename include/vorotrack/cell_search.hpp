@@ -9,7 +9,8 @@
 // So once plane_distance_bound(|d|) >= rho (1 + search_security_margin) for the next
 // candidate, no later one can cut: the cell is complete.  Walls (few) join in order of
 // their gap and stop the same way (gap >= rho (1 + margin)).  Only rows that cut reach the
-// engine, so the row capacity (max_rows) limits faces, not candidates.
+// engine, so the row capacity (max_rows) limits faces, not candidates; and max_rows only
+// sizes the fast path: a cell with more rows takes the heap path (heap_clip_cell, clip.hpp).
 //
 // Candidates come in shells of growing radius from a source (`fetch(inner, outer, out)`
 // appends every neighbour with inner < |d| <= outer): the first shell is small, so a cell
@@ -22,8 +23,8 @@
 // degenerate vertex, an empty or flat cell, more than max_rows rows) switches the search
 // to collecting every remaining candidate and wall whose plane lies within the last good
 // farthest vertex, and the cell of those rows is computed by compute_cell (clip, which
-// hands what it cannot settle to Lasserre); so do cells whose centre lies on or outside a
-// face (ClipSession::finish).  A polytope that still reaches the clipping box after every
+// hands what it cannot settle to Lasserre), or beyond max_rows rows by heap_clip_cell; so
+// do cells whose centre lies on or outside a face (ClipSession::finish).  A polytope that still reaches the clipping box after every
 // candidate is unbounded as far as the candidates tell (with every particle a candidate,
 // the box grows up to `open_cell_limit` times the system's extent first).
 #pragma once
@@ -105,8 +106,10 @@ struct CellSearchResult {
 // Per-thread scratch and the rows of the last cell.
 class CellSearch {
 public:
-    // The true cell (cutoff mode).  `radii[j]` is the radius of candidate j; `walls` sorted by
-    // gap; `out` (indexed by row) as compute_cell's.
+    // The true cell (cutoff mode).  `radii[j]` is the radius of candidate j, or null when
+    // the fetch fills Neighbor::a_j itself (our grid built with the radii, which spares a
+    // read per candidate in input order); `walls` sorted by gap; `out` (indexed by row) as
+    // compute_cell's.
     template <class Fetch>
     CellSearchResult run(const CellSearchParams& p, const double* radii, Fetch&& fetch,
                          const std::vector<WallCandidate>& walls, const CellOutputs& out) {
@@ -127,10 +130,9 @@ public:
         CellSearchResult res;
         n_ = 0;
         res.n_candidates = static_cast<int64_t>(cands.size());
-        if (cands.size() + walls.size() > static_cast<size_t>(max_rows)) return too_many_rows(res);
         for (const Neighbor& nb : cands) {
             Row row{{0.0, 0.0, 0.0}, 0.0, true};
-            if (!neighbor_candidate(p, radii, nb, row, res)) return res;
+            if (!neighbor_candidate(p, radii[nb.j], nb, row, res)) return res;
             append_neighbor(nb, radii[nb.j], row);
         }
         for (const WallCandidate& w : walls) {
@@ -138,16 +140,23 @@ public:
             wall_row(*w.wall, p.x_i, p.a_i, row);
             append_wall(w, row);
         }
-        res.cell = compute_cell(p.engine, R_, f_, n_, out);
+        double reach = 0.0;  // the heap path's box: beyond every plane
+        for (int k = 0; k < n_; ++k)
+            reach = std::max(reach, std::fabs(f_[k]) / std::sqrt(R_[3 * k] * R_[3 * k] + R_[3 * k + 1] * R_[3 * k + 1] +
+                                                                 R_[3 * k + 2] * R_[3 * k + 2]));
+        res.cell = compute_rows(p.engine, out, search_box_per_radius * std::max(reach, p.radius));
         res.n_rows = n_;
         res.complete = true;
         return res;
     }
 
     int n_rows() const noexcept { return n_; }
-    const double* R() const noexcept { return R_; }
-    const double* f() const noexcept { return f_; }
-    const RowSource* sources() const noexcept { return src_; }
+    const double* R() const noexcept { return R_.data(); }
+    const double* f() const noexcept { return f_.data(); }
+    const RowSource* sources() const noexcept { return src_.data(); }
+    // The per-row outputs of the last cell: the caller's `out`, or the search's own buffers
+    // when the cell had more rows than max_rows (the heap path).
+    const CellOutputs& outputs() const noexcept { return outputs_; }
 
 private:
     template <class Fetch>
@@ -179,7 +188,6 @@ private:
                 }
                 collecting = true;  // failed: rho stays the last good one
             }
-            if (n_ >= max_rows) return false;
             append();
             return true;
         };
@@ -205,6 +213,8 @@ private:
         for (;;) {
             shell_.clear();
             fetch(inner, outer, shell_);
+            if (radii)
+                for (Neighbor& nb : shell_) nb.a_j = radii[nb.j];
             res.n_candidates += static_cast<int64_t>(shell_.size());
             // Sorted lazily: candidates go to buckets of |d|^2 (about 4 each), and a bucket is
             // sorted only when the search reaches it; the stop test on a bucket's lower edge
@@ -233,10 +243,10 @@ private:
                     }
                     // A plane beyond the farthest vertex misses: no row needed (its distance
                     // lambda |d| from the row policy's lambda, before building the row).
-                    if (nb.dist2 > 0.0 && row_lambda(nb.d, p.a_i, radii[nb.j], p.radical) * dist >= reach()) continue;
+                    if (nb.dist2 > 0.0 && row_lambda(nb.d, p.a_i, nb.a_j, p.radical) * dist >= reach()) continue;
                     Row row{{0.0, 0.0, 0.0}, 0.0, true};
-                    if (!neighbor_candidate(p, radii, nb, row, res)) return res;
-                    if (!take(row, [&] { append_neighbor(nb, radii[nb.j], row); })) return too_many_rows(res);
+                    if (!neighbor_candidate(p, nb.a_j, nb, row, res)) return res;
+                    if (!take(row, [&] { append_neighbor(nb, nb.a_j, row); })) return too_many_rows(res);
                     if (empty) break;
                 }
             }
@@ -262,16 +272,14 @@ private:
             res.complete = p.everything;
             return res;
         }
-        if (collecting) {
-            // The reference on the collected rows; rho (for completeness) from its vertices.
+        if (collecting || p.engine == Engine::lasserre) {
+            // The reference on the collected rows (the heap path beyond max_rows); rho (for
+            // completeness) from its vertices.
             CellOutputs o = out;
-            if (!o.wants_moments()) o.face_centroids = centroid_;
-            res.cell = compute_cell(p.engine, R_, f_, n_, o);
-        } else if (p.engine == Engine::lasserre) {
-            CellOutputs o = out;
-            if (!o.wants_moments()) o.face_centroids = centroid_;
-            res.cell = compute_cell(Engine::lasserre, R_, f_, n_, o);
+            if (!o.wants_moments()) o.face_centroids = centroid_.data();
+            res.cell = compute_rows(collecting ? p.engine : Engine::lasserre, o, box);
         } else {
+            outputs_ = out;
             res.cell = session_.finish(out);
         }
         if (res.cell.status == Status::empty) {  // a superset of planes leaves it empty too
@@ -292,9 +300,9 @@ private:
 
     // The row of a candidate; false (with the error recorded) for coincident centres, which
     // the core's relative zero-row test would silently drop.
-    static bool neighbor_candidate(const CellSearchParams& p, const double* radii, const Neighbor& nb, Row& row,
+    static bool neighbor_candidate(const CellSearchParams& p, double a_j, const Neighbor& nb, Row& row,
                                    CellSearchResult& res) {
-        if (neighbor_row(nb.d, p.a_i, radii[nb.j], p.radical, row) != RowStatus::ok ||
+        if (neighbor_row(nb.d, p.a_i, a_j, p.radical, row) != RowStatus::ok ||
             std::sqrt(nb.dist2) <= coincident_tolerance * p.coincident_scale) {
             res.error = ParticleError::coincident;
             res.partner = nb.j;
@@ -314,6 +322,7 @@ private:
     }
 
     void append_neighbor(const Neighbor& nb, double a_j, const Row& row) {
+        reserve_row();
         RowSource& s = src_[n_];
         s.origin = RowOrigin::neighbor;
         s.neighbor = nb.j;
@@ -329,6 +338,7 @@ private:
     }
 
     void append_wall(const WallCandidate& w, const Row& row) {
+        reserve_row();
         RowSource& s = src_[n_];
         s.origin = RowOrigin::wall;
         s.neighbor = w.wall->id;
@@ -347,6 +357,35 @@ private:
         for (int l = 0; l < 3; ++l) R_[3 * n_ + l] = row.r[l];
         f_[n_] = row.f;
         ++n_;
+    }
+
+    // Room for one more row (the heap path: beyond max_rows the storage grows).
+    void reserve_row() {
+        const size_t need = static_cast<size_t>(n_) + 1;
+        if (need <= f_.size()) return;
+        const size_t cap = 2 * f_.size();
+        R_.resize(3 * cap);
+        f_.resize(cap);
+        centroid_.resize(3 * cap);
+        src_.resize(cap);
+    }
+
+    // The cell of the collected rows: the engine within max_rows, the heap path beyond.
+    CellSummary compute_rows(Engine engine, const CellOutputs& out, double box) {
+        if (n_ <= max_rows) {
+            outputs_ = out;
+            return compute_cell(engine, R_.data(), f_.data(), n_, out);
+        }
+        const size_t n = static_cast<size_t>(n_);
+        HeapCellOutputs& h = heap_out_;
+        CellOutputs o;
+        if (out.face_areas) o.face_areas = (h.area.resize(n), h.area.data());
+        if (out.face_centroids) o.face_centroids = (h.centroid.resize(3 * n), h.centroid.data());
+        if (out.gradient) o.gradient = (h.gradient.resize(3 * n), h.gradient.data());
+        if (out.gradient_R) o.gradient_R = (h.gradient_R.resize(3 * n), h.gradient_R.data());
+        if (out.gradient_f) o.gradient_f = (h.gradient_f.resize(n), h.gradient_f.data());
+        outputs_ = o;
+        return heap_clip_cell(R_.data(), f_.data(), n_, box, o);
     }
 
     // The candidates of shell_ in buckets of |d|^2: bucket b holds order_[bucket_start_[b] ..
@@ -378,10 +417,13 @@ private:
     std::vector<double> bucket_edge2_;
     double last_reach_ = 0.0;  // where the previous search stopped
     int n_ = 0;
-    double R_[3 * max_rows];
-    double f_[max_rows];
-    double centroid_[3 * max_rows];
-    RowSource src_[max_rows];
+    // Rows of the cell (grown past max_rows only by a cell that takes the heap path; no
+    // allocation per cell otherwise).
+    std::vector<double> R_ = std::vector<double>(3 * max_rows), f_ = std::vector<double>(max_rows);
+    std::vector<double> centroid_ = std::vector<double>(3 * max_rows);
+    std::vector<RowSource> src_ = std::vector<RowSource>(max_rows);
+    HeapCellOutputs heap_out_;
+    CellOutputs outputs_;  // where the last cell's per-row outputs are
 };
 
 }  // namespace vorotrack
