@@ -195,10 +195,11 @@ void FixVoronoiTrack::compute_pressure()
 
 /* ----------------------------------------------------------------------
    one cell's forces: for each row k, dV/dtheta = G^R_k . dr_k/dtheta + G^f_k df_k/dtheta
-   (vorotrack::chain_rule; tied rows: G_k . dr_k/dtheta), F = p dV/dtheta.  The rows were
-   built from the neighbours of atom i in this order: the neighbour list's (nbr_index),
-   then the entries received from other ranks (remote), then walls (negative keys); each
-   row is rebuilt here from its source and must equal the stored one.
+   (vorotrack::chain_rule; tied rows: G_k . dr_k/dtheta), F = p dV/dtheta.  A neighbour row
+   comes from one of atom i's candidates (the neighbour list's, then the entries received
+   from other ranks): row k from candidate k in contact mode, any of them in cutoff mode (the
+   cell search's planes); it is found by rebuilding it, which must give the stored row
+   exactly.  Wall rows have negative keys.
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, const int64_t *key,
@@ -222,38 +223,58 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
                       "neighbour (the rows' order changed)", k, atom->tag[i]);
   };
 
+  // candidate c of atom i (its list's neighbours, then the entries from other ranks): the
+  // separation d, radius and local index (any image: its force reaches the owner)
+  auto candidate = [&](int c, double d[3], double &aj) {
+    if (c < nlist) {
+      const int j = nbr_index[nbr_first[i] + c];
+      for (int l = 0; l < 3; l++) d[l] = x[3 * j + l] - x[3 * i + l];
+      aj = radius[j];
+      return j;
+    }
+    const Entry &e = remote[i][c - nlist];
+    for (int l = 0; l < 3; l++) d[l] = e.d[l];
+    aj = e.radius;
+    const int j = atom->map(e.tag);
+    if (j < 0)
+      error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
+                        "known on this rank", e.tag, atom->tag[i]);
+    return j;
+  };
+  // does candidate c build row k?  (the same arithmetic as the rows: equality is exact)
+  auto builds = [&](int c, int k, double d[3], double &aj, int &j) {
+    j = candidate(c, d, aj);
+    const double *r = R + 3 * k;
+    if (!G_f) {
+      const double lambda = vorotrack::row_lambda(d, ai, aj, radical != 0);
+      return lambda * d[0] == r[0] && lambda * d[1] == r[1] && lambda * d[2] == r[2];
+    }
+    vorotrack::Row row;
+    return vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::ok &&
+        row.r[0] == r[0] && row.r[1] == r[1] && row.r[2] == r[2];
+  };
+
   for (int k = 0; k < n; k++) {
     // a row that is no face of the cell has zero gradient (the core reports it so): no force
     const double *Gk = G + G_stride * k;
     if (Gk[0] == 0.0 && Gk[1] == 0.0 && Gk[2] == 0.0 && (!G_f || G_f[k] == 0.0)) continue;
     const double *r = R + 3 * k;
-    if (k < nlist + nremote) {
+    if (key[k] >= 0) {
+      // a neighbour row: contact mode lists row k from candidate k; the cell search
+      // (cutoff mode) keeps the planes that cut, in its own order, so look the row up
       double d[3], aj;
-      int j;
-      if (k < nlist) {
-        j = nbr_index[nbr_first[i] + k];
-        for (int l = 0; l < 3; l++) d[l] = x[3 * j + l] - x[3 * i + l];
-        aj = radius[j];
-      } else {
-        const Entry &e = remote[i][k - nlist];
-        for (int l = 0; l < 3; l++) d[l] = e.d[l];
-        aj = e.radius;
-        j = atom->map(e.tag);    // any image: its force reaches the owner below
-        if (j < 0)
-          error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
-                            "known on this rank", e.tag, atom->tag[i]);
-      }
+      int j = -1;
+      const int ncand = nlist + nremote;
+      bool found = k < ncand && builds(k, k, d, aj, j);
+      for (int c = 0; c < ncand && !found; c++) found = c != k && builds(c, k, d, aj, j);
+      if (!found) mismatch(k);
       double dv[3];    // dV_i/dd = dV_i/dx_j
       if (!G_f) {
         // a tracked cell: every row is tied, r = lambda d (SPEC E46); J^T G0 without J
-        const double lambda = vorotrack::row_lambda(d, ai, aj, radical != 0);
-        if (lambda * d[0] != r[0] || lambda * d[1] != r[1] || lambda * d[2] != r[2]) mismatch(k);
         vorotrack::tied_neighbor_gradient(d, ai, aj, radical != 0, G + G_stride * k, dv);
       } else {
         vorotrack::Row row;
-        if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) != vorotrack::RowStatus::ok ||
-            row.r[0] != r[0] || row.r[1] != r[1] || row.r[2] != r[2])
-          mismatch(k);
+        vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
         vorotrack::RowJacobian J;
         vorotrack::neighbor_row_jacobian(d, ai, aj, radical != 0, row, J);    // SPEC E43, E47, E48
         const vorotrack::RowDerivative g = derivative(k, J);
@@ -268,7 +289,6 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
       add_outer(pressure_virial, d, F);
       continue;
     }
-    if (key[k] >= 0) mismatch(k);
     // a wall row: its normal and gap from the row itself (tied r = gap n, f = gap^2;
     // untied R = s n, f = s gap), dn/dx from the region (0 for a wall fix: its tangent plane)
     const double rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];

@@ -107,7 +107,8 @@ def test_the_fix_has_exactly_these_outputs(lammps_plugin, tmp_path):
     c = _python_names()
     n = len(c.GLOBAL_VECTOR)
     res = run_lmp(DECK.format(last=n), tmp_path / "ok")
-    assert res.thermo()[-1][f"f_vt[{n}]"] > 0 and res.thermo()[-1]["f_vt[15]"] == 40
+    # the last entry exists (no_pressure_cells: 0 without the pressure keyword); cells = 40
+    assert res.thermo()[-1][f"f_vt[{n}]"] == 0 and res.thermo()[-1]["f_vt[15]"] == 40
     bad = run_lmp(DECK.format(last=n + 1), tmp_path / "bad", check=False)
     assert bad.returncode != 0 and f"f_vt[{n + 1}]" in bad.output and "ERROR" in bad.output
 
