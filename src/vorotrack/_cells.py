@@ -7,6 +7,8 @@ rows offsets[c] .. offsets[c+1] - 1.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -236,7 +238,7 @@ def cell_volumes(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None, *
 
 
 def cell_geometries(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto",
-                    threads: int | None = None, outputs=None) -> CellGeometries:
+                    threads: int | None = None, outputs: Sequence[str] | None = None) -> CellGeometries:
     """Volumes, face areas, centroids and gradients of m stacked cells (CSR offsets).
 
     Parameters as in :func:`cell_volumes`, and

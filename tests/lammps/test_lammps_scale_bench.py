@@ -43,9 +43,13 @@ def test_scale_bench_quick(lammps_plugin, tmp_path):
             v = s["vector"]
             evaluations = s["steps"] + 1      # the run's steps and its setup
             assert v["exact_updates"] + v["approximate"] == n * evaluations, (bed, s["mode"], v)
-            assert v["new_cell"] == n, (bed, s["mode"], v)
             if s["mode"] == "exact":
-                assert v["mode_exact"] == n * s["steps"] and v["approximate"] == 0, v
+                # cutoff mode exact: every cell from the cell search, at setup and every step,
+                # never through the tracker
+                assert v["mode_exact"] == n * evaluations and v["approximate"] == 0, v
+                assert v["new_cell"] == 0, v
+            else:
+                assert v["new_cell"] == n, (bed, s["mode"], v)
             assert math.isfinite(s["floor_ns"]) and s["floor_ns"] > 0
         for mode in ("contact", "contact_tol", "cutoff"):
             c = res["checks"][bed][mode]
