@@ -12,6 +12,7 @@
 //   test_tracking [GROUP]
 #include <vorotrack/vorotrack.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -255,6 +256,23 @@ void test_untied_state() {
     }
 }
 
+// Equal lengths and every value within rel_tol relative (exactly equal where zero or not
+// finite): states made by engines that round differently in the last bits.
+bool close_values(const std::vector<double>& a, const std::vector<double>& b, double rel_tol) {
+    if (a.size() != b.size()) return false;
+    for (size_t k = 0; k < a.size(); ++k) {
+        if (a[k] == b[k] || (std::isnan(a[k]) && std::isnan(b[k]))) continue;
+        if (!std::isfinite(a[k]) || !std::isfinite(b[k])) return false;
+        if (std::fabs(a[k] - b[k]) > rel_tol * std::max(std::fabs(a[k]), std::fabs(b[k]))) return false;
+    }
+    return true;
+}
+
+// The save file was written by an older engine: volumes and gradients may differ from
+// today's in the last bits (tracked volumes to ~1e-15 relative; the derivatives of tiny
+// faces more), never in structure.
+constexpr double format3_rel_tol = 1e-9;
+
 // One double per line as the hex digits of its 64 bits.
 std::vector<double> read_hex_doubles(const char* path) {
     std::ifstream in(path);
@@ -280,17 +298,25 @@ void test_format3() {
     vt::VolumeTracker restored;
     std::string why;
     CHECK(restored.restore(old.data(), static_cast<int64_t>(old.size()), &why));
-    // The same scenario run by today's tracker: the same save, bit for bit (tied cells still
-    // save as format 3), and the restored tracker continues as the one that never stopped.
+    // The same scenario run by today's tracker: the same save (tied cells still save as
+    // format 3; values to the engines' rounding), and the restored tracker continues as the
+    // one that never stopped; restored from today's own save, bit for bit.
     vt::VolumeTracker fresh = vorotrack_test::fixture_tracker();
     std::vector<double> v;
     vorotrack_test::fixture_steps(fresh, 0, 6, v);
-    CHECK(same_bits(fresh.save(), old));
-    std::vector<double> a, b;
+    const std::vector<double> today = fresh.save();
+    CHECK(today.size() == old.size() && today[1] == 3.0);
+    CHECK(close_values(today, old, format3_rel_tol));
+    vt::VolumeTracker again;
+    CHECK(again.restore(today.data(), static_cast<int64_t>(today.size()), &why));
+    std::vector<double> a, b, c;
     vorotrack_test::fixture_steps(fresh, 6, 5, a);
     vorotrack_test::fixture_steps(restored, 6, 5, b);
-    CHECK(same_bits(a, b));
-    CHECK(same_bits(fresh.save(), restored.save()));
+    vorotrack_test::fixture_steps(again, 6, 5, c);
+    CHECK(close_values(a, b, format3_rel_tol));
+    CHECK(same_bits(a, c));
+    CHECK(close_values(fresh.save(), restored.save(), format3_rel_tol));
+    CHECK(same_bits(fresh.save(), again.save()));
 }
 
 // An open cell: n rows, their normals in the lower half-space (a cone open upward), at
