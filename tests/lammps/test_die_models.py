@@ -18,7 +18,7 @@ from vorotrack.studies.die_models.runner import (D_PARTICLE, K_CONTACT, MDR_OVER
                                                  mdr_modulus, mdr_time_step, punch_start)
 
 TARGET = 0.8     # the quick punch speed to a bulk solid fraction of 0.8: ~2/3 of the stroke
-MODELS = "linear,mdr"
+MODELS = "linear,pressure,mdr"
 
 
 def _die_models(*args: str, check: bool = True, timeout: float = 900):
@@ -60,7 +60,10 @@ def test_quick_reports_every_quantity_finite(quick):
     report = (out / "report.md").read_text()
     for m in rows:
         assert f"| {m} |" in report
-    for png in ("punch_force.png", "local_solid_fraction.png", "compact_linear.png", "compact_mdr.png"):
+    # the cell-pressure term pushes back where cells are overfull: fewer cells beyond 1
+    assert rows["pressure"]["share_phi_above_1"] <= rows["linear"]["share_phi_above_1"]
+    for png in ("punch_force.png", "local_solid_fraction.png", "compact_linear.png", "compact_pressure.png",
+                "compact_mdr.png"):
         assert (out / png).stat().st_size > 10_000, png
     assert "report:" in stdout
 
