@@ -121,6 +121,7 @@ def test_save_restore_continues_identically():
         out = a_run.step(x, a, box=box, step=s)
         if k == 4:
             saved = a_run.save()
+            saved_time = a_run.counters["fix_time"]
         if k > 4:
             outs.append(out)
     b_run = vt.TrackedParticles(check=2, epsilon=0.05)
@@ -129,7 +130,9 @@ def test_save_restore_continues_identically():
         got = b_run.step(x, a, box=box, step=s)
         for name in vt.TrackedStep.__dataclass_fields__:
             assert np.array_equal(getattr(got, name), getattr(want, name), equal_nan=True), (s, name)
-    assert b_run.counters == a_run.counters
+    timeless = lambda c: {k: v for k, v in c.items() if k != "fix_time"}  # wall time: not reproducible
+    assert timeless(b_run.counters) == timeless(a_run.counters)
+    assert b_run.counters["fix_time"] > saved_time > 0.0  # the save keeps the time; the steps add theirs
     assert a_run.counters["approximate"] > 0 and a_run.counters["check_cell_steps"] > 0
     with pytest.raises(ValueError, match="'check' option"):
         vt.TrackedParticles(check=3, epsilon=0.05).restore(saved)

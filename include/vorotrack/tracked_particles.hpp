@@ -19,6 +19,7 @@
 #pragma once
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -28,6 +29,8 @@
 #include <vector>
 
 #include "cell.hpp"
+#include "cell_pressure.hpp"
+#include "cell_search.hpp"
 #include "domain.hpp"
 #include "engine.hpp"
 #include "neighbor_grid.hpp"
@@ -58,6 +61,7 @@ enum RowFlags : int {
     rows_untied = 1,        // an untied row: the cell is computed exactly, outside the tracker
     rows_coincident = 2,    // a neighbour at the centre: no normal cell
     rows_wall_unknown = 4,  // a wall without direction (a contact point at the centre)
+    rows_search_exact = 8,  // cutoff mode exact: the cell search's cell, computed outside the tracker
 };
 
 // What an open (unbounded) cell reports as its volume.
@@ -83,6 +87,8 @@ struct TrackedCellsOptions {
     OpenVolume open_volume = OpenVolume::zero;
     bool faces = true;                     // face areas at exact updates
     int64_t check_every = 0;               // check tracked against exact volumes every N steps (0: off)
+    bool pressure = false;                 // the cell-pressure term (cell_pressure.hpp): p and E per cell
+    double pressure_K = 0.0, pressure_phi_c = 0.0;
 };
 
 // One cell's outputs at a step (the fix's per-atom columns, in their order).
@@ -97,6 +103,8 @@ struct CellOutput {
     double vertex_radius = 0.0;        // largest vertex distance at the last exact update
     int32_t wall_rows = 0;
     double threshold = 0.0;            // the cell's update threshold after the step (0: not tracked)
+    double pressure = 0.0;             // the cell-pressure term's p (0 unless bounded, or without it)
+    double pressure_energy = 0.0;      // its E
 };
 
 // ---------------------------------------------------------------------------------------
@@ -110,8 +118,9 @@ public:
         R.clear(); key.clear(); offsets.assign(1, 0);
         ids.clear(); r0.clear(); radius.clear(); index.clear(); walls.clear();
         untied_R.clear(); untied_f.clear(); untied_key.clear(); untied_first.assign(1, 0);
-        untied_id.clear(); untied_radius.clear(); untied_index.clear(); untied_walls.clear();
+        untied_id.clear(); untied_radius.clear(); untied_index.clear(); untied_walls.clear(); untied_ev.clear();
         unevaluated.clear();
+        n_selections = 0;
         leaving.clear();
         cell_f_.clear();
         n_coincident = n_wall_unknown = n_overflow = 0;
@@ -154,7 +163,7 @@ public:
             unevaluated.push_back({id, where, CellState::too_many_rows, n, n_walls});
             return;
         }
-        if (flags & rows_untied) {  // SPEC E48, section 3.6: such a cell leaves the tracker
+        if (flags & (rows_untied | rows_search_exact)) {  // SPEC E48, section 3.6: such a cell leaves the tracker
             untied_R.insert(untied_R.end(), R.begin() + 3 * static_cast<std::ptrdiff_t>(start), R.end());
             untied_f.insert(untied_f.end(), cell_f_.begin(), cell_f_.end());
             untied_key.insert(untied_key.end(), key.begin() + static_cast<std::ptrdiff_t>(start), key.end());
@@ -163,6 +172,7 @@ public:
             untied_radius.push_back(a);
             untied_index.push_back(where);
             untied_walls.push_back(n_walls);
+            untied_ev.push_back((flags & rows_untied) ? evaluation_untied : static_cast<int32_t>(Evaluation::every_step));
             drop();
             leaving.push_back(id);
             return;
@@ -195,6 +205,8 @@ public:
     std::vector<int64_t> untied_key, untied_first{0}, untied_id, untied_index;
     std::vector<double> untied_radius;
     std::vector<int32_t> untied_walls;
+    std::vector<int32_t> untied_ev;  // evaluation_untied, or Evaluation::every_step (cutoff mode exact)
+    int64_t n_selections = 0;        // cutoff mode, tracked: new row selections of this step
     // Cells not computed, and the ids the tracker must forget at this step.
     std::vector<Unevaluated> unevaluated;
     std::vector<int64_t> leaving;
@@ -211,23 +223,26 @@ enum class GlobalEntry : int {
     exact_updates, new_cell, contact_change, threshold_updates, open_reference, mode_exact, approximate,
     open_cells, open_cell_steps, eps_delta_max, eps_delta_mean, incomplete_cells, invalid_cell_steps, untied,
     cells, steps, check_max_eps_v, check_mean_eps_v, check_cell_steps, check_compact_max_eps_v,
-    check_compact_mean_eps_v, check_compact_cell_steps, coincident_cells, count
+    check_compact_mean_eps_v, check_compact_cell_steps, coincident_cells, selections, fix_time,
+    pressure_energy_sum, pressure_cells, no_pressure_cells, count
 };
 inline constexpr int global_entries = static_cast<int>(GlobalEntry::count);
 inline constexpr const char* global_entry_names[global_entries] = {
     "exact_updates", "new_cell", "contact_change", "threshold_updates", "open_reference", "mode_exact",
     "approximate", "open_cells", "open_cell_steps", "eps_delta_max", "eps_delta_mean", "incomplete_cells",
     "invalid_cell_steps", "untied", "cells", "steps", "check_max_eps_v", "check_mean_eps_v", "check_cell_steps",
-    "check_compact_max_eps_v", "check_compact_mean_eps_v", "check_compact_cell_steps", "coincident_cells"};
+    "check_compact_max_eps_v", "check_compact_mean_eps_v", "check_compact_cell_steps", "coincident_cells",
+    "selections", "fix_time", "pressure_energy_sum", "pressure_cells", "no_pressure_cells"};
 
 // What a rank sums (Sums) and maximises (Maxes) before the global vector is formed: the
 // fix reduces these over ranks (MPI_SUM, MPI_MAX) and calls global_vector on the results.
 enum SumEntry : int {
     sum_new, sum_contact, sum_threshold, sum_open_reference, sum_every_step, sum_approximate, sum_open_now,
     sum_open_steps, sum_incomplete_now, sum_invalid, sum_untied, sum_cells_now, sum_coincident_now, sum_eps,
-    sum_eps_count, sum_check, sum_check_count, sum_check_compact, sum_check_compact_count, sum_entries
+    sum_eps_count, sum_check, sum_check_count, sum_check_compact, sum_check_compact_count, sum_selections,
+    sum_pressure_energy, sum_pressure_cells, sum_no_pressure_cells, sum_entries
 };
-enum MaxEntry : int { max_eps, max_check, max_check_compact, max_entries };
+enum MaxEntry : int { max_eps, max_check, max_check_compact, max_time, max_entries };
 
 inline void global_vector(const double* sums, const double* maxes, int64_t steps, double* v) {
     auto mean = [](double total, double count) { return count > 0.0 ? total / count : 0.0; };
@@ -256,6 +271,11 @@ inline void global_vector(const double* sums, const double* maxes, int64_t steps
     at(GlobalEntry::check_compact_mean_eps_v) = mean(sums[sum_check_compact], sums[sum_check_compact_count]);
     at(GlobalEntry::check_compact_cell_steps) = sums[sum_check_compact_count];
     at(GlobalEntry::coincident_cells) = sums[sum_coincident_now];
+    at(GlobalEntry::selections) = sums[sum_selections];
+    at(GlobalEntry::fix_time) = maxes[max_time];
+    at(GlobalEntry::pressure_energy_sum) = sums[sum_pressure_energy];
+    at(GlobalEntry::pressure_cells) = sums[sum_pressure_cells];
+    at(GlobalEntry::no_pressure_cells) = sums[sum_no_pressure_cells];
 }
 
 // The security radius of a cutoff D (cutoff mode): every row not within D has its plane at
@@ -315,7 +335,10 @@ public:
         double eps_sum = 0.0, eps_max = 0.0;
         double check_sum[2] = {0.0, 0.0}, check_max[2] = {0.0, 0.0};  // every cell, compact cells
         int64_t check_count[2] = {0, 0};
+        int64_t selections = 0;  // cutoff mode, tracked: new row selections
+        double time = 0.0;       // wall time of the steps (seconds; the caller adds it: add_time)
     };
+    void add_time(double seconds) noexcept { acc_.time += seconds; }
     const Accounting& accounting() const noexcept { return acc_; }
     void set_accounting(const Accounting& a, int64_t last_step, int64_t steps) {
         acc_ = a;
@@ -346,6 +369,7 @@ public:
         publish_tracked(rows, a_max, silent, out);
         publish_untied(rows, a_max, silent, out);
         for (const StepRows::Unevaluated& u : rows.unevaluated) publish_unevaluated(u, out[u.where]);
+        if (opt_.pressure) publish_pressure(rows, out);
         now_.coincident = rows.n_coincident;
         now_.cells = rows.tracked() + rows.untied();
         if (silent) {
@@ -353,6 +377,7 @@ public:
             tracker_.clear_records();
         } else {
             account(rows, step_number, out);
+            acc_.selections += rows.n_selections;
             ++steps_;
         }
         last_step_ = step_number;
@@ -366,11 +391,13 @@ public:
             double(c.every_step), double(c.approximate), double(now_.unbounded), double(c.unbounded),
             double(now_.incomplete), double(acc_.invalid_evals), double(acc_.untied_evals), double(now_.cells),
             double(now_.coincident), acc_.eps_sum, double(acc_.eps_count), acc_.check_sum[0],
-            double(acc_.check_count[0]), acc_.check_sum[1], double(acc_.check_count[1])};
+            double(acc_.check_count[0]), acc_.check_sum[1], double(acc_.check_count[1]), double(acc_.selections),
+            now_.pressure_energy, double(now_.pressure_cells), double(now_.no_pressure_cells)};
         std::copy(s, s + sum_entries, sums);
         maxes[max_eps] = acc_.eps_max;
         maxes[max_check] = acc_.check_max[0];
         maxes[max_check_compact] = acc_.check_max[1];
+        maxes[max_time] = acc_.time;
     }
     // The global vector of a single rank.
     void global(double* v) const {
@@ -386,7 +413,7 @@ public:
         const Accounting& a = acc_;
         for (double v : {double(a.untied_evals), double(a.invalid_evals), a.eps_sum, a.eps_max, double(a.eps_count),
                          a.check_sum[0], a.check_max[0], double(a.check_count[0]), a.check_sum[1], a.check_max[1],
-                         double(a.check_count[1])})
+                         double(a.check_count[1]), double(a.selections), a.time})
             out.push_back(v);
         out.push_back(static_cast<double>(last_step_));
         out.push_back(static_cast<double>(steps_));
@@ -418,7 +445,7 @@ public:
         // Every double that becomes an integer is range-checked before the conversion.
         auto whole = [](double x, double lo) { return x >= lo && x <= max_saved_count && x == std::floor(x); };
         for (int k = 0; k < accounting_values; ++k) {
-            const bool count = k == 0 || k == 1 || k == 4 || k == 7 || k == 10;
+            const bool count = k == 0 || k == 1 || k == 4 || k == 7 || k == 10 || k == 11;
             if (count ? !whole(a[k], 0.0) : !(std::isfinite(a[k]) && a[k] >= 0.0))
                 return fail("not a saved TrackedParticles state: a counter is not a finite number >= 0 (counts whole)");
         }
@@ -456,6 +483,8 @@ public:
             acc_.check_max[k] = a[6 + 3 * k];
             acc_.check_count[k] = static_cast<int64_t>(a[7 + 3 * k]);
         }
+        acc_.selections = static_cast<int64_t>(a[11]);
+        acc_.time = a[12];
         last_step_ = static_cast<int64_t>(data[2 + accounting_values]);
         steps_ = static_cast<int64_t>(data[3 + accounting_values]);
         now_ = Now{};
@@ -465,13 +494,15 @@ public:
 
 private:
     static constexpr double save_magic = 7305867.0;
-    static constexpr double save_format = 1.0;
-    static constexpr int accounting_values = 11;
+    static constexpr double save_format = 2.0;  // 1: 11 accounting values (no selections, time)
+    static constexpr int accounting_values = 13;
     // Counts and step numbers in a save are whole doubles up to 2^53 (exact as doubles).
     static constexpr double max_saved_count = 9007199254740992.0;
 
     struct Now {  // this step's cells
         int64_t cells = 0, unbounded = 0, incomplete = 0, coincident = 0;
+        double pressure_energy = 0.0;
+        int64_t pressure_cells = 0, no_pressure_cells = 0;
     };
 
     void step_tracker(const StepRows& rows, int64_t step_number) {
@@ -524,6 +555,7 @@ private:
 
     // Untied cells are computed here, exactly, every step.
     void publish_untied(const StepRows& rows, double a_max, bool silent, CellOutput* out) {
+        int64_t search_exact = 0;
         for (int64_t u = 0; u < rows.untied(); ++u) {
             const size_t uu = static_cast<size_t>(u);
             const int64_t first = rows.untied_first[uu];
@@ -534,13 +566,47 @@ private:
             co.face_centroids = scratch_.data() + n;
             const CellSummary cs = compute_cell(opt_.engine, rows.untied_R.data() + 3 * first,
                                                 rows.untied_f.data() + first, n, co);
+            const int ev = rows.untied_ev[uu];
+            // face areas of the cell; mode exact without faces keeps none (as the fix)
+            const bool areas = ev == evaluation_untied || opt_.faces;
             store_face_areas(rows.untied_id[uu], rows.untied_key.data() + first, scratch_.data(), n,
-                             cs.status == Status::bounded);
-            if (!silent) ++acc_.untied_evals;
+                             areas && cs.status == Status::bounded);
+            if (ev == evaluation_untied) {
+                if (!silent) ++acc_.untied_evals;
+            } else {
+                ++search_exact;  // cutoff mode exact: counted as the tracker's mode-exact updates
+            }
             const double a = rows.untied_radius[uu];
-            publish(rows.untied_id[uu], a, r0_of(a), a_max, cs.volume, evaluation_untied, cs.max_vertex_distance, n,
+            publish(rows.untied_id[uu], a, r0_of(a), a_max, cs.volume, ev, cs.max_vertex_distance, n,
                     rows.untied_walls[uu], true, 0.0, silent, out[rows.untied_index[uu]]);
         }
+        if (search_exact > 0) {
+            TrackerCounters c = tracker_.counters();
+            c.every_step += search_exact;
+            tracker_.set_counters(c);
+        }
+    }
+
+    // The cell-pressure term (cell_pressure.hpp) of every evaluated cell: p and E of a
+    // bounded cell from its published volume, 0 otherwise (counted as without pressure,
+    // as are the cells not computed).
+    void publish_pressure(const StepRows& rows, CellOutput* out) {
+        auto term = [&](int64_t where, double a) {
+            CellOutput& o = out[where];
+            if (o.status != static_cast<int32_t>(CellState::bounded)) {
+                ++now_.no_pressure_cells;
+                return;
+            }
+            const CellPressure cp = cell_pressure(o.volume, sphere_volume(a), opt_.pressure_K, opt_.pressure_phi_c);
+            o.pressure = cp.pressure;
+            o.pressure_energy = cp.energy;
+            now_.pressure_energy += cp.energy;
+            if (cp.pressure > 0.0) ++now_.pressure_cells;
+        };
+        for (int64_t c = 0; c < rows.tracked(); ++c) term(rows.index[static_cast<size_t>(c)], rows.radius[static_cast<size_t>(c)]);
+        for (int64_t u = 0; u < rows.untied(); ++u)
+            term(rows.untied_index[static_cast<size_t>(u)], rows.untied_radius[static_cast<size_t>(u)]);
+        now_.no_pressure_cells += static_cast<int64_t>(rows.unevaluated.size());  // no cell: invalid, too many rows
     }
 
     void publish(int64_t id, double a, double r0_cell, double a_max, double V, int ev, double vr, int n, int nwall,
@@ -672,8 +738,10 @@ private:
 // Which neighbours and walls become rows:
 //   contact mode: the neighbours in contact (overlap a_i + a_j - |d| >= 0) and the walls
 //     closer than a_i (the particle touches them);
-//   cutoff mode: cutoff_rows_rule (today's rule of the fix: every neighbour closer than D,
-//     every wall closer than the security radius).
+//   cutoff mode: the fix's rule (cutoff_particle_rows): the candidates are every neighbour
+//     closer than D and every wall closer than the security radius; the rows are the
+//     planes of the cell search that cut, plus for tracked cells the reference's rows or
+//     the candidates within the keep margin (cutoff_tracked_rows).
 // Keys (particle_rows.hpp): the neighbour's id, plus its periodic image relative to the
 // minimum image (so a particle crossing a periodic boundary keeps its keys; in a box
 // larger than twice the cutoff every key is the plain id); walls their (negative) ids.
@@ -686,10 +754,101 @@ struct ParticleRowsInput {
     const ParticleDomain* domain = nullptr;
 };
 
-// Cutoff mode: is a neighbour at |d|^2 = dist2, or a wall at gap, a row?  The rule the fix
-// follows today (every candidate within D), in one place.
+// Cutoff mode: is a neighbour at |d|^2 = dist2, or a wall at gap, a candidate of the
+// cell search?  Every neighbour closer than D, every wall closer than the security radius.
 inline bool cutoff_rows_rule_neighbor(double dist2, double cutoff) noexcept { return dist2 < cutoff * cutoff; }
 inline bool cutoff_rows_rule_wall(double gap, double security) noexcept { return gap < security; }
+
+// ---------------------------------------------------------------------------------------
+// Cutoff mode, the rows of a cell (lammps/README.md, "Tracking true Voronoi cells"): the
+// cell search (cell_search.hpp) clips the candidates in order of distance and keeps only
+// the planes that cut.  Mode exact publishes the search's cell (as does a cell with an
+// untied row).  A tracked cell keeps the rows of its reference (in its order) while no
+// other candidate's plane comes within the reference's farthest vertex rho0 plus
+// cutoff_reach_margin row-motion bounds b; otherwise it takes a new selection: the
+// search's rows plus every other candidate whose plane lies within rho + cutoff_keep_margin
+// b (rows with zero gradient until they cut), so that a candidate just outside does not
+// force the next selection at once.  b is the rule's bound on how far any row moves
+// between exact updates (cutoff_row_motion_bound).
+inline constexpr double cutoff_reach_margin = 2.0;  // the margin completeness uses (2 b)
+inline constexpr double cutoff_keep_margin = 4.0;   // twice the reach margin
+// The search's first shell holds about this many candidates (shells only group candidates).
+inline constexpr double cutoff_first_shell_neighbors = 12.0;
+
+// b: paper rule, every component of dR within eps r0, so |dr| <= sqrt(3) eps r0; tolerance
+// rule, ||dR||_F <= Delta bounds every row's |dr| (threshold: the cell's Delta; <= 0: the
+// rule's first one, r0 sqrt(tol)).
+inline double cutoff_row_motion_bound(const TrackedCellsOptions& o, double r0_cell, double threshold) noexcept {
+    if (o.rule != UpdateRule::tolerance) return std::sqrt(3.0) * o.epsilon * r0_cell;
+    return threshold > 0.0 ? threshold : r0_cell * std::sqrt(o.tol);
+}
+
+// One candidate of a cutoff cell: the neighbour (grid entry) and its key.
+struct CutoffCandidate {
+    Neighbor nb;
+    int64_t key;
+};
+
+// Between selections: the rows of the reference's keys, in its order, into `rows` (put,
+// not ended); false (nothing put) when the cell needs a new selection: no bounded
+// reference, a reference key no longer a candidate, a row no longer tied, a coincident
+// candidate, or a candidate whose plane may reach the cell.
+inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const VolumeTracker::Reference& ref, const double* xi,
+                                double a_i, double a_max_rows, double r0_cell, double coincident2,
+                                const std::vector<CutoffCandidate>& cands, const double* radius,
+                                const std::vector<const Wall*>& walls, std::vector<Row>& slot_rows,
+                                std::vector<int64_t>& slot_keys) {
+    if (!ref.keys || ref.status != static_cast<int32_t>(Status::bounded) || !std::isfinite(ref.vertex_radius))
+        return false;
+    const double reach = ref.vertex_radius + cutoff_reach_margin * cutoff_row_motion_bound(opt, r0_cell, ref.threshold);
+    // candidates farther than this have their planes beyond `reach` (the row policy's bound)
+    const double far = needed_distance(reach, a_i, a_max_rows, opt.radical);
+    const double far2 = far * far;
+    const int n = ref.n;
+    std::vector<std::pair<int64_t, int>> sorted(static_cast<size_t>(n));
+    for (int k = 0; k < n; ++k) sorted[static_cast<size_t>(k)] = {ref.keys[k], k};
+    std::sort(sorted.begin(), sorted.end());
+    auto slot_of = [&](int64_t key) {
+        auto it = std::lower_bound(sorted.begin(), sorted.end(), std::make_pair(key, -1));
+        return (it == sorted.end() || it->first != key) ? -1 : it->second;
+    };
+    slot_rows.assign(static_cast<size_t>(n), Row{{0.0, 0.0, 0.0}, 0.0, true});
+    slot_keys.assign(static_cast<size_t>(n), 0);
+    std::vector<char> filled(static_cast<size_t>(n), 0);
+    for (const CutoffCandidate& c : cands) {
+        const double dd = c.nb.dist2;
+        if (dd <= coincident2) return false;  // the search reports it
+        const double a_j = radius[c.nb.j];
+        const int slot = slot_of(c.key);
+        if (slot < 0) {
+            if (dd < far2 && row_lambda(c.nb.d, a_i, a_j, opt.radical) * std::sqrt(dd) < reach) return false;
+            continue;
+        }
+        Row row{{0.0, 0.0, 0.0}, 0.0, true};
+        neighbor_row(c.nb.d, a_i, a_j, opt.radical, row);
+        if (!row.tied) return false;
+        slot_rows[static_cast<size_t>(slot)] = row;
+        slot_keys[static_cast<size_t>(slot)] = c.key;
+        filled[static_cast<size_t>(slot)] = 1;
+    }
+    for (const Wall* w : walls) {
+        const int64_t key = static_cast<int64_t>(w->id);
+        const int slot = slot_of(key);
+        if (slot < 0) {
+            if (wall_contact(*w, xi).gap < reach) return false;
+            continue;
+        }
+        Row row{{0.0, 0.0, 0.0}, 0.0, true};
+        wall_row(*w, xi, a_i, row);
+        if (!row.tied) return false;
+        slot_rows[static_cast<size_t>(slot)] = row;
+        slot_keys[static_cast<size_t>(slot)] = key;
+        filled[static_cast<size_t>(slot)] = 1;
+    }
+    for (int k = 0; k < n; ++k)
+        if (!filled[static_cast<size_t>(k)]) return false;
+    return true;
+}
 
 // The image of neighbour d relative to its minimum image, along the periodic axes.
 inline void relative_image(const ParticleDomain& dom, const double Hi[9], const double d[3], int32_t image[3]) noexcept {
@@ -701,10 +860,181 @@ inline void relative_image(const ParticleDomain& dom, const double Hi[9], const 
     }
 }
 
-// The rows of every particle into `rows` (cleared first).  Returns the first particle
-// whose neighbour has no key (an image beyond the key's range), or -1.
+// Cutoff mode: the rows of particle i's cell (see cutoff_tracked_rows above) into `rows`,
+// ended.  False when a candidate has no key (an image beyond the key's range).
+struct CutoffScratch {
+    CellSearch search;
+    std::vector<CutoffCandidate> cands;
+    std::vector<const Wall*> walls;
+    std::vector<WallCandidate> wall_cands;
+    std::vector<Row> slot_rows, extra;
+    std::vector<int64_t> slot_keys, extra_keys, rows_j;
+};
+
+inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCellsOptions& opt, const NeighborGrid& grid,
+                                 const VolumeTracker* tracker, const std::vector<Wall>& all_walls, const double Hi[9],
+                                 double a_max, int64_t i, CutoffScratch& sc, StepRows& rows) {
+    const ParticleDomain& dom = *in.domain;
+    const double* xi = in.x + 3 * i;
+    const double a_i = in.radius[i];
+    const int64_t id = in.ids[i];
+    const double r0_cell = opt.r0 > 0.0 ? opt.r0 : a_i;
+    const double a_max_rows = opt.radical ? a_max : 0.0;
+    const double spacing = grid.spacing();
+    const double near = coincident_tolerance * spacing;
+    const bool exact_mode = opt.mode == TrackMode::exact;
+    // the candidates: every neighbour closer than D, every wall within the security radius
+    std::vector<Neighbor> found;
+    grid.query(i, opt.cutoff, found);
+    sc.cands.clear();
+    for (const Neighbor& nb : found) {
+        if (!cutoff_rows_rule_neighbor(nb.dist2, opt.cutoff)) continue;
+        int32_t image[3];
+        relative_image(dom, Hi, nb.d, image);
+        int64_t key = 0;
+        if (!neighbor_key(in.ids[nb.j], image, key)) return false;
+        sc.cands.push_back({nb, key});
+    }
+    const double security = security_radius(opt, a_i, a_max);
+    sc.walls.clear();
+    sc.wall_cands.clear();
+    bool wall_unknown = false;
+    for (const Wall& w : all_walls) {
+        const WallContact c = wall_contact(w, xi);
+        if (!cutoff_rows_rule_wall(c.gap, security)) continue;
+        Row row{{0.0, 0.0, 0.0}, 0.0, true};
+        if (wall_row(w, xi, a_i, row) == RowStatus::on_axis) wall_unknown = true;
+        sc.walls.push_back(&w);
+        WallCandidate wc;
+        wc.gap = std::max(0.0, c.gap);
+        for (int l = 0; l < 3; ++l) wc.normal[l] = c.normal[l];
+        wc.wall = &w;
+        sc.wall_cands.push_back(wc);
+    }
+    std::stable_sort(sc.wall_cands.begin(), sc.wall_cands.end(),
+                     [](const WallCandidate& p, const WallCandidate& q) { return p.gap < q.gap; });
+    const int ncand = static_cast<int>(sc.cands.size() + sc.walls.size());
+    const int nwall_cand = static_cast<int>(sc.walls.size());
+    auto unevaluated = [&](CellState st, int n) {
+        rows.leaving.push_back(id);
+        rows.unevaluated.push_back({id, i, st, n, nwall_cand});
+    };
+    if (wall_unknown) {
+        ++rows.n_wall_unknown;
+        unevaluated(CellState::invalid, ncand);
+        return true;
+    }
+    // between selections: the reference's rows while they hold the cell
+    if (!exact_mode && tracker &&
+        cutoff_tracked_rows(opt, tracker->reference(id), xi, a_i, a_max_rows, r0_cell, near * near, sc.cands,
+                            in.radius, sc.walls, sc.slot_rows, sc.slot_keys)) {
+        int n_walls = 0;
+        for (size_t k = 0; k < sc.slot_rows.size(); ++k) {
+            rows.put_row(sc.slot_rows[k], sc.slot_keys[k]);
+            if (sc.slot_keys[k] < 0) ++n_walls;
+        }
+        rows.end_cell(id, i, a_i, r0_cell, n_walls, 0);
+        return true;
+    }
+    CellSearchParams p;
+    p.x_i = xi;
+    p.a_i = a_i;
+    p.a_max = a_max_rows;
+    p.radical = opt.radical;
+    p.radius = opt.cutoff;
+    p.first_shell = std::min(opt.cutoff, spacing * std::cbrt(3.0 * cutoff_first_shell_neighbors / (4.0 * pi_value)));
+    p.coincident_scale = spacing;
+    p.engine = opt.engine;
+    auto fetch = [&](double inner, double outer, std::vector<Neighbor>& into) {
+        const double in2 = inner < 0.0 ? -1.0 : inner * inner, out2 = outer * outer;
+        for (const CutoffCandidate& c : sc.cands)
+            if (c.nb.dist2 > in2 && c.nb.dist2 <= out2) into.push_back(c.nb);
+    };
+    const CellSearchResult res = sc.search.run(p, in.radius, fetch, sc.wall_cands, CellOutputs{});
+    if (res.error == ParticleError::coincident) {
+        ++rows.n_coincident;
+        if (rows.first_coincident < 0 || id < rows.first_coincident) rows.first_coincident = id;
+        unevaluated(CellState::invalid, ncand);
+        return true;
+    }
+    if (res.error != ParticleError::none) {  // more cutting rows than max_rows
+        ++rows.n_overflow;
+        unevaluated(CellState::too_many_rows, res.n_rows);
+        return true;
+    }
+    const int n = res.n_rows;
+    const double* R = sc.search.R();
+    const double* f = sc.search.f();
+    const RowSource* src = sc.search.sources();
+    bool untied = false;
+    for (int k = 0; k < n; ++k) untied = untied || !src[k].tied;
+    int n_walls = 0;
+    sc.rows_j.clear();
+    for (int k = 0; k < n; ++k) {
+        int64_t key = 0;
+        if (src[k].origin == RowOrigin::wall) {
+            key = static_cast<int64_t>(src[k].neighbor);
+            ++n_walls;
+        } else {
+            int32_t image[3];
+            relative_image(dom, Hi, src[k].d, image);
+            if (!neighbor_key(in.ids[src[k].neighbor], image, key)) return false;
+            sc.rows_j.push_back(key);
+        }
+        rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], src[k].tied}, key);
+    }
+    if (exact_mode || untied) {  // the search's cell, as it is
+        rows.end_cell(id, i, a_i, r0_cell, n_walls, untied ? rows_untied : rows_search_exact);
+        return true;
+    }
+    // a new selection: the search's rows plus the candidates within the keep margin
+    ++rows.n_selections;
+    const double rho = res.cell.max_vertex_distance;
+    if (res.cell.status == Status::bounded && res.complete && std::isfinite(rho)) {
+        const double keep = rho + cutoff_keep_margin * cutoff_row_motion_bound(opt, r0_cell, 0.0);
+        const double far = needed_distance(keep, a_i, a_max_rows, opt.radical);
+        std::sort(sc.rows_j.begin(), sc.rows_j.end());
+        sc.extra.clear();
+        sc.extra_keys.clear();
+        int extra_walls = 0;
+        for (const CutoffCandidate& c : sc.cands) {
+            const double a_j = in.radius[c.nb.j];
+            if (!(c.nb.dist2 < far * far) || std::binary_search(sc.rows_j.begin(), sc.rows_j.end(), c.key) ||
+                row_lambda(c.nb.d, a_i, a_j, opt.radical) * std::sqrt(c.nb.dist2) >= keep)
+                continue;
+            Row row{{0.0, 0.0, 0.0}, 0.0, true};
+            neighbor_row(c.nb.d, a_i, a_j, opt.radical, row);
+            if (row.tied) {
+                sc.extra.push_back(row);
+                sc.extra_keys.push_back(c.key);
+            }
+        }
+        for (const Wall* w : sc.walls) {
+            bool used = false;
+            for (int k = 0; k < n; ++k) used = used || (src[k].origin == RowOrigin::wall && src[k].wall == w);
+            if (used || !(wall_contact(*w, xi).gap < keep)) continue;
+            Row row{{0.0, 0.0, 0.0}, 0.0, true};
+            wall_row(*w, xi, a_i, row);
+            if (row.tied) {
+                sc.extra.push_back(row);
+                sc.extra_keys.push_back(static_cast<int64_t>(w->id));
+                ++extra_walls;
+            }
+        }
+        if (n + static_cast<int>(sc.extra.size()) <= max_rows) {
+            for (size_t k = 0; k < sc.extra.size(); ++k) rows.put_row(sc.extra[k], sc.extra_keys[k]);
+            n_walls += extra_walls;
+        }
+    }
+    rows.end_cell(id, i, a_i, r0_cell, n_walls, 0);
+    return true;
+}
+
+// The rows of every particle into `rows` (cleared first); cutoff mode reads the tracker's
+// references (null: none).  Returns the first particle whose neighbour has no key (an
+// image beyond the key's range), or -1.
 inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCellsOptions& opt, const NeighborGrid& grid,
-                                  StepRows& rows) {
+                                  StepRows& rows, const VolumeTracker* tracker = nullptr) {
     rows.clear();
     const ParticleDomain& dom = *in.domain;
     std::vector<Wall> walls = box_face_walls(dom);
@@ -713,8 +1043,15 @@ inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCell
     if (dom.has_box) upper_triangular_inverse(dom.H, Hi);
     double a_max = 0.0;
     for (int64_t i = 0; i < in.n; ++i) a_max = std::max(a_max, in.radius[i]);
-    // Centres closer than coincident_tolerance times the mean spacing coincide (the core's
-    // relative zero-row test would drop their row).
+    if (opt.cutoff_mode) {
+        CutoffScratch sc;
+        for (int64_t i = 0; i < in.n; ++i)
+            if (!cutoff_particle_rows(in, opt, grid, tracker, walls, Hi, a_max, i, sc, rows)) return i;
+        return -1;
+    }
+    // Contact mode: rows from the neighbours in contact (overlap >= 0) and the walls closer
+    // than a_i.  Centres closer than coincident_tolerance times the mean spacing coincide
+    // (the core's relative zero-row test would drop their row).
     const double near = coincident_tolerance * grid.spacing();
     const double near2 = near * near;
     std::vector<Neighbor> cands;
@@ -723,14 +1060,10 @@ inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCell
         const double a_i = in.radius[i];
         int flags = 0;
         cands.clear();
-        grid.query(i, opt.cutoff_mode ? opt.cutoff : a_i + a_max, cands);
+        grid.query(i, a_i + a_max, cands);
         for (const Neighbor& nb : cands) {
             const double a_j = in.radius[nb.j];
-            if (opt.cutoff_mode) {
-                if (!cutoff_rows_rule_neighbor(nb.dist2, opt.cutoff)) continue;
-            } else if (nb.dist2 > (a_i + a_j) * (a_i + a_j)) {
-                continue;  // rows from contacts: overlap >= 0
-            }
+            if (nb.dist2 > (a_i + a_j) * (a_i + a_j)) continue;  // rows from contacts: overlap >= 0
             Row row{{0.0, 0.0, 0.0}, 0.0, true};  // stays zero for a coincident neighbour
             if (neighbor_row(nb.d, a_i, a_j, opt.radical, row) == RowStatus::coincident || nb.dist2 <= near2)
                 flags |= rows_coincident;
@@ -741,12 +1074,10 @@ inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCell
             if (!neighbor_key(in.ids[nb.j], image, key)) return i;
             rows.put_row(row, key);
         }
-        const double wall_cut = opt.cutoff_mode ? security_radius(opt, a_i, a_max) : a_i;
         int n_walls = 0;
         for (const Wall& w : walls) {
             const WallContact c = wall_contact(w, xi);
-            const bool row_wall = opt.cutoff_mode ? cutoff_rows_rule_wall(c.gap, wall_cut) : c.gap < wall_cut;
-            if (!row_wall) continue;
+            if (!(c.gap < a_i)) continue;
             Row row{{0.0, 0.0, 0.0}, 0.0, true};
             if (wall_row(w, xi, a_i, row) == RowStatus::on_axis) flags |= rows_wall_unknown;
             if (!row.tied) flags |= rows_untied;
@@ -791,7 +1122,8 @@ public:
         const TrackedCellsOptions& opt = cells_.options();
         NeighborGrid grid(wrapped, n, dom, step_rows_bin_width(opt, radius, n));
         ParticleRowsInput in{wrapped, radius, ids, n, &dom};
-        check.no_key = particle_step_rows(in, opt, grid, rows_);
+        const auto start = std::chrono::steady_clock::now();
+        check.no_key = particle_step_rows(in, opt, grid, rows_, &cells_.tracker());
         if (check.no_key >= 0) return check;
         for (const StepRows::Unevaluated& u : rows_.unevaluated)
             if (u.status == CellState::too_many_rows) {
@@ -806,6 +1138,7 @@ public:
         for (int64_t i = 0; i < n; ++i) a_max = std::max(a_max, radius[i]);
         for (int64_t i = 0; i < n; ++i) out[i] = CellOutput{};
         cells_.step(rows_, a_max, step_number, false, out);
+        cells_.add_time(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
         return check;
     }
 

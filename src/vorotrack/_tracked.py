@@ -31,16 +31,17 @@ CELL_STATUS = {-1: "not_in_group", 0: "bounded", 1: "unbounded", 2: "empty", 3: 
 #: Evaluation codes of a tracked cell: the tracker's, plus 6 (an untied row: computed exactly
 #: outside the tracker) and -2 (not computed).
 TRACKED_EVALUATIONS = {**EVALUATIONS, 6: "untied", -2: "not_computed"}
-#: Names of the counters, in the order of the fix's global vector (f_ID[1] ... f_ID[23]).
+#: Names of the counters, in the order of the fix's global vector (f_ID[1] ... f_ID[28]).
 TRACKED_COUNTERS = tuple(_core.TRACKED_GLOBAL_NAMES)
 _NEIGHBORS = {"contact": 0, "cutoff": 1}
 _OPEN_VOLUME = {"zero": 0, "inf": 1, "nan": 2}
 _ID_LIMIT = 1 << 32  # neighbour keys hold ids below 2^32 (particle_rows.hpp)
 _COUNT_NAMES = {"exact_updates", "new_cell", "contact_change", "threshold_updates", "open_reference", "mode_exact",
                 "approximate", "open_cells", "open_cell_steps", "incomplete_cells", "invalid_cell_steps", "untied",
-                "cells", "steps", "check_cell_steps", "check_compact_cell_steps", "coincident_cells"}
+                "cells", "steps", "check_cell_steps", "check_compact_cell_steps", "coincident_cells", "selections",
+                "pressure_cells", "no_pressure_cells"}
 _SAVE_MARKER = 7305868.0
-_OPTIONS = ("neighbors", "cutoff", "radical", "r0", "unbounded", "faces", "check")
+_OPTIONS = ("neighbors", "cutoff", "radical", "r0", "unbounded", "faces", "check", "pressure", "pressure")
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,9 @@ class TrackedStep:
     threshold : float
         The cell's update threshold after the step (length): epsilon r0 on max |R - R0| (paper
         rule) or Delta on ||R - R0||_F (tolerance rule); 0 when not tracked (mode exact, untied).
+    pressure, pressure_energy : float
+        The cell-pressure term (``pressure=(K, phi_c)``): p_i = K (phi_i - phi_c) and E_i of a
+        bounded cell (0 when phi_i <= phi_c); 0 for other cells and without the option.
     positions : float, shape (N, 3)
         The positions wrapped into the box along periodic axes.
     """
@@ -87,6 +91,8 @@ class TrackedStep:
     vertex_radius: np.ndarray
     wall_rows: np.ndarray
     threshold: np.ndarray
+    pressure: np.ndarray
+    pressure_energy: np.ndarray
     positions: np.ndarray
 
     def __len__(self) -> int:
@@ -133,9 +139,11 @@ class TrackedParticles:
     neighbors : {"contact", "cutoff"}
         "contact" (default): rows from the neighbours in contact (overlap a_i + a_j - |d| >= 0)
         and the walls closer than a_i, the paper's cells (they may be open).  "cutoff": rows
-        from every neighbour closer than ``cutoff`` and every wall closer than the security
-        radius; a bounded cell whose vertices reach beyond the security radius is
-        "incomplete" (status 5).
+        searched among every neighbour closer than ``cutoff`` and every wall closer than the
+        security radius: only the planes that cut the true cell are rows (tracked cells also
+        keep the candidates whose planes come within a margin of the cell, see
+        docs/tracking.md); a cell the candidates leave open is "unbounded" (status 1); a
+        bounded cell whose vertices reach beyond the security radius is "incomplete" (status 5).
     cutoff : float
         D (length), required with neighbors="cutoff".
     radical : bool
@@ -158,6 +166,11 @@ class TrackedParticles:
     check : int
         Every ``check`` steps (by step number), measure |eps_V| of the tracked volumes against
         exact ones (counters check_*); 0 (default): off.
+    pressure : (K, phi_c) or None
+        The cell-pressure term (vorotrack.cell_pressure's formula, the fix's keyword
+        ``pressure K phi_c``): per-cell p and E of the bounded cells and the counters
+        pressure_energy_sum, pressure_cells (p > 0), no_pressure_cells (not bounded); K > 0
+        finite, 0 < phi_c <= 1.  None (default): off (the columns are 0).  No forces.
     engine : str
         Exact engine (see ``vorotrack.ENGINES``).
 
@@ -170,11 +183,11 @@ class TrackedParticles:
     def __init__(self, *, neighbors: str = "contact", cutoff: float | None = None, radical: bool = True,
                  walls: Sequence = (), rule: str = "paper", epsilon: float | None = None, tol: float | None = None,
                  mode: str = "approx", r0: float | None = None, unbounded: str = "zero", faces: bool = True,
-                 check: int = 0, engine: str = "auto", **unknown):
+                 check: int = 0, pressure: Sequence[float] | None = None, engine: str = "auto", **unknown):
         if unknown:
             name = sorted(unknown)[0]
             raise ValueError(f"TrackedParticles: unknown option {name!r} (options: neighbors, cutoff, radical, walls, "
-                             "rule, epsilon, tol, mode, r0, unbounded, faces, check, engine)")
+                             "rule, epsilon, tol, mode, r0, unbounded, faces, check, pressure, engine)")
         neighbor_code = _choice(neighbors, _NEIGHBORS, "neighbors")
         if neighbors == "contact":
             if cutoff is not None:
@@ -201,6 +214,17 @@ class TrackedParticles:
         every = as_int64(check, "check")
         if every < 0:
             raise ValueError(f"check must be >= 0 (steps between checks, 0: off), got {check!r}")
+        K = phi_c = 0.0
+        if pressure is not None:
+            try:
+                K, phi_c = (as_real(v, "pressure") for v in pressure)
+            except (TypeError, ValueError):
+                raise ValueError(f"pressure must be (K, phi_c) or None, got {pressure!r}") from None
+            if not (math.isfinite(K) and K > 0):
+                raise ValueError(f"pressure: K must be finite and > 0, got {K!r}")
+            if not (phi_c > 0 and phi_c <= 1):
+                raise ValueError(f"pressure: phi_c must be > 0 and <= 1 (a critical solid fraction), got {phi_c!r}")
+        self.pressure = None if pressure is None else (K, phi_c)
         self.walls = tuple(walls)
         domain_arrays(None, self.walls)  # checks the walls now
         self.neighbors, self.cutoff, self.radical = neighbors, (cut if neighbors == "cutoff" else None), bool(radical)
@@ -208,11 +232,11 @@ class TrackedParticles:
         self.epsilon = eps if rule == "paper" else None
         self.tol = tol_value if rule == "tolerance" else None
         self.r0, self.unbounded, self.faces, self.check = r0, unbounded, bool(faces), every
-        self._fingerprint = np.array([neighbor_code, cut, float(radical), r0_value, open_code, float(faces), every],
-                                     dtype=np.float64)
+        self._fingerprint = np.array([neighbor_code, cut, float(radical), r0_value, open_code, float(faces), every,
+                                      K, phi_c], dtype=np.float64)
         self._t = _core.TrackedParticles(eps, rule_code, tol_value, mode_code, _engine_code(engine),
                                          neighbors == "cutoff", cut, bool(radical), r0_value, open_code, bool(faces),
-                                         every)
+                                         every, pressure is not None, K, phi_c)
         self._warned = set()
 
     def step(self, positions: ArrayLike, radii: float | ArrayLike, ids: ArrayLike | None = None, *,
@@ -276,7 +300,7 @@ class TrackedParticles:
                              f"more than {MAX_ROWS} (use a smaller cutoff)")
         out = TrackedStep(pid, *(np.asarray(res[k]) for k in (
             "volume", "status", "rows", "solid_fraction", "face_area_particles", "face_area_walls", "evaluation",
-            "vertex_radius", "wall_rows", "threshold", "wrapped")))
+            "vertex_radius", "wall_rows", "threshold", "pressure", "pressure_energy", "wrapped")))
         self._warn(out)
         return out
 
@@ -295,7 +319,9 @@ class TrackedParticles:
     def counters(self) -> dict:
         """The fix's global vector as a dict (names in :data:`TRACKED_COUNTERS`): exact updates by
         cause, approximate evaluations, open and incomplete cells, |eps_Delta| of the threshold
-        updates, invalid cell-steps, untied evaluations, cells, steps, the check's |eps_V|."""
+        updates, invalid cell-steps, untied evaluations, cells, steps, the check's |eps_V|,
+        cutoff-mode row selections, this object's own time in :meth:`step` (seconds, in the
+        fix's slot fix_time), and the cell-pressure term's energy and cell counts."""
         v = np.asarray(self._t.global_vector())
         return {name: (int(x) if name in _COUNT_NAMES else float(x)) for name, x in zip(TRACKED_COUNTERS, v)}
 

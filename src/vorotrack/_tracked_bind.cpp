@@ -50,7 +50,7 @@ nb::dict tracked_step(TrackedParticles& t, InRows positions, InVec radii, InIds 
     d["rows_of_too_many"] = check.rows_of_too_many;
     if (check.input.error != ParticleError::none || check.no_key >= 0 || check.too_many_rows >= 0) return d;
     const size_t m = out.size();
-    std::vector<double> volume(m), solid(m), fp(m), fw(m), vr(m), thr(m);
+    std::vector<double> volume(m), solid(m), fp(m), fw(m), vr(m), thr(m), pr(m), pe(m);
     std::vector<int32_t> status(m), rows(m), ev(m), walls(m);
     for (size_t i = 0; i < m; ++i) {
         const CellOutput& o = out[i];
@@ -64,6 +64,8 @@ nb::dict tracked_step(TrackedParticles& t, InRows positions, InVec radii, InIds 
         vr[i] = o.vertex_radius;
         walls[i] = o.wall_rows;
         thr[i] = o.threshold;
+        pr[i] = o.pressure;
+        pe[i] = o.pressure_energy;
     }
     d["wrapped"] = vec_to_numpy(std::move(wrapped), 3);
     d["volume"] = vec_to_numpy(std::move(volume));
@@ -76,6 +78,8 @@ nb::dict tracked_step(TrackedParticles& t, InRows positions, InVec radii, InIds 
     d["vertex_radius"] = vec_to_numpy(std::move(vr));
     d["wall_rows"] = vec_to_numpy(std::move(walls));
     d["threshold"] = vec_to_numpy(std::move(thr));
+    d["pressure"] = vec_to_numpy(std::move(pr));
+    d["pressure_energy"] = vec_to_numpy(std::move(pe));
     return d;
 }
 
@@ -106,7 +110,8 @@ void bind_tracked(nb::module_& m) {
     nb::class_<TrackedParticles>(m, "TrackedParticles")
         .def("__init__",
              [](TrackedParticles* t, double epsilon, int rule, double tol, int mode, int engine, bool cutoff_mode,
-                double cutoff, bool radical, double r0, int open_volume, bool faces, int64_t check_every) {
+                double cutoff, bool radical, double r0, int open_volume, bool faces, int64_t check_every, bool pressure, double pressure_K,
+                double pressure_phi_c) {
                  TrackedCellsOptions o;
                  o.epsilon = epsilon;
                  o.rule = static_cast<UpdateRule>(rule);
@@ -120,11 +125,15 @@ void bind_tracked(nb::module_& m) {
                  o.open_volume = static_cast<OpenVolume>(open_volume);
                  o.faces = faces;
                  o.check_every = check_every;
+                 o.pressure = pressure;
+                 o.pressure_K = pressure_K;
+                 o.pressure_phi_c = pressure_phi_c;
                  new (t) TrackedParticles(o);
              },
              nb::arg("epsilon"), nb::arg("rule"), nb::arg("tol"), nb::arg("mode"), nb::arg("engine"),
              nb::arg("cutoff_mode"), nb::arg("cutoff"), nb::arg("radical"), nb::arg("r0"), nb::arg("open_volume"),
-             nb::arg("faces"), nb::arg("check_every"))
+             nb::arg("faces"), nb::arg("check_every"), nb::arg("pressure"), nb::arg("pressure_K"),
+             nb::arg("pressure_phi_c"))
         .def("step", &tracked_step, nb::arg("positions"), nb::arg("radii"), nb::arg("ids"), nb::arg("has_box"),
              nb::arg("lo"), nb::arg("H"), nb::arg("periodic"), nb::arg("planes"), nb::arg("plane_ids"),
              nb::arg("cylinders"), nb::arg("cylinder_ids"), nb::arg("step_number"))

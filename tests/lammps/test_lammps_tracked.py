@@ -3,7 +3,7 @@
 A few hundred polydisperse granular spheres fall in a cylinder (a `wall region`) onto a
 floor (a plane region moving up); LAMMPS runs several fixes side by side (contact mode
 tracked with the paper rule and with the tolerance rule, contact mode exact, cutoff mode
-tracked and exact) and dumps every step (positions, radii, every fix's per-atom outputs,
+tracked and exact, cutoff mode exact with the cell-pressure term) and dumps every step (positions, radii, every fix's per-atom outputs,
 %.17g), with the floor's position and every fix's global vector in the thermo rows.  The
 class, fed the dumped positions, radii, ids (shuffled every step) and walls frame by frame,
 gives the fixes' volumes within 1e-12 relative, the same status, evaluation codes, rows,
@@ -23,6 +23,7 @@ from vorotrack_lammps import GLOBAL_VECTOR, PER_ATOM_COLUMNS
 R_CAN = 3.0      # radius of the cylinder
 CUTOFF = 2.2     # neighbors cutoff D
 FLOOR_SPEED = 0.2
+PRESSURE = (1.0, 0.5)  # K, phi_c of the cell-pressure term (fix kp)
 
 DECK = f"""
 units lj
@@ -61,10 +62,11 @@ fix ct all voronoi/track rule tolerance 1e-5 wall region can wall region floor
 fix ce all voronoi/track mode exact wall region can wall region floor
 fix ka all voronoi/track neighbors cutoff {CUTOFF} wall region can wall region floor
 fix ke all voronoi/track neighbors cutoff {CUTOFF} mode exact wall region can wall region floor
-thermo_style custom step v_zf f_ca[*] f_ct[*] f_ce[*] f_ka[*] f_ke[*]
+fix kp all voronoi/track neighbors cutoff {CUTOFF} mode exact pressure {PRESSURE[0]} {PRESSURE[1]} wall region can wall region floor
+thermo_style custom step v_zf f_ca[*] f_ct[*] f_ce[*] f_ka[*] f_ke[*] f_kp[1*{len(GLOBAL_VECTOR)}]
 thermo_modify format float %.17g norm no
 thermo 1
-dump d all custom 1 traj.dump id x y z radius f_ca[*] f_ct[*] f_ce[*] f_ka[*] f_ke[*]
+dump d all custom 1 traj.dump id x y z radius f_ca[*] f_ct[*] f_ce[*] f_ka[*] f_ke[*] f_kp[*]
 dump_modify d format float %.17g sort id
 run 60
 """
@@ -75,12 +77,15 @@ FIXES = {
     "ce": dict(mode="exact"),
     "ka": dict(neighbors="cutoff", cutoff=CUTOFF),
     "ke": dict(neighbors="cutoff", cutoff=CUTOFF, mode="exact"),
+    "kp": dict(neighbors="cutoff", cutoff=CUTOFF, mode="exact", pressure=PRESSURE),
 }
 COLUMNS = list(PER_ATOM_COLUMNS)  # the fix's per-atom columns: TrackedStep has each of them
 # the global vector's entries that are means or maxima of relative errors (|eps_Delta|,
 # |eps_V|): quotients of tiny volume differences, compared to 1e-6 relative
 ERROR_MEASURES = {"eps_delta_max", "eps_delta_mean", "check_max_eps_v", "check_mean_eps_v",
-                  "check_compact_max_eps_v", "check_compact_mean_eps_v"}
+                  "check_compact_max_eps_v", "check_compact_mean_eps_v", "pressure_energy_sum"}
+# wall times (the fix's and the class's own): not comparable
+WALL_TIMES = {"fix_time"}
 
 
 def test_the_class_names_the_fix_outputs():
@@ -120,7 +125,7 @@ def _same(ours, theirs, rel, what):
 def test_class_gives_the_fix_outputs_and_counters(trajectory, fix):
     frames, thermo = trajectory
     tracked = vt.TrackedParticles(walls=_walls(0.0), **FIXES[fix])
-    seen = {name: 0 for name in ("approximate", "threshold", "contact_change", "open", "untied")}
+    seen = {name: 0 for name in ("approximate", "threshold", "contact_change", "open", "untied", "pressure")}
     cutoff = FIXES[fix].get("neighbors") == "cutoff"
     # the class warns once about incomplete cells, as the fix does
     expect = pytest.warns(RuntimeWarning, match="not complete") if cutoff else contextlib.nullcontext()
@@ -134,6 +139,8 @@ def test_class_gives_the_fix_outputs_and_counters(trajectory, fix):
         assert seen["approximate"] > 0 and seen["threshold"] > 0 and seen["contact_change"] > 0, seen
     if not cutoff:
         assert seen["open"] > 0  # contact cells of the top layer are open
+    if "pressure" in FIXES[fix]:
+        assert seen["pressure"] > 0, seen  # compact cells (phi > phi_c) carry a pressure
 
 
 def _compare_steps(fix, frames, thermo, tracked, seen):
@@ -166,6 +173,9 @@ def _compare_steps(fix, frames, thermo, tracked, seen):
                 _same(ours, theirs[name], 1e-12, where)
         counters = tracked.counters
         for name in vt.TRACKED_COUNTERS:
+            if name in WALL_TIMES:
+                assert counters[name] >= 0.0, f"fix {fix}, step {step}, {name}"
+                continue
             want = thermo[step][f"f_{fix}[{GLOBAL_VECTOR[name]}]"]
             if name in ERROR_MEASURES:
                 assert counters[name] == pytest.approx(want, rel=1e-6, abs=1e-300), f"fix {fix}, step {step}, {name}"
@@ -176,6 +186,7 @@ def _compare_steps(fix, frames, thermo, tracked, seen):
         seen["contact_change"] += int(np.sum(out.evaluation == 2))
         seen["open"] += int(np.sum(out.status == 1))
         seen["untied"] += int(np.sum(out.evaluation == 6))
+        seen["pressure"] += int(np.sum(out.pressure > 0))
         assert np.any(out.wall_rows > 0)
 
 
