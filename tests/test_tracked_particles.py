@@ -185,7 +185,8 @@ def test_order_and_absent_particles():
     pc, qc = p.counters, q.counters
     assert pc.keys() == qc.keys()
     for name in pc:
-        assert pc[name] == pytest.approx(qc[name], rel=1e-12), name
+        if name != "fix_time":  # each object's own wall time
+            assert pc[name] == pytest.approx(qc[name], rel=1e-12), name
     s, x, a, box = steps[-1]
     keep = np.arange(1, len(x))
     p.step(x[keep], a[keep], keep, box=box)
@@ -262,10 +263,12 @@ def test_bad_options_name_them(options, match):
 
 
 def test_too_many_rows_is_an_error_before_tracking():
+    # contact mode: every contact is a row (cutoff mode keeps only the planes that cut, far
+    # fewer than its candidates)
     x, L = jittered_fcc(n_cells=4, spacing=1.0)
-    tp = vt.TrackedParticles(neighbors="cutoff", cutoff=3.5)
+    tp = vt.TrackedParticles()
     with pytest.raises(ValueError, match=f"more than {vt.MAX_ROWS}"):
-        tp.step(x, 0.5, box=vt.Box(L))
+        tp.step(x, 1.5, box=vt.Box(L))
     assert len(tp.tracked_ids) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")
