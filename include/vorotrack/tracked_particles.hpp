@@ -119,6 +119,7 @@ public:
         ids.clear(); r0.clear(); radius.clear(); index.clear(); walls.clear();
         untied_R.clear(); untied_f.clear(); untied_key.clear(); untied_first.assign(1, 0);
         untied_id.clear(); untied_radius.clear(); untied_index.clear(); untied_walls.clear(); untied_ev.clear();
+        untied_search.clear(); untied_area.clear();
         unevaluated.clear();
         n_selections = 0;
         leaving.clear();
@@ -173,6 +174,7 @@ public:
             untied_index.push_back(where);
             untied_walls.push_back(n_walls);
             untied_ev.push_back((flags & rows_untied) ? evaluation_untied : static_cast<int32_t>(Evaluation::every_step));
+            untied_search.push_back(SearchCell{});
             drop();
             leaving.push_back(id);
             return;
@@ -206,6 +208,16 @@ public:
     std::vector<double> untied_radius;
     std::vector<int32_t> untied_walls;
     std::vector<int32_t> untied_ev;  // evaluation_untied, or Evaluation::every_step (cutoff mode exact)
+    // Cutoff mode: the cell search's own cell of an untied cell (published as it is: the
+    // search may settle a cell as open that its rows alone would close far away), and its
+    // face areas (untied_first CSR; empty: computed from the rows when published).
+    struct SearchCell {
+        bool known = false;
+        double volume = 0.0, vertex_radius = 0.0;
+        bool areas = false;
+    };
+    std::vector<SearchCell> untied_search;
+    std::vector<double> untied_area;
     int64_t n_selections = 0;        // cutoff mode, tracked: new row selections of this step
     // Cells not computed, and the ids the tracker must forget at this step.
     std::vector<Unevaluated> unevaluated;
@@ -564,20 +576,36 @@ private:
             CellOutputs co;
             co.face_areas = scratch_.data();
             co.face_centroids = scratch_.data() + n;
-            const CellSummary cs = compute_cell(opt_.engine, rows.untied_R.data() + 3 * first,
-                                                rows.untied_f.data() + first, n, co);
             const int ev = rows.untied_ev[uu];
+            const StepRows::SearchCell& sc = rows.untied_search[uu];
             // face areas of the cell; mode exact without faces keeps none (as the fix)
             const bool areas = ev == evaluation_untied || opt_.faces;
-            store_face_areas(rows.untied_id[uu], rows.untied_key.data() + first, scratch_.data(), n,
-                             areas && cs.status == Status::bounded);
+            double V, vr;
+            const double* area = scratch_.data();
+            bool has_faces;
+            if (sc.known) {  // the cell search's cell, as it is
+                V = sc.volume;
+                vr = sc.vertex_radius;
+                if (sc.areas)
+                    area = rows.untied_area.data() + first;
+                else if (areas)
+                    compute_cell(opt_.engine, rows.untied_R.data() + 3 * first, rows.untied_f.data() + first, n, co);
+                has_faces = areas && std::isfinite(V) && V > 0.0;
+            } else {
+                const CellSummary cs = compute_cell(opt_.engine, rows.untied_R.data() + 3 * first,
+                                                    rows.untied_f.data() + first, n, co);
+                V = cs.volume;
+                vr = cs.max_vertex_distance;
+                has_faces = areas && cs.status == Status::bounded;
+            }
+            store_face_areas(rows.untied_id[uu], rows.untied_key.data() + first, area, n, has_faces);
             if (ev == evaluation_untied) {
                 if (!silent) ++acc_.untied_evals;
             } else {
                 ++search_exact;  // cutoff mode exact: counted as the tracker's mode-exact updates
             }
             const double a = rows.untied_radius[uu];
-            publish(rows.untied_id[uu], a, r0_of(a), a_max, cs.volume, ev, cs.max_vertex_distance, n,
+            publish(rows.untied_id[uu], a, r0_of(a), a_max, V, ev, vr, n,
                     rows.untied_walls[uu], true, 0.0, silent, out[rows.untied_index[uu]]);
         }
         if (search_exact > 0) {
@@ -868,6 +896,7 @@ struct CutoffScratch {
     std::vector<const Wall*> walls;
     std::vector<WallCandidate> wall_cands;
     std::vector<Row> slot_rows, extra;
+    std::vector<double> area;
     std::vector<int64_t> slot_keys, extra_keys, rows_j;
 };
 
@@ -950,7 +979,13 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
         for (const CutoffCandidate& c : sc.cands)
             if (c.nb.dist2 > in2 && c.nb.dist2 <= out2) into.push_back(c.nb);
     };
-    const CellSearchResult res = sc.search.run(p, in.radius, fetch, sc.wall_cands, CellOutputs{});
+    CellOutputs co;
+    const bool want_areas = exact_mode && opt.faces;
+    if (want_areas) {
+        sc.area.resize(static_cast<size_t>(std::max(ncand, max_rows)));
+        co.face_areas = sc.area.data();
+    }
+    const CellSearchResult res = sc.search.run(p, in.radius, fetch, sc.wall_cands, co);
     if (res.error == ParticleError::coincident) {
         ++rows.n_coincident;
         if (rows.first_coincident < 0 || id < rows.first_coincident) rows.first_coincident = id;
@@ -985,6 +1020,20 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
     }
     if (exact_mode || untied) {  // the search's cell, as it is
         rows.end_cell(id, i, a_i, r0_cell, n_walls, untied ? rows_untied : rows_search_exact);
+        StepRows::SearchCell& cell = rows.untied_search.back();
+        cell.known = true;
+        cell.volume = res.cell.volume;
+        cell.vertex_radius = res.cell.max_vertex_distance;
+        rows.untied_area.resize(rows.untied_key.size() - static_cast<size_t>(n), 0.0);
+        if (want_areas) {
+            // ours, or beyond max_rows the heap path's buffers (unread for a cell without faces)
+            const double* area = n > max_rows ? sc.search.outputs().face_areas : sc.area.data();
+            if (area)
+                rows.untied_area.insert(rows.untied_area.end(), area, area + n);
+            else
+                rows.untied_area.resize(rows.untied_key.size(), 0.0);
+            cell.areas = true;
+        }
         return true;
     }
     // a new selection: the search's rows plus the candidates within the keep margin

@@ -3,7 +3,7 @@
 A few hundred polydisperse granular spheres fall in a cylinder (a `wall region`) onto a
 floor (a plane region moving up); LAMMPS runs several fixes side by side (contact mode
 tracked with the paper rule and with the tolerance rule, contact mode exact, cutoff mode
-tracked and exact, cutoff mode exact with the cell-pressure term) and dumps every step (positions, radii, every fix's per-atom outputs,
+tracked and exact, contact mode tracked with the cell-pressure term) and dumps every step (positions, radii, every fix's per-atom outputs,
 %.17g), with the floor's position and every fix's global vector in the thermo rows.  The
 class, fed the dumped positions, radii, ids (shuffled every step) and walls frame by frame,
 gives the fixes' volumes within 1e-12 relative, the same status, evaluation codes, rows,
@@ -62,7 +62,7 @@ fix ct all voronoi/track rule tolerance 1e-5 wall region can wall region floor
 fix ce all voronoi/track mode exact wall region can wall region floor
 fix ka all voronoi/track neighbors cutoff {CUTOFF} wall region can wall region floor
 fix ke all voronoi/track neighbors cutoff {CUTOFF} mode exact wall region can wall region floor
-fix kp all voronoi/track neighbors cutoff {CUTOFF} mode exact pressure {PRESSURE[0]} {PRESSURE[1]} wall region can wall region floor
+fix kp all voronoi/track pressure {PRESSURE[0]} {PRESSURE[1]} wall region can wall region floor
 thermo_style custom step v_zf f_ca[*] f_ct[*] f_ce[*] f_ka[*] f_ke[*] f_kp[1*{len(GLOBAL_VECTOR)}]
 thermo_modify format float %.17g norm no
 thermo 1
@@ -77,13 +77,13 @@ FIXES = {
     "ce": dict(mode="exact"),
     "ka": dict(neighbors="cutoff", cutoff=CUTOFF),
     "ke": dict(neighbors="cutoff", cutoff=CUTOFF, mode="exact"),
-    "kp": dict(neighbors="cutoff", cutoff=CUTOFF, mode="exact", pressure=PRESSURE),
+    "kp": dict(pressure=PRESSURE),
 }
 COLUMNS = list(PER_ATOM_COLUMNS)  # the fix's per-atom columns: TrackedStep has each of them
 # the global vector's entries that are means or maxima of relative errors (|eps_Delta|,
 # |eps_V|): quotients of tiny volume differences, compared to 1e-6 relative
 ERROR_MEASURES = {"eps_delta_max", "eps_delta_mean", "check_max_eps_v", "check_mean_eps_v",
-                  "check_compact_max_eps_v", "check_compact_mean_eps_v", "pressure_energy_sum"}
+                  "check_compact_max_eps_v", "check_compact_mean_eps_v"}
 # wall times (the fix's and the class's own): not comparable
 WALL_TIMES = {"fix_time"}
 
@@ -164,6 +164,13 @@ def _compare_steps(fix, frames, thermo, tracked, seen):
             elif name.startswith("face_area"):
                 # a face of rounding size (a plane through a vertex) is compared to the cell's area
                 assert np.all(np.abs(ours - theirs[name]) <= 1e-12 * area), where
+            elif name in ("pressure", "pressure_energy"):
+                # p and E of volumes equal within 1e-12: to first order |dE| = |p| |dV| and
+                # |dp| = K phi |dV| / V (E and p are small differences near V_c)
+                V, p = theirs["volume"], theirs["pressure"]
+                phi = np.where(theirs["status"] == 0, theirs["solid_fraction"], 0.0)
+                scale = np.abs(p) * V if name == "pressure_energy" else FIXES[fix].get("pressure", (0.0,))[0] * phi
+                assert np.all(np.abs(ours - theirs[name]) <= 1e-12 * (np.abs(theirs[name]) + scale)), where
             elif name == "threshold" and FIXES[fix].get("rule") == "tolerance":
                 # Delta scales ||R1 - R0||_F, a difference of close rows: rows that differ in the
                 # last bit (LAMMPS and the class form the tangent planes of the walls with their own
@@ -177,7 +184,10 @@ def _compare_steps(fix, frames, thermo, tracked, seen):
                 assert counters[name] >= 0.0, f"fix {fix}, step {step}, {name}"
                 continue
             want = thermo[step][f"f_{fix}[{GLOBAL_VECTOR[name]}]"]
-            if name in ERROR_MEASURES:
+            if name == "pressure_energy_sum":  # a sum of the energies compared above
+                bound = 1e-12 * np.sum(theirs["pressure_energy"] + np.abs(theirs["pressure"]) * theirs["volume"])
+                assert abs(counters[name] - want) <= bound, f"fix {fix}, step {step}, {name}"
+            elif name in ERROR_MEASURES:
                 assert counters[name] == pytest.approx(want, rel=1e-6, abs=1e-300), f"fix {fix}, step {step}, {name}"
             else:
                 assert counters[name] == want, f"fix {fix}, step {step}, {name}"
