@@ -256,6 +256,10 @@ def test_bad_step_input_names_it(call, match):
     (dict(unbounded="big"), "unbounded must be one of"),
     (dict(check=-2), "check must be >= 0"),
     (dict(walls=[1.0]), r"walls\[0\] must be"),
+    (dict(pressure=(0.0, 0.5)), "pressure: K must be finite and > 0"),
+    (dict(pressure=(1.0, 1.5)), "pressure: phi_c must be > 0 and <= 1"),
+    (dict(pressure=(1.0,)), r"pressure must be \(K, phi_c\)"),
+    (dict(pressure="stiff"), r"pressure must be \(K, phi_c\)"),
 ])
 def test_bad_options_name_them(options, match):
     with pytest.raises(ValueError, match=match):
@@ -274,3 +278,52 @@ def test_too_many_rows_is_an_error_before_tracking():
         warnings.simplefilter("error")
         out = vt.TrackedParticles(neighbors="cutoff", cutoff=1.6).step(x, 0.5, box=vt.Box(L))
     assert np.all(out.status == 0)
+
+
+def test_pressure_is_the_closed_form_of_each_bounded_cell():
+    """pressure=(K, phi_c): p = K (phi - phi_c) and E = K [V_s ln(V_c / V) - phi_c (V_c - V)]
+    (V_c = V_s / phi_c) of every bounded cell with phi > phi_c, 0 elsewhere; the counters are
+    the step's sums and counts.  The reference is the formula written here in numpy."""
+    K, phi_c = 2.0, 0.42
+    tp = vt.TrackedParticles(pressure=(K, phi_c), unbounded="inf")
+    plain = vt.TrackedParticles(unbounded="inf")
+    for s, x, a, box in trajectory(steps=4):
+        out, ref = tp.step(x, a, box=box), plain.step(x, a, box=box)
+        assert np.array_equal(out.volume, ref.volume, equal_nan=True)
+        assert not ref.pressure.any() and not ref.pressure_energy.any()  # off: zero columns
+        V, Vs = out.volume, 4.0 / 3.0 * np.pi * a**3
+        Vc = Vs / phi_c
+        on = (out.status == 0) & (V < Vc)
+        assert 0 < on.sum() < len(x)  # some cells compact enough, some not
+        p = np.where(on, K * (Vs / np.where(on, V, 1.0) - phi_c), 0.0)
+        E = np.where(on, K * (Vs * np.log(Vc / np.where(on, V, 1.0)) - phi_c * (Vc - V)), 0.0)
+        np.testing.assert_allclose(out.pressure, p, rtol=1e-12, atol=0.0)
+        np.testing.assert_allclose(out.pressure_energy, E, rtol=1e-9, atol=1e-15 * K * Vs.max())
+        c = tp.counters
+        assert c["pressure_cells"] == int(np.sum(p > 0))
+        assert c["no_pressure_cells"] == int(np.sum(out.status != 0))
+        assert c["pressure_energy_sum"] == pytest.approx(E.sum(), rel=1e-9)
+        assert plain.counters["pressure_cells"] == 0 and plain.counters["pressure_energy_sum"] == 0.0
+
+
+def test_cutoff_tracking_selects_rows_and_follows_the_true_cells():
+    """Cutoff mode, tracked: rows are selected by the cell search (counter `selections`,
+    one per new cell at the first step), followed between selections, and the tracked
+    volumes stay within the paper rule's first-order error of the true cells (ParticleCells);
+    mode exact selects nothing and is the true cell."""
+    eps = 0.02  # rows move ~0.01 per step: a threshold this large leaves approximate steps
+    tracked = vt.TrackedParticles(neighbors="cutoff", cutoff=2.5, epsilon=eps)
+    exact = vt.TrackedParticles(neighbors="cutoff", cutoff=2.5, mode="exact")
+    for s, x, a, box in trajectory(steps=6):
+        out, ex = tracked.step(x, a, box=box), exact.step(x, a, box=box)
+        ref = vt.ParticleCells(x, a, box=box, faces=False, derivatives=False)
+        assert np.max(np.abs(ex.volume - ref.volumes) / ref.volumes) <= 1e-12
+        assert np.all(out.status == 0)
+        # first order in rows moved by at most sqrt(3) eps r0: the remainder is within
+        # (sqrt(3) eps)^2 relative (r0 = a ~ half the spacing)
+        assert np.max(np.abs(out.volume - ref.volumes) / ref.volumes) <= 3 * eps**2
+        if s == 0:
+            assert tracked.counters["selections"] == len(x)
+    c = tracked.counters
+    assert c["approximate"] > 0 and c["selections"] >= len(x)
+    assert exact.counters["selections"] == 0 and exact.counters["mode_exact"] == 6 * len(x)
