@@ -65,15 +65,17 @@ constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes 
 constexpr double WALL_PROBE_DISTANCE = 1e-6;
 constexpr int WALL_PROBE_ROUNDS = 3;
 // cutoff mode: the cell search's first shell holds about this many candidates (as
-// ParticleCells' initial_neighbors; shells only group candidates, the cell is the same)
-constexpr double FIRST_SHELL_NEIGHBORS = 12.0;
+// ParticleCells' initial_neighbors; shells only group candidates, the cell is the same);
+// the core's, shared with the Python TrackedParticles (vorotrack/tracked_particles.hpp)
+constexpr double FIRST_SHELL_NEIGHBORS = vorotrack::cutoff_first_shell_neighbors;
 // cutoff mode, tracked cells (README.md, "Tracking true Voronoi cells"): a candidate that
 // is no tracked row forces a new selection once its plane comes within the reference's
 // farthest vertex plus CUTOFF_REACH_MARGIN row-motion bounds (the margin completeness uses);
 // a selection keeps every candidate within CUTOFF_KEEP_MARGIN bounds as a tracked row, so
-// that a candidate just outside does not force the next selection at once
-constexpr double CUTOFF_REACH_MARGIN = 2.0;
-constexpr double CUTOFF_KEEP_MARGIN = 4.0;
+// that a candidate just outside does not force the next selection at once.  The core's
+// margins, which the Python TrackedParticles uses too (vorotrack/tracked_particles.hpp)
+constexpr double CUTOFF_REACH_MARGIN = vorotrack::cutoff_reach_margin;
+constexpr double CUTOFF_KEEP_MARGIN = vorotrack::cutoff_keep_margin;
 // cutoff mode: each cell's candidates are kept in two groups, closer and farther than this
 // many mean spacings, so that the search's first shell (which usually settles a cell: it
 // stops at about twice the farthest vertex, ~2 spacings) scans the near group only
@@ -1209,8 +1211,7 @@ void FixVoronoiTrack::file_direct(int i, const vorotrack::CellSearchResult &res,
 double FixVoronoiTrack::row_motion_bound(double ai, double threshold) const
 {
   const double r0i = r0_value > 0.0 ? r0_value : ai;
-  if (!rule_tolerance) return std::sqrt(3.0) * epsilon * r0i;
-  return threshold > 0.0 ? threshold : r0i * std::sqrt(tol);
+  return vorotrack::cutoff_row_motion_bound(rule_tolerance != 0, epsilon, tol, r0i, threshold);
 }
 
 // Tracked cutoff cell, between selections: the rows of the reference's keys, in its order,

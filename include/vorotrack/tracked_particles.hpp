@@ -806,9 +806,13 @@ inline constexpr double cutoff_first_shell_neighbors = 12.0;
 // b: paper rule, every component of dR within eps r0, so |dr| <= sqrt(3) eps r0; tolerance
 // rule, ||dR||_F <= Delta bounds every row's |dr| (threshold: the cell's Delta; <= 0: the
 // rule's first one, r0 sqrt(tol)).
+inline double cutoff_row_motion_bound(bool tolerance_rule, double epsilon, double tol, double r0_cell,
+                                      double threshold) noexcept {
+    if (!tolerance_rule) return std::sqrt(3.0) * epsilon * r0_cell;
+    return threshold > 0.0 ? threshold : r0_cell * std::sqrt(tol);
+}
 inline double cutoff_row_motion_bound(const TrackedCellsOptions& o, double r0_cell, double threshold) noexcept {
-    if (o.rule != UpdateRule::tolerance) return std::sqrt(3.0) * o.epsilon * r0_cell;
-    return threshold > 0.0 ? threshold : r0_cell * std::sqrt(o.tol);
+    return cutoff_row_motion_bound(o.rule == UpdateRule::tolerance, o.epsilon, o.tol, r0_cell, threshold);
 }
 
 // One candidate of a cutoff cell: the neighbour (grid entry) and its key.
