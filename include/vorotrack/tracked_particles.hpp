@@ -896,6 +896,7 @@ inline void relative_image(const ParticleDomain& dom, const double Hi[9], const 
 // ended.  False when a candidate has no key (an image beyond the key's range).
 struct CutoffScratch {
     CellSearch search;
+    std::vector<Neighbor> found;
     std::vector<CutoffCandidate> cands;
     std::vector<const Wall*> walls;
     std::vector<WallCandidate> wall_cands;
@@ -917,10 +918,10 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
     const double near = coincident_tolerance * spacing;
     const bool exact_mode = opt.mode == TrackMode::exact;
     // the candidates: every neighbour closer than D, every wall within the security radius
-    std::vector<Neighbor> found;
-    grid.query(i, opt.cutoff, found);
+    sc.found.clear();
+    grid.query(i, opt.cutoff, sc.found);
     sc.cands.clear();
-    for (const Neighbor& nb : found) {
+    for (const Neighbor& nb : sc.found) {
         if (!cutoff_rows_rule_neighbor(nb.dist2, opt.cutoff)) continue;
         int32_t image[3];
         relative_image(dom, Hi, nb.d, image);
