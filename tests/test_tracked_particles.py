@@ -121,6 +121,7 @@ def test_save_restore_continues_identically():
         out = a_run.step(x, a, box=box, step=s)
         if k == 4:
             saved = a_run.save()
+            saved_time = a_run.counters["fix_time"]
         if k > 4:
             outs.append(out)
     b_run = vt.TrackedParticles(check=2, epsilon=0.05)
@@ -129,7 +130,9 @@ def test_save_restore_continues_identically():
         got = b_run.step(x, a, box=box, step=s)
         for name in vt.TrackedStep.__dataclass_fields__:
             assert np.array_equal(getattr(got, name), getattr(want, name), equal_nan=True), (s, name)
-    assert b_run.counters == a_run.counters
+    timeless = lambda c: {k: v for k, v in c.items() if k != "fix_time"}  # wall time: not reproducible
+    assert timeless(b_run.counters) == timeless(a_run.counters)
+    assert b_run.counters["fix_time"] > saved_time > 0.0  # the save keeps the time; the steps add theirs
     assert a_run.counters["approximate"] > 0 and a_run.counters["check_cell_steps"] > 0
     with pytest.raises(ValueError, match="'check' option"):
         vt.TrackedParticles(check=3, epsilon=0.05).restore(saved)
@@ -182,7 +185,8 @@ def test_order_and_absent_particles():
     pc, qc = p.counters, q.counters
     assert pc.keys() == qc.keys()
     for name in pc:
-        assert pc[name] == pytest.approx(qc[name], rel=1e-12), name
+        if name != "fix_time":  # each object's own wall time
+            assert pc[name] == pytest.approx(qc[name], rel=1e-12), name
     s, x, a, box = steps[-1]
     keep = np.arange(1, len(x))
     p.step(x[keep], a[keep], keep, box=box)
@@ -252,6 +256,10 @@ def test_bad_step_input_names_it(call, match):
     (dict(unbounded="big"), "unbounded must be one of"),
     (dict(check=-2), "check must be >= 0"),
     (dict(walls=[1.0]), r"walls\[0\] must be"),
+    (dict(pressure=(0.0, 0.5)), "pressure: K must be finite and > 0"),
+    (dict(pressure=(1.0, 1.5)), "pressure: phi_c must be > 0 and <= 1"),
+    (dict(pressure=(1.0,)), r"pressure must be \(K, phi_c\)"),
+    (dict(pressure="stiff"), r"pressure must be \(K, phi_c\)"),
 ])
 def test_bad_options_name_them(options, match):
     with pytest.raises(ValueError, match=match):
@@ -259,12 +267,63 @@ def test_bad_options_name_them(options, match):
 
 
 def test_too_many_rows_is_an_error_before_tracking():
+    # contact mode: every contact is a row (cutoff mode keeps only the planes that cut, far
+    # fewer than its candidates)
     x, L = jittered_fcc(n_cells=4, spacing=1.0)
-    tp = vt.TrackedParticles(neighbors="cutoff", cutoff=3.5)
+    tp = vt.TrackedParticles()
     with pytest.raises(ValueError, match=f"more than {vt.MAX_ROWS}"):
-        tp.step(x, 0.5, box=vt.Box(L))
+        tp.step(x, 1.5, box=vt.Box(L))
     assert len(tp.tracked_ids) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         out = vt.TrackedParticles(neighbors="cutoff", cutoff=1.6).step(x, 0.5, box=vt.Box(L))
     assert np.all(out.status == 0)
+
+
+def test_pressure_is_the_closed_form_of_each_bounded_cell():
+    """pressure=(K, phi_c): p = K (phi - phi_c) and E = K [V_s ln(V_c / V) - phi_c (V_c - V)]
+    (V_c = V_s / phi_c) of every bounded cell with phi > phi_c, 0 elsewhere; the counters are
+    the step's sums and counts.  The reference is the formula written here in numpy."""
+    K, phi_c = 2.0, 0.42
+    tp = vt.TrackedParticles(pressure=(K, phi_c), unbounded="inf")
+    plain = vt.TrackedParticles(unbounded="inf")
+    for s, x, a, box in trajectory(steps=4):
+        out, ref = tp.step(x, a, box=box), plain.step(x, a, box=box)
+        assert np.array_equal(out.volume, ref.volume, equal_nan=True)
+        assert not ref.pressure.any() and not ref.pressure_energy.any()  # off: zero columns
+        V, Vs = out.volume, 4.0 / 3.0 * np.pi * a**3
+        Vc = Vs / phi_c
+        on = (out.status == 0) & (V < Vc)
+        assert 0 < on.sum() < len(x)  # some cells compact enough, some not
+        p = np.where(on, K * (Vs / np.where(on, V, 1.0) - phi_c), 0.0)
+        E = np.where(on, K * (Vs * np.log(Vc / np.where(on, V, 1.0)) - phi_c * (Vc - V)), 0.0)
+        np.testing.assert_allclose(out.pressure, p, rtol=1e-12, atol=0.0)
+        np.testing.assert_allclose(out.pressure_energy, E, rtol=1e-9, atol=1e-15 * K * Vs.max())
+        c = tp.counters
+        assert c["pressure_cells"] == int(np.sum(p > 0))
+        assert c["no_pressure_cells"] == int(np.sum(out.status != 0))
+        assert c["pressure_energy_sum"] == pytest.approx(E.sum(), rel=1e-9)
+        assert plain.counters["pressure_cells"] == 0 and plain.counters["pressure_energy_sum"] == 0.0
+
+
+def test_cutoff_tracking_selects_rows_and_follows_the_true_cells():
+    """Cutoff mode, tracked: rows are selected by the cell search (counter `selections`,
+    one per new cell at the first step), followed between selections, and the tracked
+    volumes stay within the paper rule's first-order error of the true cells (ParticleCells);
+    mode exact selects nothing and is the true cell."""
+    eps = 0.02  # rows move ~0.01 per step: a threshold this large leaves approximate steps
+    tracked = vt.TrackedParticles(neighbors="cutoff", cutoff=2.5, epsilon=eps)
+    exact = vt.TrackedParticles(neighbors="cutoff", cutoff=2.5, mode="exact")
+    for s, x, a, box in trajectory(steps=6):
+        out, ex = tracked.step(x, a, box=box), exact.step(x, a, box=box)
+        ref = vt.ParticleCells(x, a, box=box, faces=False, derivatives=False)
+        assert np.max(np.abs(ex.volume - ref.volumes) / ref.volumes) <= 1e-12
+        assert np.all(out.status == 0)
+        # first order in rows moved by at most sqrt(3) eps r0: the remainder is within
+        # (sqrt(3) eps)^2 relative (r0 = a ~ half the spacing)
+        assert np.max(np.abs(out.volume - ref.volumes) / ref.volumes) <= 3 * eps**2
+        if s == 0:
+            assert tracked.counters["selections"] == len(x)
+    c = tracked.counters
+    assert c["approximate"] > 0 and c["selections"] >= len(x)
+    assert exact.counters["selections"] == 0 and exact.counters["mode_exact"] == 6 * len(x)
