@@ -560,8 +560,6 @@ namespace vorotrack {
 // polygons.  Vertices within heap_clip_snap of a plane (relative to the box) are on it.
 // Slower than the clip engine (every polygon tested per row) and without its degenerate-case
 // rules, so only cells beyond the fast path's capacity take it; tests compare it to voro++.
-inline constexpr double heap_clip_snap = 1e-13;
-
 struct HeapCellOutputs {
     std::vector<double> area, centroid, gradient, gradient_R, gradient_f;
 };
@@ -627,7 +625,7 @@ inline CellSummary heap_clip_cell(const double* R, const double* f, int n, doubl
         if (faces.empty()) break;
         if (cap.size() < 3) continue;
         // The cap: the cut points in angular order around u (a frame e1, e2 in its plane).
-        const P3 a0 = std::fabs(u[0]) < 0.9 ? P3{1.0, 0.0, 0.0} : P3{0.0, 1.0, 0.0};
+        const P3 a0 = std::fabs(u[0]) < frame_axis_switch ? P3{1.0, 0.0, 0.0} : P3{0.0, 1.0, 0.0};
         P3 e1 = {u[1] * a0[2] - u[2] * a0[1], u[2] * a0[0] - u[0] * a0[2], u[0] * a0[1] - u[1] * a0[0]};
         const double l1 = std::sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
         for (double& c : e1) c /= l1;

@@ -139,4 +139,14 @@ inline constexpr double clip_perimeter_per_box = 11.0;
 
 }  // namespace detail
 
+// The heap path (cells with more rows than max_rows, clip.hpp's heap_clip_cell): a
+// polygon vertex within this fraction of the box of a plane lies on it, the clip engine's
+// own snap band (clip_snap_tolerance): both engines decide touching planes alike.
+inline constexpr double heap_clip_snap = detail::clip_snap_tolerance;
+
+// A frame (e1, e2) in the plane of a unit normal u starts from the x axis unless u is
+// within ~26 degrees of it (|u_x| >= this), then from y: the cross product is then
+// never shorter than ~0.44, so the frame is well conditioned.
+inline constexpr double frame_axis_switch = 0.9;
+
 }  // namespace vorotrack
