@@ -29,6 +29,30 @@ def save(fig, path: Path, dpi: int = 120, outside_legend: bool = False) -> Path:
     return Path(path)
 
 
+def die_arrangement(ax, spheres_mm: np.ndarray, sphere_colors, die_radius_mm: float, zmax_mm: float) -> None:
+    """Spheres (rows x, y, z, radius in mm) in a cylindrical die of radius
+    ``die_radius_mm`` (its outline from z = 0 to ``zmax_mm``) on a 3-D axes, one colour per
+    sphere, with equal scales on the three axes."""
+    u, v = np.mgrid[0:2 * np.pi:14j, 0:np.pi:8j]
+    su, sv, sw = np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)
+    for (x, y, z, r), c in zip(spheres_mm, sphere_colors):
+        ax.plot_surface(x + r * su, y + r * sv, z + r * sw, color=c, shade=True,
+                        linewidth=0, antialiased=False, rstride=1, cstride=1)
+    th = np.linspace(0, 2 * np.pi, 60)
+    for zz in (0.0, zmax_mm):
+        ax.plot(die_radius_mm * np.cos(th), die_radius_mm * np.sin(th), zz, color="0.4", lw=0.8)
+    for a in (0, np.pi / 2, np.pi, 3 * np.pi / 2):
+        ax.plot([die_radius_mm * np.cos(a)] * 2, [die_radius_mm * np.sin(a)] * 2, [0, zmax_mm],
+                color="0.4", lw=0.5)
+    ax.set_box_aspect((1, 1, zmax_mm / (2 * die_radius_mm)))
+    ax.set_xlim(-die_radius_mm, die_radius_mm)
+    ax.set_ylim(-die_radius_mm, die_radius_mm)
+    ax.set_zlim(0, zmax_mm)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+
+
 def readable_log_ticks(ax, axis: str = "x") -> None:
     """Tick labels on a log axis that do not overlap: labels on decades only (at most about
     six), none on minor ticks; an axis spanning less than a decade gets a few plain labels."""

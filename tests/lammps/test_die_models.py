@@ -57,6 +57,10 @@ def test_quick_reports_every_quantity_finite(quick):
     # MDR enlarges the stored radius as plastic strain builds; linear contacts keep it
     assert rows["linear"]["max_radius_growth"] == 0.0
     assert rows["mdr"]["max_radius_growth"] > 0.0
+        # the last frame is the step the run stopped at (the final thermo row's)
+        final = _lammps.read_dump_frames(out / m / "models_final.dump")
+        thermo = json.loads((out / m / "thermo.json").read_text())
+        assert len(final) == 1 and final[0].step == int(thermo[-1]["Step"]) == r["steps"], m
     report = (out / "report.md").read_text()
     for m in rows:
         assert f"| {m} |" in report

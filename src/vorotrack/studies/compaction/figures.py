@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...plots import mark_zeros_on_log_axis, pyplot, readable_log_ticks, save
+from ...plots import die_arrangement, mark_zeros_on_log_axis, pyplot, readable_log_ticks, save
 from . import columns
 from .results import dump_frames, picture_mode, thermo
 from .runner import D_PARTICLE, N_PARTICLES, R_DIE
@@ -94,9 +94,6 @@ def arrangement_pictures(out: Path, results: dict[str, dict]) -> list[Path]:
     phi_key, status_key = columns.per_atom_key("solid_fraction"), columns.per_atom_key("status")
     norm = colors.Normalize(0.0, 1.0)
     cmap = cm.viridis
-    u, v = np.mgrid[0:2 * np.pi:14j, 0:np.pi:8j]
-    su, sv = np.cos(u) * np.sin(v), np.sin(u) * np.sin(v)
-    sw = np.cos(v)
     zmax = max(float((f.column("z") + f.column("radius")).max()) for f in frames) * 1e3
     paths = []
     for label, f in (("initial", frames[0]), ("final", frames[-1])):
@@ -104,28 +101,11 @@ def arrangement_pictures(out: Path, results: dict[str, dict]) -> list[Path]:
         ax = fig.add_subplot(projection="3d")
         has_phi = phi_key in f.columns
         pos = np.column_stack([f.column(c) for c in ("x", "y", "z", "radius")]) * 1e3
-        open_cells = 0
-        for k, (x, y, z, r) in enumerate(pos):
-            if has_phi and f.column(status_key)[k] == columns.BOUNDED:
-                c = cmap(norm(f.column(phi_key)[k]))
-            else:
-                c = (0.75, 0.75, 0.75, 1.0)
-                open_cells += has_phi
-            ax.plot_surface(x + r * su, y + r * sv, z + r * sw, color=c, shade=True,
-                            linewidth=0, antialiased=False, rstride=1, cstride=1)
-        th = np.linspace(0, 2 * np.pi, 60)
-        for zz in (0.0, zmax):
-            ax.plot(R_DIE * 1e3 * np.cos(th), R_DIE * 1e3 * np.sin(th), zz, color="0.4", lw=0.8)
-        for a in (0, np.pi / 2, np.pi, 3 * np.pi / 2):
-            ax.plot([R_DIE * 1e3 * np.cos(a)] * 2, [R_DIE * 1e3 * np.sin(a)] * 2, [0, zmax],
-                    color="0.4", lw=0.5)
-        ax.set_box_aspect((1, 1, zmax / (2 * R_DIE * 1e3)))
-        ax.set_xlim(-2.5, 2.5)
-        ax.set_ylim(-2.5, 2.5)
-        ax.set_zlim(0, zmax)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        ax.set_zlabel("z (mm)")
+        bounded = (f.column(status_key) == columns.BOUNDED) if has_phi else np.zeros(len(pos), bool)
+        open_cells = int((~bounded).sum()) if has_phi else 0
+        phi = f.column(phi_key) if has_phi else np.zeros(len(pos))
+        sphere_colors = [cmap(norm(p)) if b else (0.75, 0.75, 0.75, 1.0) for p, b in zip(phi, bounded)]
+        die_arrangement(ax, pos, sphere_colors, R_DIE * 1e3, zmax)
         title = f"{label} arrangement, step {f.step:,} ({mode})"
         if has_phi:
             title += f"\n{len(pos) - open_cells} cells bounded, {open_cells} open"

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...plots import pyplot, save
+from ...plots import die_arrangement, pyplot, save
 from .results import BOUNDED, frames, local_solid_fractions, thermo
 from .runner import DESCRIBE, R_DIE
 
@@ -68,19 +68,12 @@ def compact_pictures(out: Path, summaries: dict[str, dict], volume_key: str, sta
         ok = f.column(status_key) == BOUNDED
         phi = np.full(len(ok), np.nan)
         phi[ok] = local_solid_fractions(f, volume_key, status_key)
-        x, y, z = (f.column(c) * 1e3 for c in ("x", "y", "z"))
+        spheres = np.column_stack([f.column(c) for c in ("x", "y", "z", "radius")]) * 1e3
         fig = plt.figure(figsize=(4.6, 5))
         ax = fig.add_subplot(projection="3d")
-        col = [cmap(norm(p)) if np.isfinite(p) else (0.6, 0.6, 0.6, 1.0) for p in phi]
-        ax.scatter(x, y, z, c=col, s=60, depthshade=True)
-        zmax = max(float(z.max()) + 0.5, 1.0)
-        ax.set_box_aspect((1, 1, zmax / (2 * R_DIE * 1e3)))
-        ax.set_xlim(-2.5, 2.5)
-        ax.set_ylim(-2.5, 2.5)
-        ax.set_zlim(0, zmax)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        ax.set_zlabel("z (mm)")
+        sphere_colors = [cmap(norm(p)) if np.isfinite(p) else (0.6, 0.6, 0.6, 1.0) for p in phi]
+        zmax = max(float((spheres[:, 2] + spheres[:, 3]).max()), 1.0)
+        die_arrangement(ax, spheres, sphere_colors, R_DIE * 1e3, zmax)
         ax.set_title(f"final compact, {m} (step {f.step:,})\n{int(ok.sum())} bounded cells", fontsize=9)
         fig.colorbar(cm.ScalarMappable(norm=norm, cmap=cmap), ax=ax, shrink=0.6, pad=0.12,
                      label="local solid fraction (grey: open cell)")

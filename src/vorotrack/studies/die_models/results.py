@@ -47,8 +47,13 @@ def thermo(out: Path, model: str) -> dict[str, np.ndarray]:
 
 
 def frames(out: Path, model: str) -> list[_lammps.DumpFrame]:
-    path = Path(out) / model / "models.dump"
-    return _lammps.read_dump_frames(path) if path.exists() else []
+    """A model's dump frames, then the frame of the step the run stopped at."""
+    found = []
+    for name in ("models.dump", "models_final.dump"):
+        path = Path(out) / model / name
+        if path.exists():
+            found += _lammps.read_dump_frames(path)
+    return found
 
 
 def local_solid_fractions(frame: _lammps.DumpFrame, volume_key: str, status_key: str) -> np.ndarray:
