@@ -134,5 +134,7 @@ void bind_names(nb::module_& m) {
     tol["clip_flat_tolerance"] = detail::clip_flat_tolerance;
     tol["clip_near_tolerance"] = detail::clip_near_tolerance;
     tol["clip_perimeter_per_box"] = detail::clip_perimeter_per_box;
+    tol["heap_clip_snap"] = heap_clip_snap;
+    tol["frame_axis_switch"] = frame_axis_switch;
     m.attr("TOLERANCES") = tol;
 }
