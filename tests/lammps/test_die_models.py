@@ -53,14 +53,14 @@ def test_quick_reports_every_quantity_finite(quick):
         assert r["final_punch_force_N"] > 0.0
         assert r["steps"] > 1000 and r["us_per_step"] > 1.0, (m, r["steps"], r["us_per_step"])
         assert 0.0 <= r["share_phi_above_1"] <= 1.0
-    assert rows["linear"]["cost_per_step_vs_linear"] == 1.0
-    # MDR enlarges the stored radius as plastic strain builds; linear contacts keep it
-    assert rows["linear"]["max_radius_growth"] == 0.0
-    assert rows["mdr"]["max_radius_growth"] > 0.0
         # the last frame is the step the run stopped at (the final thermo row's)
         final = _lammps.read_dump_frames(out / m / "models_final.dump")
         thermo = json.loads((out / m / "thermo.json").read_text())
         assert len(final) == 1 and final[0].step == int(thermo[-1]["Step"]) == r["steps"], m
+    assert rows["linear"]["cost_per_step_vs_linear"] == 1.0
+    # MDR enlarges the stored radius as plastic strain builds; linear contacts keep it
+    assert rows["linear"]["max_radius_growth"] == 0.0
+    assert rows["mdr"]["max_radius_growth"] > 0.0
     report = (out / "report.md").read_text()
     for m in rows:
         assert f"| {m} |" in report
