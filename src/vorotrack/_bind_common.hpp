@@ -1,5 +1,6 @@
-// vorotrack._core — what the particle bindings share: the domain (box, plane and cylinder
-// walls) from the arrays the Python layer passes, and vectors handed to numpy.
+// vorotrack._core — what the bindings share: the domain (box, plane and cylinder walls)
+// from the arrays the Python layer passes, vectors handed to numpy, and the tracker's
+// threshold-update records as arrays.
 #pragma once
 
 #include <nanobind/nanobind.h>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include <vorotrack/domain.hpp>
+#include <vorotrack/tracker.hpp>
 
 namespace vorotrack_bind {
 
@@ -52,6 +54,21 @@ nb::object vec_to_numpy(std::vector<T>&& v, size_t cols = 1) {
     }
     size_t shape[2] = {heap->size() / cols, cols};
     return nb::cast(nb::ndarray<nb::numpy, T>(heap->data(), 2, shape, owner));
+}
+
+// Threshold-update records as (step, cell id, V0, V_exact, V_approx) arrays.
+inline nb::tuple update_records(const std::vector<vorotrack::UpdateRecord>& r) {
+    std::vector<int64_t> step(r.size()), cell(r.size());
+    std::vector<double> V0(r.size()), Ve(r.size()), Va(r.size());
+    for (size_t i = 0; i < r.size(); ++i) {
+        step[i] = r[i].step;
+        cell[i] = r[i].cell_id;
+        V0[i] = r[i].V0;
+        Ve[i] = r[i].V_exact;
+        Va[i] = r[i].V_approx;
+    }
+    return nb::make_tuple(vec_to_numpy(std::move(step)), vec_to_numpy(std::move(cell)), vec_to_numpy(std::move(V0)),
+                          vec_to_numpy(std::move(Ve)), vec_to_numpy(std::move(Va)));
 }
 
 }  // namespace vorotrack_bind

@@ -13,6 +13,8 @@
 
 #include <vorotrack/vorotrack.hpp>
 
+#include "_bind_common.hpp"
+
 namespace nb = nanobind;
 using namespace vorotrack;
 
@@ -94,20 +96,7 @@ static nb::dict tracker_counters(const VolumeTracker& t) {
     return d;
 }
 
-static nb::tuple tracker_records(const VolumeTracker& t) {
-    const auto& r = t.records();
-    std::vector<int64_t> step(r.size()), cell(r.size());
-    std::vector<double> V0(r.size()), Ve(r.size()), Va(r.size());
-    for (size_t i = 0; i < r.size(); ++i) {
-        step[i] = r[i].step;
-        cell[i] = r[i].cell_id;
-        V0[i] = r[i].V0;
-        Ve[i] = r[i].V_exact;
-        Va[i] = r[i].V_approx;
-    }
-    return nb::make_tuple(to_numpy(std::move(step)), to_numpy(std::move(cell)), to_numpy(std::move(V0)),
-                          to_numpy(std::move(Ve)), to_numpy(std::move(Va)));
-}
+static nb::tuple tracker_records(const VolumeTracker& t) { return vorotrack_bind::update_records(t.records()); }
 
 // The cell-pressure term of every cell (cell_pressure.hpp): p and E from V and V_s.
 static void cell_pressure_py(InVec V, InVec V_s, double K, double phi_c, OutVec pressure, OutVec energy) {

@@ -17,6 +17,7 @@
 namespace nb = nanobind;
 using namespace vorotrack;
 using vorotrack_bind::vec_to_numpy;
+using vorotrack_bind::update_records;
 
 namespace {
 
@@ -89,20 +90,7 @@ nb::object tracked_global(const TrackedParticles& t) {
     return vec_to_numpy(std::move(v));
 }
 
-nb::tuple tracked_records(const TrackedParticles& t) {
-    const auto& r = t.cells().records();
-    std::vector<int64_t> step(r.size()), cell(r.size());
-    std::vector<double> V0(r.size()), Ve(r.size()), Va(r.size());
-    for (size_t i = 0; i < r.size(); ++i) {
-        step[i] = r[i].step;
-        cell[i] = r[i].cell_id;
-        V0[i] = r[i].V0;
-        Ve[i] = r[i].V_exact;
-        Va[i] = r[i].V_approx;
-    }
-    return nb::make_tuple(vec_to_numpy(std::move(step)), vec_to_numpy(std::move(cell)), vec_to_numpy(std::move(V0)),
-                          vec_to_numpy(std::move(Ve)), vec_to_numpy(std::move(Va)));
-}
+nb::tuple tracked_records(const TrackedParticles& t) { return update_records(t.cells().records()); }
 
 }  // namespace
 
