@@ -19,6 +19,7 @@ TESTS = Path(__file__).resolve().parent
 LAMMPS_FILES = {"test_compact.py"}              # besides everything under tests/lammps/
 CPP_FILES = {"test_cpp.py", "test_bench.py"}
 SLOW_FILES = {"test_compact.py", "test_cpp.py", "test_bench.py"}
+BACKGROUND_BUILD_FILES = {"test_cpp.py"}   # tests that wait for a build started at the start
 
 
 def pytest_collection_modifyitems(config, items):
@@ -30,6 +31,24 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.cpp)
         if path.name in SLOW_FILES:
             item.add_marker(pytest.mark.slow)
+    # The tests that wait for a background build run last, so the build overlaps the rest.
+    waits = [item for item in items if Path(str(item.fspath)).name in BACKGROUND_BUILD_FILES]
+    if waits:
+        rest = [item for item in items if Path(str(item.fspath)).name not in BACKGROUND_BUILD_FILES]
+        items[:] = rest + waits
+
+
+@pytest.fixture(scope="session", autouse=True)
+def background_builds(request, tmp_path_factory):
+    """The C++ test builds (tests/test_cpp.py), started at the start of the session when
+    those tests are selected, keyed by configuration id; stopped at its end."""
+    builds = {}
+    if any(Path(str(item.fspath)).name == "test_cpp.py" for item in request.session.items):
+        from test_cpp import start_builds
+        builds = start_builds(tmp_path_factory)
+    yield builds
+    for build in builds.values():
+        build.stop()
 
 # Modest, reproducible property tests that write nothing into the tree.
 settings.register_profile(
