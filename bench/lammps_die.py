@@ -15,7 +15,8 @@ and in each window these configurations, each repeated (default 3 times, interle
   approx_1e-2  fix voronoi/track mode approx epsilon 1e-2 (faces yes)
   exact        fix voronoi/track mode exact (faces no: volumes only, as the paper's "exact")
   voronoi      compute voronoi/atom invoked every step (fix ave/atom 1 1 1)
-It prints the median microseconds per step (LAMMPS "Loop time"), the ratio to bare, and
+It prints the median microseconds per step (LAMMPS "Loop time"), the ratio to bare, the
+fix's own timer (global entry fix_time) as a share of the loop time, and
 the fix's own counters (exact updates by cause), and writes everything as JSON.
 
     python bench/lammps_die.py [--steps 20000] [--repeats 3] [--workdir DIR] [--json FILE]
@@ -136,7 +137,8 @@ def main(argv=None) -> int:
         "dense": restart_start(mid, info),
     }
     exact_key, approx_key = columns.global_key("exact_updates"), columns.global_key("approx_evals")
-    results = {w: {c: {"us_per_step": [], "thermo": None, "sections": []} for c in configs}
+    time_key = columns.global_key("fix_time")
+    results = {w: {c: {"us_per_step": [], "fix_share": [], "thermo": None, "sections": []} for c in configs}
                for w in windows}
     for rep in range(args.repeats):
         for w, start in windows.items():
@@ -148,13 +150,15 @@ def main(argv=None) -> int:
                 r["us_per_step"].append(1e6 * t / n)
                 r["thermo"] = last_thermo(out)
                 r["sections"].append(section_times(out))
+                if time_key in r["thermo"]:    # the fix's own timer over the loop time
+                    r["fix_share"].append(r["thermo"][time_key] / t)
                 print(f"  repeat {rep + 1} {w:5s} {c:12s} {1e6 * t / n:9.2f} us/step", flush=True)
 
     print()
     print("# ratio = median / median of bare; ratio_min = min / min of bare (less sensitive to a"
           " busy machine)")
     print(f"{'window':6s} {'config':12s} {'median us/step':>15s} {'ratio':>8s} {'min':>9s} {'max':>9s}"
-          f" {'ratio_min':>9s} {'exact upd/step':>15s} {'approx/step':>12s}")
+          f" {'ratio_min':>9s} {'fix share':>9s} {'exact upd/step':>15s} {'approx/step':>12s}")
     summary = {}
     for w in windows:
         bare = statistics.median(results[w]["bare"]["us_per_step"]) if "bare" in configs else None
@@ -168,10 +172,13 @@ def main(argv=None) -> int:
             exact = th.get(exact_key, float("nan"))
             approx = th.get(approx_key, float("nan"))
             per = lambda x: x / args.steps if x == x else float("nan")  # noqa: E731
+            share = statistics.median(r["fix_share"]) if r["fix_share"] else float("nan")
             print(f"{w:6s} {c:12s} {med:15.2f} {ratio:8.3f} {min(r['us_per_step']):9.2f} "
-                  f"{max(r['us_per_step']):9.2f} {ratio_min:9.3f} {per(exact):15.2f} {per(approx):12.2f}")
+                  f"{max(r['us_per_step']):9.2f} {ratio_min:9.3f} {share:9.3f} {per(exact):15.2f} "
+                  f"{per(approx):12.2f}")
             summary.setdefault(w, {})[c] = {
                 "median_us_per_step": med, "ratio_to_bare": ratio, "ratio_of_minima": ratio_min,
+                "median_fix_share": share if r["fix_share"] else None,
                 "runs_us_per_step": r["us_per_step"],
                 "fix_vector_at_end": th, "lammps_sections_s": r["sections"]}
     if args.json:

@@ -77,6 +77,10 @@ def test_quick_files_and_table(quick):
         assert int(r["steps"]) == QUICK_STEPS
         assert float(r["us_per_step"]) > 0
     assert float(table["bare"]["ratio_to_bare"]) == 1.0
+    # the fix's own timer: a share of the loop in every tracked mode (in (0, 1)), none in bare
+    assert table["bare"]["fix_share"] == ""
+    for m in TRACKED:
+        assert 0.0 < float(table[m]["fix_share"]) < 1.0, m
     assert math.isfinite(float(table["exact"]["ratio_to_bare"]))  # a time ratio: present, not compared
     assert table["approx_1e-3"]["paper_updates"] == "148238"
     assert table["approx_1e-2"]["paper_updates"] == "45271"
@@ -85,6 +89,7 @@ def test_quick_files_and_table(quick):
     assert "report.md" in stdout
     report = (out / "report.md").read_text()
     assert "148,238" in report and "8,192" in report and "short window" in report
+    assert "the fix's own timer at ε = 0.1 %" in report
     assert "starts part-way down the stroke: from `die_quick.restart`" in report
     assert f"steps {START:,} to {START + QUICK_STEPS:,} of the full stroke" in report
     # the rules table once in table.md, the report and on stdout

@@ -28,3 +28,6 @@ def test_die_bench_quick(lammps_plugin, tmp_path):
         assert 100 <= fix["f_vt[1]"] <= 100 * 501
         assert fix["f_vt[1]"] + fix["f_vt[7]"] == 100 * 501     # every cell, every step
         assert "f_vt[1]" not in r["bare"]["fix_vector_at_end"]
+        # the fix's own timer, a share of the loop time; none for bare
+        assert 0.0 < r["approx_1e-3"]["median_fix_share"] < 1.0
+        assert r["bare"]["median_fix_share"] is None

@@ -18,6 +18,7 @@ FIX_NAME = {
     "check_max_eps_v": "check_max_eps_v", "check_mean_eps_v": "check_mean_eps_v",
     "check_cell_steps": "check_cell_steps", "check_compact_max_eps_v": "check_compact_max_eps_v",
     "check_compact_mean_eps_v": "check_compact_mean_eps_v", "check_compact_cell_steps": "check_compact_cell_steps",
+    "fix_time": "fix_time",
 }
 #: The study's names of the global entries, in the order of the thermo output.
 GLOBAL = tuple(FIX_NAME)

@@ -99,6 +99,7 @@ def table_rows(results: dict[str, dict]) -> list[dict]:
             "wall_time_s": round(r["loop_time_s"], 3),
             "us_per_step": round(r["us_per_step"], 2),
             "ratio_to_bare": None if ratio is None else round(ratio, 3),
+            "fix_share": None if r.get("fix_share") is None else round(r["fix_share"], 4),
             "extrapolated_full_s": round(r["us_per_step"] * 1e-6 * PAPER_STEPS, 1),
             "paper_steps": PAPER_STEPS if name in PAPER else None,
             "paper_updates": p.get("updates"), "paper_time_s": p.get("time_s"),

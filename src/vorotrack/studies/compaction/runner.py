@@ -195,11 +195,14 @@ def run_mode(out: Path, name: str, vt: str, eps: float | None, nsteps: int, star
             return None
         return int(last[key]) if integer else float(last[key])
 
+    fix_time = float(last[columns.global_key("fix_time")]) if tracked and last else None
     res = {"mode": name, "vt": vt, "epsilon": eps,
            "rule": ("tolerance" if tol is not None else "paper") if vt == "approx" else None,
            "tol": tol, "check_every": check_every if checked else None,
            "steps": steps, "np": np_, "settings": common, "made_by": made_by or {},
            "loop_time_s": loop, "process_time_s": wall, "us_per_step": 1e6 * loop / steps,
+           # the fix's own timer (its slowest rank, setup included) and its share of the loop
+           "fix_time_s": fix_time, "fix_share": None if fix_time is None else fix_time / loop,
            "bed": start["file"], "start": start, "variables": variables,
            "voronoi_every": voronoi_every if vt == "voronoi" else None,
            **{k: g(k) for k in ("exact_updates", "new_cell", "contact_change", "threshold",
