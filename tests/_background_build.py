@@ -13,8 +13,9 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
-# Lower priority than the tests in the foreground, so the build takes the idle core.
-BUILD_NICENESS = 10
+# Lower priority than the tests in the foreground, so the build takes the idle core; not
+# so low that a busy machine starves it (at 10 it barely ran beside other jobs).
+BUILD_NICENESS = 5
 
 
 @dataclass

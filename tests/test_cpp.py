@@ -14,7 +14,7 @@ import pytest
 from _background_build import BackgroundBuild, Step
 
 SOURCE = Path(__file__).resolve().parent / "cpp"
-TIMEOUT = {"configure": 300, "build": 1200, "test": 1200}  # seconds per step
+TIMEOUT = {"configure": 300, "build": 2400, "test": 1200}  # seconds per step (hang guards)
 CONFIGURATIONS = {"O2": False, "asan+ubsan": True}         # id: sanitized
 
 
