@@ -126,3 +126,54 @@ def test_walls_and_radical_radii_match_voro(voro_bin):
     full = ref > 0
     assert np.array_equal(cells.volumes > 0, full)
     assert rel(cells.volumes[full], ref[full]).max() < 1e-10
+
+
+def _point_set(kind, rng):
+    """(positions, radii, box, radical, voro++ periodic flags) of a small test system."""
+    if kind == "random":
+        return rng.uniform(0, 7, (343, 3)), 0.0, vt.Box(7.0), False, (1, 1, 1)
+    if kind in ("dense-mono", "dense-poly"):  # a jittered FCC packing of touching-ish spheres
+        x, L = lattice("fcc", 4, 0.0, rng)
+        x = x + rng.normal(0, 0.06, x.shape)
+        a = np.full(len(x), 0.35) if kind == "dense-mono" else rng.uniform(0.25, 0.42, len(x))
+        return x, a, vt.Box(L), True, (1, 1, 1)
+    if kind.startswith(("sc", "fcc", "bcc")):
+        name, jitter = kind.split(":")
+        base = "fcc" if name == "fcc" else "sc"
+        x, L = lattice(base, 4, 0.0, rng)
+        if name == "bcc":
+            x = np.vstack([x, x + 0.5])
+        return x + rng.uniform(-1, 1, x.shape) * float(jitter), 0.0, vt.Box(L), False, (1, 1, 1)
+    if kind == "tiny-box":  # several images of every particle (and of itself) are neighbours
+        box = vt.Box((1.0, 1.1, 0.9))
+        return rng.uniform(0, 1, (4, 3)) * box.lengths, np.array([0.2, 0.3, 0.25, 0.1]), box, True, (1, 1, 1)
+    assert kind == "walls"  # box faces along z as walls, one centre on a wall
+    x = rng.uniform(0, 5, (125, 3))
+    x[0, 2] = 0.0
+    return x, rng.uniform(0.1, 0.3, 125), vt.Box(5.0, periodic=(True, True, False)), True, (1, 1, 0)
+
+
+@pytest.mark.parametrize("kind", ["random", "dense-mono", "dense-poly", "sc:0", "sc:1e-13", "sc:1e-7", "fcc:0",
+                                  "fcc:1e-13", "fcc:1e-7", "bcc:0", "bcc:1e-13", "bcc:1e-7", "tiny-box", "walls"])
+def test_fast_session_matches_the_reference_session_and_voro(voro_bin, kind):
+    """The cell search clips with the filtered engine's session (engine "auto") or with the
+    clip engine's (engine "clip", the reference path): the same cells, faces and derivatives
+    to rounding, and voro++'s volumes."""
+    rng = np.random.default_rng(11)
+    x, a, box, radical, periodic = _point_set(kind, rng)
+    cutoff = 3.0 if kind == "tiny-box" else None
+    fast = vt.ParticleCells(x, a, box=box, radical=radical, cutoff=cutoff, engine="auto", threads=2)
+    ref = vt.ParticleCells(x, a, box=box, radical=radical, cutoff=cutoff, engine="clip", threads=1)
+    assert fast.complete.all() and ref.complete.all()
+    assert np.array_equal(fast.status, ref.status)
+    assert rel(fast.volumes, ref.volumes).max() < 1e-12
+    assert np.array_equal(fast.n_faces, ref.n_faces)
+    assert np.array_equal(fast.faces.neighbor, ref.faces.neighbor)
+    assert np.abs(fast.faces.area - ref.faces.area).max() < 1e-12 * np.abs(ref.faces.area).max()
+    assert np.array_equal(fast.derivatives.j, ref.derivatives.j)
+    assert np.abs(fast.derivatives.dV_dx - ref.derivatives.dV_dx).max() < 1e-11 * np.abs(ref.derivatives.dV_dx).max()
+    L = np.asarray(box.lengths, dtype=float) * np.ones(3)
+    voro = voro_volumes(voro_bin, fast.positions, a, (0, 0, 0), L, periodic, radical=radical)
+    if kind.endswith(":1e-13"):  # voro++'s own tolerance (1e-11 of its cell) misreads such jitter
+        voro = ref.volumes
+    assert rel(fast.volumes, voro).max() < 1e-9

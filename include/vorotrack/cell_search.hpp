@@ -37,6 +37,7 @@
 
 #include "cell.hpp"
 #include "clip.hpp"
+#include "convex_cell.hpp"
 #include "domain.hpp"
 #include "engine.hpp"
 #include "neighbor_grid.hpp"
@@ -51,6 +52,7 @@ inline constexpr double search_security_margin = 1e-9;
 // beyond what the candidates can settle (its needed radius exceeds 4 R).
 inline constexpr double search_box_per_radius = 4.0;
 // Shells after the first grow by this factor (the first one is the caller's guess).
+// Beyond R (CellSearchParams::extend_to) they keep growing by it.
 inline constexpr double search_shell_growth = 1.5;
 // The first shell reaches this far beyond where the previous search stopped.
 inline constexpr double search_shell_growth_after_stop = 1.1;
@@ -85,6 +87,9 @@ struct CellSearchParams {
     double a_max = 0.0;           // the largest radius of any candidate
     bool radical = true;
     double radius = 0.0;          // R: candidates within it
+    double extend_to = 0.0;       // a fetch that serves any radius: shells may go on beyond R up
+                                  // to this (<= R: no further) when no candidate within R stops
+                                  // the search; the cell then costs one search, not a restart
     double first_shell = 0.0;     // radius of the first shell (clamped to R)
     bool everything = false;      // the candidates within R are every particle (open system)
     double extent = 1.0;          // the system's size (open cells)
@@ -99,6 +104,7 @@ struct CellSearchResult {
     double needed_radius = 0.0;   // needed_distance(rho): the search radius that settles the cell
     int n_rows = 0;               // rows that reached the engine
     int64_t n_candidates = 0;     // candidates fetched
+    double search_radius = 0.0;   // the radius the fetched shells reached (R, or beyond with extend_to)
     ParticleError error = ParticleError::none;
     int64_t partner = -1;         // the other particle of a coincident pair
 };
@@ -159,15 +165,27 @@ public:
     const CellOutputs& outputs() const noexcept { return outputs_; }
 
 private:
+    // The session by engine: the filtered engine's (ConvexSession) for automatic and fast,
+    // the clip engine's (ClipSession, the reference path) for clip and Lasserre.  Both give
+    // the same answers and kept rows (ConvexSession replays its rows into a ClipSession
+    // whenever a decision is near rounding), so the cells are the same to rounding.
     template <class Fetch>
     CellSearchResult attempt(const CellSearchParams& p, const double* radii, Fetch& fetch,
                              const std::vector<WallCandidate>& walls, const CellOutputs& out, double box) {
+        if (p.engine == Engine::clip || p.engine == Engine::lasserre)
+            return attempt_with(clip_session_, p, radii, fetch, walls, out, box);
+        return attempt_with(convex_session_, p, radii, fetch, walls, out, box);
+    }
+
+    template <class Session, class Fetch>
+    CellSearchResult attempt_with(Session& session, const CellSearchParams& p, const double* radii, Fetch& fetch,
+                                  const std::vector<WallCandidate>& walls, const CellOutputs& out, double box) {
         CellSearchResult res;
         n_ = 0;
-        session_.start(box);
+        session.start(box);
         bool collecting = false;  // after a cut the engine could not settle (see the top)
         bool empty = false;       // a plane left out every vertex
-        double rho = session_.farthest_vertex();
+        double rho = session.farthest_vertex();
         auto reach = [&]() { return rho * (1.0 + search_security_margin); };
         size_t next_wall = 0;
         // A row in: clipped, or (collecting) kept if its plane can reach the last good polytope.
@@ -175,11 +193,11 @@ private:
             const double h = row.f / std::sqrt(row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]);
             if (h >= reach()) return true;  // misses every vertex
             if (!collecting) {
-                const ClipSession::Clip c = session_.clip(row.r, row.f);
+                const ClipSession::Clip c = session.clip(row.r, row.f);  // ConvexSession::Clip is the same type
                 if (c == ClipSession::Clip::missed) return true;
                 if (c == ClipSession::Clip::cut) {
                     append();
-                    rho = session_.farthest_vertex();
+                    rho = session.farthest_vertex();
                     return true;
                 }
                 if (c == ClipSession::Clip::empty) {
@@ -202,13 +220,14 @@ private:
             return true;
         };
         const double R = p.radius;
+        const double limit = std::max(R, p.extend_to);  // the last shell's outer radius at most
         // The first shell: the caller's guess, or a little beyond where the previous cell of
         // this scratch stopped (cells are searched neighbour after neighbour, and neighbours
         // need similar radii).  Shells only group the candidates: the order of the clips,
         // and so the cell, does not depend on them.
         double first = p.first_shell > 0.0 ? p.first_shell : R;
         if (last_reach_ > 0.0) first = std::max(first, search_shell_growth_after_stop * last_reach_);
-        double inner = -1.0, outer = std::min(R, first);
+        double inner = -1.0, outer = std::min(R, first);  // the first shell stays within R
         bool stopped = false;
         for (;;) {
             shell_.clear();
@@ -251,10 +270,11 @@ private:
                 }
             }
             if (empty) break;
-            if (stopped || !(outer < R)) break;
+            if (stopped || !(outer < limit)) break;
             inner = outer;
-            outer = std::min(R, outer * search_shell_growth);
+            outer = std::min(outer < R ? R : limit, outer * search_shell_growth);
         }
+        res.search_radius = outer;
         if (!empty && !walls_up_to(std::numeric_limits<double>::infinity())) return too_many_rows(res);
         res.n_rows = n_;
         if (empty) {  // a superset of planes leaves it empty too
@@ -263,7 +283,7 @@ private:
             res.complete = true;
             return res;
         }
-        if (!collecting && session_.touches_box()) {
+        if (!collecting && session.touches_box()) {
             // Unbounded as far as the candidates tell.
             res.cell.status = Status::unbounded;
             res.cell.volume = std::numeric_limits<double>::infinity();
@@ -280,7 +300,7 @@ private:
             res.cell = compute_rows(collecting ? p.engine : Engine::lasserre, o, box);
         } else {
             outputs_ = out;
-            res.cell = session_.finish(out);
+            res.cell = session.finish(out);
         }
         if (res.cell.status == Status::empty) {  // a superset of planes leaves it empty too
             res.complete = true;
@@ -294,7 +314,7 @@ private:
         const double rho_cell = res.cell.max_vertex_distance;
         res.needed_radius = needed_distance(rho_cell, p.a_i, p.a_max, p.radical);
         res.complete = stopped || p.everything ||
-                       plane_distance_bound(R, p.a_i, p.a_max, p.radical) >= rho_cell * (1.0 + search_security_margin);
+                       plane_distance_bound(outer, p.a_i, p.a_max, p.radical) >= rho_cell * (1.0 + search_security_margin);
         return res;
     }
 
@@ -411,7 +431,8 @@ private:
         for (size_t b = 0; b < k; ++b) bucket_edge2_[b] = scale > 0.0 ? lo + static_cast<double>(b) / scale : lo;
     }
 
-    ClipSession session_;
+    ClipSession clip_session_;
+    ConvexSession convex_session_;
     std::vector<Neighbor> shell_, order_;
     std::vector<size_t> bucket_of_, bucket_start_, fill_;
     std::vector<double> bucket_edge2_;

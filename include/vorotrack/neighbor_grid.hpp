@@ -35,6 +35,7 @@ inline constexpr int query_table = 64;
 inline constexpr double query_max_offset = 1.0e6;
 
 struct Neighbor {
+    Neighbor() noexcept {}  // uninitialised: the grid makes room for a range of records at once
     int64_t j;
     int32_t image[3];
     double d[3];   // x_j + H image - x_i
@@ -184,12 +185,29 @@ public:
                 if (lyz > r2) continue;
                 const double hyz = hi2[2][cz] + hi2[1][cy];
                 const int iy = im[1][cy], iz = im[2][cz];
+                const int64_t row = (static_cast<int64_t>(tb[2][cz]) * nb_[1] + tb[1][cy]) * nb_[0];
+                // The bins of a row that pass are visited as runs: consecutive bins of one
+                // image hold consecutive points (bins are stored x fastest), so a run is one
+                // loop over points, not a visit per bin (bins hold about one point each).
+                int run_x = -1, run_image = 0;  // the run's next bin along x, and its image
+                int64_t q0 = 0, q1 = 0;
                 for (int cx = 0; cx < count[0]; ++cx) {
                     const double low2 = orthogonal_ ? lyz + lo2[0][cx] : std::max(lyz, lo2[0][cx]);
-                    if (low2 > r2) continue;
-                    if (skip_near && hyz + hi2[0][cx] <= inner2) continue;
-                    visit_bin(i, xi, tb[0][cx], tb[1][cy], tb[2][cz], im[0][cx], iy, iz, r2, inner2, out);
+                    if (low2 > r2 || (skip_near && hyz + hi2[0][cx] <= inner2)) {
+                        run_x = -1;
+                        continue;
+                    }
+                    const int tx = tb[0][cx], ix = im[0][cx];
+                    const int64_t b = row + tx;
+                    if (tx != run_x || ix != run_image) {
+                        if (q1 > q0) visit_points(i, xi, q0, q1, run_image, iy, iz, r2, inner2, out);
+                        q0 = start_[static_cast<size_t>(b)];
+                        run_image = ix;
+                    }
+                    q1 = start_[static_cast<size_t>(b + 1)];
+                    run_x = tx + 1;
                 }
+                if (q1 > q0) visit_points(i, xi, q0, q1, run_image, iy, iz, r2, inner2, out);
             }
         }
     }
@@ -209,27 +227,40 @@ private:
     // The points of bin (tx, ty, tz) seen in image (ix, iy, iz) with inner2 < |d|^2 <= r2.
     void visit_bin(int64_t i, const double* xi, int tx, int ty, int tz, int ix, int iy, int iz, double r2,
                    double inner2, std::vector<Neighbor>& out) const {
-        const double shift[3] = {H_[0] * ix + H_[1] * iy + H_[2] * iz, H_[4] * iy + H_[5] * iz, H_[8] * iz};
         const int64_t b = (static_cast<int64_t>(tz) * nb_[1] + ty) * nb_[0] + tx;
-        const bool self_image = ix == 0 && iy == 0 && iz == 0;
-        for (int64_t q = start_[static_cast<size_t>(b)]; q < start_[static_cast<size_t>(b + 1)]; ++q) {
+        visit_points(i, xi, start_[static_cast<size_t>(b)], start_[static_cast<size_t>(b + 1)], ix, iy, iz, r2, inner2,
+                     out);
+    }
+
+    // The points q0 .. q1-1 (bin order) seen in image (ix, iy, iz) with inner2 < |d|^2 <= r2.
+    void visit_points(int64_t i, const double* xi, int64_t q0, int64_t q1, int ix, int iy, int iz, double r2,
+                      double inner2, std::vector<Neighbor>& out) const {
+        const double shift[3] = {H_[0] * ix + H_[1] * iy + H_[2] * iz, H_[4] * iy + H_[5] * iz, H_[8] * iz};
+        // i itself (image 0) is at its own rank in the bin order.
+        const int64_t self = ix == 0 && iy == 0 && iz == 0 ? rank_[static_cast<size_t>(i)] : -1;
+        // Written in place into room made for every point of the range (a record built aside
+        // and copied in is read back before its stores retire: a stall per candidate).
+        size_t k = out.size();
+        out.resize(k + static_cast<size_t>(q1 - q0));  // uninitialised records (Neighbor's constructor)
+        Neighbor* o = out.data();
+        for (int64_t q = q0; q < q1; ++q) {
             const double* xj = &xs_[static_cast<size_t>(4 * q)];
-            Neighbor nb;
             // (x_j + H image) - x_i, in that order: what a code that shifts its ghosts computes
-            nb.d[0] = xj[0] + shift[0] - xi[0];
-            nb.d[1] = xj[1] + shift[1] - xi[1];
-            nb.d[2] = xj[2] + shift[2] - xi[2];
-            nb.dist2 = nb.d[0] * nb.d[0] + nb.d[1] * nb.d[1] + nb.d[2] * nb.d[2];
-            if (nb.dist2 > r2 || nb.dist2 <= inner2) continue;
-            const int64_t j = items_[static_cast<size_t>(q)];
-            if (self_image && j == i) continue;
-            nb.j = j;
-            nb.a_j = xj[3];
+            const double d0 = xj[0] + shift[0] - xi[0], d1 = xj[1] + shift[1] - xi[1], d2 = xj[2] + shift[2] - xi[2];
+            const double dist2 = d0 * d0 + d1 * d1 + d2 * d2;
+            Neighbor& nb = o[k];
+            nb.j = items_[static_cast<size_t>(q)];
             nb.image[0] = ix;
             nb.image[1] = iy;
             nb.image[2] = iz;
-            out.push_back(nb);
+            nb.d[0] = d0;
+            nb.d[1] = d1;
+            nb.d[2] = d2;
+            nb.dist2 = dist2;
+            nb.a_j = xj[3];
+            k += (dist2 <= r2) & (dist2 > inner2) & (q != self);
         }
+        out.resize(k);
     }
 
     // A query wider than the tables: every bin of the range, no skipping.

@@ -41,6 +41,15 @@ enum class NeighborMode : int { contact = 0, cutoff = 1 };
 // Growing the search radius of an incomplete cell stops once its search examined this many
 // candidates (no cell of a sane system needs them; a safeguard against runaway radii).
 inline constexpr int64_t grow_candidate_limit = 64 * static_cast<int64_t>(max_rows);
+// With `grow`, a search that the candidates within its radius R do not stop goes on in
+// shells up to this many times R (our grid serves any radius) before the cell is done again
+// with a larger radius and box: most cells that need more than R cost one search.
+inline constexpr double grow_extension_per_radius = 2.0;
+// Cutoff mode's grid bins are this many mean particle spacings wide (or half the cutoff if
+// less): a query's cost goes mostly into each bin row and run it visits, not into the
+// points it tests, so a few points per bin are cheaper than one (measured with bins of
+// 0.5 .. 3 spacings, queries of 2.5 spacings).
+inline constexpr double grid_bin_spacings = 1.5;
 // Particles per work item of the thread pool: small enough to balance two threads, large
 // enough that taking an item (one atomic add) costs nothing.
 inline constexpr int64_t particles_per_chunk = 64;
@@ -192,6 +201,7 @@ public:
                 p.radius = radius;
                 p.everything = all_open_ && radius >= diagonal_;
                 p.first_shell = std::min(radius, first_shell());
+                p.extend_to = opt_.grow ? grow_extension_per_radius * radius : 0.0;
                 auto fetch = [&](double inner, double outer, std::vector<Neighbor>& into) {
                     grid_.query(i, outer, into, inner);
                 };
@@ -203,13 +213,14 @@ public:
                 if (r.complete || !opt_.grow || round >= opt_.max_grow_rounds || p.everything || flooded) break;
                 // At most double per round: the cell of the few candidates found so far can be
                 // far larger than the true one, and so can its needed radius.
+                radius = std::max(radius, r.search_radius);
                 radius = std::isfinite(r.needed_radius)
                              ? std::min(std::max(r.needed_radius * (1.0 + search_security_margin), radius * 1.25),
                                         2.0 * radius)
                              : 2.0 * radius;
             }
         }
-        sum.search_radius = p.radius;
+        sum.search_radius = std::max(p.radius, r.search_radius);
         sum.volume = r.cell.volume;
         sum.status = r.cell.status;
         sum.n_faces = r.cell.n_faces;
@@ -338,8 +349,8 @@ private:
         }
     }
 
-    // Bins about one particle spacing wide (cutoff mode: the search works in shells of a few
-    // spacings), or a radius wide (contact mode: the search radius is a diameter).
+    // Bins grid_bin_spacings particle spacings wide (cutoff mode: the search works in shells
+    // of a few spacings), or a radius wide (contact mode: the search radius is a diameter).
     static double bin_width(const double* x, const double* radius, int64_t n, const ParticleDomain& dom,
                             const ParticleCellOptions& opt) {
         if (opt.mode == NeighborMode::cutoff) {
@@ -350,7 +361,7 @@ private:
                 volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
             }
             const double s = std::cbrt(volume / static_cast<double>(n > 0 ? n : 1));
-            return s > 0.0 && std::isfinite(s) ? std::min(s, 0.5 * opt.cutoff) : 0.5 * opt.cutoff;
+            return s > 0.0 && std::isfinite(s) ? std::min(grid_bin_spacings * s, 0.5 * opt.cutoff) : 0.5 * opt.cutoff;
         }
         double a = 0.0;
         for (int64_t i = 0; i < n; ++i) a = std::max(a, radius[i]);
