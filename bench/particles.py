@@ -8,14 +8,19 @@ by relaxing random overlaps, residual overlaps printed), monodisperse and polydi
 (radii 0.35 .. 0.65, radical planes); an FCC lattice with 1e-3 d jitter.  For each set,
 one run on the same points, medians of --repeats:
 
-  vorotrack  volumes only at 1 and 2 threads; + faces; + faces and derivatives (1 thread)
+  vorotrack  volumes only at 1 and 2 threads; + faces; + faces and derivatives (1 thread);
+             with --reference also volumes only with engine="clip" (the cell search on the
+             clip engine's session, the reference path; "auto" clips with the filtered
+             engine's session)
   voro++     `container` (or `container_poly` for radii) with one reused `voronoicell`,
              as voro++'s own loops and LAMMPS's compute voronoi/atom use it, timed inside
              a small C++ program from the container's construction to the last volume
   freud      Voronoi at 1 and 2 threads (plain Voronoi only; float32 positions)
 
 and the ratios the targets are stated in (vorotrack / voro++; 1 -> 2 threads), and the
-largest relative volume difference of each to voro++.  Points are float32-exact (freud
+largest relative volume difference of each to voro++.  Times are wall-clock medians; the
+process CPU time (median) is printed beside them, which a machine shared with other jobs
+disturbs less (the 2-thread rows' CPU time is the sum over threads).  Points are float32-exact (freud
 stores single precision).  This is a measurement, not a test.
 """
 from __future__ import annotations
@@ -34,6 +39,7 @@ import numpy as np
 VORO_BENCH = r"""
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -45,6 +51,7 @@ static void run(long n, double L, int repeats, std::vector<double>& vol, Put&& p
     const int nb = std::max(1, (int)std::round(std::cbrt(n / 5.0)));  // ~5 particles per block
     for (int r = 0; r < repeats; ++r) {
         auto t0 = std::chrono::steady_clock::now();
+        const std::clock_t c0 = std::clock();
         Container con(0, L, 0, L, 0, L, nb, nb, nb, true, true, true, 8);
         for (long i = 0; i < n; ++i) put(con, i);
         voronoicell c;
@@ -53,7 +60,7 @@ static void run(long n, double L, int repeats, std::vector<double>& vol, Put&& p
             if (con.compute_cell(c, loop)) vol[loop.pid()] = c.volume();
         } while (loop.inc());
         double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::printf("time %.6f\n", dt);
+        std::printf("time %.6f %.6f\n", dt, double(std::clock() - c0) / CLOCKS_PER_SEC);
     }
 }
 int main(int argc, char** argv) {
@@ -135,16 +142,16 @@ def points(n: int, kind: str, rng):
     return _float32_exact(x, L), np.zeros(n), L, False, "random points, density 1"
 
 
-def time_vorotrack(x, a, L, radical, threads, repeats, faces=False, derivatives=False):
+def time_vorotrack(x, a, L, radical, threads, repeats, faces=False, derivatives=False, engine="auto"):
     import vorotrack as vt
 
     box = vt.Box(L)
     times, cells = [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         cells = vt.ParticleCells(x, a, box=box, radical=radical, faces=faces, derivatives=derivatives,
-                                 threads=threads)
-        times.append(time.perf_counter() - t0)
+                                 threads=threads, engine=engine)
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
         assert cells.complete.all()
     return times, cells
 
@@ -160,9 +167,9 @@ def time_freud(x, L, threads, repeats):
     times, vols = [], None
     for _ in range(repeats):
         v = freud.locality.Voronoi()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         v.compute((box, pts))
-        times.append(time.perf_counter() - t0)
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
         vols = np.asarray(v.volumes, dtype=float)
     return times, vols
 
@@ -180,7 +187,7 @@ def time_voro(x, a, L, radical, repeats, workdir: Path):
         fh.write(np.ascontiguousarray(np.column_stack([x, a]), dtype=np.float64).tobytes())
     out = subprocess.run([str(exe), str(workdir / "pts.bin")], check=True, capture_output=True,
                          text=True).stdout.split("\n")
-    times = [float(line.split()[1]) for line in out if line.startswith("time")]
+    times = [(float(line.split()[1]), float(line.split()[2])) for line in out if line.startswith("time")]
     vols = np.array([float(line) for line in out if line and not line.startswith("time")])
     return times, vols
 
@@ -196,6 +203,9 @@ def bench_one(kind, args, rng, workdir):
           f"rows reached the engine, {cells.n_faces.mean():.2f} faces; sum / box - 1 = {cells.volumes.sum() / L ** 3 - 1:.1e}")
     t, c2 = time_vorotrack(x, a, L, radical, 2, args.repeats)
     rows["vorotrack volumes, 2 threads"], vols["vorotrack volumes, 2 threads"] = t, c2.volumes
+    if args.reference:
+        t, cr = time_vorotrack(x, a, L, radical, 1, args.repeats, engine="clip")
+        rows["vorotrack volumes, clip session, 1 thr"], vols["vorotrack volumes, clip session, 1 thr"] = t, cr.volumes
     t, cf = time_vorotrack(x, a, L, radical, 1, args.repeats, faces=True)
     rows["vorotrack + faces, 1 thread"], vols["vorotrack + faces, 1 thread"] = t, cf.volumes
     t, cd = time_vorotrack(x, a, L, radical, 1, args.repeats, faces=True, derivatives=True)
@@ -209,17 +219,24 @@ def bench_one(kind, args, rng, workdir):
     t, v_voro = time_voro(x, a, L, radical, args.repeats, workdir)
     if t is not None:
         rows[voro_name], vols[voro_name] = t, v_voro
-    med = {k: statistics.median(v) for k, v in rows.items()}
+    med = {k: statistics.median(w for w, _ in v) for k, v in rows.items()}
+    cpu = {k: statistics.median(c for _, c in v) for k, v in rows.items()}
     for k, v in med.items():
         diff = f"{np.abs(vols[k] / v_voro - 1).max():.1e}" if v_voro is not None and k != voro_name else "-"
-        print(f"  {k:38s} {v:8.3f} s  {v / n * 1e6:7.2f} us/particle   max |V/V_voro++ - 1| {diff}")
+        print(f"  {k:38s} {v:8.3f} s  {v / n * 1e6:7.2f} us/particle  (cpu {cpu[k] / n * 1e6:7.2f})"
+              f"   max |V/V_voro++ - 1| {diff}")
     base = med["vorotrack volumes, 1 thread"]
     print(f"  vorotrack 1 -> 2 threads: {base / med['vorotrack volumes, 2 threads']:.2f}x  (target >= 1.8)")
     if voro_name in med:
         vv = med[voro_name]
-        print(f"  vorotrack volumes / {voro_name}: {base / vv:.2f}  (target <= 0.5)")
+        print(f"  vorotrack volumes / {voro_name}: {base / vv:.2f}  (target <= 0.5); cpu time "
+              f"{cpu['vorotrack volumes, 1 thread'] / cpu[voro_name]:.2f}")
+        if "vorotrack volumes, clip session, 1 thr" in med:
+            print(f"  vorotrack volumes, clip session / {voro_name}: "
+                  f"{med['vorotrack volumes, clip session, 1 thr'] / vv:.2f}; cpu time "
+                  f"{cpu['vorotrack volumes, clip session, 1 thr'] / cpu[voro_name]:.2f}")
         print(f"  vorotrack + faces + dV/dx / {voro_name}: {med['vorotrack + faces + dV/dx, 1 thread'] / vv:.2f}  "
-              f"(target <= 1.0)")
+              f"(target <= 1.0); cpu time {cpu['vorotrack + faces + dV/dx, 1 thread'] / cpu[voro_name]:.2f}")
     if "freud, 1 thread" in med:
         print(f"  vorotrack volumes / freud 1 thread: {base / med['freud, 1 thread']:.2f}; "
               f"2 threads / freud 2 threads: {med['vorotrack volumes, 2 threads'] / med['freud, 2 threads']:.2f}")
@@ -232,6 +249,8 @@ def main(argv=None) -> int:
     ap.add_argument("--kind", nargs="+", choices=("random", "dense", "dense-poly", "fcc"),
                     default=["random", "dense", "dense-poly", "fcc"])
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--reference", action="store_true",
+                    help='also time volumes only with engine="clip" (the reference session)')
     args = ap.parse_args(argv)
     if args.n < 1 or args.repeats < 1:
         ap.error("--n and --repeats must be >= 1")

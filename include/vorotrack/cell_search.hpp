@@ -52,8 +52,10 @@ inline constexpr double search_security_margin = 1e-9;
 // beyond what the candidates can settle (its needed radius exceeds 4 R).
 inline constexpr double search_box_per_radius = 4.0;
 // Shells after the first grow by this factor (the first one is the caller's guess).
-// Beyond R (CellSearchParams::extend_to) they keep growing by it.
 inline constexpr double search_shell_growth = 1.5;
+// Beyond R (CellSearchParams::extend_to) by this one: a cell that needs a little more than R
+// (the common case) fetches a thin shell, not 2.4 times R's candidates.
+inline constexpr double search_extension_growth = 1.2;
 // The first shell reaches this far beyond where the previous search stopped.
 inline constexpr double search_shell_growth_after_stop = 1.1;
 // An open cell (every particle a candidate) still reaching a box this many times the
@@ -272,7 +274,7 @@ private:
             if (empty) break;
             if (stopped || !(outer < limit)) break;
             inner = outer;
-            outer = std::min(outer < R ? R : limit, outer * search_shell_growth);
+            outer = outer < R ? std::min(R, outer * search_shell_growth) : std::min(limit, outer * search_extension_growth);
         }
         res.search_radius = outer;
         if (!empty && !walls_up_to(std::numeric_limits<double>::infinity())) return too_many_rows(res);
