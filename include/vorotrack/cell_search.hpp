@@ -1,6 +1,8 @@
 // vorotrack — the cell search: one particle's true Voronoi / power cell from candidate
-// neighbours in order of distance, clipped one by one into the clip engine's polytope
-// (ClipSession), until the next candidate cannot reach the polytope's farthest vertex.
+// neighbours in order of distance, clipped one by one into an engine's polytope (the
+// filtered engine's ConvexSession for Engine::automatic / fast, the clip engine's
+// ClipSession, the reference path, for clip / lasserre: the same answers and kept rows),
+// until the next candidate cannot reach the polytope's farthest vertex.
 //
 // Why it stops correctly: a neighbour at distance |d| has its plane at distance >=
 // plane_distance_bound(|d|) = (|d|^2 + a_i^2 - a_max^2) / (2 |d|) from the centre (|d| / 2
@@ -17,7 +19,8 @@
 // costs what its neighbourhood costs, not what the search radius R holds.  When no
 // candidate within R triggers the stop, the cell is complete only if
 // plane_distance_bound(R) >= rho (1 + margin) (or R holds every particle); otherwise it is
-// reported incomplete with the radius it needs (needed_distance(rho)).
+// reported incomplete with the radius it needs (needed_distance(rho)); a source that serves
+// any radius (our grid) may let the shells go on beyond R (CellSearchParams::extend_to).
 //
 // Fallbacks, each to the reference path: a cut the clip engine cannot settle (a
 // degenerate vertex, an empty or flat cell, more than max_rows rows) switches the search
