@@ -75,6 +75,14 @@ inline constexpr double convex_cell_box = 1024.0;
 // is unsettled and goes to clip, whose tight box keeps that rounding at ~ u.
 inline constexpr double convex_cell_min_det = 1e-3;
 
+// A tetrahedron start (ConvexCell::start_tetrahedron) is used only when its vertices lie
+// within this of the origin in every coordinate (normalised units, offsets ~ 1): the later
+// cuts interpolate along its edges, so the rounding of its vertices (~u times this) reaches
+// the cell's vertices; here it stays ~4e-15, as in clip's tight box.  Farther (a sliver
+// tetrahedron, or four normals nearly in a half-space) the box start solves those vertices
+// instead.
+inline constexpr double convex_cell_tetrahedron_reach = 16.0;
+
 namespace detail {
 
 inline constexpr int cc_box_planes = 6;
@@ -120,6 +128,45 @@ public:
         std::memcpy(adj_, box_adjacency, sizeof box_adjacency);
     }
 
+    // The tetrahedron of four planes (unit normals n[j], offsets h[j], caller's ids id[j]),
+    // instead of the box and four cuts, when it is bounded and well conditioned: every
+    // vertex (the point on three of the planes, Cramer's rule) solved with |det| above
+    // convex_cell_min_det, within convex_cell_tetrahedron_reach, strictly inside the fourth plane by more
+    // than the band.  Its vertices then carry the rounding of a solve (~u |v| / |det|, as the
+    // cell vertices of the box build) and no box plane: the box's cuts, which create and
+    // remove most of a small cell's vertices, are skipped.  false: the caller starts the
+    // box instead (nothing is kept).
+    bool start_tetrahedron(const double (*n)[3], const double* h, const int* id) noexcept {
+        constexpr double reach = convex_cell_tetrahedron_reach;
+        box_ = convex_cell_box;
+        n_planes_ = cc_box_planes;
+        for (int j = 0; j < 4; ++j) {
+            const int p = cc_box_planes + j;
+            nx_[p] = n[j][0], ny_[p] = n[j][1], nz_[p] = n[j][2], h_[p] = h[j], id_[p] = id[j], tag_[p] = 0;
+        }
+        for (int j = 0; j < 4; ++j) {  // vertex j: the planes other than j, counter-clockwise
+            int a = cc_box_planes + (j + 1) % 4, b = cc_box_planes + (j + 2) % 4, c = cc_box_planes + (j + 3) % 4;
+            double vx, vy, vz;
+            const double det = solve_vertex(a, b, c, vx, vy, vz);
+            if (!(std::fabs(det) > convex_cell_min_det)) return false;
+            if (det < 0.0) std::swap(b, c);  // det of the outward normals > 0, as the box's corners
+            const int pj = cc_box_planes + j;
+            const double inside = nx_[pj] * vx + ny_[pj] * vy + nz_[pj] * vz - h_[pj];
+            if (!(inside < -convex_cell_band) || !(std::fabs(vx) < reach && std::fabs(vy) < reach && std::fabs(vz) < reach))
+                return false;
+            x_[j] = vx, y_[j] = vy, z_[j] = vz;
+            plane_[j][0] = a, plane_[j][1] = b, plane_[j][2] = c;
+            // The edge opposite plane k (on the other two planes) ends at vertex k.
+            adj_[j][0] = a - cc_box_planes, adj_[j][1] = b - cc_box_planes, adj_[j][2] = c - cc_box_planes;
+        }
+        n_planes_ = cc_box_planes + 4;
+        used_ = 4;
+        n_free_ = 0;
+        cut_id_ = 0;
+        n_box_ = 0;
+        return true;
+    }
+
     // Cut by {x : n . x <= h} (|n| = 1), remembered as plane `id` for finish().
     Outcome clip(double nx, double ny, double nz, double h, int id) noexcept {
         const int p = n_planes_;
@@ -144,7 +191,6 @@ public:
             const int* av = adj_[v];
             for (int i = 0; i < 3; ++i) {
                 boundary_[n_new] = 4 * v + i;
-                slots[-1 - n_new] = used + n_new;  // fresh slots below the free stack
                 n_new += !(d_[av[i]] > 0.0);
             }
         }
@@ -157,7 +203,7 @@ public:
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
-            const int u = slots[n_free - 1 - e];
+            const int u = new_slot(slots, n_free, used, e);
             // u is v with plane i replaced by p (same orientation).
             const int s1 = next_slot[i], s2 = next_slot[s1];
             const int q1 = plane_[v][s1], q2 = plane_[v][s2];
@@ -196,7 +242,7 @@ public:
         if (axis >= 0) {
             double* coordinate = axis == 0 ? x_ : axis == 1 ? y_ : z_;
             const double value = h * (axis == 0 ? nx : axis == 1 ? ny : nz);  // n_axis = +-1
-            for (int e = 0; e < n_new; ++e) coordinate[slots[n_free - 1 - e]] = value;
+            for (int e = 0; e < n_new; ++e) coordinate[new_slot(slots, n_free, used, e)] = value;
         }
         if (n_new <= n_free) {
             n_free -= n_new;
@@ -327,6 +373,11 @@ private:
         std::memcpy(&out, &r, sizeof out);
         return out;
     }
+    // The slot of the e-th new vertex of a cut: the free stack's top first, then fresh
+    // slots from `used` (clip's order, so that both engines sum the faces alike).
+    static int new_slot(const int* slots, int n_free, int used, int e) noexcept {
+        return e < n_free ? slots[n_free - 1 - e] : used + (e - n_free);
+    }
     // Does a vertex (its three planes) lie on the box?  Without a branch.
     static int on_box(const int* pl) noexcept {
         return (pl[0] < cc_box_planes) | (pl[1] < cc_box_planes) | (pl[2] < cc_box_planes);
@@ -444,13 +495,50 @@ namespace detail {
 // away) or has vertices in the band.
 enum class Settled { yes, to_clip, to_lasserre };
 
+// The order in which convex_cell_settle cuts a cell's rows: first four whose normals are
+// spread around the sphere (row 0, then three times the row most opposite the sum of the
+// normals chosen so far), so that they usually bound a tetrahedron around the origin that
+// start_tetrahedron can build directly; then the others in index order.  The volume does
+// not depend on the order (only its rounding does).
+inline void tetrahedron_first_order(const NormalisedCell& cell, int* order) noexcept {
+    const int n = cell.n_active;
+    for (int a = 0; a < n; ++a) order[a] = a;
+    if (n < 4) return;
+    double s[3] = {cell.normal[0][0], cell.normal[0][1], cell.normal[0][2]};
+    for (int k = 1; k < 4; ++k) {
+        int best = k;
+        double best_dot = std::numeric_limits<double>::infinity();
+        for (int i = k; i < n; ++i) {
+            const double* q = cell.normal[order[i]];
+            const double d = q[0] * s[0] + q[1] * s[1] + q[2] * s[2];
+            if (d < best_dot) best_dot = d, best = i;
+        }
+        std::swap(order[k], order[best]);
+        const double* q = cell.normal[order[k]];
+        for (int l = 0; l < 3; ++l) s[l] += q[l];
+    }
+}
+
 template <bool WithMoments>
 Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
     ConvexCell poly;
     // One build in the engine's box: a cell still on it at the end reaches clip's large box
     // too, which clip would give to Lasserre.
-    poly.start_box(convex_cell_box);
-    for (int a = 0; a < cell.n_active; ++a) {
+    int order[max_rows];
+    tetrahedron_first_order(cell, order);
+    int first = 0;
+    if (cell.n_active >= 4) {
+        double n[4][3], h[4];
+        for (int j = 0; j < 4; ++j) {
+            const int a = order[j];
+            for (int l = 0; l < 3; ++l) n[j][l] = cell.normal[a][l];
+            h[j] = cell.offset[a];
+        }
+        if (poly.start_tetrahedron(n, h, order)) first = 4;
+    }
+    if (first == 0) poly.start_box(convex_cell_box);
+    for (int i = first; i < cell.n_active; ++i) {
+        const int a = order[i];
         const double* nrm = cell.normal[a];
         if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
     }
