@@ -169,6 +169,8 @@ def time_python(R: np.ndarray, repeats: int) -> list[dict]:
     m, n, _ = R.shape
     rows, offsets = R.reshape(-1, 3), np.arange(m + 1) * n
     calls = (("python cell_volumes", "volume", lambda: vorotrack.cell_volumes(rows, offsets, threads=1)),
+             ("python cell_geometries", "volume+gradient",
+              lambda: vorotrack.cell_geometries(rows, offsets, threads=1, outputs=("gradient",))),
              ("python cell_geometries", "all outputs", lambda: vorotrack.cell_geometries(rows, offsets, threads=1)))
     return [{"code": code, "what": what, "n": n, "cells": m, "seconds": median_thread_time(fn, repeats) / m}
             for code, what, fn in calls]
@@ -437,31 +439,38 @@ def print_per_cell(family: str, n: int, got: list[dict], ic: dict | None) -> dic
     new_v, new_f = t[("voro++ new per cell", "volume")], t[("voro++ new per cell", "volume+faces")]
     print(f"    voro++ new cell object per cell ÷ reused: volume {new_v / ref:.2f}, "
           f"volume+faces {new_f / t[('voro++ reused', 'volume+faces')]:.2f}")
-    cpp, py = t[("vorotrack", "volume+gradient")] / ref, t[("python cell_geometries", "all outputs")] / ref
-    batch = t[("vorotrack compute_cells", "volume+gradient")]
-    py_over = t[("python cell_geometries", "all outputs")] / batch - 1
-    verdict = (f"goal {GOAL_RATIO}: {cpp / GOAL_RATIO:.1f}x (C++) and {py / GOAL_RATIO:.1f}x (Python) too slow"
-               if cpp > GOAL_RATIO else f"goal {GOAL_RATIO} met (C++)")
-    print(f"    headline: vorotrack V+G ÷ voro++ V (reused) = {cpp:.2f} (C++), {py:.2f} (Python cell_geometries); {verdict}")
-    print(f"    Python cell_geometries (all outputs) over C++ compute_cells V+G on one thread: {100 * py_over:+.0f} %")
+    cpp, py = t[("vorotrack", "volume+gradient")] / ref, t[("python cell_geometries", "volume+gradient")] / ref
+    py_over = t[("python cell_geometries", "volume+gradient")] / t[("vorotrack compute_cells", "volume+gradient")] - 1
+    py_over_all = t[("python cell_geometries", "all outputs")] / t[("vorotrack compute_cells", "all outputs")] - 1
+    met = [name for name, x in (("C++", cpp), ("Python", py)) if x <= GOAL_RATIO]
+    verdict = (f"goal {GOAL_RATIO} met ({' and '.join(met)})" if len(met) == 2 else
+               f"goal {GOAL_RATIO}: " + ", ".join(f"{name} {x / GOAL_RATIO:.2f}x too slow"
+                                                  for name, x in (("C++", cpp), ("Python", py)) if x > GOAL_RATIO))
+    print(f"    headline: vorotrack V+G ÷ voro++ V (reused) = {cpp:.2f} (C++ compute_cell), {py:.2f} "
+          f"(Python cell_geometries(outputs=('gradient',), threads=1)); {verdict}")
+    print(f"    Python cell_geometries over C++ compute_cells on one thread, same outputs: V+G {100 * py_over:+.0f} %, "
+          f"all outputs {100 * py_over_all:+.0f} %")
     icr = None
     if ic:
         v = ic[("voro++ reused", "volume")]
         icr = ic[("vorotrack", "volume+gradient")] / v
         print("    instructions per cell (callgrind): " + ", ".join(f"{c} {w} {x:.0f}" for (c, w), x in ic.items())
               + f"; vorotrack V+G ÷ voro++ V (reused) = {icr:.2f}")
-    return {"family": family, "n": n, "cpp": cpp, "python": py, "instructions": icr, "python_over": py_over}
+    return {"family": family, "n": n, "cpp": cpp, "python": py, "instructions": icr, "python_over": py_over,
+            "python_over_all": py_over_all}
 
 
 def print_summary(summary: list[dict]) -> None:
     print(f"summary: vorotrack V+G ÷ voro++ volume-only (reused cell); the goal is <= {GOAL_RATIO}")
-    print("    family   n   C++ time  Python time  C++ instructions  Python over C++ batch")
+    print("    family   n   C++ time  Python time  C++ instructions  Python over C++: V+G  all outputs")
     for s in summary:
         ic = "" if s["instructions"] is None else f"{s['instructions']:.2f}"
-        print(f"    {s['family']:6s} {s['n']:3d}   {s['cpp']:8.2f}  {s['python']:11.2f}  {ic:>16s}  {100 * s['python_over']:+20.0f} %")
-    worst = max(s["cpp"] for s in summary)
-    print(f"    worst C++ time ratio {worst:.2f}: the engine must get {worst / GOAL_RATIO:.1f}x faster to meet the goal "
-          "everywhere" if worst > GOAL_RATIO else "    the goal is met at every family and n (C++)")
+        print(f"    {s['family']:6s} {s['n']:3d}   {s['cpp']:8.2f}  {s['python']:11.2f}  {ic:>16s}  "
+              f"{100 * s['python_over']:+18.0f} %  {100 * s['python_over_all']:+9.0f} %")
+    for name, key in (("C++", "cpp"), ("Python", "python")):
+        worst = max(s[key] for s in summary)
+        print(f"    worst {name} time ratio {worst:.2f}: " + (f"{worst / GOAL_RATIO:.2f}x too slow for the goal"
+                                                              if worst > GOAL_RATIO else "the goal is met at every family and n"))
 
 
 if __name__ == "__main__":

@@ -40,7 +40,8 @@ def test_bench_quick_times_every_code_on_every_family(quick):
                 ("voro++ reused", "volume"), ("voro++ reused", "volume+faces"),
                 ("voro++ new per cell", "volume"), ("voro++ new per cell", "volume+faces"),
                 ("vorotrack compute_cells", "volume+gradient"), ("vorotrack compute_cells", "all outputs"),
-                ("python cell_volumes", "volume"), ("python cell_geometries", "all outputs"), ("scipy", "volume")]
+                ("python cell_volumes", "volume"), ("python cell_geometries", "volume+gradient"),
+                ("python cell_geometries", "all outputs"), ("scipy", "volume")]
     if load_run().geogram_flags() is not None:
         expected += [("geogram", "volume"), ("geogram", "volume+faces"),
                      ("geogram plain doubles", "volume"), ("geogram plain doubles", "volume+faces")]
@@ -57,10 +58,14 @@ def test_bench_quick_times_every_code_on_every_family(quick):
 def test_bench_quick_prints_the_headline_columns(quick):
     stdout, _, _ = quick
     # one headline per family and n, and the summary table with its verdict
-    assert len(re.findall(r"headline: vorotrack V\+G ÷ voro\+\+ V \(reused\) = [\d.]+ \(C\+\+\), [\d.]+ \(Python", stdout)) == 6
+    assert len(re.findall(r"headline: vorotrack V\+G ÷ voro\+\+ V \(reused\) = [\d.]+ \(C\+\+ compute_cell\), [\d.]+ "
+                          r"\(Python cell_geometries\(outputs=\('gradient',\), threads=1\)\)", stdout)) == 6
+    assert len(re.findall(r"Python cell_geometries over C\+\+ compute_cells on one thread, same outputs: "
+                          r"V\+G [+-]\d+ %, all outputs [+-]\d+ %", stdout)) == 6
     assert "voro++ new cell object per cell ÷ reused" in stdout
-    assert "family   n   C++ time  Python time  C++ instructions  Python over C++ batch" in stdout
-    assert re.search(r"worst C\+\+ time ratio [\d.]+|the goal is met at every family and n", stdout)
+    assert "family   n   C++ time  Python time  C++ instructions  Python over C++: V+G  all outputs" in stdout
+    for name in ("C++", "Python"):
+        assert re.search(rf"worst {re.escape(name)} time ratio [\d.]+: ", stdout), name
     assert "tolerance rule" in stdout
 
 

@@ -503,17 +503,27 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
             if (is_face(sums.area[a])) ++summary.n_faces;
         return summary;
     }
-    // Rows without a face are 0 (one pass per array asked for).
-    if (out.face_areas) std::fill(out.face_areas, out.face_areas + n, 0.0);
-    if (out.gradient_f) std::fill(out.gradient_f, out.gradient_f + n, 0.0);
-    if (out.face_centroids) std::fill(out.face_centroids, out.face_centroids + 3 * n, 0.0);
-    if (out.gradient) std::fill(out.gradient, out.gradient + 3 * n, 0.0);
-    if (out.gradient_R) std::fill(out.gradient_R, out.gradient_R + 3 * n, 0.0);
+    // Rows without a face are 0: written row by row below when every input row is active
+    // (the common case: each array is written once), else first for all rows.
+    auto zero_row = [&out](int k) {
+        if (out.face_areas) out.face_areas[k] = 0.0;
+        if (out.gradient_f) out.gradient_f[k] = 0.0;
+        for (int l = 0; l < 3; ++l) {
+            if (out.face_centroids) out.face_centroids[3 * k + l] = 0.0;
+            if (out.gradient) out.gradient[3 * k + l] = 0.0;
+            if (out.gradient_R) out.gradient_R[3 * k + l] = 0.0;
+        }
+    };
+    if (cell.n_active < n)
+        for (int k = 0; k < n; ++k) zero_row(k);
     const detail::Pow2Scale L1(E), L2(2 * E), L3(3 * E);
     for (int a = 0; a < cell.n_active; ++a) {
         // Areas at the level of rounding noise (vertex or edge contact) are not faces.
         const double area_n = sums.area[a];
-        if (!is_face(area_n)) continue;
+        if (!is_face(area_n)) {
+            zero_row(cell.index[a]);
+            continue;
+        }
         ++summary.n_faces;
         const int k = cell.index[a];
         const int e = cell.row_exp[k];  // |r_k| = norm 2^e

@@ -75,12 +75,11 @@ inline constexpr double convex_cell_box = 1024.0;
 // is unsettled and goes to clip, whose tight box keeps that rounding at ~ u.
 inline constexpr double convex_cell_min_det = 1e-3;
 
-// A tetrahedron start (ConvexCell::start_tetrahedron) is used only when its vertices lie
-// within this of the origin in every coordinate (normalised units, offsets ~ 1): the later
-// cuts interpolate along its edges, so the rounding of its vertices (~u times this) reaches
-// the cell's vertices; here it stays ~4e-15, as in clip's tight box.  Farther (a sliver
-// tetrahedron, or four normals nearly in a half-space) the box start solves those vertices
-// instead.
+// After a tetrahedron start (ConvexCell::start_tetrahedron), new vertices are solved from
+// their three planes, as next to the box, while a vertex lies farther than this from the
+// origin in some coordinate (normalised units, offsets ~ 1): interpolating along an edge
+// would pass its far endpoint's rounding (~u |v|) to the new vertex.  Nearer, edges carry
+// ~u times this (~4e-15, as in clip's tight box) and new vertices are interpolated.
 inline constexpr double convex_cell_tetrahedron_reach = 16.0;
 
 namespace detail {
@@ -107,6 +106,8 @@ public:
     // still has a box face at the end is handed over.
     void start_box(double half_width) noexcept {
         box_ = half_width;
+        reach_ = std::numeric_limits<double>::infinity();  // the box's own rule (n_box_) decides
+        n_far_ = 0;
         n_planes_ = cc_box_planes;
         used_ = 8;
         n_free_ = 0;
@@ -131,14 +132,16 @@ public:
     // The tetrahedron of four planes (unit normals n[j], offsets h[j], caller's ids id[j]),
     // instead of the box and four cuts, when it is bounded and well conditioned: every
     // vertex (the point on three of the planes, Cramer's rule) solved with |det| above
-    // convex_cell_min_det, within convex_cell_tetrahedron_reach, strictly inside the fourth plane by more
-    // than the band.  Its vertices then carry the rounding of a solve (~u |v| / |det|, as the
-    // cell vertices of the box build) and no box plane: the box's cuts, which create and
-    // remove most of a small cell's vertices, are skipped.  false: the caller starts the
-    // box instead (nothing is kept).
+    // convex_cell_min_det, inside the box, strictly inside the fourth plane by more than the
+    // band.  Its vertices then carry the rounding of a solve (~u |v| / |det|, as the cell
+    // vertices of the box build) and no box plane: the box's cuts, which create and remove
+    // most of a small cell's vertices, are skipped.  While a vertex lies beyond
+    // convex_cell_tetrahedron_reach, later cuts solve their new vertices (as while the box is
+    // open).  false: the caller starts the box instead (nothing is kept).
     bool start_tetrahedron(const double (*n)[3], const double* h, const int* id) noexcept {
-        constexpr double reach = convex_cell_tetrahedron_reach;
         box_ = convex_cell_box;
+        reach_ = convex_cell_tetrahedron_reach;
+        int n_far = 0;
         n_planes_ = cc_box_planes;
         for (int j = 0; j < 4; ++j) {
             const int p = cc_box_planes + j;
@@ -152,9 +155,10 @@ public:
             if (det < 0.0) std::swap(b, c);  // det of the outward normals > 0, as the box's corners
             const int pj = cc_box_planes + j;
             const double inside = nx_[pj] * vx + ny_[pj] * vy + nz_[pj] * vz - h_[pj];
-            if (!(inside < -convex_cell_band) || !(std::fabs(vx) < reach && std::fabs(vy) < reach && std::fabs(vz) < reach))
+            if (!(inside < -convex_cell_band) || !(std::fabs(vx) < box_ && std::fabs(vy) < box_ && std::fabs(vz) < box_))
                 return false;
             x_[j] = vx, y_[j] = vy, z_[j] = vz;
+            n_far += is_far(vx, vy, vz);
             plane_[j][0] = a, plane_[j][1] = b, plane_[j][2] = c;
             // The edge opposite plane k (on the other two planes) ends at vertex k.
             adj_[j][0] = a - cc_box_planes, adj_[j][1] = b - cc_box_planes, adj_[j][2] = c - cc_box_planes;
@@ -164,6 +168,7 @@ public:
         n_free_ = 0;
         cut_id_ = 0;
         n_box_ = 0;
+        n_far_ = n_far;
         return true;
     }
 
@@ -197,8 +202,8 @@ public:
         if (n_new > n_free + (cc_max_vertices - 2 - used)) return unsettled;  // storage (Euler: cannot happen)
         const int base = 2 * ++cut_id_;  // tags of older cuts are below base + 1
         int n_pairs = 0;
-        const bool open = n_box_ > 0;
-        int n_box = n_box_;
+        const bool open = n_box_ > 0 || n_far_ > 0;
+        int n_box = n_box_, n_far = n_far_;
         bool dependent = false;
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
@@ -225,6 +230,7 @@ public:
                 uz = z_[w] + t * (z_[v] - z_[w]);
             }
             n_box += !cell_vertex;
+            n_far += is_far(ux, uy, uz);
             x_[u] = ux, y_[u] = uy, z_[u] = uz;
             int* pu = plane_[u];
             int* au = adj_[u];
@@ -253,13 +259,14 @@ public:
         const double nan = std::numeric_limits<double>::quiet_NaN();
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
-            if (open) n_box -= on_box(plane_[v]);
+            if (open) n_box -= on_box(plane_[v]), n_far -= is_far(x_[v], y_[v], z_[v]);
             x_[v] = y_[v] = z_[v] = nan;
             plane_[v][0] = -1;
             slots[n_free++] = v;
         }
         n_free_ = n_free;
         n_box_ = n_box;
+        n_far_ = n_far;
         pad();
         if (dependent) return unsettled;
         // Outside the band the cut of the exact polytope is a disk; check it anyway.
@@ -378,6 +385,10 @@ private:
     static int new_slot(const int* slots, int n_free, int used, int e) noexcept {
         return e < n_free ? slots[n_free - 1 - e] : used + (e - n_free);
     }
+    // Is a point beyond reach_ in some coordinate?  Without a branch.
+    int is_far(double x, double y, double z) const noexcept {
+        return (std::fabs(x) > reach_) | (std::fabs(y) > reach_) | (std::fabs(z) > reach_);
+    }
     // Does a vertex (its three planes) lie on the box?  Without a branch.
     static int on_box(const int* pl) noexcept {
         return (pl[0] < cc_box_planes) | (pl[1] < cc_box_planes) | (pl[2] < cc_box_planes);
@@ -470,6 +481,8 @@ private:
     bool reached_box_ = false;
     int n_planes_ = 0, used_ = 0, n_free_ = 0, cut_id_ = 0;
     int n_box_ = 0;  // live vertices on a box plane
+    int n_far_ = 0;  // live vertices beyond reach_ (after a tetrahedron start)
+    double reach_ = 0.0;
     // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
     double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
     int id_[cc_max_planes];
@@ -496,27 +509,39 @@ namespace detail {
 enum class Settled { yes, to_clip, to_lasserre };
 
 // The order in which convex_cell_settle cuts a cell's rows: first four whose normals are
-// spread around the sphere (row 0, then three times the row most opposite the sum of the
-// normals chosen so far), so that they usually bound a tetrahedron around the origin that
-// start_tetrahedron can build directly; then the others in index order.  The volume does
-// not depend on the order (only its rounding does).
+// close to those of a regular tetrahedron (pairwise cosines -1/3), so that they usually
+// bound a compact tetrahedron around the origin that start_tetrahedron builds directly —
+// row 0; the row whose cosine with it is nearest -1/3; the row nearest -1/3 to both; the
+// row most opposite the sum of the three — then the others in index order.  The volume
+// does not depend on the order (only its rounding does).
+inline constexpr double regular_tetrahedron_cosine = -1.0 / 3.0;
+
 inline void tetrahedron_first_order(const NormalisedCell& cell, int* order) noexcept {
     const int n = cell.n_active;
     for (int a = 0; a < n; ++a) order[a] = a;
     if (n < 4) return;
-    double s[3] = {cell.normal[0][0], cell.normal[0][1], cell.normal[0][2]};
-    for (int k = 1; k < 4; ++k) {
+    auto dot = [&cell](int a, const double* v) {
+        const double* q = cell.normal[a];
+        return q[0] * v[0] + q[1] * v[1] + q[2] * v[2];
+    };
+    auto pick = [&](int k, auto&& score) {  // the row of least score among order[k..n) into slot k
         int best = k;
-        double best_dot = std::numeric_limits<double>::infinity();
+        double best_score = std::numeric_limits<double>::infinity();
         for (int i = k; i < n; ++i) {
-            const double* q = cell.normal[order[i]];
-            const double d = q[0] * s[0] + q[1] * s[1] + q[2] * s[2];
-            if (d < best_dot) best_dot = d, best = i;
+            const double v = score(order[i]);
+            if (v < best_score) best_score = v, best = i;
         }
         std::swap(order[k], order[best]);
-        const double* q = cell.normal[order[k]];
-        for (int l = 0; l < 3; ++l) s[l] += q[l];
-    }
+    };
+    const double* n0 = cell.normal[order[0]];
+    pick(1, [&](int a) { return std::fabs(dot(a, n0) - regular_tetrahedron_cosine); });
+    const double* n1 = cell.normal[order[1]];
+    pick(2, [&](int a) {
+        return std::fabs(dot(a, n0) - regular_tetrahedron_cosine) + std::fabs(dot(a, n1) - regular_tetrahedron_cosine);
+    });
+    const double* n2 = cell.normal[order[2]];
+    const double sum[3] = {n0[0] + n1[0] + n2[0], n0[1] + n1[1] + n2[1], n0[2] + n1[2] + n2[2]};
+    pick(3, [&](int a) { return dot(a, sum); });
 }
 
 template <bool WithMoments>

@@ -179,6 +179,56 @@ int main() {
         check(!c.finish<true>(sums, 6, no_shift) && c.reached_box(), "open cell: finish refuses, box reached");
     }
 
+    // The tetrahedron start: the regular tetrahedron with inradius h has volume 8 sqrt(3) h^3
+    // (closed form), faces of area 6 sqrt(3) h^2 with centroids h n; then cut by a fifth
+    // plane, equal to the same cuts from the box.  Four normals in a half-space (no bounded
+    // tetrahedron) or nearly dependent are refused.
+    {
+        const double s3 = 1.0 / std::sqrt(3.0), h = 0.7;
+        const double n[4][3] = {{s3, s3, s3}, {s3, -s3, -s3}, {-s3, s3, -s3}, {-s3, -s3, s3}};
+        const double hs[4] = {h, h, h, h};
+        const int ids[4] = {2, 0, 3, 1};
+        check(c.start_tetrahedron(n, hs, ids) && c.vertex_count() == 4 && !c.touches_box(), "tetrahedron: started");
+        check(c.finish<true>(sums, 4, no_shift), "tetrahedron: finish");
+        check(std::fabs(sums.volume - 8.0 * std::sqrt(3.0) * h * h * h) < 1e-14, "tetrahedron: V = 8 sqrt(3) h^3");
+        for (int j = 0; j < 4; ++j) {
+            check(std::fabs(sums.area[ids[j]] - 6.0 * std::sqrt(3.0) * h * h) < 1e-14, "tetrahedron: face areas");
+            for (int l = 0; l < 3; ++l)
+                check(std::fabs(sums.moment[ids[j]][l] - sums.area[ids[j]] * h * n[j][l]) < 1e-14, "tetrahedron: face moments");
+        }
+        // Then the same tetrahedron turned to a generic frame (a symmetric one puts box
+        // vertices on its planes: unsettled in the box), cut by a fifth plane: the same as
+        // those five cuts from the box.
+        double m[4][3];
+        const double ca = std::cos(0.7), sa = std::sin(0.7), w = 1.0 / std::sqrt(14.0);
+        const double ax[3] = {1 * w, 2 * w, 3 * w};  // Rodrigues: about (1, 2, 3) by 0.7
+        for (int j = 0; j < 4; ++j) {
+            const double* v = n[j];
+            const double d = ax[0] * v[0] + ax[1] * v[1] + ax[2] * v[2];
+            const double x[3] = {ax[1] * v[2] - ax[2] * v[1], ax[2] * v[0] - ax[0] * v[2], ax[0] * v[1] - ax[1] * v[0]};
+            for (int l = 0; l < 3; ++l) m[j][l] = v[l] * ca + x[l] * sa + ax[l] * d * (1.0 - ca);
+        }
+        const double cut[3] = {0.6, 0.0, 0.8};
+        check(c.start_tetrahedron(m, hs, ids) && c.clip(cut[0], cut[1], cut[2], 0.3, 4) == Cell::cut &&
+                  c.finish<true>(sums, 5, no_shift),
+              "tetrahedron: cut by a fifth plane");
+        c.start_box(vt::detail::clip_box);
+        bool cuts = true;
+        for (int j = 0; j < 4; ++j) cuts &= c.clip(m[j][0], m[j][1], m[j][2], h, ids[j]) == Cell::cut;
+        cuts &= c.clip(cut[0], cut[1], cut[2], 0.3, 4) == Cell::cut;
+        check(cuts && c.finish<true>(ref, 5, no_shift), "tetrahedron: the same cuts from the box");
+        double dv = std::fabs(sums.volume - ref.volume), da = 0.0;
+        for (int k = 0; k < 5; ++k) {
+            da = std::max(da, std::fabs(sums.area[k] - ref.area[k]));
+            for (int l = 0; l < 3; ++l) da = std::max(da, std::fabs(sums.moment[k][l] - ref.moment[k][l]));
+        }
+        check(dv < 1e-14 && da < 1e-14, "tetrahedron start = box start");
+        const double half[4][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {s3, s3, s3}};
+        check(!c.start_tetrahedron(half, hs, ids), "tetrahedron: normals in a half-space refused");
+        const double flat[4][3] = {{1, 0, 0}, {0, 1, 0}, {-s3, -s3, 1e-6}, {0, 0, -1}};
+        check(!c.start_tetrahedron(flat, hs, ids), "tetrahedron: nearly dependent normals refused");
+    }
+
     // A long cell (vertices out to |v| = 20, beyond the tight box): settled in the large
     // box, as clip does, with Lasserre's volume.
     {
