@@ -230,7 +230,7 @@ public:
                 uz = z_[w] + t * (z_[v] - z_[w]);
             }
             n_box += !cell_vertex;
-            n_far += is_far(ux, uy, uz);
+            if (open) n_far += is_far(ux, uy, uz);  // closed: all vertices near, so is u
             x_[u] = ux, y_[u] = uy, z_[u] = uz;
             int* pu = plane_[u];
             int* au = adj_[u];
