@@ -16,10 +16,16 @@
 // takes the same decisions: the outputs equal clip's to rounding (tests/cpp/test_clip.cpp
 // checks every cell of its suite).
 //
-// Unlike clip, every cell is built once, in one large box (convex_cell_box): while the
-// polytope still has a vertex on the box, new cell vertices are solved from their three
-// planes, so the box's rounding never reaches the cell (clip instead builds in a tight box
-// and again in a larger one for the cells that reach it).
+// Unlike clip, every cell is built once.  A whole cell (convex_cell_settle) starts, when it
+// can, from the tetrahedron of four of its rows whose normals are spread like a regular
+// tetrahedron's (start_tetrahedron: four vertices solved from their planes), which skips
+// the box's cuts — on small cells they create and remove most vertices (fib n = 6: ~31
+// vertices made for a final 8 from the box, ~10 from the tetrahedron) — and cuts with the
+// other rows; otherwise, and in ConvexSession, it starts from one large box
+// (convex_cell_box).  While the polytope still has a vertex on the box, or beyond
+// convex_cell_tetrahedron_reach after a tetrahedron start, new cell vertices are solved from
+// their three planes, so far vertices' rounding never reaches the cell (clip instead builds
+// in a tight box and again in a larger one for the cells that reach it).
 //
 // What makes it faster than clip.hpp: one build per cell, no near-plane slow paths on the
 // common path, data-dependent selects kept branch-free (slots, pairing of the new face's
