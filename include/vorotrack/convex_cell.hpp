@@ -19,9 +19,8 @@
 // Unlike clip, every cell is built once.  A whole cell (convex_cell_settle) starts, when it
 // can, from the tetrahedron of four of its rows whose normals are spread like a regular
 // tetrahedron's (start_tetrahedron: four vertices solved from their planes), which skips
-// the box's cuts — on small cells they create and remove most vertices (fib n = 6: ~31
-// vertices made for a final 8 from the box, ~10 from the tetrahedron) — and cuts with the
-// other rows; otherwise, and in ConvexSession, it starts from one large box
+// the box's cuts (on small cells they create, and remove again, most of the vertices
+// made) and cuts with the other rows; otherwise, and in ConvexSession, it starts from one large box
 // (convex_cell_box).  While the polytope still has a vertex on the box, or beyond
 // convex_cell_tetrahedron_reach after a tetrahedron start, new cell vertices are solved from
 // their three planes, so far vertices' rounding never reaches the cell (clip instead builds
