@@ -238,6 +238,9 @@ def time_scipy(R: np.ndarray, repeats: int) -> dict:
 
 def exact_reference():
     """tests/_reference.exact_volume: the volume in rational arithmetic (independent of vorotrack)."""
+    tests = str(ROOT / "tests")
+    if tests not in sys.path:  # _reference imports its sibling _exact_cell
+        sys.path.insert(0, tests)
     spec = importlib.util.spec_from_file_location("vorotrack_test_reference", ROOT / "tests" / "_reference.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
