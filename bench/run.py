@@ -213,13 +213,10 @@ def profile_python(R: np.ndarray, repeats: int) -> list[tuple[str, float]]:
         ("validation of offsets (as_csr_offsets, as_offsets_f)", lambda: (
             _validate.as_offsets_f(None, N, _validate.as_csr_offsets(offsets, N)))),
         ("status names and result assembly", lambda: (
-            np.array(_cells.STATUS_NAMES, dtype=object)[status].astype(str), status.astype(np.int64),
-            np.flatnonzero(status >= 3))),
-        ("cell_geometries, threads=1 (whole call)", lambda: _cells.cell_geometries(rows, offsets, threads=1)),
-        # cheaper forms of the two Python-side costs, for comparison
-        ("  finiteness per row (np.isfinite(R).all(axis=1))", lambda: np.isfinite(rows).all(axis=1)),
-        ("  finiteness, whole array (np.isfinite(R).all())", lambda: np.isfinite(rows).all()),
-        ("  status names from a numpy string array", lambda: np.array(_cells.STATUS_NAMES)[status]),
+            _cells._STATUS_NAME_ARRAY[status], status.astype(np.int64), np.flatnonzero((status == 3) | (status == 4)))),
+        ("cell_geometries, threads=1, outputs=('gradient',) (whole call)",
+         lambda: _cells.cell_geometries(rows, offsets, threads=1, outputs=("gradient",))),
+        ("cell_geometries, threads=1, all outputs (whole call)", lambda: _cells.cell_geometries(rows, offsets, threads=1)),
     )
     return [(name, 1e6 * median_thread_time(fn, repeats) / m) for name, fn in parts]
 

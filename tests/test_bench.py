@@ -103,5 +103,6 @@ def test_python_profile_quick_prints_its_parts():
     assert res.returncode == 0, res.stdout + res.stderr
     for part in ("C++ call, V+G only, outputs resident", "C++ call, all outputs, fresh", "allocation alone",
                  "validation of R", "validation of offsets", "status names and result assembly",
-                 "cell_geometries, threads=1 (whole call)"):
+                 "cell_geometries, threads=1, outputs=('gradient',) (whole call)",
+                 "cell_geometries, threads=1, all outputs (whole call)"):
         assert res.stdout.count(part) == 2, part  # n = 6 and 14
