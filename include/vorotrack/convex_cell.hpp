@@ -16,10 +16,15 @@
 // takes the same decisions: the outputs equal clip's to rounding (tests/cpp/test_clip.cpp
 // checks every cell of its suite).
 //
-// Unlike clip, every cell is built once, in one large box (convex_cell_box): while the
-// polytope still has a vertex on the box, new cell vertices are solved from their three
-// planes, so the box's rounding never reaches the cell (clip instead builds in a tight box
-// and again in a larger one for the cells that reach it).
+// Unlike clip, every cell is built once.  A whole cell (convex_cell_settle) starts, when it
+// can, from the tetrahedron of four of its rows whose normals are spread like a regular
+// tetrahedron's (start_tetrahedron: four vertices solved from their planes), which skips
+// the box's cuts (on small cells they create, and remove again, most of the vertices
+// made) and cuts with the other rows; otherwise, and in ConvexSession, it starts from one large box
+// (convex_cell_box).  While the polytope still has a vertex on the box, or beyond
+// convex_cell_tetrahedron_reach after a tetrahedron start, new cell vertices are solved from
+// their three planes, so far vertices' rounding never reaches the cell (clip instead builds
+// in a tight box and again in a larger one for the cells that reach it).
 //
 // What makes it faster than clip.hpp: one build per cell, no near-plane slow paths on the
 // common path, data-dependent selects kept branch-free (slots, pairing of the new face's
@@ -75,6 +80,13 @@ inline constexpr double convex_cell_box = 1024.0;
 // is unsettled and goes to clip, whose tight box keeps that rounding at ~ u.
 inline constexpr double convex_cell_min_det = 1e-3;
 
+// After a tetrahedron start (ConvexCell::start_tetrahedron), new vertices are solved from
+// their three planes, as next to the box, while a vertex lies farther than this from the
+// origin in some coordinate (normalised units, offsets ~ 1): interpolating along an edge
+// would pass its far endpoint's rounding (~u |v|) to the new vertex.  Nearer, edges carry
+// ~u times this (~4e-15, as in clip's tight box) and new vertices are interpolated.
+inline constexpr double convex_cell_tetrahedron_reach = 16.0;
+
 namespace detail {
 
 inline constexpr int cc_box_planes = 6;
@@ -99,6 +111,8 @@ public:
     // still has a box face at the end is handed over.
     void start_box(double half_width) noexcept {
         box_ = half_width;
+        reach_ = std::numeric_limits<double>::infinity();  // the box's own rule (n_box_) decides
+        n_far_ = 0;
         n_planes_ = cc_box_planes;
         used_ = 8;
         n_free_ = 0;
@@ -118,6 +132,49 @@ public:
         }
         std::memcpy(plane_, box_planes, sizeof box_planes);
         std::memcpy(adj_, box_adjacency, sizeof box_adjacency);
+    }
+
+    // The tetrahedron of four planes (unit normals n[j], offsets h[j], caller's ids id[j]),
+    // instead of the box and four cuts, when it is bounded and well conditioned: every
+    // vertex (the point on three of the planes, Cramer's rule) solved with |det| above
+    // convex_cell_min_det, inside the box, strictly inside the fourth plane by more than the
+    // band.  Its vertices then carry the rounding of a solve (~u |v| / |det|, as the cell
+    // vertices of the box build) and no box plane: the box's cuts, which create and remove
+    // most of a small cell's vertices, are skipped.  While a vertex lies beyond
+    // convex_cell_tetrahedron_reach, later cuts solve their new vertices (as while the box is
+    // open).  false: the caller starts the box instead (nothing is kept).
+    bool start_tetrahedron(const double (*n)[3], const double* h, const int* id) noexcept {
+        box_ = convex_cell_box;
+        reach_ = convex_cell_tetrahedron_reach;
+        int n_far = 0;
+        n_planes_ = cc_box_planes;
+        for (int j = 0; j < 4; ++j) {
+            const int p = cc_box_planes + j;
+            nx_[p] = n[j][0], ny_[p] = n[j][1], nz_[p] = n[j][2], h_[p] = h[j], id_[p] = id[j], tag_[p] = 0;
+        }
+        for (int j = 0; j < 4; ++j) {  // vertex j: the planes other than j, counter-clockwise
+            int a = cc_box_planes + (j + 1) % 4, b = cc_box_planes + (j + 2) % 4, c = cc_box_planes + (j + 3) % 4;
+            double vx, vy, vz;
+            const double det = solve_vertex(a, b, c, vx, vy, vz);
+            if (!(std::fabs(det) > convex_cell_min_det)) return false;
+            if (det < 0.0) std::swap(b, c);  // det of the outward normals > 0, as the box's corners
+            const int pj = cc_box_planes + j;
+            const double inside = nx_[pj] * vx + ny_[pj] * vy + nz_[pj] * vz - h_[pj];
+            if (!(inside < -convex_cell_band) || !(std::fabs(vx) < box_ && std::fabs(vy) < box_ && std::fabs(vz) < box_))
+                return false;
+            x_[j] = vx, y_[j] = vy, z_[j] = vz;
+            n_far += is_far(vx, vy, vz);
+            plane_[j][0] = a, plane_[j][1] = b, plane_[j][2] = c;
+            // The edge opposite plane k (on the other two planes) ends at vertex k.
+            adj_[j][0] = a - cc_box_planes, adj_[j][1] = b - cc_box_planes, adj_[j][2] = c - cc_box_planes;
+        }
+        n_planes_ = cc_box_planes + 4;
+        used_ = 4;
+        n_free_ = 0;
+        cut_id_ = 0;
+        n_box_ = 0;
+        n_far_ = n_far;
+        return true;
     }
 
     // Cut by {x : n . x <= h} (|n| = 1), remembered as plane `id` for finish().
@@ -144,20 +201,19 @@ public:
             const int* av = adj_[v];
             for (int i = 0; i < 3; ++i) {
                 boundary_[n_new] = 4 * v + i;
-                slots[-1 - n_new] = used + n_new;  // fresh slots below the free stack
                 n_new += !(d_[av[i]] > 0.0);
             }
         }
         if (n_new > n_free + (cc_max_vertices - 2 - used)) return unsettled;  // storage (Euler: cannot happen)
         const int base = 2 * ++cut_id_;  // tags of older cuts are below base + 1
         int n_pairs = 0;
-        const bool open = n_box_ > 0;
-        int n_box = n_box_;
+        const bool open = n_box_ > 0 || n_far_ > 0;
+        int n_box = n_box_, n_far = n_far_;
         bool dependent = false;
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
-            const int u = slots[n_free - 1 - e];
+            const int u = new_slot(slots, n_free, used, e);
             // u is v with plane i replaced by p (same orientation).
             const int s1 = next_slot[i], s2 = next_slot[s1];
             const int q1 = plane_[v][s1], q2 = plane_[v][s2];
@@ -179,6 +235,7 @@ public:
                 uz = z_[w] + t * (z_[v] - z_[w]);
             }
             n_box += !cell_vertex;
+            if (open) n_far += is_far(ux, uy, uz);  // closed: all vertices near, so is u
             x_[u] = ux, y_[u] = uy, z_[u] = uz;
             int* pu = plane_[u];
             int* au = adj_[u];
@@ -196,7 +253,7 @@ public:
         if (axis >= 0) {
             double* coordinate = axis == 0 ? x_ : axis == 1 ? y_ : z_;
             const double value = h * (axis == 0 ? nx : axis == 1 ? ny : nz);  // n_axis = +-1
-            for (int e = 0; e < n_new; ++e) coordinate[slots[n_free - 1 - e]] = value;
+            for (int e = 0; e < n_new; ++e) coordinate[new_slot(slots, n_free, used, e)] = value;
         }
         if (n_new <= n_free) {
             n_free -= n_new;
@@ -207,13 +264,14 @@ public:
         const double nan = std::numeric_limits<double>::quiet_NaN();
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
-            if (open) n_box -= on_box(plane_[v]);
+            if (open) n_box -= on_box(plane_[v]), n_far -= is_far(x_[v], y_[v], z_[v]);
             x_[v] = y_[v] = z_[v] = nan;
             plane_[v][0] = -1;
             slots[n_free++] = v;
         }
         n_free_ = n_free;
         n_box_ = n_box;
+        n_far_ = n_far;
         pad();
         if (dependent) return unsettled;
         // Outside the band the cut of the exact polytope is a disk; check it anyway.
@@ -327,6 +385,15 @@ private:
         std::memcpy(&out, &r, sizeof out);
         return out;
     }
+    // The slot of the e-th new vertex of a cut: the free stack's top first, then fresh
+    // slots from `used` (clip's order, so that both engines sum the faces alike).
+    static int new_slot(const int* slots, int n_free, int used, int e) noexcept {
+        return e < n_free ? slots[n_free - 1 - e] : used + (e - n_free);
+    }
+    // Is a point beyond reach_ in some coordinate?  Without a branch.
+    int is_far(double x, double y, double z) const noexcept {
+        return (std::fabs(x) > reach_) | (std::fabs(y) > reach_) | (std::fabs(z) > reach_);
+    }
     // Does a vertex (its three planes) lie on the box?  Without a branch.
     static int on_box(const int* pl) noexcept {
         return (pl[0] < cc_box_planes) | (pl[1] < cc_box_planes) | (pl[2] < cc_box_planes);
@@ -419,6 +486,8 @@ private:
     bool reached_box_ = false;
     int n_planes_ = 0, used_ = 0, n_free_ = 0, cut_id_ = 0;
     int n_box_ = 0;  // live vertices on a box plane
+    int n_far_ = 0;  // live vertices beyond reach_ (after a tetrahedron start)
+    double reach_ = 0.0;
     // Planes as (n, h), structure of arrays; id_ = the caller's index of the plane.
     double nx_[cc_max_planes], ny_[cc_max_planes], nz_[cc_max_planes], h_[cc_max_planes];
     int id_[cc_max_planes];
@@ -444,13 +513,62 @@ namespace detail {
 // away) or has vertices in the band.
 enum class Settled { yes, to_clip, to_lasserre };
 
+// The order in which convex_cell_settle cuts a cell's rows: first four whose normals are
+// close to those of a regular tetrahedron (pairwise cosines -1/3), so that they usually
+// bound a compact tetrahedron around the origin that start_tetrahedron builds directly —
+// row 0; the row whose cosine with it is nearest -1/3; the row nearest -1/3 to both; the
+// row most opposite the sum of the three — then the others in index order.  The volume
+// does not depend on the order (only its rounding does).
+inline constexpr double regular_tetrahedron_cosine = -1.0 / 3.0;
+
+inline void tetrahedron_first_order(const NormalisedCell& cell, int* order) noexcept {
+    const int n = cell.n_active;
+    for (int a = 0; a < n; ++a) order[a] = a;
+    if (n < 4) return;
+    auto dot = [&cell](int a, const double* v) {
+        const double* q = cell.normal[a];
+        return q[0] * v[0] + q[1] * v[1] + q[2] * v[2];
+    };
+    auto pick = [&](int k, auto&& score) {  // the row of least score among order[k..n) into slot k
+        int best = k;
+        double best_score = std::numeric_limits<double>::infinity();
+        for (int i = k; i < n; ++i) {
+            const double v = score(order[i]);
+            if (v < best_score) best_score = v, best = i;
+        }
+        std::swap(order[k], order[best]);
+    };
+    const double* n0 = cell.normal[order[0]];
+    pick(1, [&](int a) { return std::fabs(dot(a, n0) - regular_tetrahedron_cosine); });
+    const double* n1 = cell.normal[order[1]];
+    pick(2, [&](int a) {
+        return std::fabs(dot(a, n0) - regular_tetrahedron_cosine) + std::fabs(dot(a, n1) - regular_tetrahedron_cosine);
+    });
+    const double* n2 = cell.normal[order[2]];
+    const double sum[3] = {n0[0] + n1[0] + n2[0], n0[1] + n1[1] + n2[1], n0[2] + n1[2] + n2[2]};
+    pick(3, [&](int a) { return dot(a, sum); });
+}
+
 template <bool WithMoments>
 Settled convex_cell_settle(const NormalisedCell& cell, FaceSums& sums) noexcept {
     ConvexCell poly;
     // One build in the engine's box: a cell still on it at the end reaches clip's large box
     // too, which clip would give to Lasserre.
-    poly.start_box(convex_cell_box);
-    for (int a = 0; a < cell.n_active; ++a) {
+    int order[max_rows];
+    tetrahedron_first_order(cell, order);
+    int first = 0;
+    if (cell.n_active >= 4) {
+        double n[4][3], h[4];
+        for (int j = 0; j < 4; ++j) {
+            const int a = order[j];
+            for (int l = 0; l < 3; ++l) n[j][l] = cell.normal[a][l];
+            h[j] = cell.offset[a];
+        }
+        if (poly.start_tetrahedron(n, h, order)) first = 4;
+    }
+    if (first == 0) poly.start_box(convex_cell_box);
+    for (int i = first; i < cell.n_active; ++i) {
+        const int a = order[i];
         const double* nrm = cell.normal[a];
         if (poly.clip(nrm[0], nrm[1], nrm[2], cell.offset[a], a) == ConvexCell::unsettled) return Settled::to_clip;
     }
