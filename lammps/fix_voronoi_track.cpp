@@ -5,11 +5,14 @@
    licensed under the GNU General Public License version 2 (see LICENSE in this folder).
 
    The fix is a thin layer over the vorotrack core (../include/vorotrack, BSD-3-Clause):
-   it turns LAMMPS neighbours and walls into cell rows with the core's row policy
-   (vorotrack/particle_rows.hpp) -- in neighbors cutoff mode through the core's cell search
-   (vorotrack/cell_search.hpp), which keeps only the planes that cut the cell -- hands them
-   to vorotrack::VolumeTracker (SPEC section 5) and publishes the results.  It computes no
-   cell geometry of its own.  See README.md in this folder for the syntax and the outputs.
+   it gathers LAMMPS data -- positions, radii, IDs, its neighbour list and ghosts, region
+   and wall-fix surfaces -- into the core's StepRows, through the core's row policy
+   (vorotrack/particle_rows.hpp) and in neighbors cutoff mode the core's cutoff rows
+   (vorotrack::cutoff_cell_rows: the cell search and the tracked-row selection), and calls
+   vorotrack::TrackedCells::step (vorotrack/tracked_particles.hpp), which the Python
+   vorotrack.TrackedParticles calls too: the tracker (SPEC section 5), untied cells,
+   status and evaluation codes, outputs, counters and the global vector.  It computes no
+   cell geometry and keeps no per-step logic of its own.  See README.md in this folder.
 ------------------------------------------------------------------------- */
 
 #include "fix_voronoi_track.h"
@@ -54,72 +57,49 @@ namespace {
 constexpr int NCOLS = VoronoiTrackColumns::NUM_PER_ATOM;
 constexpr int NVECTOR = VoronoiTrackColumns::NUM_GLOBAL;
 static_assert(NVECTOR <= 32, "vector_cache (fix_voronoi_track.h) holds the global vector");
+// one table of global entries: the fix's names (fix_voronoi_track_columns.h) are the core's
+static_assert(NVECTOR == vorotrack::global_entries, "the global vector is the core's");
+static_assert(VoronoiTrackColumns::FIX_TIME == static_cast<int>(vorotrack::GlobalEntry::fix_time) &&
+                  VoronoiTrackColumns::UNTIED == static_cast<int>(vorotrack::GlobalEntry::untied) &&
+                  VoronoiTrackColumns::SELECTIONS == static_cast<int>(vorotrack::GlobalEntry::selections) &&
+                  VoronoiTrackColumns::PRESSURE_ENERGY_SUM ==
+                      static_cast<int>(vorotrack::GlobalEntry::pressure_energy_sum),
+              "the global vector's order is the core's (vorotrack::GlobalEntry)");
 constexpr int PERATOM_EXTRA = 3;  // face_particles, face_walls, state size
 constexpr double RESTART_MAGIC = 7305866.0;
 constexpr int RESTART_FORMAT = 2;           // 1: 16 values, cell states of 4 + 7n (no threshold)
-constexpr double CHECK_COMPACT = 5.0;   // check: compact cells have V <= 5 (4/3) pi a^3
 constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes of records
 // Probing the normal of a region wall through a particle's centre: probe points at this
 // fraction of the radius, far above the rounding of coordinates and far below a wall's
 // curvature radius; after this many refinements a curved wall's normal is exact to rounding.
 constexpr double WALL_PROBE_DISTANCE = 1e-6;
 constexpr int WALL_PROBE_ROUNDS = 3;
-// cutoff mode: the cell search's first shell holds about this many candidates (as
-// ParticleCells' initial_neighbors; shells only group candidates, the cell is the same);
-// the core's, shared with the Python TrackedParticles (vorotrack/tracked_particles.hpp)
-constexpr double FIRST_SHELL_NEIGHBORS = vorotrack::cutoff_first_shell_neighbors;
-// cutoff mode, tracked cells (README.md, "Tracking true Voronoi cells"): a candidate that
-// is no tracked row forces a new selection once its plane comes within the reference's
-// farthest vertex plus CUTOFF_REACH_MARGIN row-motion bounds (the margin completeness uses);
-// a selection keeps every candidate within CUTOFF_KEEP_MARGIN bounds as a tracked row, so
-// that a candidate just outside does not force the next selection at once.  The core's
-// margins, which the Python TrackedParticles uses too (vorotrack/tracked_particles.hpp)
-constexpr double CUTOFF_REACH_MARGIN = vorotrack::cutoff_reach_margin;
-constexpr double CUTOFF_KEEP_MARGIN = vorotrack::cutoff_keep_margin;
-// cutoff mode: each cell's candidates are kept in two groups, closer and farther than this
-// many mean spacings, so that the search's first shell (which usually settles a cell: it
-// stops at about twice the farthest vertex, ~2 spacings) scans the near group only
-constexpr double NEAR_CANDIDATE_SPACINGS = 2.5;
 
-// status column (README.md): the codes of fix_voronoi_track_columns.h
+// status column (README.md): the codes of fix_voronoi_track_columns.h, which are the core's
 using namespace VoronoiTrackColumns::StatusCodes;
-// evaluation column: vorotrack::Evaluation codes, plus these
-constexpr int EV_UNTIED = 6;          // exact, no tracking: an untied row (radical or wall)
-constexpr int EV_NOT_COMPUTED = -2;   // atom not in the fix group
-
-// how a cell's rows came out
-enum : int {
-  CELL_UNTIED = 1,          // an untied row: the cell is computed exactly, outside the tracker
-  CELL_COINCIDENT = 2,      // a neighbour at the centre: no normal cell
-  CELL_WALL_UNKNOWN = 4,    // a wall-fix contact point at the centre: a wall without direction
-};
+static_assert(ST_INCOMPLETE == static_cast<int>(vorotrack::CellState::incomplete) &&
+                  ST_INVALID == static_cast<int>(vorotrack::CellState::invalid) &&
+                  ST_OVERFLOW == static_cast<int>(vorotrack::CellState::overflow) &&
+                  ST_NOT_IN_GROUP == static_cast<int>(vorotrack::CellState::not_in_group),
+              "the status codes are the core's (vorotrack::CellState)");
 
 }    // namespace
 
 // cutoff mode: one cell's candidates (from the neighbour list and the reverse-comm
-// entries) and walls, as the core's cell search takes them, and its scratch
+// entries) and walls, as the core's cutoff_cell_rows takes them, and its scratch
 struct FixVoronoiTrack::CutoffSearch {
-  vorotrack::CellSearch search;
-  // A candidate is named by j: an atom index (j < nall, a neighbour-list entry) or nall + k
-  // (the cell's k-th reverse-comm entry); radius[j] its radius (the atoms' radii, then the
-  // cell's entries)
-  int nall = 0;
-  std::vector<double> radius;
-  int ncand = 0;                             // candidates of the cell
-  std::vector<vorotrack::Wall> walls;        // tangent planes of the walls near the centre
-  std::vector<vorotrack::WallCandidate> wall_cands;    // the same, sorted by gap
-  double area[vorotrack::max_rows];          // face areas of the search's rows
-  std::vector<int64_t> rows_j;               // select_rows: candidates among the search's rows
-  std::vector<char> wall_used;               // select_rows: walls among them
-  std::vector<std::pair<int64_t, int>> ref_keys;    // reference keys (sorted), their slots
-  std::vector<char> filled;
+  vorotrack::CutoffScratch scratch;
+  std::vector<vorotrack::CutoffCandidate> cands;    // nb.j: the candidate's index
+  std::vector<double> radius;                       // the candidates' radii
+  std::vector<vorotrack::Wall> walls;               // tangent planes of the walls near the centre
+  std::vector<const vorotrack::Wall *> wall_of;     // the same, as the core takes them
+  vorotrack::CutoffCellInput input;
 };
 
 /* ---------------------------------------------------------------------- */
 
 FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), face_particles(nullptr),
-    face_walls(nullptr), pressure_flag(0), pressure_K(0.0), pressure_phi_c(0.0), reverse_forces(0),
+    Fix(lmp, narg, arg), list(nullptr), pressure_flag(0), pressure_K(0.0), pressure_phi_c(0.0), reverse_forces(0),
     warned_pressure(0), pressure_energy(0.0), pressure_virial{0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
     pressure_now{0, 0}, pressure_global_step(-1)
 {
@@ -278,14 +258,29 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
   restart_peratom = 1;
   create_attribute = 1;
-  maxexchange = PERATOM_EXTRA + vorotrack::VolumeTracker::state_size(vorotrack::max_rows);
+  // the longest cell state: untied cells carry their offsets (f0, G^f0) too
+  maxexchange = PERATOM_EXTRA + vorotrack::VolumeTracker::max_state_size;
   setup_pressure();    // keyword pressure: energy, virial, forces' reverse comm, wall entries
 
-  tracker = std::make_unique<vorotrack::VolumeTracker>(
-      epsilon, 1.0, exact_mode ? vorotrack::TrackMode::exact : vorotrack::TrackMode::approx,
-      vorotrack::Engine::automatic,
-      rule_tolerance ? vorotrack::UpdateRule::tolerance : vorotrack::UpdateRule::paper,
-      rule_tolerance ? tol : 1.0e-5);
+  options = std::make_unique<vorotrack::TrackedCellsOptions>();
+  vorotrack::TrackedCellsOptions &o = *options;
+  o.epsilon = epsilon;
+  o.rule = rule_tolerance ? vorotrack::UpdateRule::tolerance : vorotrack::UpdateRule::paper;
+  o.tol = rule_tolerance ? tol : 1.0e-5;
+  o.mode = exact_mode ? vorotrack::TrackMode::exact : vorotrack::TrackMode::approx;
+  o.engine = vorotrack::Engine::automatic;
+  o.cutoff_mode = neighbor_mode == CUTOFF;
+  o.cutoff = cutoff;
+  o.radical = radical != 0;
+  o.r0 = r0_value;
+  o.open_volume = unbounded_policy == UNB_ZERO ? vorotrack::OpenVolume::zero
+      : unbounded_policy == UNB_INF            ? vorotrack::OpenVolume::inf
+                                               : vorotrack::OpenVolume::nan;
+  o.faces = faces != 0;
+  o.check_every = static_cast<int64_t>(check_every);
+  o.pressure = false;    // the fix's own force path (fix_voronoi_track_pressure.cpp)
+  cells = std::make_unique<vorotrack::TrackedCells>(o);
+  rows = std::make_unique<vorotrack::StepRows>();
 
   if (neighbor_mode == CUTOFF) search = std::make_unique<CutoffSearch>();
 
@@ -294,17 +289,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
   amax = mean_spacing = coincident_distance2 = 0.0;
-  near_distance2 = std::numeric_limits<double>::infinity();
-  now_overflow = now_coincident = now_wall_unknown = 0;
-  coincident_tag = 0;
-  eps_sum = eps_max = 0.0;
-  eps_count = 0;
-  untied_evals = invalid_evals = steps_evaluated = 0;
-  candidate_selections = 0;
-  fix_time = 0.0;
-  now_cells = now_unbounded = now_incomplete = 0;
-  check_sum[0] = check_sum[1] = check_max[0] = check_max[1] = 0.0;
-  check_count[0] = check_count[1] = 0;
+  now_incomplete = 0;
   vector_step = -1;
   for (double &v : vector_cache) v = 0.0;
 
@@ -332,8 +317,6 @@ FixVoronoiTrack::~FixVoronoiTrack()
   atom->delete_callback(id, Atom::GROW);
   atom->delete_callback(id, Atom::RESTART);
   memory->destroy(array_atom);
-  memory->destroy(face_particles);
-  memory->destroy(face_walls);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -449,7 +432,7 @@ void FixVoronoiTrack::setup(int vflag)
   // for the per-atom outputs, but not counted
   evaluate(update->ntimestep == last_eval_step);
   apply_pressure(vflag);
-  fix_time += MPI_Wtime() - start;
+  add_time(MPI_Wtime() - start);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -463,17 +446,17 @@ void FixVoronoiTrack::post_force(int vflag)
       evaluate(true);
       apply_pressure(vflag);
     }
-    fix_time += MPI_Wtime() - start;
+    add_time(MPI_Wtime() - start);
     return;
   }
   if (neighbor->ago == 0) remove_departed();
   evaluate(false);
   apply_pressure(vflag);
-  if (steps_evaluated % RECORD_FLUSH_EVERY == 0) {
+  if (cells->steps_evaluated() % RECORD_FLUSH_EVERY == 0) {
     flush_gathered(records);
     flush_gathered(cell_rows);
   }
-  fix_time += MPI_Wtime() - start;
+  add_time(MPI_Wtime() - start);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -491,7 +474,7 @@ void FixVoronoiTrack::min_post_force(int vflag)
   if (neighbor->ago == 0) remove_departed();
   evaluate(update->ntimestep == last_eval_step);
   apply_pressure(vflag);
-  fix_time += MPI_Wtime() - start;
+  add_time(MPI_Wtime() - start);
 }
 
 /* ---------------------------------------------------------------------- */
@@ -513,10 +496,13 @@ void FixVoronoiTrack::remove_departed()
   for (int i = 0; i < atom->nlocal; i++)
     if (atom->mask[i] & groupbit) mine.push_back(atom->tag[i]);
   std::sort(mine.begin(), mine.end());
-  std::vector<int64_t> gone;
-  for (int64_t cid : tracker->cell_ids())
-    if (!std::binary_search(mine.begin(), mine.end(), cid)) gone.push_back(cid);
-  if (!gone.empty()) tracker->remove(gone.data(), static_cast<int64_t>(gone.size()));
+  cells->keep_only(mine);
+}
+
+// the fix's own wall time so far (global entry fix_time: its maximum over ranks)
+void FixVoronoiTrack::add_time(double seconds)
+{
+  cells->add_time(seconds);
 }
 
 /* ----------------------------------------------------------------------
@@ -529,30 +515,18 @@ void FixVoronoiTrack::build_entries()
 {
   const int nlocal = atom->nlocal;
   const int nall = nlocal + atom->nghost;
-  if (static_cast<int>(remote.size()) < nall) {
-    remote.resize(nall);
-    remote_near.resize(nall, 0);
-  }
-  for (int k : touched) {
-    remote[k].clear();
-    remote_near[k] = 0;
-  }
+  if (static_cast<int>(remote.size()) < nall) remote.resize(nall);
+  for (int k : touched) remote[k].clear();
   touched.clear();
 
   double **x = atom->x;
   const double *radius = atom->radius;
   const int *mask = atom->mask;
-  const double cutsq = cutoff * cutoff;
   const bool contact = neighbor_mode == CONTACT;
 
-  // cutoff mode: near and far candidates (NEAR_CANDIDATE_SPACINGS), near first in the CSR
-  near_distance2 = contact ? std::numeric_limits<double>::infinity()
-                           : std::pow(NEAR_CANDIDATE_SPACINGS * mean_spacing, 2);
   nbr_first.assign(nall + 1, 0);
   int *count = nbr_first.data() + 1;
-  near_count.assign(nall, 0);
   pairs.clear();
-  far_pairs.clear();
   const int inum = list->inum;
   const int *ilist = list->ilist;
   const int *numneigh = list->numneigh;
@@ -571,17 +545,11 @@ void FixVoronoiTrack::build_entries()
       if (contact) {
         const double radsum = ri + radius[j];
         if (rsq > radsum * radsum) continue;    // rows from contacts: overlap >= 0
-      } else if (!(rsq < cutsq))
+      } else if (!vorotrack::cutoff_rows_rule_neighbor(rsq, cutoff))
         continue;
-      const bool both = j < nlocal || newton_list;
       count[i]++;
-      if (both) count[j]++;
-      if (rsq < near_distance2) {
-        pairs.emplace_back(i, j);
-        near_count[i]++;
-        if (both) near_count[j]++;
-      } else
-        far_pairs.emplace_back(i, j);
+      if (j < nlocal || newton_list) count[j]++;
+      pairs.emplace_back(i, j);
     }
   }
   for (int k = 0; k < nall; k++) nbr_first[k + 1] += nbr_first[k];
@@ -591,20 +559,7 @@ void FixVoronoiTrack::build_entries()
     nbr_index[nbr_fill[pr.first]++] = pr.second;
     if (pr.second < nlocal || newton_list) nbr_index[nbr_fill[pr.second]++] = pr.first;
   }
-  for (const auto &pr : far_pairs) {
-    nbr_index[nbr_fill[pr.first]++] = pr.second;
-    if (pr.second < nlocal || newton_list) nbr_index[nbr_fill[pr.second]++] = pr.first;
-  }
-  nbr_near_end.resize(nall);
-  for (int k = 0; k < nall; k++) nbr_near_end[k] = nbr_first[k] + near_count[k];
   if (newton_list) comm->reverse_comm_variable(this);
-  // the received entries of each atom: near ones first, as in the CSR
-  for (int k : touched) {
-    auto mid = std::partition(remote[k].begin(), remote[k].end(), [&](const Entry &e) {
-      return e.d[0] * e.d[0] + e.d[1] * e.d[1] + e.d[2] * e.d[2] < near_distance2;
-    });
-    remote_near[k] = static_cast<int>(mid - remote[k].begin());
-  }
 }
 
 /* ---------------------------------------------------------------------- */
@@ -671,100 +626,78 @@ void FixVoronoiTrack::unpack_reverse_comm(int n, int *list_in, double *buf)
 }
 
 /* ----------------------------------------------------------------------
-   one evaluation of every cell of the group (SPEC section 5 through the tracker): build
-   the rows, step the tracker, publish the per-atom outputs, then the accounting.  A silent
-   evaluation (of a step evaluated before) refreshes the per-atom outputs only.
+   one evaluation of every cell of the group: gather the rows (LAMMPS data into the core's
+   StepRows), then the core's TrackedCells::step (tracker, untied cells, outputs,
+   accounting), then the outputs into the per-atom array.  A silent evaluation (of a step
+   evaluated before) refreshes the per-atom outputs only.
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::evaluate(bool silent)
 {
-  const vorotrack::TrackerCounters saved = tracker->counters();
-  const bigint saved_selections = candidate_selections;
   group_scales();
   build_entries();
   build_rows();
-  step_tracker();
-  publish_tracked(silent);
-  publish_direct(silent);
+  const int nlocal = atom->nlocal;
+  outs.resize(nlocal);
+  // check N in cutoff mode: the exact cell is the complete one, rebuilt by the cell search
+  // from every candidate (so that a candidate the tracked rows miss shows)
+  vorotrack::TrackedCells::CheckCell check_cell;
+  if (neighbor_mode == CUTOFF)
+    check_cell = [&](int64_t c, vorotrack::CellSummary &exact) {
+      cutoff_candidates(static_cast<int>(rows->index[static_cast<size_t>(c)]));
+      const vorotrack::CellSearchResult res =
+          vorotrack::cutoff_search(search->input, *options, search->scratch, false);
+      if (res.error != vorotrack::ParticleError::none) return false;
+      exact = res.cell;
+      return true;
+    };
+  cells->step(*rows, amax, static_cast<int64_t>(update->ntimestep), silent, outs.data(), check_cell);
+  now_incomplete = 0;
+  const int *mask = atom->mask;
+  for (int i = 0; i < nlocal; i++) {
+    if (mask[i] & groupbit)
+      publish(i, outs[i]);
+    else
+      publish_not_in_group(i);
+  }
   compute_pressure();    // keyword pressure (fix_voronoi_track_pressure.cpp); else zero columns
-  if (silent) {
-    tracker->set_counters(saved);
-    candidate_selections = saved_selections;
-    tracker->clear_records();
-  } else
-    account();
+  if (!silent) {
+    collect_records();
+    if (!cell_rows.name.empty()) collect_cell_rows();
+  }
   report_problems();
-  if (!silent) steps_evaluated++;
   last_eval_step = update->ntimestep;
   vector_step = -1;
 }
 
 /* ----------------------------------------------------------------------
-   building rows: every local atom of the group gets its cell's rows (particles, then
-   walls); tracked cells go to the CSR rows_* / offsets / cell_*, cells the fix evaluates
-   itself (an untied row; cutoff mode exact) to direct_*, invalid cells and cells over the
-   core's capacity are published at once.  Contact mode: a row per contact and per wall
-   contact.  Cutoff mode: the core's cell search over the candidates (cutoff_cell).
+   gathering the rows: every local atom of the group puts its cell's rows (particles, then
+   walls) into the core's StepRows and files the cell (StepRows::end_cell: tracked, in
+   untied form with an untied row, invalid, or over the capacity).  Contact mode: a row per
+   contact and per wall contact.  Cutoff mode: the core's cutoff_cell_rows over the
+   candidates (the cell search, or the reference's rows while they hold the cell).
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::build_rows()
 {
   for (Region *r : regions) r->prematch();
-  if (neighbor_mode == CUTOFF) {
-    // the candidates' radii: every atom's, then per cell its reverse-comm entries'
-    search->nall = atom->nlocal + atom->nghost;
-    search->radius.assign(atom->radius, atom->radius + search->nall);
-  }
-
-  // an upper bound of this step's rows (neighbours, remote entries, wall contacts), so
-  // that appending a row never reallocates
-  size_t bound = nbr_index.size();
-  for (int k : touched) bound += remote[k].size();
-  size_t walls_per_atom = wallfixes.size();
-  for (Region *r : regions) walls_per_atom += std::max(r->cmax, 1);
-  bound += walls_per_atom * static_cast<size_t>(atom->nlocal);
-  rows_R.clear();
-  rows_f.clear();
-  rows_key.clear();
-  rows_R.reserve(3 * bound);
-  rows_f.reserve(bound);
-  rows_key.reserve(bound);
-  offsets.assign(1, 0);
-  cell_ids.clear();
-  cell_r0.clear();
-  cell_atom.clear();
-  cell_walls.clear();
-  direct_atoms.clear();
-  direct_first.assign(1, 0);
-  direct_walls.clear();
-  direct_eval.clear();
-  direct_R.clear();
-  direct_f.clear();
-  direct_key.clear();
-  direct_area.clear();
-  direct_volume.clear();
-  direct_vradius.clear();
-  leaving_ids.clear();
-  now_overflow = now_coincident = now_wall_unknown = 0;
-  coincident_tag = 0;
-
+  rows->clear();
   const int nlocal = atom->nlocal;
   const int *mask = atom->mask;
+  const double *radius = atom->radius;
+  const tagint *tag = atom->tag;
   for (int i = 0; i < nlocal; i++) {
-    if (!(mask[i] & groupbit)) {
-      publish_not_in_group(i);
-      continue;
-    }
+    if (!(mask[i] & groupbit)) continue;
     if (neighbor_mode == CUTOFF) {
-      cutoff_cell(i);
+      cutoff_candidates(i);
+      vorotrack::cutoff_cell_rows(search->input, *options, &cells->tracker(), search->scratch, *rows);
       continue;
     }
-    const size_t start = rows_key.size();
     int flags = particle_rows(i);
     int nwall = 0;
     flags |= region_wall_rows(i, nwall);
     flags |= wallfix_rows(i, nwall);
-    file_cell(i, start, nwall, flags);
+    rows->end_cell(static_cast<int64_t>(tag[i]), i, radius[i], cells->r0_of(radius[i]), nwall, flags);
   }
 }
 
@@ -782,7 +715,7 @@ void FixVoronoiTrack::group_scales()
     }
   MPI_Allreduce(&local[0], &global[0], 1, MPI_DOUBLE, MPI_MAX, world);
   MPI_Allreduce(&local[1], &global[1], 1, MPI_DOUBLE, MPI_SUM, world);
-  amax = (neighbor_mode == CUTOFF && radical) ? global[0] : 0.0;
+  amax = global[0];
   mean_spacing = std::cbrt(domain->xprd * domain->yprd * domain->zprd / std::max(global[1], 1.0));
   const double near = vorotrack::coincident_tolerance * mean_spacing;
   coincident_distance2 = near * near;
@@ -792,14 +725,7 @@ void FixVoronoiTrack::group_scales()
 // centre (the row policy's security bound), so a cell within this radius is complete
 double FixVoronoiTrack::security_radius(double ai) const
 {
-  return vorotrack::plane_distance_bound(cutoff, ai, amax, radical != 0);
-}
-
-void FixVoronoiTrack::put_row(const vorotrack::Row &row, int64_t key)
-{
-  rows_R.insert(rows_R.end(), row.r, row.r + 3);
-  rows_f.push_back(row.f);
-  rows_key.push_back(key);
+  return vorotrack::security_radius(*options, ai, amax);
 }
 
 // the tracker's key of a neighbour (the row policy's scheme): its ID, plus the code of its
@@ -838,9 +764,9 @@ int FixVoronoiTrack::particle_rows(int i)
     const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::coincident ||
         dd <= coincident_distance2)
-      flags |= CELL_COINCIDENT;
-    if (!row.tied) flags |= CELL_UNTIED;
-    put_row(row, neighbor_key(d, tj));
+      flags |= vorotrack::rows_coincident;
+    if (!row.tied) flags |= vorotrack::rows_untied;
+    rows->put_row(row, neighbor_key(d, tj));
   };
   for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
     const int j = nbr_index[k];
@@ -863,8 +789,8 @@ int FixVoronoiTrack::put_wall_row(int i, const double p[3], const double n[3], i
   const vorotrack::Wall wall = vorotrack::Wall::tangent_plane(p, n, -1);
   vorotrack::Row row;
   vorotrack::wall_row(wall, atom->x[i], atom->radius[i], row);    // SPEC E44, E44a, section 3.6
-  put_row(row, key);
-  return row.tied ? 0 : CELL_UNTIED;
+  rows->put_row(row, key);
+  return row.tied ? 0 : vorotrack::rows_untied;
 }
 
 // rows of the region walls near atom i: the tangent plane at each closest surface point;
@@ -958,547 +884,83 @@ int FixVoronoiTrack::wallfix_rows(int i, int &nwall)
       const double n[3] = {r[0] / gap, r[1] / gap, r[2] / gap};
       flags |= put_wall_row(i, p, n, key);
     } else {
-      flags |= CELL_WALL_UNKNOWN;
-      if (neighbor_mode == CONTACT) put_row(vorotrack::Row{{0.0, 0.0, 0.0}, 0.0, true}, key);
+      flags |= vorotrack::rows_wall_unknown;
+      if (neighbor_mode == CONTACT) rows->put_row(vorotrack::Row{{0.0, 0.0, 0.0}, 0.0, true}, key);
     }
     nwall++;
   }
   return flags;
 }
 
-// the rows of atom i (from `start` on) make a tracked cell, an untied cell, or an invalid
-// one (published here)
-void FixVoronoiTrack::file_cell(int i, size_t start, int nwall, int flags)
-{
-  const int n = static_cast<int>(rows_key.size() - start);
-  const int64_t id = static_cast<int64_t>(atom->tag[i]);
-  auto drop_rows = [&]() {
-    rows_R.resize(3 * start);
-    rows_f.resize(start);
-    rows_key.resize(start);
-  };
-  if (flags & (CELL_COINCIDENT | CELL_WALL_UNKNOWN)) {
-    // no normal cell: a neighbour's row (or a wall's) would be zero and dropped
-    if (flags & CELL_COINCIDENT) {
-      now_coincident++;
-      if (!coincident_tag || atom->tag[i] < coincident_tag) coincident_tag = atom->tag[i];
-    } else
-      now_wall_unknown++;
-    drop_rows();
-    leaving_ids.push_back(id);
-    publish_unevaluated(i, ST_INVALID, n, nwall);
-    return;
-  }
-  if (n > vorotrack::max_rows) {
-    now_overflow++;
-    drop_rows();
-    publish_unevaluated(i, ST_TOO_MANY_ROWS, n, nwall);
-    return;
-  }
-  if (flags & CELL_UNTIED) {
-    // the cell leaves the tracker: it has an untied row (SPEC E48, section 3.6); the fix
-    // computes it exactly, every step
-    const size_t first = direct_key.size();
-    direct_R.insert(direct_R.end(), rows_R.begin() + 3 * start, rows_R.end());
-    direct_f.insert(direct_f.end(), rows_f.begin() + start, rows_f.end());
-    direct_key.insert(direct_key.end(), rows_key.begin() + start, rows_key.end());
-    direct_area.resize(direct_key.size());
-    face_area_scratch.resize(3 * static_cast<size_t>(std::max(n, 1)));
-    vorotrack::CellOutputs co;
-    co.face_areas = direct_area.data() + first;
-    co.face_centroids = face_area_scratch.data();
-    const vorotrack::CellSummary cs = vorotrack::compute_cell(
-        vorotrack::Engine::automatic, direct_R.data() + 3 * first, direct_f.data() + first, n, co);
-    add_direct(i, nwall, cs.volume, cs.max_vertex_distance, EV_UNTIED);
-    drop_rows();
-    leaving_ids.push_back(id);
-    return;
-  }
-  offsets.push_back(static_cast<int64_t>(rows_key.size()));
-  cell_ids.push_back(id);
-  cell_r0.push_back(r0_value > 0.0 ? r0_value : atom->radius[i]);
-  cell_atom.push_back(i);
-  cell_walls.push_back(nwall);
-}
-
-// closes the direct cell of atom i whose rows were just appended to direct_*
-void FixVoronoiTrack::add_direct(int i, int nwall, double V, double vr, int ev)
-{
-  direct_atoms.push_back(i);
-  direct_walls.push_back(nwall);
-  direct_first.push_back(static_cast<int>(direct_key.size()));
-  direct_volume.push_back(V);
-  direct_vradius.push_back(vr);
-  direct_eval.push_back(ev);
-}
-
 /* ----------------------------------------------------------------------
-   cutoff mode: the cell of atom i from its candidates (every neighbour closer than D and
-   the walls within the security radius) by the core's cell search, which clips them in
-   order of distance and keeps only the planes that cut (vorotrack/cell_search.hpp; D only
-   sets how far LAMMPS provides neighbours and ghosts).  Mode exact: the search's cell is
-   published as it is (direct).  Tracked: the reference's rows while they still hold the
-   cell (tracked_rows), else a new selection (select_rows).
+   cutoff mode: the candidates of atom i's cell (every neighbour closer than D from the
+   list and the reverse-comm entries, with its key; the walls within the security radius,
+   as tangent planes) into search->input, as the core's cutoff_cell_rows takes them (D
+   only sets how far LAMMPS provides neighbours and ghosts)
 ------------------------------------------------------------------------- */
 
-void FixVoronoiTrack::cutoff_cell(int i)
-{
-  const int flags = gather_candidates(i);
-  const int ncand = search->ncand + static_cast<int>(search->walls.size());
-  const int nwall_cand = static_cast<int>(search->walls.size());
-  const int64_t id = static_cast<int64_t>(atom->tag[i]);
-  auto leave = [&]() {
-    if (!exact_mode) leaving_ids.push_back(id);
-  };
-  if (flags & CELL_WALL_UNKNOWN) {
-    now_wall_unknown++;
-    leave();
-    publish_unevaluated(i, ST_INVALID, ncand, nwall_cand);
-    return;
-  }
-  if (!exact_mode && tracked_rows(i)) return;
-  const vorotrack::CellSearchResult res = run_search(i, exact_mode && faces);
-  if (res.error == vorotrack::ParticleError::coincident) {
-    now_coincident++;
-    if (!coincident_tag || atom->tag[i] < coincident_tag) coincident_tag = atom->tag[i];
-    leave();
-    publish_unevaluated(i, ST_INVALID, ncand, nwall_cand);
-    return;
-  }
-  if (res.error != vorotrack::ParticleError::none) {    // more cutting rows than max_rows
-    now_overflow++;
-    leave();
-    publish_unevaluated(i, ST_TOO_MANY_ROWS, res.n_rows, nwall_cand);
-    return;
-  }
-  const vorotrack::RowSource *src = search->search.sources();
-  bool untied = false;
-  for (int k = 0; k < res.n_rows; k++) untied = untied || !src[k].tied;
-  if (exact_mode || untied) {
-    file_direct(i, res, untied ? EV_UNTIED : static_cast<int>(vorotrack::Evaluation::every_step));
-    leave();
-  } else
-    select_rows(i, res);
-}
-
-// every candidate of atom i's cell (with reach2 at most near_distance2: at least the
-// candidates closer than sqrt(reach2), the near group), in list order: f(d, |d|^2, j) with
-// j as in CutoffSearch; stops when f returns false
-template <class F> void FixVoronoiTrack::for_each_candidate(int i, F &&f, double reach2) const
-{
-  double **x = atom->x;
-  const double xi[3] = {x[i][0], x[i][1], x[i][2]};
-  const bool all = reach2 >= near_distance2;
-  const int end = all ? nbr_first[i + 1] : nbr_near_end[i];
-  for (int k = nbr_first[i]; k < end; k++) {
-    const int j = nbr_index[k];
-    const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
-    if (!f(d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], static_cast<int64_t>(j))) return;
-  }
-  const int64_t nall = search->nall;
-  const size_t nremote = all ? remote[i].size() : static_cast<size_t>(remote_near[i]);
-  for (size_t k = 0; k < nremote; k++) {
-    const double *d = remote[i][k].d;
-    if (!f(d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], nall + static_cast<int64_t>(k))) return;
-  }
-}
-
-// the atom ID of candidate j of atom i's cell
-tagint FixVoronoiTrack::candidate_tag(int i, int64_t j) const
-{
-  return j < search->nall ? atom->tag[j] : remote[i][static_cast<size_t>(j - search->nall)].tag;
-}
-
-// atom i's cell: the radii of its reverse-comm candidates (search->radius), its walls
-// (search->walls, ->wall_cands); flags a wall fix contact at the centre (CELL_WALL_UNKNOWN)
-int FixVoronoiTrack::gather_candidates(int i)
+void FixVoronoiTrack::cutoff_candidates(int i)
 {
   CutoffSearch &s = *search;
-  const double *xi = atom->x[i];
-  s.ncand = nbr_first[i + 1] - nbr_first[i] + static_cast<int>(remote[i].size());
-  s.radius.resize(static_cast<size_t>(s.nall) + remote[i].size());
-  for (size_t k = 0; k < remote[i].size(); k++) s.radius[s.nall + k] = remote[i][k].radius;
+  double **x = atom->x;
+  const double *radius = atom->radius;
+  const tagint *tag = atom->tag;
+  const double xi[3] = {x[i][0], x[i][1], x[i][2]};
+  s.cands.clear();
+  s.radius.clear();
+  auto add = [&](const double *d, double aj, tagint tj) {
+    vorotrack::Neighbor nb;
+    nb.j = static_cast<int64_t>(s.cands.size());
+    nb.image[0] = nb.image[1] = nb.image[2] = 0;
+    for (int l = 0; l < 3; l++) nb.d[l] = d[l];
+    nb.dist2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    nb.a_j = aj;
+    s.cands.push_back({nb, neighbor_key(d, tj)});
+    s.radius.push_back(aj);
+  };
+  for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
+    const int j = nbr_index[k];
+    const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
+    add(d, radius[j], tag[j]);
+  }
+  for (const Entry &e : remote[i]) add(e.d, e.radius, e.tag);
   s.walls.clear();
   int nwall = 0;
   const int flags = region_wall_rows(i, nwall) | wallfix_rows(i, nwall);
-  s.wall_cands.clear();
-  for (const vorotrack::Wall &w : s.walls) {
-    const vorotrack::WallContact c = vorotrack::wall_contact(w, xi);
-    vorotrack::WallCandidate wc;
-    wc.gap = std::max(0.0, c.gap);
-    for (int l = 0; l < 3; l++) wc.normal[l] = c.normal[l];
-    wc.wall = &w;
-    s.wall_cands.push_back(wc);
-  }
-  std::stable_sort(s.wall_cands.begin(), s.wall_cands.end(),
-                   [](const vorotrack::WallCandidate &a, const vorotrack::WallCandidate &b) {
-                     return a.gap < b.gap;
-                   });
-  return flags;
-}
-
-// the true cell of atom i from its gathered candidates (face areas of its rows into
-// search->area when asked for)
-vorotrack::CellSearchResult FixVoronoiTrack::run_search(int i, bool want_areas)
-{
-  CutoffSearch &s = *search;
-  vorotrack::CellSearchParams p;
-  p.x_i = atom->x[i];
-  p.a_i = atom->radius[i];
-  p.a_max = amax;
-  p.radical = radical != 0;
-  p.radius = cutoff;
-  p.first_shell = std::min(cutoff, mean_spacing * std::cbrt(3.0 * FIRST_SHELL_NEIGHBORS / (4.0 * M_PI)));
-  p.coincident_scale = mean_spacing;
-  vorotrack::CellOutputs co;
-  if (want_areas) co.face_areas = s.area;
-  auto fetch = [&](double inner, double outer, std::vector<vorotrack::Neighbor> &into) {
-    const double in2 = inner < 0.0 ? -1.0 : inner * inner, out2 = outer * outer;
-    for_each_candidate(
-        i,
-        [&](const double *d, double dd, int64_t j) {
-          if (dd > in2 && dd <= out2) {
-            vorotrack::Neighbor nb;
-            nb.j = j;
-            nb.image[0] = nb.image[1] = nb.image[2] = 0;
-            for (int l = 0; l < 3; l++) nb.d[l] = d[l];
-            nb.dist2 = dd;
-            into.push_back(nb);
-          }
-          return true;
-        },
-        out2);
-  };
-  return s.search.run(p, s.radius.data(), fetch, s.wall_cands, co);
-}
-
-// the key of row k of the last search, for atom i's cell (neighbour: the row policy's key
-// of its image; wall: the wall's key, which named its plane)
-int64_t FixVoronoiTrack::search_row_key(int i, int k) const
-{
-  const vorotrack::RowSource &src = search->search.sources()[k];
-  if (src.origin == vorotrack::RowOrigin::wall) return static_cast<int64_t>(src.neighbor);
-  return neighbor_key(src.d, candidate_tag(i, src.neighbor));
-}
-
-// the search's cell of atom i, published as it is (mode exact, or an untied row)
-void FixVoronoiTrack::file_direct(int i, const vorotrack::CellSearchResult &res, int ev)
-{
-  const int n = res.n_rows;
-  const double *R = search->search.R();
-  const double *f = search->search.f();
-  const vorotrack::RowSource *src = search->search.sources();
-  int nwall = 0;
-  for (int k = 0; k < n; k++) {
-    direct_R.insert(direct_R.end(), R + 3 * k, R + 3 * k + 3);
-    direct_f.push_back(f[k]);
-    direct_key.push_back(search_row_key(i, k));
-    direct_area.push_back(exact_mode && faces ? search->area[k] : 0.0);
-    if (src[k].origin == vorotrack::RowOrigin::wall) nwall++;
-  }
-  if (!(exact_mode && faces) && ev == EV_UNTIED) {
-    // the face areas of an untied tracked-mode cell (the search was run without them)
-    vorotrack::CellOutputs co;
-    co.face_areas = direct_area.data() + (direct_area.size() - n);
-    vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
-  }
-  add_direct(i, nwall, res.cell.volume, res.cell.max_vertex_distance, ev);
-}
-
-// The rule's bound on how far any one row moves between exact updates: paper, every
-// component of dR within eps r0, so |dr| <= sqrt(3) eps r0; tolerance, ||dR||_F <= Delta
-// bounds every row's |dr| (threshold: the cell's Delta; <= 0: the rule's first one)
-double FixVoronoiTrack::row_motion_bound(double ai, double threshold) const
-{
-  const double r0i = r0_value > 0.0 ? r0_value : ai;
-  return vorotrack::cutoff_row_motion_bound(rule_tolerance != 0, epsilon, tol, r0i, threshold);
-}
-
-// Tracked cutoff cell, between selections: the rows of the reference's keys, in its order,
-// while no other candidate's plane comes within the reference's farthest vertex plus
-// CUTOFF_REACH_MARGIN row-motion bounds (README.md, "Tracking true Voronoi cells").  False
-// (nothing appended) when the cell needs a new selection: no bounded reference, a
-// reference key no longer a candidate, a row no longer tied, or a candidate that may cut.
-bool FixVoronoiTrack::tracked_rows(int i)
-{
-  const auto ref = tracker->reference(static_cast<int64_t>(atom->tag[i]));
-  if (!ref.keys || ref.status != static_cast<int32_t>(vorotrack::Status::bounded) ||
-      !std::isfinite(ref.vertex_radius))
-    return false;
-  CutoffSearch &s = *search;
-  const double *xi = atom->x[i];
-  const double ai = atom->radius[i];
-  const double reach = ref.vertex_radius + CUTOFF_REACH_MARGIN * row_motion_bound(ai, ref.threshold);
-  // candidates farther than this have their planes beyond `reach` (the row policy's bound)
-  const double far = vorotrack::needed_distance(reach, ai, amax, radical != 0);
-  const double far2 = far * far;
-  const int n = ref.n;
-  s.ref_keys.resize(n);
-  for (int k = 0; k < n; k++) s.ref_keys[k] = {ref.keys[k], k};
-  std::sort(s.ref_keys.begin(), s.ref_keys.end());
-  s.filled.assign(n, 0);
-  const size_t start = rows_key.size();
-  rows_R.resize(3 * (start + n));
-  rows_f.resize(start + n);
-  rows_key.resize(start + n);
-  auto fail = [&]() {
-    rows_R.resize(3 * start);
-    rows_f.resize(start);
-    rows_key.resize(start);
-    return false;
-  };
-  // the reference slot of a key, -1 for a candidate that is no tracked row
-  auto slot_of = [&](int64_t key) {
-    auto it = std::lower_bound(s.ref_keys.begin(), s.ref_keys.end(), std::make_pair(key, -1));
-    return (it == s.ref_keys.end() || it->first != key) ? -1 : it->second;
-  };
-  auto store = [&](int slot, const vorotrack::Row &row, int64_t key) {
-    const size_t r = start + static_cast<size_t>(slot);
-    for (int l = 0; l < 3; l++) rows_R[3 * r + l] = row.r[l];
-    rows_f[r] = row.f;
-    rows_key[r] = key;
-    s.filled[slot] = 1;
-  };
-  bool holds = true;
-  for_each_candidate(i, [&](const double *d, double dd, int64_t j) {
-    const double aj = s.radius[static_cast<size_t>(j)];
-    if (dd <= coincident_distance2) return holds = false;    // the search reports it
-    const int64_t key = neighbor_key(d, candidate_tag(i, j));
-    const int slot = slot_of(key);
-    if (slot < 0) {
-      // not a tracked row: may its plane reach the cell?
-      holds = !(dd < far2 && vorotrack::row_lambda(d, ai, aj, radical != 0) * std::sqrt(dd) < reach);
-      return holds;
-    }
-    vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-    vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
-    if (!row.tied) return holds = false;
-    store(slot, row, key);
-    return true;
-  });
-  if (!holds) return fail();
-  int nwall = 0;
-  for (const vorotrack::Wall &w : s.walls) {
-    const int64_t key = static_cast<int64_t>(w.id);
-    const int slot = slot_of(key);
-    if (slot < 0) {
-      if (vorotrack::wall_contact(w, xi).gap < reach) return fail();
-      continue;
-    }
-    vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-    vorotrack::wall_row(w, xi, ai, row);
-    if (!row.tied) return fail();
-    store(slot, row, key);
-  }
-  for (int k = 0; k < n; k++) {
-    if (!s.filled[k]) return fail();
-    if (ref.keys[k] < 0) nwall++;
-  }
-  file_cell(i, start, nwall, 0);
-  return true;
-}
-
-// A new selection of a tracked cutoff cell: the search's rows, plus every other candidate
-// whose plane lies within the cell's farthest vertex plus CUTOFF_KEEP_MARGIN row-motion
-// bounds (tracked rows with zero gradient until they cut).  A cell that is not bounded
-// and complete, or that would exceed max_rows, keeps the search's rows only (an open one
-// is selected again at every step: tracked_rows needs a bounded reference).
-void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
-{
-  CutoffSearch &s = *search;
-  const double *xi = atom->x[i];
-  const double ai = atom->radius[i];
-  const int n = res.n_rows;
-  const double *R = s.search.R();
-  const vorotrack::RowSource *src = s.search.sources();
-  const size_t start = rows_key.size();
-  s.rows_j.clear();
-  s.wall_used.assign(s.walls.size(), 0);
-  int nwall = 0;
-  for (int k = 0; k < n; k++) {
-    put_row(vorotrack::Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, s.search.f()[k], true},
-            search_row_key(i, k));
-    if (src[k].origin == vorotrack::RowOrigin::wall) {
-      s.wall_used[static_cast<size_t>(src[k].wall - s.walls.data())] = 1;
-      nwall++;
-    } else
-      s.rows_j.push_back(src[k].neighbor);
-  }
-  std::sort(s.rows_j.begin(), s.rows_j.end());
-  candidate_selections++;
-  const double rho = res.cell.max_vertex_distance;
-  if (res.cell.status == vorotrack::Status::bounded && res.complete && std::isfinite(rho)) {
-    const double keep = rho + CUTOFF_KEEP_MARGIN * row_motion_bound(ai, 0.0);
-    const double far = vorotrack::needed_distance(keep, ai, amax, radical != 0);
-    int extra_walls = 0;
-    for_each_candidate(i, [&](const double *d, double dd, int64_t j) {
-      const double aj = s.radius[static_cast<size_t>(j)];
-      if (!(dd < far * far) || std::binary_search(s.rows_j.begin(), s.rows_j.end(), j) ||
-          vorotrack::row_lambda(d, ai, aj, radical != 0) * std::sqrt(dd) >= keep)
-        return true;
-      vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-      vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
-      if (row.tied) put_row(row, neighbor_key(d, candidate_tag(i, j)));
-      return true;
-    });
-    for (size_t w = 0; w < s.walls.size(); w++) {
-      if (s.wall_used[w] || !(vorotrack::wall_contact(s.walls[w], xi).gap < keep)) continue;
-      vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-      vorotrack::wall_row(s.walls[w], xi, ai, row);
-      if (row.tied) {
-        put_row(row, static_cast<int64_t>(s.walls[w].id));
-        extra_walls++;
-      }
-    }
-    if (rows_key.size() - start > static_cast<size_t>(vorotrack::max_rows)) {
-      rows_R.resize(3 * (start + n));
-      rows_f.resize(start + n);
-      rows_key.resize(start + n);
-    } else
-      nwall += extra_walls;
-  }
-  file_cell(i, start, nwall, 0);
+  s.wall_of.clear();
+  for (const vorotrack::Wall &w : s.walls) s.wall_of.push_back(&w);
+  vorotrack::CutoffCellInput &c = s.input;
+  c.x = x[i];
+  c.a = radius[i];
+  c.id = static_cast<int64_t>(tag[i]);
+  c.where = i;
+  c.a_max = amax;
+  c.spacing = mean_spacing;
+  c.cands = &s.cands;
+  c.radius = s.radius.data();
+  c.walls = &s.wall_of;
+  c.wall_unknown = (flags & vorotrack::rows_wall_unknown) != 0;
 }
 
 /* ----------------------------------------------------------------------
-   stepping the tracker: the tracked cells, in one call
+   publishing: the core's outputs of atom i's cell into the per-atom array
 ------------------------------------------------------------------------- */
 
-void FixVoronoiTrack::step_tracker()
-{
-  if (!leaving_ids.empty())
-    tracker->remove(leaving_ids.data(), static_cast<int64_t>(leaving_ids.size()));
-  const int64_t m = static_cast<int64_t>(cell_ids.size());
-  out_volume.resize(m);
-  out_eval.resize(m);
-  out_vradius.resize(m);
-  out_threshold.resize(m);
-  vorotrack::StepOutputs outs;
-  outs.update_threshold = out_threshold.data();
-  outs.volumes = out_volume.data();
-  outs.evaluations = out_eval.data();
-  outs.vertex_radius = out_vradius.data();
-  if (faces) {
-    out_face_area.resize(static_cast<size_t>(offsets[m]));
-    outs.face_areas = out_face_area.data();    // written for the cells updated exactly
-  }
-  tracker->step(rows_R.data(), rows_key.data(), offsets.data(), m, cell_ids.data(), cell_r0.data(),
-                outs, 1, static_cast<int64_t>(update->ntimestep));
-  now_cells = static_cast<int>(m + direct_atoms.size());
-  now_unbounded = now_incomplete = 0;
-}
-
-/* ----------------------------------------------------------------------
-   publishing the per-atom outputs
-------------------------------------------------------------------------- */
-
-void FixVoronoiTrack::publish_tracked(bool silent)
-{
-  using vorotrack::Evaluation;
-  const int64_t m = static_cast<int64_t>(cell_ids.size());
-  for (int64_t c = 0; c < m; c++) {
-    const int i = cell_atom[c];
-    const int ev = out_eval[c];
-    const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
-    const bool exact_now = ev != static_cast<int>(Evaluation::approximate) &&
-        ev != static_cast<int>(Evaluation::invalid);
-    // face areas from the tracker's exact update; an open (or invalid) cell has no faces
-    if (exact_now && faces)
-      store_face_areas(i, rows_key.data() + offsets[c], out_face_area.data() + offsets[c], n,
-                       std::isfinite(out_volume[c]));
-    // the cell's threshold (0 when not tracked: invalid, or mode exact)
-    const double thr = (exact_mode || !std::isfinite(out_threshold[c])) ? 0.0 : out_threshold[c];
-    publish(i, out_volume[c], ev, out_vradius[c], n, cell_walls[c], exact_now, thr, silent);
-  }
-}
-
-// the cells the fix evaluated itself (computed while building rows): exact, every step
-void FixVoronoiTrack::publish_direct(bool silent)
-{
-  int64_t search_exact = 0;    // mode exact: counted as the tracker's mode-exact updates
-  for (size_t u = 0; u < direct_atoms.size(); u++) {
-    const int i = direct_atoms[u];
-    const int first = direct_first[u], n = direct_first[u + 1] - first;
-    const double V = direct_volume[u];
-    store_face_areas(i, direct_key.data() + first, direct_area.data() + first, n,
-                     std::isfinite(V) && V > 0.0);
-    if (direct_eval[u] == EV_UNTIED) {
-      if (!silent) untied_evals++;
-    } else
-      search_exact++;
-    publish(i, V, direct_eval[u], direct_vradius[u], n, direct_walls[u], true, 0.0, silent);
-  }
-  if (search_exact > 0) {
-    vorotrack::TrackerCounters c = tracker->counters();
-    c.every_step += search_exact;
-    tracker->set_counters(c);
-  }
-}
-
-// the face areas of atom i's cell, split into faces shared with particles and wall faces
-// (negative keys); none when the cell has no faces
-void FixVoronoiTrack::store_face_areas(int i, const int64_t *keys, const double *areas, int n,
-                                       bool has_faces)
-{
-  double fp = 0.0, fw = 0.0;
-  if (has_faces)
-    for (int k = 0; k < n; k++) (keys[k] < 0 ? fw : fp) += areas[k];
-  face_particles[i] = fp;
-  face_walls[i] = fw;
-}
-
-void FixVoronoiTrack::publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now,
-                              double thr, bool silent)
+void FixVoronoiTrack::publish(int i, const vorotrack::CellOutput &o)
 {
   using namespace VoronoiTrackColumns;
-  const double ai = atom->radius[i];
-  int status;
-  if (ev == static_cast<int>(vorotrack::Evaluation::invalid)) {
-    status = ST_INVALID;
-    if (!silent) invalid_evals++;
-  } else if (std::isnan(V))
-    status = ST_INVALID;
-  else if (std::isinf(V))  // the core's overflow keeps its vertex radius finite; an open cell's is inf
-    status = std::isfinite(vr) ? ST_OVERFLOW : ST_UNBOUNDED;
-  else if (V < std::numeric_limits<double>::min() && vr > 0.0)  // the core's underflow: a cell with vertices
-    status = ST_UNDERFLOW;
-  else if (V == 0.0)
-    status = ST_EMPTY;
-  else
-    status = ST_BOUNDED;
-  if (status == ST_UNBOUNDED) now_unbounded++;
-  if (neighbor_mode == CUTOFF && status == ST_BOUNDED && !complete(ai, vr, exact_now, thr)) {
-    status = ST_INCOMPLETE;
-    now_incomplete++;
-  }
-  double Vrep = V;
-  if (status == ST_UNBOUNDED)
-    Vrep = unbounded_policy == UNB_ZERO ? 0.0
-        : unbounded_policy == UNB_INF   ? std::numeric_limits<double>::infinity()
-                                        : std::numeric_limits<double>::quiet_NaN();
   double *out = array_atom[i];
-  out[VOLUME] = Vrep;
-  out[STATUS] = status;
-  out[ROWS] = n;
-  out[SOLID_FRACTION] = (std::isfinite(V) && V > 0.0) ? (4.0 * M_PI / 3.0) * ai * ai * ai / V : 0.0;
-  out[FACE_AREA_PARTICLES] = face_particles[i];
-  out[FACE_AREA_WALLS] = face_walls[i];
-  out[EVALUATION] = ev;
-  out[VERTEX_RADIUS] = vr;
-  out[WALL_ROWS] = nwall;
-  out[THRESHOLD] = thr;
-}
-
-// Completeness (cutoff mode): every vertex within the security radius, with a margin
-// between exact updates of twice the rule's bound on any row's displacement: 2 sqrt(3)
-// eps r0 (paper: each component <= eps r0) or 2 Delta (tolerance: ||dR||_F <= Delta
-// bounds every row's |dr|)
-bool FixVoronoiTrack::complete(double ai, double vr, bool exact_now, double thr) const
-{
-  const double r0i = r0_value > 0.0 ? r0_value : ai;
-  const double bound = rule_tolerance ? 2.0 * thr : 2.0 * std::sqrt(3.0) * epsilon * r0i;
-  const double margin = (exact_mode || exact_now) ? 0.0 : bound;
-  return vr + margin <= security_radius(ai);
+  out[VOLUME] = o.volume;
+  out[STATUS] = o.status;
+  out[ROWS] = o.rows;
+  out[SOLID_FRACTION] = o.solid_fraction;
+  out[FACE_AREA_PARTICLES] = o.face_area_particles;
+  out[FACE_AREA_WALLS] = o.face_area_walls;
+  out[EVALUATION] = o.evaluation;
+  out[VERTEX_RADIUS] = o.vertex_radius;
+  out[WALL_ROWS] = o.wall_rows;
+  out[THRESHOLD] = o.threshold;
+  if (o.status == ST_INCOMPLETE) now_incomplete++;
 }
 
 void FixVoronoiTrack::publish_not_in_group(int i)
@@ -1507,55 +969,25 @@ void FixVoronoiTrack::publish_not_in_group(int i)
   double *out = array_atom[i];
   for (int k = 0; k < NUM_PER_ATOM; k++) out[k] = 0.0;
   out[STATUS] = ST_NOT_IN_GROUP;
-  out[EVALUATION] = EV_NOT_COMPUTED;
+  out[EVALUATION] = vorotrack::evaluation_not_computed;
 }
 
-// a cell that is not computed: invalid input, or more rows than the core's capacity
-void FixVoronoiTrack::publish_unevaluated(int i, int status, int n, int nwall)
+// the threshold-update records of this step (file records)
+void FixVoronoiTrack::collect_records()
 {
-  using namespace VoronoiTrackColumns;
-  double *out = array_atom[i];
-  out[VOLUME] = std::numeric_limits<double>::quiet_NaN();
-  out[STATUS] = status;
-  out[ROWS] = n;
-  out[SOLID_FRACTION] = 0.0;
-  out[EVALUATION] = static_cast<int>(vorotrack::Evaluation::invalid);
-  out[VERTEX_RADIUS] = 0.0;
-  out[WALL_ROWS] = nwall;
-  out[THRESHOLD] = 0.0;
-}
-
-/* ----------------------------------------------------------------------
-   accounting: check N, the threshold-update records and |eps_Delta| (SPEC E35)
-------------------------------------------------------------------------- */
-
-void FixVoronoiTrack::account()
-{
-  invalid_evals += now_coincident + now_wall_unknown;
-  // measured |eps_V| against exact volumes (check N): a measurement, outside every counter
-  if (check_every > 0 && update->ntimestep % check_every == 0) check_volumes();
-  for (const auto &rec : tracker->records()) {
-    const double dV = rec.V_exact - rec.V0;
-    if (dV != 0.0 && std::isfinite(dV) && std::isfinite(rec.V_approx)) {
-      const double e = std::fabs((rec.V_approx - rec.V_exact) / dV);
-      eps_sum += e;
-      eps_max = std::max(eps_max, e);
-      eps_count++;
-    }
-    if (!records.name.empty())
-      records.buffer.insert(records.buffer.end(),
-                            {static_cast<double>(rec.step), static_cast<double>(rec.cell_id), rec.V0,
-                             rec.V_exact, rec.V_approx});
-  }
-  tracker->clear_records();
-  if (!cell_rows.name.empty()) collect_cell_rows();
+  if (records.name.empty()) return;
+  for (const auto &rec : cells->records())
+    records.buffer.insert(records.buffer.end(),
+                          {static_cast<double>(rec.step), static_cast<double>(rec.cell_id), rec.V0,
+                           rec.V_exact, rec.V_approx});
 }
 
 // every rank learns of a problem anywhere: too many rows stops the run (error->all),
 // incomplete and invalid cells are warned about once
 void FixVoronoiTrack::report_problems()
 {
-  int flags[4] = {now_overflow, now_incomplete, now_coincident, now_wall_unknown};
+  int flags[4] = {static_cast<int>(rows->n_overflow), now_incomplete,
+                  static_cast<int>(rows->n_coincident), static_cast<int>(rows->n_wall_unknown)};
   if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, flags, 4, MPI_INT, MPI_SUM, world);
   if (flags[0] > 0)
     error->all(FLERR, "Fix voronoi/track: {} cell(s) have more than {} rows, the capacity of the "
@@ -1570,7 +1002,7 @@ void FixVoronoiTrack::report_problems()
     warned_incomplete = 1;
   }
   if (flags[2] > 0 && !warned_coincident) {
-    tagint first = coincident_tag ? coincident_tag : MAXTAGINT;
+    tagint first = rows->first_coincident >= 0 ? static_cast<tagint>(rows->first_coincident) : MAXTAGINT;
     if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, &first, 1, MPI_LMP_TAGINT, MPI_MIN, world);
     if (comm->me == 0)
       error->warning(FLERR, "Fix voronoi/track: {} cell(s) at step {} have a neighbour at the same "
@@ -1588,59 +1020,6 @@ void FixVoronoiTrack::report_problems()
     warned_wall_unknown = 1;
   }
 }
-/* ----------------------------------------------------------------------
-   check N: |eps_V| = |V_tracked - V_exact| / V_exact of this step's tracked cells.  The
-   exact volume is the cell the fix would compute in mode exact: in contact mode from the
-   same rows as the tracker's, in cutoff mode the complete cell rebuilt by the cell search
-   from every candidate (so a candidate the tracked rows miss shows); the tracker state is
-   not touched.  Cells updated exactly at this step have error 0 and count; only cells
-   bounded (finite V > 0) both tracked and exact count.  Cells the fix evaluates itself
-   (direct) are exact every step and count with error 0.
-------------------------------------------------------------------------- */
-
-void FixVoronoiTrack::check_volumes()
-{
-  const int64_t m = static_cast<int64_t>(cell_ids.size());
-  const double *RR = rows_R.data();
-  const double *radius = atom->radius;
-  auto add = [&](int i, double Vexact, double e) {
-    const double ai = radius[i];
-    const int compact = Vexact <= CHECK_COMPACT * (4.0 * M_PI / 3.0) * ai * ai * ai ? 1 : 0;
-    for (int k = 0; k <= compact; k++) {
-      check_sum[k] += e;
-      check_max[k] = std::max(check_max[k], e);
-      check_count[k]++;
-    }
-  };
-  for (int64_t c = 0; c < m; c++) {
-    const double V = out_volume[c];
-    if (!(std::isfinite(V) && V > 0.0)) continue;
-    const int ev = out_eval[c];
-    if (ev == static_cast<int>(vorotrack::Evaluation::approximate)) {
-      vorotrack::CellSummary cs;
-      if (neighbor_mode == CUTOFF) {
-        gather_candidates(cell_atom[c]);
-        const vorotrack::CellSearchResult res = run_search(cell_atom[c], false);
-        if (res.error != vorotrack::ParticleError::none) continue;
-        cs = res.cell;
-      } else {
-        const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
-        cs = vorotrack::compute_cell(vorotrack::Engine::automatic, RR + 3 * offsets[c], nullptr, n,
-                                     vorotrack::CellOutputs{});
-      }
-      if (!(cs.status == vorotrack::Status::bounded && std::isfinite(cs.volume) && cs.volume > 0.0))
-        continue;
-      add(cell_atom[c], cs.volume, std::fabs(V - cs.volume) / cs.volume);
-    } else if (ev > 0) {
-      add(cell_atom[c], V, 0.0);    // exact at this step: error 0
-    }
-  }
-  for (int i : direct_atoms) {
-    const double V = array_atom[i][VoronoiTrackColumns::VOLUME];
-    if (std::isfinite(V) && V > 0.0 && array_atom[i][VoronoiTrackColumns::STATUS] == ST_BOUNDED)
-      add(i, V, 0.0);
-  }
-}
 
 /* ----------------------------------------------------------------------
    global vector, summed over ranks once per step
@@ -1650,64 +1029,11 @@ void FixVoronoiTrack::reduce_vector()
 {
   static_assert(sizeof(vector_cache) / sizeof(vector_cache[0]) >= NVECTOR,
                 "vector_cache holds the global vector");
-  using namespace VoronoiTrackColumns;
-  const auto &c = tracker->counters();
-  // summed over ranks
-  enum { NEW, CONTACT, THRESH, OPEN_REF, EXACT, APPROX, OPEN_NOW, OPEN_STEPS, INCOMPLETE, INVALID,
-         UNTIED_EVALS, CELLS_NOW, COINCIDENT_NOW, EPS_SUM, EPS_COUNT, CHECK_SUM, CHECK_COUNT,
-         CHECK_COMPACT_SUM, CHECK_COMPACT_COUNT, SELECTED, NSUM };
-  double loc[NSUM] = {static_cast<double>(c.new_cell),
-                      static_cast<double>(c.contact_change),
-                      static_cast<double>(c.threshold),
-                      static_cast<double>(c.unbounded_reference),
-                      static_cast<double>(c.every_step),
-                      static_cast<double>(c.approximate),
-                      static_cast<double>(now_unbounded),
-                      static_cast<double>(c.unbounded),
-                      static_cast<double>(now_incomplete),
-                      static_cast<double>(invalid_evals),
-                      static_cast<double>(untied_evals),
-                      static_cast<double>(now_cells),
-                      static_cast<double>(now_coincident),
-                      eps_sum,
-                      static_cast<double>(eps_count),
-                      check_sum[0],
-                      static_cast<double>(check_count[0]),
-                      check_sum[1],
-                      static_cast<double>(check_count[1]),
-                      static_cast<double>(candidate_selections)};
-  double sum[NSUM];
-  MPI_Allreduce(loc, sum, NSUM, MPI_DOUBLE, MPI_SUM, world);
-  double max_loc[4] = {eps_max, check_max[0], check_max[1], fix_time}, maxes[4];
-  MPI_Allreduce(max_loc, maxes, 4, MPI_DOUBLE, MPI_MAX, world);
-  auto mean = [](double total, double count) { return count > 0.0 ? total / count : 0.0; };
-  double *v = vector_cache;
-  v[NEW_CELL] = sum[NEW];
-  v[CONTACT_CHANGE] = sum[CONTACT];
-  v[THRESHOLD_UPDATES] = sum[THRESH];
-  v[OPEN_REFERENCE] = sum[OPEN_REF];
-  v[MODE_EXACT] = sum[EXACT];
-  v[EXACT_UPDATES] = sum[NEW] + sum[CONTACT] + sum[THRESH] + sum[OPEN_REF] + sum[EXACT] +
-      sum[UNTIED_EVALS];
-  v[APPROXIMATE] = sum[APPROX];
-  v[OPEN_CELLS] = sum[OPEN_NOW];
-  v[OPEN_CELL_STEPS] = sum[OPEN_STEPS];
-  v[EPS_DELTA_MAX] = maxes[0];
-  v[EPS_DELTA_MEAN] = mean(sum[EPS_SUM], sum[EPS_COUNT]);
-  v[INCOMPLETE_CELLS] = sum[INCOMPLETE];
-  v[INVALID_CELL_STEPS] = sum[INVALID];
-  v[UNTIED] = sum[UNTIED_EVALS];
-  v[CELLS] = sum[CELLS_NOW];
-  v[STEPS] = static_cast<double>(steps_evaluated);
-  v[CHECK_MAX_EPS_V] = maxes[1];
-  v[CHECK_MEAN_EPS_V] = mean(sum[CHECK_SUM], sum[CHECK_COUNT]);
-  v[CHECK_CELL_STEPS] = sum[CHECK_COUNT];
-  v[CHECK_COMPACT_MAX_EPS_V] = maxes[2];
-  v[CHECK_COMPACT_MEAN_EPS_V] = mean(sum[CHECK_COMPACT_SUM], sum[CHECK_COMPACT_COUNT]);
-  v[CHECK_COMPACT_CELL_STEPS] = sum[CHECK_COMPACT_COUNT];
-  v[COINCIDENT_CELLS] = sum[COINCIDENT_NOW];
-  v[SELECTIONS] = sum[SELECTED];
-  v[FIX_TIME] = maxes[3];
+  double sums[vorotrack::sum_entries], maxes[vorotrack::max_entries];
+  cells->local_sums(sums, maxes);
+  MPI_Allreduce(MPI_IN_PLACE, sums, vorotrack::sum_entries, MPI_DOUBLE, MPI_SUM, world);
+  MPI_Allreduce(MPI_IN_PLACE, maxes, vorotrack::max_entries, MPI_DOUBLE, MPI_MAX, world);
+  vorotrack::global_vector(sums, maxes, cells->steps_evaluated(), vector_cache);
   vector_step = update->ntimestep;
 }
 
@@ -1797,13 +1123,16 @@ void FixVoronoiTrack::collect_cell_rows()
                                r[0], r[1], r[2], fk, fk == rr ? 1.0 : 0.0, face_area_scratch[k]});
     }
   };
-  for (size_t c = 0; c + 1 < offsets.size(); c++)
-    add_cell(cell_atom[c], rows_R.data() + 3 * offsets[c], nullptr, rows_key.data() + offsets[c],
-             static_cast<int>(offsets[c + 1] - offsets[c]));
-  for (size_t u = 0; u < direct_atoms.size(); u++) {
-    const int first = direct_first[u];
-    add_cell(direct_atoms[u], direct_R.data() + 3 * first, direct_f.data() + first,
-             direct_key.data() + first, direct_first[u + 1] - first);
+  const vorotrack::StepRows &r = *rows;
+  for (int64_t c = 0; c < r.tracked(); c++) {
+    const int64_t first = r.offsets[c];
+    add_cell(static_cast<int>(r.index[c]), r.R.data() + 3 * first, r.untied[c] ? r.f.data() + first : nullptr,
+             r.key.data() + first, static_cast<int>(r.offsets[c + 1] - first));
+  }
+  for (int64_t u = 0; u < r.direct(); u++) {
+    const int64_t first = r.direct_first[u];
+    add_cell(static_cast<int>(r.direct_index[u]), r.direct_R.data() + 3 * first, r.direct_f.data() + first,
+             r.direct_key.data() + first, static_cast<int>(r.direct_first[u + 1] - first));
   }
 }
 
@@ -1813,63 +1142,62 @@ void FixVoronoiTrack::collect_cell_rows()
 
 double FixVoronoiTrack::memory_usage()
 {
-  double bytes = static_cast<double>(atom->nmax) * (NCOLS + 2) * sizeof(double);
+  double bytes = static_cast<double>(atom->nmax) * NCOLS * sizeof(double);
   for (const auto &e : remote) bytes += e.capacity() * sizeof(Entry);
   bytes += static_cast<double>(nbr_index.capacity() + nbr_first.capacity()) * sizeof(int);
-  bytes += static_cast<double>(rows_R.capacity()) * sizeof(double);
-  bytes += static_cast<double>(rows_key.capacity()) * sizeof(int64_t);
+  bytes += static_cast<double>(rows->R.capacity() + rows->f.capacity()) * sizeof(double);
+  bytes += static_cast<double>(rows->key.capacity()) * sizeof(int64_t);
+  bytes += static_cast<double>(outs.capacity()) * sizeof(vorotrack::CellOutput);
   return bytes;
 }
 
 void FixVoronoiTrack::grow_arrays(int nmax)
 {
   memory->grow(array_atom, nmax, NCOLS, "voronoi/track:array_atom");
-  memory->grow(face_particles, nmax, "voronoi/track:face_particles");
-  memory->grow(face_walls, nmax, "voronoi/track:face_walls");
 }
 
 void FixVoronoiTrack::copy_arrays(int i, int j, int /*delflag*/)
 {
   for (int k = 0; k < NCOLS; k++) array_atom[j][k] = array_atom[i][k];
-  face_particles[j] = face_particles[i];
-  face_walls[j] = face_walls[i];
 }
 
 void FixVoronoiTrack::set_arrays(int i)
 {
   publish_not_in_group(i);
-  face_particles[i] = face_walls[i] = 0.0;
 }
 
 /* ----------------------------------------------------------------------
-   migration: the tracker state of the atom's cell travels with it
+   migration: the cell's tracker state (format 4: untied cells with their offsets) and
+   face areas travel with the atom
 ------------------------------------------------------------------------- */
 
 int FixVoronoiTrack::pack_exchange(int i, double *buf)
 {
   const int64_t cid = static_cast<int64_t>(atom->tag[i]);
-  const std::vector<double> state = tracker->export_cell(cid);
+  const std::vector<double> state = cells->tracker().export_cell(cid);
+  const vorotrack::TrackedCells::FaceAreas fa = cells->face_areas(cid);
   int n = 0;
-  buf[n++] = face_particles[i];
-  buf[n++] = face_walls[i];
+  buf[n++] = fa.particles;
+  buf[n++] = fa.walls;
   buf[n++] = static_cast<double>(state.size());
   for (double v : state) buf[n++] = v;
-  if (!state.empty()) tracker->remove(&cid, 1);
+  cells->forget(&cid, 1);
   return n;
 }
 
 int FixVoronoiTrack::unpack_exchange(int nlocal, double *buf)
 {
+  const int64_t cid = static_cast<int64_t>(atom->tag[nlocal]);
   int n = 0;
-  face_particles[nlocal] = buf[n++];
-  face_walls[nlocal] = buf[n++];
+  vorotrack::TrackedCells::FaceAreas fa;
+  fa.particles = buf[n++];
+  fa.walls = buf[n++];
+  cells->set_face_areas(cid, fa);
   const int size = static_cast<int>(buf[n++]);
   for (int k = 0; k < NCOLS; k++) array_atom[nlocal][k] = 0.0;
-  if (size > 0) {
-    if (!tracker->import_cell(static_cast<int64_t>(atom->tag[nlocal]), buf + n, size))
-      error->one(FLERR, "Fix voronoi/track: corrupt cell state in exchange of atom {}",
-                 atom->tag[nlocal]);
-  }
+  if (size > 0 && !cells->tracker().import_cell(cid, buf + n, size))
+    error->one(FLERR, "Fix voronoi/track: corrupt cell state in exchange of atom {}",
+               atom->tag[nlocal]);
   return n + size;
 }
 
@@ -1879,15 +1207,17 @@ int FixVoronoiTrack::unpack_exchange(int nlocal, double *buf)
 
 int FixVoronoiTrack::state_size_of(tagint t) const
 {
-  return static_cast<int>(tracker->export_cell(static_cast<int64_t>(t)).size());
+  return static_cast<int>(cells->tracker().export_cell(static_cast<int64_t>(t)).size());
 }
 
 int FixVoronoiTrack::pack_restart(int i, double *buf)
 {
-  const std::vector<double> state = tracker->export_cell(static_cast<int64_t>(atom->tag[i]));
+  const int64_t cid = static_cast<int64_t>(atom->tag[i]);
+  const std::vector<double> state = cells->tracker().export_cell(cid);
+  const vorotrack::TrackedCells::FaceAreas fa = cells->face_areas(cid);
   int n = 1;
-  buf[n++] = face_particles[i];
-  buf[n++] = face_walls[i];
+  buf[n++] = fa.particles;
+  buf[n++] = fa.walls;
   buf[n++] = static_cast<double>(state.size());
   for (double v : state) buf[n++] = v;
   buf[0] = n;    // LAMMPS convention: first value = length of this fix's data
@@ -1900,18 +1230,22 @@ void FixVoronoiTrack::unpack_restart(int nlocal, int nth)
   int m = 0;
   for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
   m++;
-  face_particles[nlocal] = extra[nlocal][m++];
-  face_walls[nlocal] = extra[nlocal][m++];
+  const int64_t cid = static_cast<int64_t>(atom->tag[nlocal]);
+  vorotrack::TrackedCells::FaceAreas fa;
+  fa.particles = extra[nlocal][m++];
+  fa.walls = extra[nlocal][m++];
+  cells->set_face_areas(cid, fa);
   const int size = static_cast<int>(extra[nlocal][m++]);
   if (size <= 0) return;
   const double *state = &extra[nlocal][m];
-  const int64_t cid = static_cast<int64_t>(atom->tag[nlocal]);
   // restart format 1 (fix data without update thresholds) stored cell states of 4 + 7n values,
-  // format 2 stores 5 + 7n; the core's converter recognises the old layout by its size
+  // format 2 stores 5 + 7n (tied) or 5 + 9n (untied); the core's converter recognises the
+  // old layout by its size
   const std::vector<double> converted = vorotrack::VolumeTracker::state_from_format2(state, size);
+  vorotrack::VolumeTracker &tracker = cells->tracker();
   const bool ok = converted.empty()
-      ? tracker->import_cell(cid, state, size)
-      : tracker->import_cell(cid, converted.data(), static_cast<int64_t>(converted.size()));
+      ? tracker.import_cell(cid, state, size)
+      : tracker.import_cell(cid, converted.data(), static_cast<int64_t>(converted.size()));
   if (!ok)
     error->one(FLERR, "Fix voronoi/track: corrupt cell state in restart file for atom {}",
                atom->tag[nlocal]);
@@ -1924,23 +1258,24 @@ int FixVoronoiTrack::size_restart(int nlocal)
 
 int FixVoronoiTrack::maxsize_restart()
 {
-  return 1 + PERATOM_EXTRA + vorotrack::VolumeTracker::state_size(vorotrack::max_rows);
+  return 1 + PERATOM_EXTRA + vorotrack::VolumeTracker::max_state_size;
 }
 
 void FixVoronoiTrack::write_restart(FILE *fp)
 {
-  const auto &c = tracker->counters();
+  const auto &c = cells->tracker().counters();
+  const vorotrack::TrackedCells::Accounting &acc = cells->accounting();
   double loc[15] = {static_cast<double>(c.new_cell),    static_cast<double>(c.contact_change),
                     static_cast<double>(c.threshold),   static_cast<double>(c.unbounded_reference),
                     static_cast<double>(c.every_step),  static_cast<double>(c.approximate),
-                    static_cast<double>(c.unbounded),   eps_sum,
-                    static_cast<double>(eps_count),     static_cast<double>(untied_evals),
-                    static_cast<double>(invalid_evals), check_sum[0],
-                    static_cast<double>(check_count[0]), check_sum[1],
-                    static_cast<double>(check_count[1])};
+                    static_cast<double>(c.unbounded),   acc.eps_sum,
+                    static_cast<double>(acc.eps_count), static_cast<double>(acc.untied_evals),
+                    static_cast<double>(acc.invalid_evals), acc.check_sum[0],
+                    static_cast<double>(acc.check_count[0]), acc.check_sum[1],
+                    static_cast<double>(acc.check_count[1])};
   double glob[15];
   MPI_Allreduce(loc, glob, 15, MPI_DOUBLE, MPI_SUM, world);
-  double max_loc[3] = {eps_max, check_max[0], check_max[1]}, maxes[3];
+  double max_loc[3] = {acc.eps_max, acc.check_max[0], acc.check_max[1]}, maxes[3];
   MPI_Allreduce(max_loc, maxes, 3, MPI_DOUBLE, MPI_MAX, world);
   if (comm->me == 0) {
     // format 2: [magic, 2, last step, steps, 11 sums, max |eps_Delta|, then for every bounded
@@ -1950,7 +1285,7 @@ void FixVoronoiTrack::write_restart(FILE *fp)
     out[0] = RESTART_MAGIC;
     out[1] = RESTART_FORMAT;
     out[2] = static_cast<double>(last_eval_step);
-    out[3] = static_cast<double>(steps_evaluated);
+    out[3] = static_cast<double>(cells->steps_evaluated());
     for (int k = 0; k < 11; k++) out[4 + k] = glob[k];
     out[15] = maxes[0];
     for (int k = 0; k < 2; k++) {
@@ -1971,8 +1306,10 @@ void FixVoronoiTrack::restart(char *buf)
     error->all(FLERR, "Fix voronoi/track: restart data of fix {} has an unknown format", id);
   const bool format2 = in[1] == 2.0;
   last_eval_step = static_cast<bigint>(in[2]);
-  steps_evaluated = static_cast<bigint>(in[3]);
+  const int64_t steps = static_cast<int64_t>(in[3]);
+  // the sums go to rank 0 (the global vector sums over ranks), the maxima to every rank
   vorotrack::TrackerCounters c;
+  vorotrack::TrackedCells::Accounting acc;
   if (comm->me == 0) {
     c.new_cell = static_cast<int64_t>(in[4]);
     c.contact_change = static_cast<int64_t>(in[5]);
@@ -1981,19 +1318,20 @@ void FixVoronoiTrack::restart(char *buf)
     c.every_step = static_cast<int64_t>(in[8]);
     c.approximate = static_cast<int64_t>(in[9]);
     c.unbounded = static_cast<int64_t>(in[10]);
-    eps_sum = in[11];
-    eps_count = static_cast<bigint>(in[12]);
-    untied_evals = static_cast<bigint>(in[13]);
-    invalid_evals = static_cast<bigint>(in[14]);
+    acc.eps_sum = in[11];
+    acc.eps_count = static_cast<int64_t>(in[12]);
+    acc.untied_evals = static_cast<int64_t>(in[13]);
+    acc.invalid_evals = static_cast<int64_t>(in[14]);
     if (format2)
       for (int k = 0; k < 2; k++) {
-        check_sum[k] = in[16 + 3 * k];
-        check_count[k] = static_cast<bigint>(in[17 + 3 * k]);
+        acc.check_sum[k] = in[16 + 3 * k];
+        acc.check_count[k] = static_cast<int64_t>(in[17 + 3 * k]);
       }
   }
   if (format2)
-    for (int k = 0; k < 2; k++) check_max[k] = in[18 + 3 * k];
-  c.steps = static_cast<int64_t>(steps_evaluated);
-  tracker->set_counters(c);
-  eps_max = in[15];
+    for (int k = 0; k < 2; k++) acc.check_max[k] = in[18 + 3 * k];
+  acc.eps_max = in[15];
+  c.steps = steps;
+  cells->tracker().set_counters(c);
+  cells->set_accounting(acc, static_cast<int64_t>(last_eval_step), steps);
 }

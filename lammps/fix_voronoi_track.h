@@ -18,9 +18,11 @@
 #include <vector>
 
 namespace vorotrack {
-class VolumeTracker;
+class TrackedCells;
+class StepRows;
+struct CellOutput;
 struct Row;
-struct CellSearchResult;
+struct TrackedCellsOptions;
 }
 
 namespace LAMMPS_NS {
@@ -95,34 +97,23 @@ class FixVoronoiTrack : public Fix {
   GatheredFile cell_rows{"iiiggggig"};    // step, id, key, r (3), f, tied, face area
 
   class NeighList *list;
-  std::unique_ptr<vorotrack::VolumeTracker> tracker;
-  // cutoff mode: one cell's candidates and the core's cell search (defined in the .cpp)
+  // the core's per-step logic (vorotrack/tracked_particles.hpp): the tracker, the filing of
+  // cells, the status and evaluation codes, the outputs, the counters and the global vector
+  std::unique_ptr<vorotrack::TrackedCellsOptions> options;
+  std::unique_ptr<vorotrack::TrackedCells> cells;
+  std::unique_ptr<vorotrack::StepRows> rows;     // this step's rows of every cell
+  std::vector<vorotrack::CellOutput> outs;       // this step's outputs, per local atom
+  // cutoff mode: one cell's candidates as the core's cutoff_cell_rows takes them, and its
+  // scratch (defined in the .cpp)
   struct CutoffSearch;
   std::unique_ptr<CutoffSearch> search;
-
-  // per-atom persistent data (moves with atoms, goes into restart files)
-  double *face_particles, *face_walls;    // at the last exact update
 
   // per-step work arrays
   std::vector<int> nbr_first, nbr_index;      // CSR over local+ghost atoms: neighbour indices
   std::vector<int> nbr_fill;
-  std::vector<std::pair<int, int>> pairs, far_pairs;    // accepted pairs of the half list
-  // near candidates (cutoff mode: closer than sqrt(near_distance2)) come first: atom k's
-  // CSR entries nbr_first[k] .. nbr_near_end[k] - 1 and remote[k][0 .. remote_near[k] - 1]
-  std::vector<int> near_count, nbr_near_end, remote_near;
-  double near_distance2;
+  std::vector<std::pair<int, int>> pairs;     // accepted pairs of the half list
   std::vector<std::vector<Entry>> remote;     // entries received by reverse comm, per atom
   std::vector<int> touched;                   // atoms with remote entries
-  std::vector<double> rows_R, rows_f;
-  std::vector<int64_t> rows_key, offsets, cell_ids;
-  std::vector<double> cell_r0, out_volume, out_vradius, out_face_area, out_threshold;
-  std::vector<int32_t> out_eval;
-  std::vector<int> cell_atom, cell_walls;
-  // cells the fix evaluates exactly itself, outside the tracker: cells with an untied row,
-  // and every cell of cutoff mode exact (the core's cell search computes it)
-  std::vector<int> direct_atoms, direct_first, direct_walls, direct_eval;
-  std::vector<double> direct_R, direct_f, direct_area, direct_volume, direct_vradius;
-  std::vector<int64_t> direct_key;
   std::vector<double> face_area_scratch;
 
   // bookkeeping
@@ -132,29 +123,15 @@ class FixVoronoiTrack : public Fix {
   int warned_incomplete, warned_fixwall_cutoff, warned_coincident, warned_wall_unknown;
 
   // this step's evaluation
-  double amax;                             // largest radius of the group (radical rows)
+  double amax;                             // largest radius of the group
   double mean_spacing;                     // cube root of the box volume per atom of the group
   double coincident_distance2;             // neighbours closer than its root coincide
-  std::vector<int64_t> leaving_ids;        // cells taken out of the tracker (untied, invalid)
   struct RegionContact {
     double r, del[3];
     int iwall;
   };
   std::vector<RegionContact> region_contacts;    // copied: probing overwrites Region::contact
-  int now_overflow, now_coincident, now_wall_unknown;
-  tagint coincident_tag;                   // smallest ID of a cell with a coincident neighbour
-
-  // global counters (besides the tracker's own), local to this rank
-  double eps_sum, eps_max;
-  bigint eps_count;
-  bigint untied_evals, invalid_evals, steps_evaluated;
-  bigint candidate_selections;             // cutoff mode approx: rows chosen by the cell search
-  double fix_time;                         // wall time spent in the fix so far (this rank)
-  int now_cells, now_unbounded, now_incomplete;
-  // |eps_V| at check steps (check N): [0] every bounded cell, [1] compact cells only (at most
-  // check_compact_volumes particle volumes)
-  double check_sum[2], check_max[2];
-  bigint check_count[2];
+  int now_incomplete;
 
   // cached global vector
   bigint vector_step;
@@ -162,11 +139,10 @@ class FixVoronoiTrack : public Fix {
 
   // one step's evaluation (evaluate), in its stages
   void evaluate(bool silent);
-  // building rows
+  // gathering the rows: LAMMPS neighbours, ghosts and walls into the core's StepRows
   void build_rows();
   void group_scales();
   double security_radius(double ai) const;
-  void put_row(const vorotrack::Row &row, int64_t key);
   int64_t neighbor_key(const double *d, tagint id) const;
   int particle_rows(int i);
   int put_wall_row(int i, const double p[3], const double n[3], int64_t key);
@@ -174,43 +150,21 @@ class FixVoronoiTrack : public Fix {
   bool region_normal_on_surface(class Region *reg, int iwall, const double *xi, double ai,
                                 double n[3]);
   int wallfix_rows(int i, int &nwall);
-  void file_cell(int i, size_t start, int nwall, int flags);
-  void cutoff_cell(int i);
-  int gather_candidates(int i);
-  vorotrack::CellSearchResult run_search(int i, bool want_areas);
-  int64_t search_row_key(int i, int k) const;
-  template <class F>
-  void for_each_candidate(int i, F &&f,
-                          double reach2 = std::numeric_limits<double>::infinity()) const;
-  tagint candidate_tag(int i, int64_t j) const;
-  void add_direct(int i, int nwall, double V, double vr, int ev);
-  bool tracked_rows(int i);
-  void select_rows(int i, const vorotrack::CellSearchResult &res);
-  void file_direct(int i, const vorotrack::CellSearchResult &res, int ev);
-  double row_motion_bound(double ai, double threshold) const;
-  // stepping the tracker
-  void step_tracker();
-  // publishing the per-atom outputs
-  void publish_tracked(bool silent);
-  void publish_direct(bool silent);
-  void store_face_areas(int i, const int64_t *keys, const double *areas, int n, bool has_faces);
-  void publish(int i, double V, int ev, double vr, int n, int nwall, bool exact_now, double thr,
-               bool silent);
-  bool complete(double ai, double vr, bool exact_now, double thr) const;
+  void cutoff_candidates(int i);
+  // publishing the core's outputs, and the fix's own accounting
+  void publish(int i, const vorotrack::CellOutput &o);
   void publish_not_in_group(int i);
-  void publish_unevaluated(int i, int status, int n, int nwall);
-  // accounting
-  void account();
   void report_problems();
-  void check_volumes();
   void build_entries();
   void remove_departed();
   void reduce_vector();
   void open_gathered(GatheredFile &file, const char *keyword, const char *header);
   void flush_gathered(GatheredFile &file);
+  void collect_records();
   void collect_cell_rows();
   void resolve_walls();
   int state_size_of(tagint) const;
+  void add_time(double seconds);
 
   // ---- cell pressure (keyword pressure K phi_c; fix_voronoi_track_pressure.cpp) ---------
  public:

@@ -117,7 +117,7 @@ inline constexpr Column GLOBAL_VECTOR[NUM_GLOBAL] = {
     {11, "eps_delta_mean", "mean |eps_Delta| so far over the threshold updates"},
     {12, "incomplete_cells", "incomplete cells at this step (cutoff mode)"},
     {13, "invalid_cell_steps", "invalid cell-steps so far"},
-    {14, "untied", "exact evaluations so far of cells with an untied row"},
+    {14, "untied", "cell-steps so far of cells with an untied row (tracked in untied form)"},
     {15, "cells", "cells evaluated at this step"},
     {16, "steps", "steps evaluated so far"},
     {17, "check_max_eps_v", "check N: max |eps_V| so far"},

@@ -135,45 +135,55 @@ void FixVoronoiTrack::compute_pressure()
     return cp.pressure;
   };
 
-  // tracked cells: dV/dR = G0 of the tracker's reference (tied rows)
-  const int64_t m = static_cast<int64_t>(cell_ids.size());
-  for (int64_t c = 0; c < m; c++) {
-    const int i = cell_atom[c];
-    const double p = cell_term(i);
-    if (!(p > 0.0)) continue;
-    int nref = 0;
-    const double *ref = tracker->reference_rows(cell_ids[c], nref);
-    const int n = static_cast<int>(offsets[c + 1] - offsets[c]);
-    if (!ref || nref != n)
-      error->one(FLERR, "Fix voronoi/track pressure: the tracker holds no reference rows for the "
-                        "bounded cell of atom {}", atom->tag[i]);
-    pressure_cell(i, rows_R.data() + 3 * offsets[c], nullptr, rows_key.data() + offsets[c], n,
-                  ref + 3, 6, nullptr, p);
-  }
-
-  // cells evaluated directly (an untied row; cutoff mode exact): the exact gradient at fixed f and at fixed R
+  // cells with an exact gradient at the current rows (at fixed f and at fixed R)
   std::vector<double> G_R, G_f;
-  for (size_t u = 0; u < direct_atoms.size(); u++) {
-    const int i = direct_atoms[u];
-    const double p = cell_term(i);
-    if (!(p > 0.0)) continue;
-    const int first = direct_first[u], n = direct_first[u + 1] - first;
+  auto exact_term = [&](int i, const double *R, const double *f, const int64_t *key, int n, double p) {
     G_R.assign(3 * static_cast<size_t>(n), 0.0);
     G_f.assign(static_cast<size_t>(n), 0.0);
     vorotrack::CellOutputs co;
     co.gradient_R = G_R.data();
     co.gradient_f = G_f.data();
-    vorotrack::compute_cell(vorotrack::Engine::automatic, direct_R.data() + 3 * first,
-                            direct_f.data() + first, n, co);
-    pressure_cell(i, direct_R.data() + 3 * first, direct_f.data() + first,
-                  direct_key.data() + first, n, G_R.data(), 3, G_f.data(), p);
+    vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
+    pressure_cell(i, R, f, key, n, G_R.data(), 3, G_f.data(), p);
+  };
+
+  // tracked cells (the core's StepRows): tied, dV/dR = G0 of the tracker's reference;
+  // untied (tracked with their offsets), the exact gradient
+  const vorotrack::StepRows &r = *rows;
+  const int64_t m = r.tracked();
+  for (int64_t c = 0; c < m; c++) {
+    const int i = static_cast<int>(r.index[c]);
+    const double p = cell_term(i);
+    if (!(p > 0.0)) continue;
+    const int64_t first = r.offsets[c];
+    const int n = static_cast<int>(r.offsets[c + 1] - first);
+    if (r.untied[c]) {
+      exact_term(i, r.R.data() + 3 * first, r.f.data() + first, r.key.data() + first, n, p);
+      continue;
+    }
+    int nref = 0;
+    const double *ref = cells->tracker().reference_rows(r.ids[c], nref);
+    if (!ref || nref != n)
+      error->one(FLERR, "Fix voronoi/track pressure: the tracker holds no reference rows for the "
+                        "bounded cell of atom {}", atom->tag[i]);
+    pressure_cell(i, r.R.data() + 3 * first, nullptr, r.key.data() + first, n, ref + 3, 6, nullptr, p);
+  }
+
+  // cells published directly (cutoff mode exact): the exact gradient
+  for (int64_t u = 0; u < r.direct(); u++) {
+    const int i = static_cast<int>(r.direct_index[u]);
+    const double p = cell_term(i);
+    if (!(p > 0.0)) continue;
+    const int64_t first = r.direct_first[u];
+    exact_term(i, r.direct_R.data() + 3 * first, r.direct_f.data() + first, r.direct_key.data() + first,
+               static_cast<int>(r.direct_first[u + 1] - first), p);
   }
 
   // the other local atoms of the group had no cell (invalid rows, or too many rows)
   bigint in_group = 0;
   for (int i = 0; i < nlocal; i++)
     if (atom->mask[i] & groupbit) in_group++;
-  pressure_now[1] += in_group - m - static_cast<bigint>(direct_atoms.size());
+  pressure_now[1] += in_group - m - static_cast<bigint>(r.direct());
 
   // forces on ghost atoms to their owners (newton on or off: the fix's own forces)
   reverse_forces = 1;

@@ -138,8 +138,9 @@ def test_quick_counts_match_records(quick):
         n = len(read_records(out / m / "vt.records"))
         assert int(table[m]["threshold"]) == n
         assert int(table[m]["records"]) == n
+        # exact updates by cause (cells with an untied row are tracked: their updates are among these)
         parts = sum(int(table[m][k]) for k in ("new_cell", "contact_change", "threshold",
-                                               "open_reference", "mode_exact", "untied"))
+                                               "open_reference", "mode_exact"))
         assert int(table[m]["exact_updates"]) == parts
         total += n
     assert total > 0

@@ -197,7 +197,7 @@ def test_order_and_absent_particles():
 
 def test_walls_untied_and_coincident_cells():
     """A centre within 1e-3 radii of a wall (the floor face of a 'ppf' box) has an untied wall
-    row: evaluated exactly outside the tracker (evaluation 6), its volume that of the
+    row: tracked like the others (a new cell at its first step), its volume that of the
     half-spaces built here (bisectors of its contacts, the floor z >= 0); a neighbour at the
     centre makes the cell invalid (status 4, NaN) with a warning."""
     x, L = jittered_fcc(n_cells=3)
@@ -207,7 +207,7 @@ def test_walls_untied_and_coincident_cells():
     box = vt.Box(L, periodic="ppf")
     tp = vt.TrackedParticles()
     out = tp.step(x, a, box=box)
-    assert out.evaluation[0] == 6 and out.wall_rows[0] == 1 and out.status[0] == 0
+    assert out.evaluation[0] == 1 and out.wall_rows[0] == 1 and out.status[0] == 0 and out.threshold[0] > 0
     d = x - x[0]
     d[:, :2] -= L * np.round(d[:, :2] / L)
     dist = np.linalg.norm(d, axis=1)
@@ -216,7 +216,7 @@ def test_walls_untied_and_coincident_cells():
     f = np.r_[np.sum((d[nb] / 2) ** 2, axis=1), x[0, 2]]
     want = vt.cell_volume(R, f)
     assert abs(out.volume[0] - want) <= 1e-12 * want
-    assert tp.counters["untied"] == 1 and tp.counters["exact_updates"] == len(x)
+    assert tp.counters["untied"] == 1 and tp.counters["exact_updates"] == len(x) == tp.counters["new_cell"]
     y = x.copy()
     y[5] = y[4]
     with pytest.warns(RuntimeWarning, match="invalid"):

@@ -23,6 +23,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <string>
 #include <unordered_map>
@@ -52,16 +53,15 @@ enum class CellState : int32_t {
     overflow = 7,    // bounded, its volume beyond the largest double (inf)
 };
 
-// Evaluation codes beyond vorotrack::Evaluation (tracker.hpp).
-inline constexpr int32_t evaluation_untied = 6;          // exact, outside the tracker: an untied row
+// Evaluation code beyond vorotrack::Evaluation (tracker.hpp).
 inline constexpr int32_t evaluation_not_computed = -2;   // not in the group
 
 // How a cell's rows came out (StepRows::end_cell's flags).
 enum RowFlags : int {
-    rows_untied = 1,        // an untied row: the cell is computed exactly, outside the tracker
+    rows_untied = 1,        // an untied row: the cell is tracked in its untied form (SPEC E21, E48)
     rows_coincident = 2,    // a neighbour at the centre: no normal cell
     rows_wall_unknown = 4,  // a wall without direction (a contact point at the centre)
-    rows_search_exact = 8,  // cutoff mode exact: the cell search's cell, computed outside the tracker
+    rows_search_exact = 8,  // cutoff mode exact: the cell search's cell, published as it is
 };
 
 // What an open (unbounded) cell reports as its volume.
@@ -111,26 +111,27 @@ struct CellOutput {
 // One step's cells, filed as they are built: put_row() the rows of a cell (particles, then
 // walls), then end_cell().  A cell with a coincident neighbour or a wall without direction
 // is invalid; one with more than max_rows rows is over the capacity (neither is computed);
-// one with an untied row is computed exactly outside the tracker; the rest are tracked.
+// cutoff mode exact publishes the cell search's cell (direct); the rest are tracked, a
+// cell with an untied row in its untied form (R x <= f with the rows' f; SPEC E21).
 class StepRows {
 public:
     void clear() {
-        R.clear(); key.clear(); offsets.assign(1, 0);
-        ids.clear(); r0.clear(); radius.clear(); index.clear(); walls.clear();
-        untied_R.clear(); untied_f.clear(); untied_key.clear(); untied_first.assign(1, 0);
-        untied_id.clear(); untied_radius.clear(); untied_index.clear(); untied_walls.clear(); untied_ev.clear();
-        untied_search.clear(); untied_area.clear();
+        R.clear(); f.clear(); key.clear(); offsets.assign(1, 0);
+        ids.clear(); r0.clear(); radius.clear(); index.clear(); walls.clear(); untied.clear();
+        n_untied = n_untied_direct = 0;
+        direct_R.clear(); direct_f.clear(); direct_key.clear(); direct_first.assign(1, 0);
+        direct_id.clear(); direct_radius.clear(); direct_index.clear(); direct_walls.clear();
+        direct_search.clear(); direct_area.clear();
         unevaluated.clear();
         n_selections = 0;
         leaving.clear();
-        cell_f_.clear();
         n_coincident = n_wall_unknown = n_overflow = 0;
         first_coincident = -1;
     }
 
     void put_row(const Row& row, int64_t k) {
         R.insert(R.end(), row.r, row.r + 3);
-        cell_f_.push_back(row.f);
+        f.push_back(row.f);
         key.push_back(k);
     }
 
@@ -142,8 +143,8 @@ public:
         const int n = static_cast<int>(key.size() - start);
         auto drop = [&]() {
             R.resize(3 * start);
+            f.resize(start);
             key.resize(start);
-            cell_f_.clear();
         };
         if (flags & (rows_coincident | rows_wall_unknown)) {
             if (flags & rows_coincident) {
@@ -164,22 +165,24 @@ public:
             unevaluated.push_back({id, where, CellState::too_many_rows, n, n_walls});
             return;
         }
-        if (flags & (rows_untied | rows_search_exact)) {  // SPEC E48, section 3.6: such a cell leaves the tracker
-            untied_R.insert(untied_R.end(), R.begin() + 3 * static_cast<std::ptrdiff_t>(start), R.end());
-            untied_f.insert(untied_f.end(), cell_f_.begin(), cell_f_.end());
-            untied_key.insert(untied_key.end(), key.begin() + static_cast<std::ptrdiff_t>(start), key.end());
-            untied_first.push_back(static_cast<int64_t>(untied_key.size()));
-            untied_id.push_back(id);
-            untied_radius.push_back(a);
-            untied_index.push_back(where);
-            untied_walls.push_back(n_walls);
-            untied_ev.push_back((flags & rows_untied) ? evaluation_untied : static_cast<int32_t>(Evaluation::every_step));
-            untied_search.push_back(SearchCell{});
+        if (flags & rows_search_exact) {  // cutoff mode exact: the search's cell, outside the tracker
+            if (flags & rows_untied) ++n_untied_direct;
+            direct_R.insert(direct_R.end(), R.begin() + 3 * static_cast<std::ptrdiff_t>(start), R.end());
+            direct_f.insert(direct_f.end(), f.begin() + static_cast<std::ptrdiff_t>(start), f.end());
+            direct_key.insert(direct_key.end(), key.begin() + static_cast<std::ptrdiff_t>(start), key.end());
+            direct_first.push_back(static_cast<int64_t>(direct_key.size()));
+            direct_id.push_back(id);
+            direct_radius.push_back(a);
+            direct_index.push_back(where);
+            direct_walls.push_back(n_walls);
+            direct_search.push_back(SearchCell{});
             drop();
             leaving.push_back(id);
             return;
         }
-        cell_f_.clear();  // tracked rows are tied: f = |r|^2
+        const bool is_untied = (flags & rows_untied) != 0;  // SPEC E48, section 3.6: tracked with its f
+        untied.push_back(is_untied ? 1 : 0);
+        n_untied += is_untied ? 1 : 0;
         offsets.push_back(static_cast<int64_t>(key.size()));
         ids.push_back(id);
         r0.push_back(r0_cell);
@@ -189,7 +192,7 @@ public:
     }
 
     int64_t tracked() const noexcept { return static_cast<int64_t>(ids.size()); }
-    int64_t untied() const noexcept { return static_cast<int64_t>(untied_id.size()); }
+    int64_t direct() const noexcept { return static_cast<int64_t>(direct_id.size()); }
 
     struct Unevaluated {
         int64_t id, where;
@@ -197,36 +200,35 @@ public:
         int rows, walls;
     };
 
-    // Tracked cells (CSR, tied rows).
-    std::vector<double> R;
+    // Tracked cells (CSR; f read for the untied cells only: a tied row has f = |r|^2).
+    std::vector<double> R, f;
     std::vector<int64_t> key, offsets{0}, ids, index;
     std::vector<double> r0, radius;
     std::vector<int32_t> walls;
-    // Untied cells (CSR with f).
-    std::vector<double> untied_R, untied_f;
-    std::vector<int64_t> untied_key, untied_first{0}, untied_id, untied_index;
-    std::vector<double> untied_radius;
-    std::vector<int32_t> untied_walls;
-    std::vector<int32_t> untied_ev;  // evaluation_untied, or Evaluation::every_step (cutoff mode exact)
-    // Cutoff mode: the cell search's own cell of an untied cell (published as it is: the
-    // search may settle a cell as open that its rows alone would close far away), and its
-    // face areas (untied_first CSR; empty: computed from the rows when published).
+    std::vector<uint8_t> untied;  // per tracked cell: 1 if it has an untied row
+    int64_t n_untied = 0;         // tracked cells with an untied row
+    int64_t n_untied_direct = 0;  // direct cells with an untied row
+    // Cutoff mode exact: the cells published as the cell search computed them (CSR with f).
+    std::vector<double> direct_R, direct_f;
+    std::vector<int64_t> direct_key, direct_first{0}, direct_id, direct_index;
+    std::vector<double> direct_radius;
+    std::vector<int32_t> direct_walls;
+    // The cell search's own cell of a direct cell (published as it is: the search may
+    // settle a cell as open that its rows alone would close far away), and its face areas
+    // (direct_first CSR; empty: computed from the rows when published).
     struct SearchCell {
         bool known = false;
         double volume = 0.0, vertex_radius = 0.0;
         bool areas = false;
     };
-    std::vector<SearchCell> untied_search;
-    std::vector<double> untied_area;
+    std::vector<SearchCell> direct_search;
+    std::vector<double> direct_area;
     int64_t n_selections = 0;        // cutoff mode, tracked: new row selections of this step
     // Cells not computed, and the ids the tracker must forget at this step.
     std::vector<Unevaluated> unevaluated;
     std::vector<int64_t> leaving;
     int64_t n_coincident = 0, n_wall_unknown = 0, n_overflow = 0;
     int64_t first_coincident = -1;  // the smallest id of a cell with a coincident neighbour
-
-private:
-    std::vector<double> cell_f_;  // the current cell's offsets (kept for untied cells)
 };
 
 // ---------------------------------------------------------------------------------------
@@ -265,7 +267,7 @@ inline void global_vector(const double* sums, const double* maxes, int64_t steps
     at(GlobalEntry::open_reference) = sums[sum_open_reference];
     at(GlobalEntry::mode_exact) = sums[sum_every_step];
     at(GlobalEntry::exact_updates) = sums[sum_new] + sums[sum_contact] + sums[sum_threshold] +
-                                     sums[sum_open_reference] + sums[sum_every_step] + sums[sum_untied];
+                                     sums[sum_open_reference] + sums[sum_every_step];
     at(GlobalEntry::approximate) = sums[sum_approximate];
     at(GlobalEntry::open_cells) = sums[sum_open_now];
     at(GlobalEntry::open_cell_steps) = sums[sum_open_steps];
@@ -369,26 +371,34 @@ public:
                                                                                               : faces_.erase(it);
     }
 
-    // One evaluation of every filed cell: step the tracker on the tracked ones, compute the
-    // untied ones, and write each cell's outputs to out[where].  `a_max` is the largest
+    // The check's exact cell of tracked cell c of a step's rows (cutoff mode: the caller
+    // may rebuild the complete cell from every candidate, so that a candidate the tracked
+    // rows miss shows); false: the cell is not counted.  Without it the check computes the
+    // cell of the same rows.
+    using CheckCell = std::function<bool(int64_t c, CellSummary& exact)>;
+
+    // One evaluation of every filed cell: step the tracker on the tracked ones, publish the
+    // direct ones, and write each cell's outputs to out[where].  `a_max` is the largest
     // radius of the system (the security radius of radical rows).  A silent evaluation (of
     // a step evaluated before) writes the outputs and changes no counter.
-    void step(const StepRows& rows, double a_max, int64_t step_number, bool silent, CellOutput* out) {
+    void step(const StepRows& rows, double a_max, int64_t step_number, bool silent, CellOutput* out,
+              const CheckCell& check_cell = CheckCell{}) {
         const TrackerCounters saved = tracker_.counters();
         now_ = Now{};
         records_.clear();
         step_tracker(rows, step_number);
         publish_tracked(rows, a_max, silent, out);
-        publish_untied(rows, a_max, silent, out);
+        publish_direct(rows, a_max, out);
         for (const StepRows::Unevaluated& u : rows.unevaluated) publish_unevaluated(u, out[u.where]);
         if (opt_.pressure) publish_pressure(rows, out);
         now_.coincident = rows.n_coincident;
-        now_.cells = rows.tracked() + rows.untied();
+        now_.cells = rows.tracked() + rows.direct();
         if (silent) {
             tracker_.set_counters(saved);
             tracker_.clear_records();
         } else {
-            account(rows, step_number, out);
+            acc_.untied_evals += rows.n_untied + rows.n_untied_direct;
+            account(rows, step_number, out, check_cell);
             acc_.selections += rows.n_selections;
             ++steps_;
         }
@@ -535,8 +545,10 @@ private:
             area_.resize(static_cast<size_t>(rows.offsets[static_cast<size_t>(m)]));
             outs.face_areas = area_.data();  // written for the cells updated exactly
         }
+        // untied cells in their form R x <= f (SPEC E21); tied cells read no f
         tracker_.step(rows.R.data(), rows.key.data(), rows.offsets.data(), m, rows.ids.data(), rows.r0.data(), outs, 1,
-                      step_number);
+                      step_number, rows.n_untied > 0 ? rows.f.data() : nullptr,
+                      rows.n_untied > 0 ? rows.untied.data() : nullptr);
     }
 
     // The face areas of a cell, split into faces shared with particles and wall faces
@@ -565,21 +577,18 @@ private:
         }
     }
 
-    // Untied cells are computed here, exactly, every step.
-    void publish_untied(const StepRows& rows, double a_max, bool silent, CellOutput* out) {
-        int64_t search_exact = 0;
-        for (int64_t u = 0; u < rows.untied(); ++u) {
+    // Cutoff mode exact: the cell search's cells, as they are (mode-exact updates).
+    void publish_direct(const StepRows& rows, double a_max, CellOutput* out) {
+        for (int64_t u = 0; u < rows.direct(); ++u) {
             const size_t uu = static_cast<size_t>(u);
-            const int64_t first = rows.untied_first[uu];
-            const int n = static_cast<int>(rows.untied_first[uu + 1] - first);
+            const int64_t first = rows.direct_first[uu];
+            const int n = static_cast<int>(rows.direct_first[uu + 1] - first);
             scratch_.resize(4 * static_cast<size_t>(std::max(n, 1)));
             CellOutputs co;
             co.face_areas = scratch_.data();
             co.face_centroids = scratch_.data() + n;
-            const int ev = rows.untied_ev[uu];
-            const StepRows::SearchCell& sc = rows.untied_search[uu];
+            const StepRows::SearchCell& sc = rows.direct_search[uu];
             // face areas of the cell; mode exact without faces keeps none (as the fix)
-            const bool areas = ev == evaluation_untied || opt_.faces;
             double V, vr;
             const double* area = scratch_.data();
             bool has_faces;
@@ -587,30 +596,25 @@ private:
                 V = sc.volume;
                 vr = sc.vertex_radius;
                 if (sc.areas)
-                    area = rows.untied_area.data() + first;
-                else if (areas)
-                    compute_cell(opt_.engine, rows.untied_R.data() + 3 * first, rows.untied_f.data() + first, n, co);
-                has_faces = areas && std::isfinite(V) && V > 0.0;
+                    area = rows.direct_area.data() + first;
+                else if (opt_.faces)
+                    compute_cell(opt_.engine, rows.direct_R.data() + 3 * first, rows.direct_f.data() + first, n, co);
+                has_faces = opt_.faces && std::isfinite(V) && V > 0.0;
             } else {
-                const CellSummary cs = compute_cell(opt_.engine, rows.untied_R.data() + 3 * first,
-                                                    rows.untied_f.data() + first, n, co);
+                const CellSummary cs = compute_cell(opt_.engine, rows.direct_R.data() + 3 * first,
+                                                    rows.direct_f.data() + first, n, co);
                 V = cs.volume;
                 vr = cs.max_vertex_distance;
-                has_faces = areas && cs.status == Status::bounded;
+                has_faces = opt_.faces && cs.status == Status::bounded;
             }
-            store_face_areas(rows.untied_id[uu], rows.untied_key.data() + first, area, n, has_faces);
-            if (ev == evaluation_untied) {
-                if (!silent) ++acc_.untied_evals;
-            } else {
-                ++search_exact;  // cutoff mode exact: counted as the tracker's mode-exact updates
-            }
-            const double a = rows.untied_radius[uu];
-            publish(rows.untied_id[uu], a, r0_of(a), a_max, V, ev, vr, n,
-                    rows.untied_walls[uu], true, 0.0, silent, out[rows.untied_index[uu]]);
+            store_face_areas(rows.direct_id[uu], rows.direct_key.data() + first, area, n, has_faces);
+            const double a = rows.direct_radius[uu];
+            publish(rows.direct_id[uu], a, r0_of(a), a_max, V, static_cast<int32_t>(Evaluation::every_step), vr, n,
+                    rows.direct_walls[uu], true, 0.0, false, out[rows.direct_index[uu]]);
         }
-        if (search_exact > 0) {
+        if (rows.direct() > 0) {  // counted as the tracker's mode-exact updates
             TrackerCounters c = tracker_.counters();
-            c.every_step += search_exact;
+            c.every_step += rows.direct();
             tracker_.set_counters(c);
         }
     }
@@ -632,8 +636,8 @@ private:
             if (cp.pressure > 0.0) ++now_.pressure_cells;
         };
         for (int64_t c = 0; c < rows.tracked(); ++c) term(rows.index[static_cast<size_t>(c)], rows.radius[static_cast<size_t>(c)]);
-        for (int64_t u = 0; u < rows.untied(); ++u)
-            term(rows.untied_index[static_cast<size_t>(u)], rows.untied_radius[static_cast<size_t>(u)]);
+        for (int64_t u = 0; u < rows.direct(); ++u)
+            term(rows.direct_index[static_cast<size_t>(u)], rows.direct_radius[static_cast<size_t>(u)]);
         now_.no_pressure_cells += static_cast<int64_t>(rows.unevaluated.size());  // no cell: invalid, too many rows
     }
 
@@ -697,9 +701,9 @@ private:
     static double particle_volume(double a) noexcept { return (4.0 * pi_value / 3.0) * a * a * a; }
 
     // Accounting: the check, the threshold-update records and |eps_Delta| (SPEC E35).
-    void account(const StepRows& rows, int64_t step_number, const CellOutput* out) {
+    void account(const StepRows& rows, int64_t step_number, const CellOutput* out, const CheckCell& check_cell) {
         acc_.invalid_evals += rows.n_coincident + rows.n_wall_unknown;
-        if (opt_.check_every > 0 && step_number % opt_.check_every == 0) check_volumes(rows, out);
+        if (opt_.check_every > 0 && step_number % opt_.check_every == 0) check_volumes(rows, out, check_cell);
         for (const UpdateRecord& rec : tracker_.records()) {
             const double dV = rec.V_exact - rec.V0;
             if (dV != 0.0 && std::isfinite(dV) && std::isfinite(rec.V_approx)) {
@@ -714,10 +718,11 @@ private:
     }
 
     // The check: |eps_V| = |V_tracked - V_exact| / V_exact of this step's cells.  The exact
-    // volume comes from the same rows by the core's free function (the tracker state is not
-    // touched).  Cells updated exactly count with error 0; only cells bounded both tracked
-    // and exact count.  Untied cells are computed exactly every step and count with error 0.
-    void check_volumes(const StepRows& rows, const CellOutput* out) {
+    // volume comes from the same rows (with their f: untied cells) by the core's free
+    // function, or from check_cell when given (the tracker state is not touched).  Cells
+    // updated exactly count with error 0; only cells bounded both tracked and exact count.
+    // Direct cells (cutoff mode exact) are exact every step and count with error 0.
+    void check_volumes(const StepRows& rows, const CellOutput* out, const CheckCell& check_cell) {
         auto add = [&](double a, double V_exact, double e) {
             const int compact = V_exact <= check_compact_volumes * particle_volume(a) ? 1 : 0;
             for (int k = 0; k <= compact; ++k) {
@@ -733,18 +738,23 @@ private:
             const int ev = eval_[cc];
             if (ev == static_cast<int>(Evaluation::approximate)) {
                 const int64_t first = rows.offsets[cc];
-                const CellSummary cs = compute_cell(opt_.engine, rows.R.data() + 3 * first, nullptr,
-                                                    static_cast<int>(rows.offsets[cc + 1] - first), CellOutputs{});
+                CellSummary cs;
+                if (check_cell) {
+                    if (!check_cell(c, cs)) continue;
+                } else {
+                    cs = compute_cell(opt_.engine, rows.R.data() + 3 * first, rows.untied[cc] ? rows.f.data() + first : nullptr,
+                                      static_cast<int>(rows.offsets[cc + 1] - first), CellOutputs{});
+                }
                 if (!(cs.status == Status::bounded && std::isfinite(cs.volume) && cs.volume > 0.0)) continue;
                 add(rows.radius[cc], cs.volume, std::fabs(V - cs.volume) / cs.volume);
             } else if (ev > 0) {
                 add(rows.radius[cc], V, 0.0);  // exact at this step: error 0
             }
         }
-        for (int64_t u = 0; u < rows.untied(); ++u) {
-            const CellOutput& o = out[rows.untied_index[static_cast<size_t>(u)]];
+        for (int64_t u = 0; u < rows.direct(); ++u) {
+            const CellOutput& o = out[rows.direct_index[static_cast<size_t>(u)]];
             if (std::isfinite(o.volume) && o.volume > 0.0 && o.status == static_cast<int32_t>(CellState::bounded))
-                add(rows.untied_radius[static_cast<size_t>(u)], o.volume, 0.0);
+                add(rows.direct_radius[static_cast<size_t>(u)], o.volume, 0.0);
         }
     }
 
@@ -766,7 +776,7 @@ private:
 // Which neighbours and walls become rows:
 //   contact mode: the neighbours in contact (overlap a_i + a_j - |d| >= 0) and the walls
 //     closer than a_i (the particle touches them);
-//   cutoff mode: the fix's rule (cutoff_particle_rows): the candidates are every neighbour
+//   cutoff mode: the fix's rule (cutoff_cell_rows): the candidates are every neighbour
 //     closer than D and every wall closer than the security radius; the rows are the
 //     planes of the cell search that cut, plus for tracked cells the reference's rows or
 //     the candidates within the keep margin (cutoff_tracked_rows).
@@ -892,12 +902,29 @@ inline void relative_image(const ParticleDomain& dom, const double Hi[9], const 
     }
 }
 
-// Cutoff mode: the rows of particle i's cell (see cutoff_tracked_rows above) into `rows`,
-// ended.  False when a candidate has no key (an image beyond the key's range).
+// Cutoff mode: the rows of one cell (see cutoff_tracked_rows above) into `rows`, ended,
+// from any neighbour source (our grid: cutoff_particle_input; the LAMMPS fix: its
+// neighbour list and ghosts).  The caller gives every candidate (CutoffCellInput::cands:
+// each neighbour closer than D with its key, nb.j its index in cands, its radius
+// radius[nb.j]) and the walls within the security radius (their tangent planes or the
+// walls themselves); `wall_unknown` marks a wall without direction at the centre.
+struct CutoffCellInput {
+    const double* x = nullptr;  // the centre
+    double a = 0.0;             // its radius
+    int64_t id = 0, where = 0;  // the tracker's cell id; the caller's index (outputs go there)
+    double a_max = 0.0;         // the largest radius of the system
+    double spacing = 0.0;       // the mean spacing (coincidence, first shell)
+    const std::vector<CutoffCandidate>* cands = nullptr;
+    const double* radius = nullptr;  // radius[nb.j] of candidate nb
+    const std::vector<const Wall*>* walls = nullptr;
+    bool wall_unknown = false;
+};
+
 struct CutoffScratch {
     CellSearch search;
     std::vector<Neighbor> found;
     std::vector<CutoffCandidate> cands;
+    std::vector<double> cand_radius;
     std::vector<const Wall*> walls;
     std::vector<WallCandidate> wall_cands;
     std::vector<Row> slot_rows, extra;
@@ -905,102 +932,91 @@ struct CutoffScratch {
     std::vector<int64_t> slot_keys, extra_keys, rows_j;
 };
 
-inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCellsOptions& opt, const NeighborGrid& grid,
-                                 const VolumeTracker* tracker, const std::vector<Wall>& all_walls, const double Hi[9],
-                                 double a_max, int64_t i, CutoffScratch& sc, StepRows& rows) {
-    const ParticleDomain& dom = *in.domain;
-    const double* xi = in.x + 3 * i;
-    const double a_i = in.radius[i];
-    const int64_t id = in.ids[i];
-    const double r0_cell = opt.r0 > 0.0 ? opt.r0 : a_i;
-    const double a_max_rows = opt.radical ? a_max : 0.0;
-    const double spacing = grid.spacing();
-    const double near = coincident_tolerance * spacing;
-    const bool exact_mode = opt.mode == TrackMode::exact;
-    // the candidates: every neighbour closer than D, every wall within the security radius
-    sc.found.clear();
-    grid.query(i, opt.cutoff, sc.found);
-    sc.cands.clear();
-    for (const Neighbor& nb : sc.found) {
-        if (!cutoff_rows_rule_neighbor(nb.dist2, opt.cutoff)) continue;
-        int32_t image[3];
-        relative_image(dom, Hi, nb.d, image);
-        int64_t key = 0;
-        if (!neighbor_key(in.ids[nb.j], image, key)) return false;
-        sc.cands.push_back({nb, key});
-    }
-    const double security = security_radius(opt, a_i, a_max);
-    sc.walls.clear();
+// The cell search of one cutoff cell (the candidates within the fetched shells); face areas
+// of its rows into sc.area when asked for.  The check (TrackedCells::step's exact cells)
+// calls it too.
+inline CellSearchResult cutoff_search(const CutoffCellInput& c, const TrackedCellsOptions& opt, CutoffScratch& sc,
+                                      bool want_areas) {
     sc.wall_cands.clear();
-    bool wall_unknown = false;
-    for (const Wall& w : all_walls) {
-        const WallContact c = wall_contact(w, xi);
-        if (!cutoff_rows_rule_wall(c.gap, security)) continue;
-        Row row{{0.0, 0.0, 0.0}, 0.0, true};
-        if (wall_row(w, xi, a_i, row) == RowStatus::on_axis) wall_unknown = true;
-        sc.walls.push_back(&w);
+    for (const Wall* w : *c.walls) {
+        const WallContact wc0 = wall_contact(*w, c.x);
         WallCandidate wc;
-        wc.gap = std::max(0.0, c.gap);
-        for (int l = 0; l < 3; ++l) wc.normal[l] = c.normal[l];
-        wc.wall = &w;
+        wc.gap = std::max(0.0, wc0.gap);
+        for (int l = 0; l < 3; ++l) wc.normal[l] = wc0.normal[l];
+        wc.wall = w;
         sc.wall_cands.push_back(wc);
     }
     std::stable_sort(sc.wall_cands.begin(), sc.wall_cands.end(),
                      [](const WallCandidate& p, const WallCandidate& q) { return p.gap < q.gap; });
-    const int ncand = static_cast<int>(sc.cands.size() + sc.walls.size());
-    const int nwall_cand = static_cast<int>(sc.walls.size());
-    auto unevaluated = [&](CellState st, int n) {
-        rows.leaving.push_back(id);
-        rows.unevaluated.push_back({id, i, st, n, nwall_cand});
-    };
-    if (wall_unknown) {
-        ++rows.n_wall_unknown;
-        unevaluated(CellState::invalid, ncand);
-        return true;
-    }
-    // between selections: the reference's rows while they hold the cell
-    if (!exact_mode && tracker &&
-        cutoff_tracked_rows(opt, tracker->reference(id), xi, a_i, a_max_rows, r0_cell, near * near, sc.cands,
-                            in.radius, sc.walls, sc.slot_rows, sc.slot_keys)) {
-        int n_walls = 0;
-        for (size_t k = 0; k < sc.slot_rows.size(); ++k) {
-            rows.put_row(sc.slot_rows[k], sc.slot_keys[k]);
-            if (sc.slot_keys[k] < 0) ++n_walls;
-        }
-        rows.end_cell(id, i, a_i, r0_cell, n_walls, 0);
-        return true;
-    }
     CellSearchParams p;
-    p.x_i = xi;
-    p.a_i = a_i;
-    p.a_max = a_max_rows;
+    p.x_i = c.x;
+    p.a_i = c.a;
+    p.a_max = opt.radical ? c.a_max : 0.0;
     p.radical = opt.radical;
     p.radius = opt.cutoff;
-    p.first_shell = std::min(opt.cutoff, spacing * std::cbrt(3.0 * cutoff_first_shell_neighbors / (4.0 * pi_value)));
-    p.coincident_scale = spacing;
+    p.first_shell = std::min(opt.cutoff, c.spacing * std::cbrt(3.0 * cutoff_first_shell_neighbors / (4.0 * pi_value)));
+    p.coincident_scale = c.spacing;
     p.engine = opt.engine;
     auto fetch = [&](double inner, double outer, std::vector<Neighbor>& into) {
         const double in2 = inner < 0.0 ? -1.0 : inner * inner, out2 = outer * outer;
-        for (const CutoffCandidate& c : sc.cands)
-            if (c.nb.dist2 > in2 && c.nb.dist2 <= out2) into.push_back(c.nb);
+        for (const CutoffCandidate& cd : *c.cands) {
+            const Neighbor& nb = cd.nb;
+            if (nb.dist2 > in2 && nb.dist2 <= out2) into.push_back(nb);
+        }
     };
     CellOutputs co;
-    const bool want_areas = exact_mode && opt.faces;
     if (want_areas) {
-        sc.area.resize(static_cast<size_t>(std::max(ncand, max_rows)));
+        sc.area.resize(std::max(c.cands->size() + c.walls->size(), static_cast<size_t>(max_rows)));
         co.face_areas = sc.area.data();
     }
-    const CellSearchResult res = sc.search.run(p, in.radius, fetch, sc.wall_cands, co);
+    return sc.search.run(p, c.radius, fetch, sc.wall_cands, co);
+}
+
+inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions& opt, const VolumeTracker* tracker,
+                             CutoffScratch& sc, StepRows& rows) {
+    const double* xi = c.x;
+    const double a_i = c.a;
+    const int64_t id = c.id;
+    const double r0_cell = opt.r0 > 0.0 ? opt.r0 : a_i;
+    const double a_max_rows = opt.radical ? c.a_max : 0.0;
+    const double near = coincident_tolerance * c.spacing;
+    const bool exact_mode = opt.mode == TrackMode::exact;
+    const int ncand = static_cast<int>(c.cands->size() + c.walls->size());
+    const int nwall_cand = static_cast<int>(c.walls->size());
+    auto unevaluated = [&](CellState st, int n) {
+        rows.leaving.push_back(id);
+        rows.unevaluated.push_back({id, c.where, st, n, nwall_cand});
+    };
+    if (c.wall_unknown) {
+        ++rows.n_wall_unknown;
+        unevaluated(CellState::invalid, ncand);
+        return;
+    }
+    // between selections: the reference's rows while they hold the cell
+    if (!exact_mode && tracker) {
+        if (cutoff_tracked_rows(opt, tracker->reference(id), xi, a_i, a_max_rows, r0_cell, near * near, *c.cands,
+                                c.radius, *c.walls, sc.slot_rows, sc.slot_keys)) {
+            int n_walls = 0;
+            for (size_t k = 0; k < sc.slot_rows.size(); ++k) {
+                rows.put_row(sc.slot_rows[k], sc.slot_keys[k]);
+                if (sc.slot_keys[k] < 0) ++n_walls;
+            }
+            rows.end_cell(id, c.where, a_i, r0_cell, n_walls, 0);
+            return;
+        }
+    }
+    const bool want_areas = exact_mode && opt.faces;
+    const CellSearchResult res = cutoff_search(c, opt, sc, want_areas);
     if (res.error == ParticleError::coincident) {
         ++rows.n_coincident;
         if (rows.first_coincident < 0 || id < rows.first_coincident) rows.first_coincident = id;
         unevaluated(CellState::invalid, ncand);
-        return true;
+        return;
     }
     if (res.error != ParticleError::none) {  // more cutting rows than max_rows
         ++rows.n_overflow;
         unevaluated(CellState::too_many_rows, res.n_rows);
-        return true;
+        return;
     }
     const int n = res.n_rows;
     const double* R = sc.search.R();
@@ -1016,62 +1032,62 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
             key = static_cast<int64_t>(src[k].neighbor);
             ++n_walls;
         } else {
-            int32_t image[3];
-            relative_image(dom, Hi, src[k].d, image);
-            if (!neighbor_key(in.ids[src[k].neighbor], image, key)) return false;
+            key = (*c.cands)[static_cast<size_t>(src[k].neighbor)].key;
             sc.rows_j.push_back(key);
         }
         rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], src[k].tied}, key);
     }
-    if (exact_mode || untied) {  // the search's cell, as it is
-        rows.end_cell(id, i, a_i, r0_cell, n_walls, untied ? rows_untied : rows_search_exact);
-        StepRows::SearchCell& cell = rows.untied_search.back();
+    if (exact_mode) {  // the search's cell, as it is
+        rows.end_cell(id, c.where, a_i, r0_cell, n_walls, rows_search_exact | (untied ? rows_untied : 0));
+        StepRows::SearchCell& cell = rows.direct_search.back();
         cell.known = true;
         cell.volume = res.cell.volume;
         cell.vertex_radius = res.cell.max_vertex_distance;
-        rows.untied_area.resize(rows.untied_key.size() - static_cast<size_t>(n), 0.0);
+        rows.direct_area.resize(rows.direct_key.size() - static_cast<size_t>(n), 0.0);
         if (want_areas) {
             // ours, or beyond max_rows the heap path's buffers (unread for a cell without faces)
             const double* area = n > max_rows ? sc.search.outputs().face_areas : sc.area.data();
             if (area)
-                rows.untied_area.insert(rows.untied_area.end(), area, area + n);
+                rows.direct_area.insert(rows.direct_area.end(), area, area + n);
             else
-                rows.untied_area.resize(rows.untied_key.size(), 0.0);
+                rows.direct_area.resize(rows.direct_key.size(), 0.0);
             cell.areas = true;
         }
-        return true;
+        return;
     }
-    // a new selection: the search's rows plus the candidates within the keep margin
+    // a new selection: the search's rows plus the candidates within the keep margin (a
+    // cell with an untied row keeps the search's rows only: it is selected again at every
+    // step, since cutoff_tracked_rows holds tied rows only, and tracked with its offsets)
     ++rows.n_selections;
     const double rho = res.cell.max_vertex_distance;
-    if (res.cell.status == Status::bounded && res.complete && std::isfinite(rho)) {
+    if (!untied && res.cell.status == Status::bounded && res.complete && std::isfinite(rho)) {
         const double keep = rho + cutoff_keep_margin * cutoff_row_motion_bound(opt, r0_cell, 0.0);
         const double far = needed_distance(keep, a_i, a_max_rows, opt.radical);
         std::sort(sc.rows_j.begin(), sc.rows_j.end());
         sc.extra.clear();
         sc.extra_keys.clear();
         int extra_walls = 0;
-        for (const CutoffCandidate& c : sc.cands) {
-            const double a_j = in.radius[c.nb.j];
-            if (!(c.nb.dist2 < far * far) || std::binary_search(sc.rows_j.begin(), sc.rows_j.end(), c.key) ||
-                row_lambda(c.nb.d, a_i, a_j, opt.radical) * std::sqrt(c.nb.dist2) >= keep)
+        for (const CutoffCandidate& cd : *c.cands) {
+            const double a_j = c.radius[cd.nb.j];
+            if (!(cd.nb.dist2 < far * far) || std::binary_search(sc.rows_j.begin(), sc.rows_j.end(), cd.key) ||
+                row_lambda(cd.nb.d, a_i, a_j, opt.radical) * std::sqrt(cd.nb.dist2) >= keep)
                 continue;
             Row row{{0.0, 0.0, 0.0}, 0.0, true};
-            neighbor_row(c.nb.d, a_i, a_j, opt.radical, row);
+            neighbor_row(cd.nb.d, a_i, a_j, opt.radical, row);
             if (row.tied) {
                 sc.extra.push_back(row);
-                sc.extra_keys.push_back(c.key);
+                sc.extra_keys.push_back(cd.key);
             }
         }
-        for (const Wall* w : sc.walls) {
+        for (const Wall* wall : *c.walls) {
             bool used = false;
-            for (int k = 0; k < n; ++k) used = used || (src[k].origin == RowOrigin::wall && src[k].wall == w);
-            if (used || !(wall_contact(*w, xi).gap < keep)) continue;
+            for (int k = 0; k < n; ++k) used = used || (src[k].origin == RowOrigin::wall && src[k].wall == wall);
+            if (used || !(wall_contact(*wall, xi).gap < keep)) continue;
             Row row{{0.0, 0.0, 0.0}, 0.0, true};
-            wall_row(*w, xi, a_i, row);
+            wall_row(*wall, xi, a_i, row);
             if (row.tied) {
                 sc.extra.push_back(row);
-                sc.extra_keys.push_back(static_cast<int64_t>(w->id));
+                sc.extra_keys.push_back(static_cast<int64_t>(wall->id));
                 ++extra_walls;
             }
         }
@@ -1080,7 +1096,52 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
             n_walls += extra_walls;
         }
     }
-    rows.end_cell(id, i, a_i, r0_cell, n_walls, 0);
+    rows.end_cell(id, c.where, a_i, r0_cell, n_walls, untied ? rows_untied : 0);
+}
+
+// Cutoff mode, our grid: particle i's candidates (every neighbour closer than D, every wall
+// within the security radius) into `c` (its arrays in sc); false when a candidate has no
+// key (an image beyond the key's range).
+inline bool cutoff_particle_input(const ParticleRowsInput& in, const TrackedCellsOptions& opt, const NeighborGrid& grid,
+                                  const std::vector<Wall>& all_walls, const double Hi[9], double a_max, int64_t i,
+                                  CutoffScratch& sc, CutoffCellInput& c) {
+    const ParticleDomain& dom = *in.domain;
+    const double* xi = in.x + 3 * i;
+    const double a_i = in.radius[i];
+    sc.found.clear();
+    grid.query(i, opt.cutoff, sc.found);
+    sc.cands.clear();
+    sc.cand_radius.clear();
+    for (const Neighbor& nb : sc.found) {
+        if (!cutoff_rows_rule_neighbor(nb.dist2, opt.cutoff)) continue;
+        int32_t image[3];
+        relative_image(dom, Hi, nb.d, image);
+        int64_t key = 0;
+        if (!neighbor_key(in.ids[nb.j], image, key)) return false;
+        Neighbor local = nb;
+        local.j = static_cast<int64_t>(sc.cands.size());
+        sc.cands.push_back({local, key});
+        sc.cand_radius.push_back(in.radius[nb.j]);
+    }
+    const double security = security_radius(opt, a_i, a_max);
+    c = CutoffCellInput{};
+    sc.walls.clear();
+    for (const Wall& w : all_walls) {
+        const WallContact wc = wall_contact(w, xi);
+        if (!cutoff_rows_rule_wall(wc.gap, security)) continue;
+        Row row{{0.0, 0.0, 0.0}, 0.0, true};
+        if (wall_row(w, xi, a_i, row) == RowStatus::on_axis) c.wall_unknown = true;
+        sc.walls.push_back(&w);
+    }
+    c.x = xi;
+    c.a = a_i;
+    c.id = in.ids[i];
+    c.where = i;
+    c.a_max = a_max;
+    c.spacing = grid.spacing();
+    c.cands = &sc.cands;
+    c.radius = sc.cand_radius.data();
+    c.walls = &sc.walls;
     return true;
 }
 
@@ -1099,8 +1160,11 @@ inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCell
     for (int64_t i = 0; i < in.n; ++i) a_max = std::max(a_max, in.radius[i]);
     if (opt.cutoff_mode) {
         CutoffScratch sc;
-        for (int64_t i = 0; i < in.n; ++i)
-            if (!cutoff_particle_rows(in, opt, grid, tracker, walls, Hi, a_max, i, sc, rows)) return i;
+        for (int64_t i = 0; i < in.n; ++i) {
+            CutoffCellInput c;
+            if (!cutoff_particle_input(in, opt, grid, walls, Hi, a_max, i, sc, c)) return i;
+            cutoff_cell_rows(c, opt, tracker, sc, rows);
+        }
         return -1;
     }
     // Contact mode: rows from the neighbours in contact (overlap >= 0) and the walls closer

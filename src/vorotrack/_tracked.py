@@ -3,8 +3,8 @@ cell volumes with the outputs of the LAMMPS fix voronoi/track: status, evaluatio
 counters, thresholds.
 
 The data path is the fix's, in the C++ core (include/vorotrack/tracked_particles.hpp):
-particles -> rows (the one row policy, particle_rows.hpp) -> cell (tracked, untied or
-invalid) -> tracker (tracker.hpp, SPEC §5) -> outputs.  This module validates the input and
+particles -> rows (the one row policy, particle_rows.hpp) -> cell (tracked, in untied form
+when it has an untied row, or invalid) -> tracker (tracker.hpp, SPEC §5) -> outputs.  This module validates the input and
 names what is wrong.  See docs/tracking.md.
 """
 from __future__ import annotations
@@ -28,9 +28,9 @@ __all__ = ["TrackedParticles", "TrackedStep", "CELL_STATUS", "TRACKED_EVALUATION
 #: Status codes of a tracked cell (the fix's status column).
 CELL_STATUS = {-1: "not_in_group", 0: "bounded", 1: "unbounded", 2: "empty", 3: "too_many_rows", 4: "invalid",
                5: "incomplete", 6: "underflow", 7: "overflow"}
-#: Evaluation codes of a tracked cell: the tracker's, plus 6 (an untied row: computed exactly
-#: outside the tracker) and -2 (not computed).
-TRACKED_EVALUATIONS = {**EVALUATIONS, 6: "untied", -2: "not_computed"}
+#: Evaluation codes of a tracked cell: the tracker's, plus -2 (not computed).  A cell with an
+#: untied row is tracked like the others (in its untied form, SPEC E21).
+TRACKED_EVALUATIONS = {**EVALUATIONS, -2: "not_computed"}
 #: Names of the counters, in the order of the fix's global vector (f_ID[1] ... f_ID[28]).
 TRACKED_COUNTERS = tuple(_core.TRACKED_GLOBAL_NAMES)
 _NEIGHBORS = {"contact": 0, "cutoff": 1}
@@ -65,14 +65,14 @@ class TrackedStep:
         Face area (length^2) shared with particles and on walls, at the cell's last exact update.
     evaluation : int32
         :data:`TRACKED_EVALUATIONS` codes: 0 approximate, 1..5 exact (new cell, contact
-        change, threshold, open reference, mode exact), 6 untied, -1 invalid.
+        change, threshold, open reference, mode exact), -1 invalid.
     vertex_radius : float
         Largest vertex distance from the centre (length) at the last exact update (inf if open).
     wall_rows : int32
         Rows from walls.
     threshold : float
         The cell's update threshold after the step (length): epsilon r0 on max |R - R0| (paper
-        rule) or Delta on ||R - R0||_F (tolerance rule); 0 when not tracked (mode exact, untied).
+        rule) or Delta on ||R - R0||_F (tolerance rule); 0 when not tracked (mode exact).
     pressure, pressure_energy : float
         The cell-pressure term (``pressure=(K, phi_c)``): p_i = K (phi_i - phi_c) and E_i of a
         bounded cell (0 when phi_i <= phi_c); 0 for other cells and without the option.
@@ -132,7 +132,7 @@ class TrackedParticles:
     exactly when it is new, when its contacts changed, or when its rows moved past the
     rule's threshold; otherwise its volume is V0 + G0 : (R - R0).  Cells with an untied row
     (a centre within 1e-3 radii of a wall, or a radical plane beyond the centre) are
-    computed exactly every step.  A particle's cell is identified by its id.
+    tracked in their untied form R x <= f: V0 + G^R0 : (R - R0) + G^f0 . (f - f0) (SPEC E21).  A particle's cell is identified by its id.
 
     Parameters (keyword only)
     ----------
@@ -319,7 +319,7 @@ class TrackedParticles:
     def counters(self) -> dict:
         """The fix's global vector as a dict (names in :data:`TRACKED_COUNTERS`): exact updates by
         cause, approximate evaluations, open and incomplete cells, |eps_Delta| of the threshold
-        updates, invalid cell-steps, untied evaluations, cells, steps, the check's |eps_V|,
+        updates, invalid cell-steps, cell-steps of cells with an untied row, cells, steps, the check's |eps_V|,
         cutoff-mode row selections, this object's own time in :meth:`step` (seconds, in the
         fix's slot fix_time), and the cell-pressure term's energy and cell counts."""
         v = np.asarray(self._t.global_vector())

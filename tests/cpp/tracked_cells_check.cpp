@@ -1,12 +1,13 @@
 // The per-step logic the LAMMPS fix and the Python TrackedParticles share
 // (tracked_particles.hpp), driven the way the fix drives it: rows put cell by cell into a
-// StepRows, filed by end_cell, stepped by TrackedCells.  Checks the filing (tracked, untied,
-// invalid, over capacity), the outputs against compute_cell on the same rows, a silent
+// StepRows, filed by end_cell, stepped by TrackedCells.  Checks the filing (tracked, tracked
+// untied, invalid, over capacity), the outputs against compute_cell on the same rows, a silent
 // evaluation (outputs written, no counter changed), forget, and the global vector.
 #include <vorotrack/vorotrack.hpp>
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <vector>
 
 using namespace vorotrack;
@@ -61,15 +62,18 @@ int main() {
     std::vector<CellOutput> out(4);
 
     fill(rows, 1.0);
-    check(rows.tracked() == 1 && rows.untied() == 1 && rows.unevaluated.size() == 2, "filing");
-    check(rows.leaving.size() == 3, "untied, invalid and over-capacity cells leave the tracker");
+    check(rows.tracked() == 2 && rows.n_untied == 1 && rows.direct() == 0 && rows.unevaluated.size() == 2, "filing");
+    check(rows.leaving.size() == 2, "invalid and over-capacity cells leave the tracker");
     cells.step(rows, 0.5, 0, false, out.data());
     const double bcc = 4.0;  // the Voronoi cell of a bcc lattice of constant 2: 2^3 / 2
     check(std::fabs(out[0].volume - bcc) <= 1e-14 * bcc, "tracked bcc volume", out[0].volume);
     check(out[0].evaluation == static_cast<int>(Evaluation::new_cell) && out[0].status == 0, "new cell");
     check(std::fabs(out[1].volume - 0.5 * bcc) <= 1e-14 * bcc, "untied half cell", out[1].volume);
-    check(out[1].evaluation == evaluation_untied && out[1].wall_rows == 1, "untied evaluation");
-    check(out[1].face_area_walls > 0.0 && out[1].threshold == 0.0, "untied faces, no threshold");
+    check(out[1].evaluation == static_cast<int>(Evaluation::new_cell) && out[1].wall_rows == 1, "untied cell tracked");
+    // the wall face z = 0 of the half cell: the square |x|, |y| <= 1 less its four corners
+    // |x| + |y| > 3/2 (right triangles with legs 1/2): 4 - 4 / 8 = 3.5
+    check(std::fabs(out[1].face_area_walls - 3.5) <= 1e-14 && out[1].threshold == o.epsilon * 0.5,
+          "untied wall face, paper threshold", out[1].face_area_walls);
     check(out[2].status == static_cast<int>(CellState::invalid) && std::isnan(out[2].volume), "coincident");
     check(out[3].status == static_cast<int>(CellState::too_many_rows) && out[3].rows == max_rows + 1, "capacity");
     check(out[0].threshold == o.epsilon * 0.5, "paper threshold", out[0].threshold);
@@ -80,12 +84,19 @@ int main() {
     cells.step(rows, 0.5, 1, false, out.data());
     check(out[0].evaluation == static_cast<int>(Evaluation::approximate), "approximate step");
     check(std::fabs(out[0].volume - bcc * (1.0 + 3.0 * ds)) <= 1e-13 * bcc, "first-order volume", out[0].volume);
+    // the half cell z <= 0 scales as s^3 too (its wall row through the centre stays): the
+    // untied cell's first-order volume V0 + G^R0 : dR + G^f0 . df (SPEC E21)
+    check(out[1].evaluation == static_cast<int>(Evaluation::approximate), "untied approximate step");
+    // (with df = (2 ds + ds^2) f of its tied rows and the homogeneity G^R0 : R = -3 V0,
+    // G^f0 . f = 3 V0: V0 (1 + 3 ds + 3 ds^2))
+    check(std::fabs(out[1].volume - 0.5 * bcc * (1.0 + 3.0 * ds + 3.0 * ds * ds)) <= 1e-13 * bcc, "untied first-order volume",
+          out[1].volume);
     double v[global_entries];
     cells.global(v);
-    check(v[static_cast<int>(GlobalEntry::new_cell)] == 1 && v[static_cast<int>(GlobalEntry::approximate)] == 1,
+    check(v[static_cast<int>(GlobalEntry::new_cell)] == 2 && v[static_cast<int>(GlobalEntry::approximate)] == 2,
           "counters");
-    check(v[static_cast<int>(GlobalEntry::untied)] == 2 && v[static_cast<int>(GlobalEntry::exact_updates)] == 3,
-          "untied evaluations count as exact updates");
+    check(v[static_cast<int>(GlobalEntry::untied)] == 2 && v[static_cast<int>(GlobalEntry::exact_updates)] == 2,
+          "untied cell-steps are counted; their exact updates are the tracker's");
     check(v[static_cast<int>(GlobalEntry::invalid_cell_steps)] == 2 && v[static_cast<int>(GlobalEntry::steps)] == 2,
           "invalid cell-steps, steps");
     check(v[static_cast<int>(GlobalEntry::coincident_cells)] == 1 && v[static_cast<int>(GlobalEntry::cells)] == 2,
@@ -97,7 +108,10 @@ int main() {
     cells.step(rows, 0.5, 1, true, again.data());
     check(again[0].volume == out[0].volume && again[0].evaluation == out[0].evaluation, "silent outputs");
     const std::vector<double> after = cells.save();
-    check(before == after, "a silent evaluation changes no state");
+    // bit for bit (keys are bit copies: a wall's negative key is a NaN pattern)
+    check(before.size() == after.size() &&
+              std::memcmp(before.data(), after.data(), sizeof(double) * before.size()) == 0,
+          "a silent evaluation changes no state");
 
     // Forget: the cell is new again.
     const int64_t gone = 100;

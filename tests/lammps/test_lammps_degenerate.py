@@ -125,13 +125,15 @@ run 0
 """
 
 
-def _compare_on_wall(d, ref, on_wall):
+def _compare_on_wall(d, ref, on_wall, mode):
     ids, V, status, ev, nwall = d[:, 0], d[:, 4], d[:, 5], d[:, 6], d[:, 7]
     # compared: the cells certified complete within the security radius (every cell on a
     # wall, and most others; status 5 cells are bounds, not Voronoi cells)
     complete = status == 0
     assert np.all(complete[on_wall]) and complete.mean() > 0.6, f"{complete.mean():.2f} complete"
-    assert np.all(ev[on_wall] == 6), "a wall through the centre: an untied row"
+    # a wall through the centre (an untied row): evaluated as every cell, mode exact (5) or
+    # tracked (1: a new cell at the first step)
+    assert np.all(ev[on_wall] == (5 if mode == "exact" else 1)), ev[on_wall]
     assert np.all(nwall[on_wall] >= 1)
     rel = np.abs(V - ref)[complete] / ref[complete]
     assert rel.max() <= 1e-12, f"max relative difference {rel.max():.3e}"
@@ -146,7 +148,7 @@ def test_centre_on_a_plane_wall(lammps_plugin, tmp_path, mode):
                                   derivatives=False).volumes
     on_wall = (d[:, 3] == 0.0) | (d[:, 3] == 5.0)
     assert on_wall.sum() == 50
-    _compare_on_wall(d, ref, on_wall)
+    _compare_on_wall(d, ref, on_wall, mode)
     # a cell cut by a wall through its centre is about half a lattice cell
     assert np.all((d[on_wall, 4] > 0.3) & (d[on_wall, 4] < 0.7))
 
@@ -159,7 +161,7 @@ def test_centre_on_a_cylinder_wall(lammps_plugin, tmp_path, mode):
     wall = vorotrack.CylinderWall(point=(2.5, 2.5, 0.0), direction=(0, 0, 1), radius=2.0)
     ref = vorotrack.ParticleCells(d[:, 1:4], 0.25, box=box, walls=[wall], radical=False,
                                   faces=False, derivatives=False).volumes
-    _compare_on_wall(d, ref, d[:, 0] <= 4)
+    _compare_on_wall(d, ref, d[:, 0] <= 4, mode)
 
 
 # a cube obstacle (a 'side out' region) and a particle centre on one of its faces
@@ -181,7 +183,7 @@ run 0
 def test_centre_on_the_surface_of_a_side_out_region(lammps_plugin, tmp_path):
     run_lmp(ON_OBSTACLE, tmp_path)
     (_, _, d), = read_dump(tmp_path / "vt.dump")
-    assert d[0, 0] == 1 and d[0, 5] == 0 and d[0, 6] == 6 and d[0, 7] == 1
+    assert d[0, 0] == 1 and d[0, 5] == 0 and d[0, 6] == 5 and d[0, 7] == 1
     # reference: the bisectors of every neighbour (minimum image) and the cube's face
     # x <= 2 through the centre, untied (SPEC section 3.6), by the core's exact volume
     x = d[:, 1:4]

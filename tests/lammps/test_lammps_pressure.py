@@ -132,7 +132,7 @@ def test_forces_are_minus_energy_gradient(lammps_plugin, tmp_path, geometry, nbr
         assert ((p > 0) & (data[:, 8] > 0)).sum() >= 2, "cells with wall rows under pressure"
     picks = pick_atoms(data)
     if geometry == "plane-untied":
-        assert data[0, 0] == 1 and data[0, 12] == 6 and data[0, 9] > 0, "atom 1: untied, under pressure"
+        assert data[0, 0] == 1 and data[0, 12] == 5 and data[0, 9] > 0, "atom 1: untied, mode exact as every cell, under pressure"
         picks = [(1, d) for d in range(3)] + picks[:6]
     fd = run_lmp(text + fd_block(picks), tmp_path / "fd")
     E = energy_lines(fd.stdout)

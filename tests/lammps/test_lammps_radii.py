@@ -101,11 +101,12 @@ run 0
 
 def test_untied_radical_rows_still_tile_the_box(lammps_plugin, tmp_path):
     # atom 162 (radius 0.2) sits 0.5 from atom 161 (radius 1.1): lambda < 0, its centre is
-    # outside its own power cell; the cell is computed exactly with the untied rows (E48)
+    # outside its own power cell; the cell is computed with the untied rows (E48), in mode
+    # exact as every cell (evaluation 5), and counted as a cell with an untied row
     res = run_lmp(UNTIED, tmp_path)
     (_, cols, d), = read_dump(tmp_path / "untied.dump")
     row = d[d[:, 0] == 162][0]
-    assert row[4] == 6, "evaluation code 6: exact, untied radical row"
+    assert row[4] == 5, "mode exact: the untied cell evaluated exactly as every cell"
     th = res.thermo()[-1]
     assert th["f_vt[14]"] >= 1 and th["f_vt[13]"] == 0
     # power cells tile space, whatever their centres: the volumes sum to the box volume

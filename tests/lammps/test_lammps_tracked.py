@@ -195,7 +195,7 @@ def _compare_steps(fix, frames, thermo, tracked, seen):
         seen["threshold"] += int(np.sum(out.evaluation == 3))
         seen["contact_change"] += int(np.sum(out.evaluation == 2))
         seen["open"] += int(np.sum(out.status == 1))
-        seen["untied"] += int(np.sum(out.evaluation == 6))
+        seen["untied"] = counters["untied"]  # cell-steps of cells with an untied row
         seen["pressure"] += int(np.sum(out.pressure > 0))
         assert np.any(out.wall_rows > 0)
 

@@ -219,7 +219,7 @@ def report_text(out: Path, results: dict[str, dict], rows: list[dict], table_md:
                "as bare + k × (measured − bare), not measured." if "voronoi" in results else "")
     t += [f"Columns: *exact updates (all)* is the fix's `{columns.global_key('exact_updates')}` (every "
           "exact cell evaluation: new cells, contact changes, threshold updates, open reference cells, "
-          f"`mode exact`, untied radical rows); *threshold* is `{columns.global_key('threshold')}` (one "
+          f"`mode exact`; cells with an untied row are tracked and counted there too); *threshold* is `{columns.global_key('threshold')}` (one "
           "record each in the records file); *wall time* is LAMMPS' Loop time of this run; *full run "
           f"extrapolated* is µs/step × {PAPER_STEPS:,}.{voronoi}  The paper's *updates* are its update "
           "counts for the whole run (it does not split them by cause).", ""]
