@@ -289,6 +289,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
   amax = mean_spacing = coincident_distance2 = 0.0;
+  group_count = -1.0;
   now_incomplete = 0;
   vector_step = -1;
   for (double &v : vector_cache) v = 0.0;
@@ -427,6 +428,7 @@ void FixVoronoiTrack::setup(int vflag)
                       "neighbour cutoff is not supported");
 
   const double start = MPI_Wtime();
+  group_count = -1.0;    // counted again: the group or the atoms may have changed between runs
   remove_departed();
   // a step already evaluated (a second run, a restart, a rerun snapshot) is evaluated again
   // for the per-atom outputs, but not counted
@@ -701,22 +703,27 @@ void FixVoronoiTrack::build_rows()
   }
 }
 
-// Over all ranks: the largest radius of the group (the security radius of radical rows),
-// and the coincidence distance of ParticleCells, coincident_tolerance times the system's
-// mean spacing (the cube root of the box volume per atom of the group; not the radii,
-// which may be huge).
+// Over all ranks: the largest radius of the group (cutoff mode: the security radius of
+// radical rows; the radii may change at any step), and the coincidence distance of
+// ParticleCells, coincident_tolerance times the system's mean spacing (the cube root of
+// the box volume, which may change at any step, per atom of the group; not the radii,
+// which may be huge).  The group's atom count changes only where atoms migrate, enter or
+// leave (reneighbouring steps, and a new run's setup): it is reduced there only.
 void FixVoronoiTrack::group_scales()
 {
-  double local[2] = {0.0, 0.0}, global[2];
-  for (int i = 0; i < atom->nlocal; i++)
-    if (atom->mask[i] & groupbit) {
-      local[0] = std::max(local[0], atom->radius[i]);
-      local[1] += 1.0;
-    }
-  MPI_Allreduce(&local[0], &global[0], 1, MPI_DOUBLE, MPI_MAX, world);
-  MPI_Allreduce(&local[1], &global[1], 1, MPI_DOUBLE, MPI_SUM, world);
-  amax = global[0];
-  mean_spacing = std::cbrt(domain->xprd * domain->yprd * domain->zprd / std::max(global[1], 1.0));
+  if (group_count < 0 || neighbor->ago == 0) {
+    double local = 0.0;
+    for (int i = 0; i < atom->nlocal; i++)
+      if (atom->mask[i] & groupbit) local += 1.0;
+    MPI_Allreduce(&local, &group_count, 1, MPI_DOUBLE, MPI_SUM, world);
+  }
+  if (neighbor_mode == CUTOFF) {
+    double local = 0.0;
+    for (int i = 0; i < atom->nlocal; i++)
+      if (atom->mask[i] & groupbit) local = std::max(local, atom->radius[i]);
+    MPI_Allreduce(&local, &amax, 1, MPI_DOUBLE, MPI_MAX, world);
+  }
+  mean_spacing = std::cbrt(domain->xprd * domain->yprd * domain->zprd / std::max(group_count, 1.0));
   const double near = vorotrack::coincident_tolerance * mean_spacing;
   coincident_distance2 = near * near;
 }

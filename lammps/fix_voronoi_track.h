@@ -123,7 +123,8 @@ class FixVoronoiTrack : public Fix {
   int warned_incomplete, warned_fixwall_cutoff, warned_coincident, warned_wall_unknown;
 
   // this step's evaluation
-  double amax;                             // largest radius of the group
+  double amax;                             // largest radius of the group (cutoff mode)
+  double group_count;                      // atoms in the group (all ranks); < 0: not counted
   double mean_spacing;                     // cube root of the box volume per atom of the group
   double coincident_distance2;             // neighbours closer than its root coincide
   struct RegionContact {
