@@ -100,6 +100,7 @@ enum Global : int {
   PRESSURE_ENERGY_SUM,
   PRESSURE_CELLS,
   NO_PRESSURE_CELLS,
+  CANDIDATE_FACES,
   NUM_GLOBAL
 };
 
@@ -132,6 +133,7 @@ inline constexpr Column GLOBAL_VECTOR[NUM_GLOBAL] = {
     {26, "pressure_energy_sum", "keyword pressure: sum of the cells' energies E at this step"},
     {27, "pressure_cells", "keyword pressure: cells with p > 0 at this step"},
     {28, "no_pressure_cells", "keyword pressure: cells at this step not bounded (open, empty, ...)"},
+    {29, "candidate_faces", "cutoff mode: selections so far at which a candidate joined the tracked rows"},
 };
 // keyword pressure: after the table, 3 entries per wall (regions, then wall fixes, in the
 // order given): the x, y, z components of the cells' reaction force on that wall

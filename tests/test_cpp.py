@@ -45,6 +45,7 @@ def test_cpp_ctest(tmp_path, sanitize):
                  "core.limits", "core.no_allocation", "core.tracker", "fcc_example",
                  "restore.header", "restore.cell_state", "restore.format2", "restore.mutations",
                  "restore.batch_inputs", "tracked_cells", "tracking.untied_gradient", "tracking.untied_tracking",
-                 "tracking.untied_state", "tracking.format3", "tracking.open_cells", "tracking.folded_step"):
+                 "tracking.untied_state", "tracking.format3", "tracking.open_cells", "tracking.folded_step",
+                 "face_certificates"):
         assert name in out, f"ctest did not run {name}:\n{out}"
     assert "100% tests passed" in out, out

@@ -33,6 +33,7 @@
 #include "cell_search.hpp"
 #include "domain.hpp"
 #include "engine.hpp"
+#include "face_certificate.hpp"
 #include "neighbor_grid.hpp"
 #include "particle_rows.hpp"
 #include "tracker.hpp"
@@ -122,6 +123,8 @@ public:
         untied_search.clear(); untied_area.clear();
         unevaluated.clear();
         n_selections = 0;
+        n_candidate_faces = 0;
+        certificates.clear();
         leaving.clear();
         cell_f_.clear();
         n_coincident = n_wall_unknown = n_overflow = 0;
@@ -219,6 +222,15 @@ public:
     std::vector<SearchCell> untied_search;
     std::vector<double> untied_area;
     int64_t n_selections = 0;        // cutoff mode, tracked: new row selections of this step
+    int64_t n_candidate_faces = 0;   // of them, selections whose S gained a key (a candidate became a face)
+    // Cutoff mode, tracked: the certificates of this step's selections (TrackedCells::step
+    // installs them; certified false: the cell has none now).
+    struct CertificateUpdate {
+        int64_t id;
+        bool certified;
+        CellCertificates cert;
+    };
+    std::vector<CertificateUpdate> certificates;
     // Cells not computed, and the ids the tracker must forget at this step.
     std::vector<Unevaluated> unevaluated;
     std::vector<int64_t> leaving;
@@ -236,7 +248,7 @@ enum class GlobalEntry : int {
     open_cells, open_cell_steps, eps_delta_max, eps_delta_mean, incomplete_cells, invalid_cell_steps, untied,
     cells, steps, check_max_eps_v, check_mean_eps_v, check_cell_steps, check_compact_max_eps_v,
     check_compact_mean_eps_v, check_compact_cell_steps, coincident_cells, selections, fix_time,
-    pressure_energy_sum, pressure_cells, no_pressure_cells, count
+    pressure_energy_sum, pressure_cells, no_pressure_cells, candidate_faces, count
 };
 inline constexpr int global_entries = static_cast<int>(GlobalEntry::count);
 inline constexpr const char* global_entry_names[global_entries] = {
@@ -244,7 +256,7 @@ inline constexpr const char* global_entry_names[global_entries] = {
     "approximate", "open_cells", "open_cell_steps", "eps_delta_max", "eps_delta_mean", "incomplete_cells",
     "invalid_cell_steps", "untied", "cells", "steps", "check_max_eps_v", "check_mean_eps_v", "check_cell_steps",
     "check_compact_max_eps_v", "check_compact_mean_eps_v", "check_compact_cell_steps", "coincident_cells",
-    "selections", "fix_time", "pressure_energy_sum", "pressure_cells", "no_pressure_cells"};
+    "selections", "fix_time", "pressure_energy_sum", "pressure_cells", "no_pressure_cells", "candidate_faces"};
 
 // What a rank sums (Sums) and maximises (Maxes) before the global vector is formed: the
 // fix reduces these over ranks (MPI_SUM, MPI_MAX) and calls global_vector on the results.
@@ -252,7 +264,7 @@ enum SumEntry : int {
     sum_new, sum_contact, sum_threshold, sum_open_reference, sum_every_step, sum_approximate, sum_open_now,
     sum_open_steps, sum_incomplete_now, sum_invalid, sum_untied, sum_cells_now, sum_coincident_now, sum_eps,
     sum_eps_count, sum_check, sum_check_count, sum_check_compact, sum_check_compact_count, sum_selections,
-    sum_pressure_energy, sum_pressure_cells, sum_no_pressure_cells, sum_entries
+    sum_pressure_energy, sum_pressure_cells, sum_no_pressure_cells, sum_candidate_faces, sum_entries
 };
 enum MaxEntry : int { max_eps, max_check, max_check_compact, max_time, max_entries };
 
@@ -288,6 +300,7 @@ inline void global_vector(const double* sums, const double* maxes, int64_t steps
     at(GlobalEntry::pressure_energy_sum) = sums[sum_pressure_energy];
     at(GlobalEntry::pressure_cells) = sums[sum_pressure_cells];
     at(GlobalEntry::no_pressure_cells) = sums[sum_no_pressure_cells];
+    at(GlobalEntry::candidate_faces) = sums[sum_candidate_faces];
 }
 
 // The security radius of a cutoff D (cutoff mode): every row not within D has its plane at
@@ -325,8 +338,16 @@ public:
     // The length scale of the threshold of a particle of radius a.
     double r0_of(double a) const noexcept { return opt_.r0 > 0.0 ? opt_.r0 : a; }
 
+    // Cutoff mode, tracked: every cell's certificates (face_certificate.hpp), installed by
+    // step() from the rows' selections.  They move with a particle between ranks
+    // (certificates().export_cell / import_cell) and are in save(); a cell without them
+    // (e.g. imported from an older save) is selected again at its next step, which keeps
+    // its tracked rows, and so its reference, when no face changed.
+    const CutoffCertificates& certificates() const noexcept { return certs_; }
+    CutoffCertificates& certificates() noexcept { return certs_; }
+
     // What moves with a particle between ranks or goes to a restart file, besides its
-    // tracker state (tracker().export_cell / import_cell): its face areas.
+    // tracker state (tracker().export_cell / import_cell) and certificates: its face areas.
     struct FaceAreas {
         double particles = 0.0, walls = 0.0;
     };
@@ -338,7 +359,10 @@ public:
     // Forget cells (their tracker state and face areas): particles that left.
     void forget(const int64_t* ids, int64_t count) {
         tracker_.remove(ids, count);
-        for (int64_t k = 0; k < count; ++k) faces_.erase(ids[k]);
+        for (int64_t k = 0; k < count; ++k) {
+            faces_.erase(ids[k]);
+            certs_.erase(ids[k]);
+        }
     }
 
     // The global accounting (what a restart file keeps besides the tracker's counters).
@@ -348,6 +372,7 @@ public:
         double check_sum[2] = {0.0, 0.0}, check_max[2] = {0.0, 0.0};  // every cell, compact cells
         int64_t check_count[2] = {0, 0};
         int64_t selections = 0;  // cutoff mode, tracked: new row selections
+        int64_t candidate_faces = 0;  // of them, those whose rows gained a key
         double time = 0.0;       // wall time of the steps (seconds; the caller adds it: add_time)
     };
     void add_time(double seconds) noexcept { acc_.time += seconds; }
@@ -367,6 +392,7 @@ public:
         for (auto it = faces_.begin(); it != faces_.end();)
             it = std::binary_search(present_sorted.begin(), present_sorted.end(), it->first) ? std::next(it)
                                                                                               : faces_.erase(it);
+        certs_.keep_if([&](int64_t id) { return std::binary_search(present_sorted.begin(), present_sorted.end(), id); });
     }
 
     // One evaluation of every filed cell: step the tracker on the tracked ones, compute the
@@ -378,6 +404,13 @@ public:
         now_ = Now{};
         records_.clear();
         step_tracker(rows, step_number);
+        for (int64_t id : rows.leaving) certs_.erase(id);
+        for (const StepRows::CertificateUpdate& u : rows.certificates) {
+            if (u.certified)
+                certs_.put(u.id, u.cert);
+            else
+                certs_.erase(u.id);
+        }
         publish_tracked(rows, a_max, silent, out);
         publish_untied(rows, a_max, silent, out);
         for (const StepRows::Unevaluated& u : rows.unevaluated) publish_unevaluated(u, out[u.where]);
@@ -390,6 +423,7 @@ public:
         } else {
             account(rows, step_number, out);
             acc_.selections += rows.n_selections;
+            acc_.candidate_faces += rows.n_candidate_faces;
             ++steps_;
         }
         last_step_ = step_number;
@@ -404,7 +438,8 @@ public:
             double(now_.incomplete), double(acc_.invalid_evals), double(acc_.untied_evals), double(now_.cells),
             double(now_.coincident), acc_.eps_sum, double(acc_.eps_count), acc_.check_sum[0],
             double(acc_.check_count[0]), acc_.check_sum[1], double(acc_.check_count[1]), double(acc_.selections),
-            now_.pressure_energy, double(now_.pressure_cells), double(now_.no_pressure_cells)};
+            now_.pressure_energy, double(now_.pressure_cells), double(now_.no_pressure_cells),
+            double(acc_.candidate_faces)};
         std::copy(s, s + sum_entries, sums);
         maxes[max_eps] = acc_.eps_max;
         maxes[max_check] = acc_.check_max[0];
@@ -419,13 +454,14 @@ public:
     }
 
     // Everything as doubles: [magic, format, accounting (accounting_values), last step,
-    // steps, face entries, (id bits, particles, walls) x entries, the tracker's save].
+    // steps, face entries, (id bits, particles, walls) x entries, the certificates'
+    // save (CutoffCertificates::save), the tracker's save].
     std::vector<double> save() const {
         std::vector<double> out = {save_magic, save_format};
         const Accounting& a = acc_;
         for (double v : {double(a.untied_evals), double(a.invalid_evals), a.eps_sum, a.eps_max, double(a.eps_count),
                          a.check_sum[0], a.check_max[0], double(a.check_count[0]), a.check_sum[1], a.check_max[1],
-                         double(a.check_count[1]), double(a.selections), a.time})
+                         double(a.check_count[1]), double(a.selections), a.time, double(a.candidate_faces)})
             out.push_back(v);
         out.push_back(static_cast<double>(last_step_));
         out.push_back(static_cast<double>(steps_));
@@ -439,6 +475,8 @@ public:
             const FaceAreas& fa = faces_.at(id);
             out.insert(out.end(), {bits, fa.particles, fa.walls});
         }
+        const std::vector<double> c = certs_.save();
+        out.insert(out.end(), c.begin(), c.end());
         const std::vector<double> t = tracker_.save();
         out.insert(out.end(), t.begin(), t.end());
         return out;
@@ -450,18 +488,22 @@ public:
             if (why) *why = w;
             return false;
         };
-        const int64_t head = 2 + accounting_values + 3;
-        if (size < head || data[0] != save_magic || data[1] != save_format)
+        // format 2: accounting without candidate_faces, no certificates (every tracked
+        // cutoff cell is selected again at its next step)
+        const bool with_certificates = size >= 2 && data[1] == save_format;
+        const int n_accounting = with_certificates ? accounting_values : accounting_values - 1;
+        const int64_t head = 2 + n_accounting + 3;
+        if (size < head || data[0] != save_magic || (data[1] != save_format && data[1] != save_format_before_certificates))
             return fail("not a saved TrackedParticles state: it does not start with the save marker and format");
         const double* a = data + 2;
         // Every double that becomes an integer is range-checked before the conversion.
         auto whole = [](double x, double lo) { return x >= lo && x <= max_saved_count && x == std::floor(x); };
-        for (int k = 0; k < accounting_values; ++k) {
-            const bool count = k == 0 || k == 1 || k == 4 || k == 7 || k == 10 || k == 11;
+        for (int k = 0; k < n_accounting; ++k) {
+            const bool count = k == 0 || k == 1 || k == 4 || k == 7 || k == 10 || k == 11 || k == 13;
             if (count ? !whole(a[k], 0.0) : !(std::isfinite(a[k]) && a[k] >= 0.0))
                 return fail("not a saved TrackedParticles state: a counter is not a finite number >= 0 (counts whole)");
         }
-        if (!whole(data[2 + accounting_values], -1.0) || !whole(data[3 + accounting_values], 0.0))
+        if (!whole(data[2 + n_accounting], -1.0) || !whole(data[3 + n_accounting], 0.0))
             return fail("not a saved TrackedParticles state: its step numbers are not whole numbers >= -1 and >= 0");
         const double nf = data[head - 1];
         if (!(whole(nf, 0.0) && head + 3 * nf <= size))
@@ -476,15 +518,22 @@ public:
                 return fail("not a saved TrackedParticles state: a face-area entry is not finite or repeats");
             faces[id] = FaceAreas{e[1], e[2]};
         }
-        VolumeTracker t;
+        CutoffCertificates certs;
+        int64_t at = head + 3 * n_faces;
         std::string problem;
-        const int64_t at = head + 3 * n_faces;
+        if (with_certificates) {
+            const int64_t used = CutoffCertificates::restore_into(certs, data + at, size - at, &problem);
+            if (used < 0) return fail(problem);
+            at += used;
+        }
+        VolumeTracker t;
         if (!t.restore(data + at, size - at, &problem)) return fail(problem);
         if (t.mode() != opt_.mode || t.rule() != opt_.rule || t.engine() != opt_.engine ||
             t.epsilon() != opt_.epsilon || t.tol() != opt_.tol)
             return fail("the saved state was made with other mode, rule, epsilon, tol or engine options");
         tracker_ = std::move(t);
         faces_ = std::move(faces);
+        certs_ = std::move(certs);
         acc_.untied_evals = static_cast<int64_t>(a[0]);
         acc_.invalid_evals = static_cast<int64_t>(a[1]);
         acc_.eps_sum = a[2];
@@ -497,8 +546,9 @@ public:
         }
         acc_.selections = static_cast<int64_t>(a[11]);
         acc_.time = a[12];
-        last_step_ = static_cast<int64_t>(data[2 + accounting_values]);
-        steps_ = static_cast<int64_t>(data[3 + accounting_values]);
+        acc_.candidate_faces = with_certificates ? static_cast<int64_t>(a[13]) : 0;
+        last_step_ = static_cast<int64_t>(data[2 + n_accounting]);
+        steps_ = static_cast<int64_t>(data[3 + n_accounting]);
         now_ = Now{};
         records_.clear();
         return true;
@@ -506,8 +556,9 @@ public:
 
 private:
     static constexpr double save_magic = 7305867.0;
-    static constexpr double save_format = 2.0;  // 1: 11 accounting values (no selections, time)
-    static constexpr int accounting_values = 13;
+    static constexpr double save_format = 3.0;  // 2: 13 accounting values (no candidate_faces), no certificates
+    static constexpr double save_format_before_certificates = 2.0;
+    static constexpr int accounting_values = 14;
     // Counts and step numbers in a save are whole doubles up to 2^53 (exact as doubles).
     static constexpr double max_saved_count = 9007199254740992.0;
 
@@ -751,6 +802,7 @@ private:
     TrackedCellsOptions opt_;
     VolumeTracker tracker_;
     std::unordered_map<int64_t, FaceAreas> faces_;
+    CutoffCertificates certs_;
     Accounting acc_;
     Now now_;
     int64_t last_step_ = -1, steps_ = 0;
@@ -788,20 +840,39 @@ inline bool cutoff_rows_rule_neighbor(double dist2, double cutoff) noexcept { re
 inline bool cutoff_rows_rule_wall(double gap, double security) noexcept { return gap < security; }
 
 // ---------------------------------------------------------------------------------------
-// Cutoff mode, the rows of a cell (lammps/README.md, "Tracking true Voronoi cells"): the
-// cell search (cell_search.hpp) clips the candidates in order of distance and keeps only
-// the planes that cut.  Mode exact publishes the search's cell (as does a cell with an
-// untied row).  A tracked cell keeps the rows of its reference (in its order) while no
-// other candidate's plane comes within the reference's farthest vertex rho0 plus
-// cutoff_reach_margin row-motion bounds b; otherwise it takes a new selection: the
-// search's rows plus every other candidate whose plane lies within rho + cutoff_keep_margin
-// b (rows with zero gradient until they cut), so that a candidate just outside does not
-// force the next selection at once.  b is the rule's bound on how far any row moves
-// between exact updates (cutoff_row_motion_bound).
-inline constexpr double cutoff_reach_margin = 2.0;  // the margin completeness uses (2 b)
-inline constexpr double cutoff_keep_margin = 4.0;   // twice the reach margin
+// Cutoff mode, the rows of a cell (lammps/README.md and docs/tracking.md, "Tracking true
+// Voronoi cells"): the cell search (cell_search.hpp) clips the candidates in order of
+// distance and keeps only the planes that cut.  Mode exact publishes the search's cell (as
+// does a cell with an untied row).  A tracked cell follows a set S of rows chosen at its
+// last *selection* while certificates (face_certificate.hpp) prove that no other candidate
+// can cut the cell of S:
+//   selection (cutoff_select_rows): S = the search's rows plus every candidate whose
+//     certified clearance (its plane's distance beyond the cell, (C1)) is below
+//     certificate_keep_margin b (rows with zero gradient until they cut: touching planes
+//     of lattices), or the previous S when that holds all of these (a face that shrank
+//     away stays keyed, and the tracker sees no contact change); one certificate per
+//     other candidate near the cell, six for R_max (C2);
+//   between selections (cutoff_tracked_rows): S's rows from the current positions, and
+//     every other candidate must clear R_max(t) or its certificate (C1) by
+//     certificate_tolerance rho0; else the cell is selected again at this step.
+// b is the rule's bound on how far any row moves between exact updates
+// (cutoff_row_motion_bound).  The test is a proof at every step (no model of vertex
+// motion), so the cell of S is the cell of every candidate whenever S is tracked.
+// The LAMMPS fix's own copy of the earlier rule (a candidate's plane within the farthest
+// vertex rho0 + cutoff_reach_margin b forces a selection, which adds the candidates
+// within rho + cutoff_keep_margin b) reads these two until it takes its rows from here.
+inline constexpr double cutoff_reach_margin = 2.0;
+inline constexpr double cutoff_keep_margin = 4.0;
 // The search's first shell holds about this many candidates (shells only group candidates).
 inline constexpr double cutoff_first_shell_neighbors = 12.0;
+// A candidate whose certified clearance at a selection is below this many b joins S with
+// zero gradient: one threshold interval's row motion could bring it to the cell, so a
+// certificate would fail within about one interval (planes touching the cell, as in
+// lattices, would otherwise force a selection at almost every step).
+inline constexpr double certificate_keep_margin = 2.0;
+// A candidate whose plane lies beyond this many R_max of the selection gets no certificate
+// (the test against R_max alone decides it: the cell would have to double to reach it).
+inline constexpr double certificate_horizon = 2.0;
 
 // b: paper rule, every component of dR within eps r0, so |dr| <= sqrt(3) eps r0; tolerance
 // rule, ||dR||_F <= Delta bounds every row's |dr| (threshold: the cell's Delta; <= 0: the
@@ -821,65 +892,236 @@ struct CutoffCandidate {
     int64_t key;
 };
 
-// Between selections: the rows of the reference's keys, in its order, into `rows` (put,
-// not ended); false (nothing put) when the cell needs a new selection: no bounded
-// reference, a reference key no longer a candidate, a row no longer tied, a coincident
-// candidate, or a candidate whose plane may reach the cell.
-inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const VolumeTracker::Reference& ref, const double* xi,
-                                double a_i, double a_max_rows, double r0_cell, double coincident2,
+// The plane of a neighbour candidate, u . x <= h (|u| = 1): u = d / |d| and h = lambda |d|
+// (SPEC E45, E46; h <= 0 for a plane behind the centre).
+inline double candidate_plane(const Neighbor& nb, double a_i, double a_j, bool radical, double u[3]) noexcept {
+    const double dist = std::sqrt(nb.dist2);
+    for (int l = 0; l < 3; ++l) u[l] = nb.d[l] / dist;
+    return row_lambda(nb.d, a_i, a_j, radical) * dist;
+}
+
+// The slots of S's keys (a sorted copy, looked up by key; -1: not in S).
+class SlotIndex {
+public:
+    void build(const int64_t* keys, int n) noexcept {
+        n_ = n;
+        for (int k = 0; k < n; ++k) sorted_[k] = {keys[k], k};
+        std::sort(sorted_, sorted_ + n);
+    }
+    int slot(int64_t key) const noexcept {
+        const auto* it = std::lower_bound(sorted_, sorted_ + n_, std::make_pair(key, -1));
+        return (it == sorted_ + n_ || it->first != key) ? -1 : it->second;
+    }
+
+private:
+    std::pair<int64_t, int> sorted_[max_rows];
+    int n_ = 0;
+};
+
+// Between selections: the rows of the certified keys S, in their order, into
+// slot_rows/slot_keys; false when the cell needs a new selection: no certificates, a key
+// of S no longer a candidate, a row no longer tied, a coincident candidate, no finite
+// R_max (C2), or another candidate that clears neither R_max nor its certificate (C1) by
+// certificate_tolerance rho0.
+inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const CellCertificates* cert, const double* xi,
+                                double a_i, double a_max_rows, double coincident2,
                                 const std::vector<CutoffCandidate>& cands, const double* radius,
                                 const std::vector<const Wall*>& walls, std::vector<Row>& slot_rows,
                                 std::vector<int64_t>& slot_keys) {
-    if (!ref.keys || ref.status != static_cast<int32_t>(Status::bounded) || !std::isfinite(ref.vertex_radius))
-        return false;
-    const double reach = ref.vertex_radius + cutoff_reach_margin * cutoff_row_motion_bound(opt, r0_cell, ref.threshold);
-    // candidates farther than this have their planes beyond `reach` (the row policy's bound)
-    const double far = needed_distance(reach, a_i, a_max_rows, opt.radical);
-    const double far2 = far * far;
-    const int n = ref.n;
-    std::vector<std::pair<int64_t, int>> sorted(static_cast<size_t>(n));
-    for (int k = 0; k < n; ++k) sorted[static_cast<size_t>(k)] = {ref.keys[k], k};
-    std::sort(sorted.begin(), sorted.end());
-    auto slot_of = [&](int64_t key) {
-        auto it = std::lower_bound(sorted.begin(), sorted.end(), std::make_pair(key, -1));
-        return (it == sorted.end() || it->first != key) ? -1 : it->second;
-    };
+    if (!cert) return false;
+    const int n = static_cast<int>(cert->keys.size());
+    SlotIndex index;
+    index.build(cert->keys.data(), n);
     slot_rows.assign(static_cast<size_t>(n), Row{{0.0, 0.0, 0.0}, 0.0, true});
-    slot_keys.assign(static_cast<size_t>(n), 0);
-    std::vector<char> filled(static_cast<size_t>(n), 0);
+    slot_keys.assign(cert->keys.begin(), cert->keys.end());
+    int filled = 0;
     for (const CutoffCandidate& c : cands) {
-        const double dd = c.nb.dist2;
-        if (dd <= coincident2) return false;  // the search reports it
-        const double a_j = radius[c.nb.j];
-        const int slot = slot_of(c.key);
-        if (slot < 0) {
-            if (dd < far2 && row_lambda(c.nb.d, a_i, a_j, opt.radical) * std::sqrt(dd) < reach) return false;
-            continue;
-        }
-        Row row{{0.0, 0.0, 0.0}, 0.0, true};
-        neighbor_row(c.nb.d, a_i, a_j, opt.radical, row);
+        if (c.nb.dist2 <= coincident2) return false;  // the search reports it
+        const int slot = index.slot(c.key);
+        if (slot < 0) continue;
+        Row& row = slot_rows[static_cast<size_t>(slot)];
+        neighbor_row(c.nb.d, a_i, radius[c.nb.j], opt.radical, row);
         if (!row.tied) return false;
-        slot_rows[static_cast<size_t>(slot)] = row;
-        slot_keys[static_cast<size_t>(slot)] = c.key;
-        filled[static_cast<size_t>(slot)] = 1;
+        ++filled;
+    }
+    for (const Wall* w : walls) {
+        const int slot = index.slot(static_cast<int64_t>(w->id));
+        if (slot < 0) continue;
+        Row& row = slot_rows[static_cast<size_t>(slot)];
+        wall_row(*w, xi, a_i, row);
+        if (!row.tied) return false;
+        ++filled;
+    }
+    if (filled != n) return false;  // a key of S is no candidate any more
+    double normals[3 * max_rows], h[max_rows];
+    for (int k = 0; k < n; ++k) tied_row_planes(slot_rows[static_cast<size_t>(k)].r, 1, normals + 3 * k, h + k);
+    const double R_max = cert->radius_bound(normals, h);
+    if (!std::isfinite(R_max)) return false;
+    const double margin = certificate_tolerance * cert->rho0;
+    const double reach = R_max + margin;  // a plane at least this far cannot cut (C2)
+    const double far = needed_distance(reach, a_i, a_max_rows, opt.radical);  // nor a candidate this far
+    const double far2 = far * far;
+    auto clears = [&](int64_t key, const double u[3], double h_j) {
+        if (h_j >= reach) return true;
+        const PlaneCertificate* p = cert->find(key);
+        return p && certified_bound(*p, normals, h, u, R_max) <= h_j - margin;  // (C1)
+    };
+    for (const CutoffCandidate& c : cands) {
+        if (!(c.nb.dist2 < far2) || index.slot(c.key) >= 0) continue;
+        double u[3];
+        const double h_j = candidate_plane(c.nb, a_i, radius[c.nb.j], opt.radical, u);
+        if (!clears(c.key, u, h_j)) return false;
     }
     for (const Wall* w : walls) {
         const int64_t key = static_cast<int64_t>(w->id);
-        const int slot = slot_of(key);
-        if (slot < 0) {
-            if (wall_contact(*w, xi).gap < reach) return false;
-            continue;
+        if (index.slot(key) >= 0) continue;
+        const WallContact wc = wall_contact(*w, xi);
+        if (!clears(key, wc.normal, wc.gap)) return false;
+    }
+    return true;
+}
+
+// A selection's outcome: S (rows and keys, in the order the tracker gets them), its
+// certificates, and whether S gained a key the previous selection did not have (a
+// candidate became a face or came within the keep margin).
+struct CutoffSelection {
+    std::vector<Row> rows;
+    std::vector<int64_t> keys;
+    CellCertificates cert;
+    bool certified = false;
+    bool gained = false;
+};
+
+// A selection of a tracked cutoff cell whose search found the bounded cell of the tied
+// rows (R, keys; n rows, rho its farthest vertex): S and its certificates into `out`
+// (see the rule above).  `previous` (may be null): the certificates of the last selection.
+// Not certified (S = the search's rows; the cell is selected again next step) when the
+// search's rows have no vertex or no finite R_max.
+inline void cutoff_select_rows(const TrackedCellsOptions& opt, const CellCertificates* previous, const double* xi,
+                               double a_i, double r0_cell, const double* R, const int64_t* keys, int n, double rho,
+                               const std::vector<CutoffCandidate>& cands, const double* radius,
+                               const std::vector<const Wall*>& walls, CellVertices& vertices, CutoffSelection& out) {
+    out.rows.clear();
+    out.keys.clear();
+    out.cert = CellCertificates{};
+    out.certified = false;
+    out.gained = false;
+    for (int k = 0; k < n; ++k) {
+        out.rows.push_back(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, 0.0, true});
+        out.keys.push_back(keys[k]);
+    }
+    double normals[3 * max_rows], h[max_rows];
+    tied_row_planes(R, n, normals, h);
+    vertices.build(normals, h, n);
+    if (vertices.empty()) return;
+    const double margin = certificate_tolerance * rho;
+    CellCertificates& cert = out.cert;
+    cert.rho0 = rho;
+    for (int a = 0; a < 6; ++a) {
+        double u[3];
+        certificate_axis(a, u);
+        vertices.certify(normals, h, u, std::sqrt(3.0) * rho, margin, cert.axis[a]);
+    }
+    const double R_max = cert.radius_bound(normals, h);
+    if (!std::isfinite(R_max)) return;
+    SlotIndex search;
+    search.build(keys, n);
+    const double keep = certificate_keep_margin * cutoff_row_motion_bound(opt, r0_cell, 0.0);
+    // every other candidate near the cell: into S when its clearance is below `keep`, else certified
+    std::vector<Row> near_rows;
+    std::vector<int64_t> near_keys;
+    auto consider = [&](int64_t key, const double u[3], double h_j, const Row& row) {
+        if (h_j >= certificate_horizon * R_max) return;
+        PlaneCertificate p;
+        const double bound = vertices.certify(normals, h, u, R_max, margin, p);
+        if (h_j - bound < keep + margin && row.tied) {
+            near_rows.push_back(row);
+            near_keys.push_back(key);
+        } else {
+            cert.cands.push_back({key, p});
         }
+    };
+    for (const CutoffCandidate& c : cands) {
+        if (search.slot(c.key) >= 0) continue;
+        double u[3];
+        const double a_j = radius[c.nb.j];
+        const double h_j = candidate_plane(c.nb, a_i, a_j, opt.radical, u);
+        if (h_j >= certificate_horizon * R_max) continue;
+        Row row{{0.0, 0.0, 0.0}, 0.0, true};
+        neighbor_row(c.nb.d, a_i, a_j, opt.radical, row);
+        consider(c.key, u, h_j, row);
+    }
+    for (const Wall* w : walls) {
+        const int64_t key = static_cast<int64_t>(w->id);
+        if (search.slot(key) >= 0) continue;
+        const WallContact wc = wall_contact(*w, xi);
         Row row{{0.0, 0.0, 0.0}, 0.0, true};
         wall_row(*w, xi, a_i, row);
-        if (!row.tied) return false;
-        slot_rows[static_cast<size_t>(slot)] = row;
-        slot_keys[static_cast<size_t>(slot)] = key;
-        filled[static_cast<size_t>(slot)] = 1;
+        consider(key, wc.normal, wc.gap, row);
     }
-    for (int k = 0; k < n; ++k)
-        if (!filled[static_cast<size_t>(k)]) return false;
-    return true;
+    // S: the previous S when it holds the search's rows and the near ones (and every key
+    // of it is still a tied candidate: its rows are rebuilt the way cutoff_tracked_rows
+    // does), else the search's rows and the near ones.
+    std::vector<Row> kept;
+    bool keep_previous = previous != nullptr && static_cast<int>(previous->keys.size()) >= n + static_cast<int>(near_keys.size());
+    if (keep_previous) {
+        SlotIndex old;
+        old.build(previous->keys.data(), static_cast<int>(previous->keys.size()));
+        for (int k = 0; k < n && keep_previous; ++k) keep_previous = old.slot(keys[k]) >= 0;
+        for (size_t k = 0; k < near_keys.size() && keep_previous; ++k) keep_previous = old.slot(near_keys[k]) >= 0;
+        if (keep_previous) {
+            std::vector<Row> rows;  // the previous rows, rebuilt (S's cell is the search's cell)
+            rows.assign(previous->keys.size(), Row{{0.0, 0.0, 0.0}, 0.0, true});
+            size_t filled = 0;
+            for (const CutoffCandidate& c : cands) {
+                const int slot = old.slot(c.key);
+                if (slot < 0) continue;
+                neighbor_row(c.nb.d, a_i, radius[c.nb.j], opt.radical, rows[static_cast<size_t>(slot)]);
+                filled += rows[static_cast<size_t>(slot)].tied ? 1 : 0;
+            }
+            for (const Wall* w : walls) {
+                const int slot = old.slot(static_cast<int64_t>(w->id));
+                if (slot < 0) continue;
+                wall_row(*w, xi, a_i, rows[static_cast<size_t>(slot)]);
+                filled += rows[static_cast<size_t>(slot)].tied ? 1 : 0;
+            }
+            keep_previous = filled == previous->keys.size();
+            if (keep_previous) kept = std::move(rows);
+        }
+    }
+    if (keep_previous) {
+        out.rows = std::move(kept);
+        out.keys = previous->keys;
+        // candidates of the previous S outside the search's rows and the near ones are rows
+        // now: they need no certificate
+        SlotIndex final_slots;
+        final_slots.build(out.keys.data(), static_cast<int>(out.keys.size()));
+        cert.cands.erase(std::remove_if(cert.cands.begin(), cert.cands.end(),
+                                        [&](const CandidateCertificate& c) { return final_slots.slot(c.key) >= 0; }),
+                         cert.cands.end());
+    } else if (n + static_cast<int>(near_keys.size()) <= max_rows) {
+        out.rows.insert(out.rows.end(), near_rows.begin(), near_rows.end());
+        out.keys.insert(out.keys.end(), near_keys.begin(), near_keys.end());
+    } else {
+        return;  // beyond the capacity: the search's rows, selected again next step
+    }
+    if (previous) {
+        SlotIndex old;
+        old.build(previous->keys.data(), static_cast<int>(previous->keys.size()));
+        for (int64_t k : out.keys) out.gained = out.gained || old.slot(k) < 0;
+    }
+    // the certificates' slots: from the search's rows to S's order
+    SlotIndex final_slots;
+    final_slots.build(out.keys.data(), static_cast<int>(out.keys.size()));
+    auto remap = [&](PlaneCertificate& p) {
+        for (int m = 0; m < 3; ++m) p.slot[m] = final_slots.slot(keys[p.slot[m]]);
+    };
+    for (PlaneCertificate& p : cert.axis) remap(p);
+    for (CandidateCertificate& c : cert.cands) remap(c.cert);
+    std::sort(cert.cands.begin(), cert.cands.end(),
+              [](const CandidateCertificate& p, const CandidateCertificate& q) { return p.key < q.key; });
+    cert.keys = out.keys;
+    out.certified = true;
 }
 
 // The image of neighbour d relative to its minimum image, along the periodic axes.
@@ -900,13 +1142,16 @@ struct CutoffScratch {
     std::vector<CutoffCandidate> cands;
     std::vector<const Wall*> walls;
     std::vector<WallCandidate> wall_cands;
-    std::vector<Row> slot_rows, extra;
+    std::vector<Row> slot_rows;
     std::vector<double> area;
-    std::vector<int64_t> slot_keys, extra_keys, rows_j;
+    std::vector<int64_t> slot_keys, search_keys;
+    CellVertices vertices;
+    CutoffSelection selection;
 };
 
+// `certs`: the tracked cells' certificates (null: none, every tracked cell is selected).
 inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCellsOptions& opt, const NeighborGrid& grid,
-                                 const VolumeTracker* tracker, const std::vector<Wall>& all_walls, const double Hi[9],
+                                 const CutoffCertificates* certs, const std::vector<Wall>& all_walls, const double Hi[9],
                                  double a_max, int64_t i, CutoffScratch& sc, StepRows& rows) {
     const ParticleDomain& dom = *in.domain;
     const double* xi = in.x + 3 * i;
@@ -958,10 +1203,10 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
         unevaluated(CellState::invalid, ncand);
         return true;
     }
-    // between selections: the reference's rows while they hold the cell
-    if (!exact_mode && tracker &&
-        cutoff_tracked_rows(opt, tracker->reference(id), xi, a_i, a_max_rows, r0_cell, near * near, sc.cands,
-                            in.radius, sc.walls, sc.slot_rows, sc.slot_keys)) {
+    // between selections: S's rows while the certificates hold
+    const CellCertificates* cert = (!exact_mode && certs) ? certs->find(id) : nullptr;
+    if (cert && cutoff_tracked_rows(opt, cert, xi, a_i, a_max_rows, near * near, sc.cands, in.radius, sc.walls,
+                                    sc.slot_rows, sc.slot_keys)) {
         int n_walls = 0;
         for (size_t k = 0; k < sc.slot_rows.size(); ++k) {
             rows.put_row(sc.slot_rows[k], sc.slot_keys[k]);
@@ -1009,7 +1254,7 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
     bool untied = false;
     for (int k = 0; k < n; ++k) untied = untied || !src[k].tied;
     int n_walls = 0;
-    sc.rows_j.clear();
+    sc.search_keys.clear();
     for (int k = 0; k < n; ++k) {
         int64_t key = 0;
         if (src[k].origin == RowOrigin::wall) {
@@ -1019,11 +1264,12 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
             int32_t image[3];
             relative_image(dom, Hi, src[k].d, image);
             if (!neighbor_key(in.ids[src[k].neighbor], image, key)) return false;
-            sc.rows_j.push_back(key);
         }
-        rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], src[k].tied}, key);
+        sc.search_keys.push_back(key);
     }
     if (exact_mode || untied) {  // the search's cell, as it is
+        for (int k = 0; k < n; ++k)
+            rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], src[k].tied}, sc.search_keys[static_cast<size_t>(k)]);
         rows.end_cell(id, i, a_i, r0_cell, n_walls, untied ? rows_untied : rows_search_exact);
         StepRows::SearchCell& cell = rows.untied_search.back();
         cell.known = true;
@@ -1041,54 +1287,38 @@ inline bool cutoff_particle_rows(const ParticleRowsInput& in, const TrackedCells
         }
         return true;
     }
-    // a new selection: the search's rows plus the candidates within the keep margin
+    // a new selection: S and its certificates (cutoff_select_rows), staged in `rows` for
+    // TrackedCells::step; a cell without them (open, no vertex, beyond the capacity) keeps
+    // the search's rows and is selected again at the next step
     ++rows.n_selections;
     const double rho = res.cell.max_vertex_distance;
-    if (res.cell.status == Status::bounded && res.complete && std::isfinite(rho)) {
-        const double keep = rho + cutoff_keep_margin * cutoff_row_motion_bound(opt, r0_cell, 0.0);
-        const double far = needed_distance(keep, a_i, a_max_rows, opt.radical);
-        std::sort(sc.rows_j.begin(), sc.rows_j.end());
-        sc.extra.clear();
-        sc.extra_keys.clear();
-        int extra_walls = 0;
-        for (const CutoffCandidate& c : sc.cands) {
-            const double a_j = in.radius[c.nb.j];
-            if (!(c.nb.dist2 < far * far) || std::binary_search(sc.rows_j.begin(), sc.rows_j.end(), c.key) ||
-                row_lambda(c.nb.d, a_i, a_j, opt.radical) * std::sqrt(c.nb.dist2) >= keep)
-                continue;
-            Row row{{0.0, 0.0, 0.0}, 0.0, true};
-            neighbor_row(c.nb.d, a_i, a_j, opt.radical, row);
-            if (row.tied) {
-                sc.extra.push_back(row);
-                sc.extra_keys.push_back(c.key);
-            }
+    CutoffSelection& sel = sc.selection;
+    sel.certified = false;
+    if (res.cell.status == Status::bounded && std::isfinite(rho) && rho > 0.0)
+        cutoff_select_rows(opt, certs ? certs->find(id) : nullptr, xi, a_i, r0_cell, R, sc.search_keys.data(), n, rho,
+                           sc.cands, in.radius, sc.walls, sc.vertices, sel);
+    if (sel.certified) {
+        n_walls = 0;
+        for (size_t k = 0; k < sel.rows.size(); ++k) {
+            rows.put_row(sel.rows[k], sel.keys[k]);
+            if (sel.keys[k] < 0) ++n_walls;
         }
-        for (const Wall* w : sc.walls) {
-            bool used = false;
-            for (int k = 0; k < n; ++k) used = used || (src[k].origin == RowOrigin::wall && src[k].wall == w);
-            if (used || !(wall_contact(*w, xi).gap < keep)) continue;
-            Row row{{0.0, 0.0, 0.0}, 0.0, true};
-            wall_row(*w, xi, a_i, row);
-            if (row.tied) {
-                sc.extra.push_back(row);
-                sc.extra_keys.push_back(static_cast<int64_t>(w->id));
-                ++extra_walls;
-            }
-        }
-        if (n + static_cast<int>(sc.extra.size()) <= max_rows) {
-            for (size_t k = 0; k < sc.extra.size(); ++k) rows.put_row(sc.extra[k], sc.extra_keys[k]);
-            n_walls += extra_walls;
-        }
+        if (sel.gained) ++rows.n_candidate_faces;
+        rows.certificates.push_back({id, true, std::move(sel.cert)});
+    } else {
+        for (int k = 0; k < n; ++k)
+            rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], true}, sc.search_keys[static_cast<size_t>(k)]);
+        rows.certificates.push_back({id, false, CellCertificates{}});
     }
     rows.end_cell(id, i, a_i, r0_cell, n_walls, 0);
     return true;
 }
 
-// The rows of every particle into `rows` (cleared first); cutoff mode reads the tracker's
-// references (null: none).  Returns the first particle whose neighbour has no key (an
+// The rows of every particle into `rows` (cleared first); cutoff mode reads the tracked
+// cells' certificates (null: none).  Returns the first particle whose neighbour has no key (an
 // image beyond the key's range), or -1.
 inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCellsOptions& opt, const NeighborGrid& grid,
-                                  StepRows& rows, const VolumeTracker* tracker = nullptr) {
+                                  StepRows& rows, const CutoffCertificates* certs = nullptr) {
     rows.clear();
     const ParticleDomain& dom = *in.domain;
     std::vector<Wall> walls = box_face_walls(dom);
@@ -1100,7 +1330,7 @@ inline int64_t particle_step_rows(const ParticleRowsInput& in, const TrackedCell
     if (opt.cutoff_mode) {
         CutoffScratch sc;
         for (int64_t i = 0; i < in.n; ++i)
-            if (!cutoff_particle_rows(in, opt, grid, tracker, walls, Hi, a_max, i, sc, rows)) return i;
+            if (!cutoff_particle_rows(in, opt, grid, certs, walls, Hi, a_max, i, sc, rows)) return i;
         return -1;
     }
     // Contact mode: rows from the neighbours in contact (overlap >= 0) and the walls closer
@@ -1177,7 +1407,7 @@ public:
         NeighborGrid grid(wrapped, n, dom, step_rows_bin_width(opt, radius, n));
         ParticleRowsInput in{wrapped, radius, ids, n, &dom};
         const auto start = std::chrono::steady_clock::now();
-        check.no_key = particle_step_rows(in, opt, grid, rows_, &cells_.tracker());
+        check.no_key = particle_step_rows(in, opt, grid, rows_, &cells_.certificates());
         if (check.no_key >= 0) return check;
         for (const StepRows::Unevaluated& u : rows_.unevaluated)
             if (u.status == CellState::too_many_rows) {

@@ -29,7 +29,7 @@ GLOBAL_VECTOR = _indexed(
     "check_max_eps_v", "check_mean_eps_v", "check_cell_steps",
     "check_compact_max_eps_v", "check_compact_mean_eps_v", "check_compact_cell_steps",
     "coincident_cells", "selections", "fix_time", "pressure_energy_sum", "pressure_cells",
-    "no_pressure_cells")
+    "no_pressure_cells", "candidate_faces")
 
 #: Keyword pressure: after GLOBAL_VECTOR, the x, y, z components of the cells' reaction
 #: force on each wall (regions, then wall fixes, in the order the fix was given them).

@@ -31,7 +31,7 @@ CELL_STATUS = {-1: "not_in_group", 0: "bounded", 1: "unbounded", 2: "empty", 3: 
 #: Evaluation codes of a tracked cell: the tracker's, plus 6 (an untied row: computed exactly
 #: outside the tracker) and -2 (not computed).
 TRACKED_EVALUATIONS = {**EVALUATIONS, 6: "untied", -2: "not_computed"}
-#: Names of the counters, in the order of the fix's global vector (f_ID[1] ... f_ID[28]).
+#: Names of the counters, in the order of the fix's global vector (f_ID[1] ... f_ID[29]).
 TRACKED_COUNTERS = tuple(_core.TRACKED_GLOBAL_NAMES)
 _NEIGHBORS = {"contact": 0, "cutoff": 1}
 _OPEN_VOLUME = {"zero": 0, "inf": 1, "nan": 2}
@@ -39,7 +39,7 @@ _ID_LIMIT = 1 << 32  # neighbour keys hold ids below 2^32 (particle_rows.hpp)
 _COUNT_NAMES = {"exact_updates", "new_cell", "contact_change", "threshold_updates", "open_reference", "mode_exact",
                 "approximate", "open_cells", "open_cell_steps", "incomplete_cells", "invalid_cell_steps", "untied",
                 "cells", "steps", "check_cell_steps", "check_compact_cell_steps", "coincident_cells", "selections",
-                "pressure_cells", "no_pressure_cells"}
+                "pressure_cells", "no_pressure_cells", "candidate_faces"}
 _SAVE_MARKER = 7305868.0
 _OPTIONS = ("neighbors", "cutoff", "radical", "r0", "unbounded", "faces", "check", "pressure", "pressure")
 

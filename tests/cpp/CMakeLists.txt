@@ -108,3 +108,8 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_clip.cpp)
   endif()
   set_tests_properties(clip PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 600)
 endif()
+
+# Cutoff mode's certificates (face_certificate.hpp) against the engines' cells.
+vorotrack_test_executable(face_certificate_check face_certificate_check.cpp)
+add_test(NAME face_certificates COMMAND face_certificate_check)
+set_tests_properties(face_certificates PROPERTIES ENVIRONMENT "${VOROTRACK_TEST_ENV}" TIMEOUT 300)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from _lmp import read_dump, run_lmp
+from vorotrack_lammps import GLOBAL_VECTOR
 
 K, PHI_C = 10.0, 0.5
 STEP = 1e-5            # finite-difference step (box units; particles of diameter ~1)
@@ -67,7 +68,7 @@ NBR = {"cutoff": "neighbors cutoff 2.2", "contact": "neighbors contact"}
 def deck(geometry, nbr="cutoff", newton="on", mode="exact"):
     g = dict(GEOMETRIES[geometry])
     nwalls = g["walls"].count("wall region")
-    reactions = " ".join(f"f_vt[{28 + k}]" for k in range(1, 3 * nwalls + 1))
+    reactions = " ".join(f"f_vt[{len(GLOBAL_VECTOR) + k}]" for k in range(1, 3 * nwalls + 1))
     if geometry == "cylinder":    # the lattice's atoms outside the can go
         g["regions"] += "\ngroup inside region can\ngroup outside subtract all inside\ndelete_atoms group outside"
     text = HEAD.format(newton=newton, mode=mode, nbr=NBR[nbr], K=K, phi_c=PHI_C, reactions=reactions, **g)
@@ -145,9 +146,9 @@ def test_forces_are_minus_energy_gradient(lammps_plugin, tmp_path, geometry, nbr
     thermo = res.thermo()[-1]
     reaction = np.zeros(3)
     for k in range(1, 100):
-        if f"f_vt[{28 + k}]" not in thermo:
+        if f"f_vt[{len(GLOBAL_VECTOR) + k}]" not in thermo:
             break
-        reaction[(k - 1) % 3] += thermo[f"f_vt[{28 + k}]"]
+        reaction[(k - 1) % 3] += thermo[f"f_vt[{len(GLOBAL_VECTOR) + k}]"]
     assert np.abs(F.sum(axis=0) + reaction).max() <= 1e-10 * scale * len(F)
     if geometry == "periodic":
         assert np.abs(F.sum(axis=0)).max() <= 1e-12 * scale * len(F)
