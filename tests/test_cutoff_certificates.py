@@ -220,3 +220,48 @@ def test_certificates_survive_save_and_restore():
     assert ca == cb
     # not vacuous: the continued run mostly kept its rows (a lost certificate would select every cell)
     assert a.counters["selections"] - before < 6 * len(x0) / 2
+
+
+def _without_certificates(saved, fingerprint):
+    """The same state in the layout before certificates (save format 2: 13 accounting
+    values, no certificate block), built from a format-3 save."""
+    head = 1 + fingerprint
+    core = saved[head:]
+    assert core[1] == 3.0
+    acc, rest = core[2:16], core[16:]
+    n_faces = int(rest[2])
+    faces_end = 3 + 3 * n_faces
+    at = faces_end + 1
+    for _ in range(int(rest[faces_end])):
+        at += 2 + int(rest[at + 1])
+    old = np.concatenate([[core[0], 2.0], acc[:13], rest[:faces_end], rest[at:]])
+    return np.concatenate([saved[:head], old])
+
+
+def test_a_save_without_certificates_is_selected_again_and_stays_exact():
+    """A state saved before certificates existed (format 2) restores: each tracked cell is
+    selected again at its next step (one selection per cell), which keeps its rows unless a
+    candidate came near, and the volumes stay within the rule's bound of the exact cells."""
+    x0, L = fcc_lattice()
+    rng = np.random.default_rng(8)
+    x0 = x0 + rng.normal(0.0, 0.02, x0.shape)
+    v = rng.normal(0.0, 1e-3, x0.shape)
+    box = vt.Box(L)
+    eps = 1e-2
+    opts = dict(neighbors="cutoff", cutoff=2.4, epsilon=eps)
+    a = vt.TrackedParticles(**opts)
+    for s in range(4):
+        a.step(x0 + s * v, 0.53, box=box, step=s)
+    b = vt.TrackedParticles(**opts)
+    b.restore(_without_certificates(a.save(), len(b._fingerprint)))
+    assert b.counters["candidate_faces"] == 0 and b.counters["selections"] == a.counters["selections"]
+    before = b.counters
+    x = x0 + 4 * v
+    ob = b.step(x, 0.53, box=box, step=4)
+    assert b.counters["selections"] - before["selections"] == len(x0)
+    err, _ = rel_error(ob, x, 0.53, box)
+    assert err.max() <= 3 * eps**2
+    oa = a.step(x, 0.53, box=box, step=4)
+    kept = ob.evaluation == oa.evaluation
+    assert kept.mean() > 0.5  # most cells kept their rows (the others gained a near candidate)
+    np.testing.assert_allclose(ob.volume[kept], oa.volume[kept], rtol=1e-12)

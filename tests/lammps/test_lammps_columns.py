@@ -76,7 +76,8 @@ def test_names_are_unique_across_tables():
     assert not set(c.PER_ATOM_COLUMNS) & set(c.GLOBAL_VECTOR)
     assert c.reference("vt", "volume") == "f_vt[1]"
     assert c.reference("vt", "coincident_cells") == "f_vt[23]"
-    assert c.reference("vt", "no_pressure_cells") == f"f_vt[{len(c.GLOBAL_VECTOR)}]"
+    assert c.reference("vt", "no_pressure_cells") == "f_vt[28]"
+    assert c.reference("vt", "candidate_faces") == f"f_vt[{len(c.GLOBAL_VECTOR)}]"  # the last entry
     assert c.wall_reaction_reference("vt", 1, 2) == f"f_vt[{len(c.GLOBAL_VECTOR) + 6}]"
     with pytest.raises(ValueError, match="component"):
         c.wall_reaction_reference("vt", 0, 3)
