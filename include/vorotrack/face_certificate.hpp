@@ -10,14 +10,18 @@
 //   n_j . x = sum lambda_k n_k . x + (n_j - sum lambda_k n_k) . x
 //           <= sum lambda_k h_k(t) + |sum lambda_k n_k(t) - n_j(t)| |x|            (C1)
 //
-// since n_k . x <= h_k on P and lambda_k >= 0 (Cauchy-Schwarz for the rest).  At a
-// selection the multipliers are those of the vertex of P that maximises n_j . x: three
-// rows through it with n_j in their cone (the dual solution, so (C1) is tight there:
-// the residual is zero and sum lambda_k h_k = max n_j . x).  Between selections the same
-// multipliers are applied to the current rows, so the bound follows the rows' motion
-// however badly conditioned the vertex is (a vertex on nearly parallel faces has large
-// multipliers, and its bound moves accordingly): it is a proof at every step, not a
-// model of vertex motion.
+// since n_k . x <= h_k on P and lambda_k >= 0 (Cauchy-Schwarz for the rest).  A
+// certificate is a basis: the three rows through the vertex of P that maximises n_j . x
+// at the selection (n_j in the cone of their normals: the LP's dual solution).  At every
+// step the multipliers are solved afresh on the current rows, n_j = sum lambda_k n_k over
+// the three, and clamped at 0: while n_j stays in the cone (the basis stays dual
+// feasible) the residual vanishes and (C1) is sum lambda_k h_k, the value of that
+// vertex: the true maximum while it is a vertex of P, an upper bound in any case (weak
+// duality).  When n_j leaves the cone (the maximum moved to another vertex) the clamped
+// multipliers leave a residual and (C1) grows until the cell is selected again.  The
+// bound follows the rows however badly conditioned the vertex is (nearly parallel faces:
+// large multipliers, whose bound moves accordingly): a proof at every step, not a model
+// of vertex motion.
 //
 // |x| is bounded the same way: the six certificates of +-e_a (a = x, y, z) give
 // |x_a| <= A_a + B_a |x| on P with A_a = max(bound+, bound-) (the sums of lambda h) and
@@ -58,10 +62,10 @@ inline constexpr double certificate_vertex_tolerance = 1e-9;
 // dependent: the point would be far away or undefined).
 inline constexpr double certificate_det_floor = 1e-12;
 
-// Multipliers lambda >= 0 on three rows (slots into the tracked rows S, in S's order).
+// Three rows (slots into the tracked rows S, in S's order) whose normals' cone held the
+// direction at the selection.
 struct PlaneCertificate {
     int32_t slot[3] = {0, 0, 0};
-    double lambda[3] = {0.0, 0.0, 0.0};
 };
 
 struct CandidateCertificate {
@@ -79,17 +83,55 @@ inline void tied_row_planes(const double* R, int n, double* normals, double* h) 
     }
 }
 
-// (C1): sum lambda_k h_k + |sum lambda_k n_k - u| R.
+namespace detail {
+inline double dot3c(const double* a, const double* b) noexcept { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline void cross3c(const double* a, const double* b, double* c) noexcept {
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+}  // namespace detail
+
+// The multipliers of u on the three normals n_a, n_b, n_c (u = sum lambda_m n_m, Cramer's
+// rule): false when the normals are nearly dependent (no vertex).
+inline bool basis_multipliers(const double* na, const double* nb, const double* nc, const double u[3],
+                              double lambda[3]) noexcept {
+    double bc[3], ca[3], ab[3];
+    detail::cross3c(nb, nc, bc);
+    detail::cross3c(nc, na, ca);
+    detail::cross3c(na, nb, ab);
+    const double det = detail::dot3c(na, bc);
+    if (!(std::fabs(det) > certificate_det_floor)) return false;
+    lambda[0] = detail::dot3c(bc, u) / det;
+    lambda[1] = detail::dot3c(ca, u) / det;
+    lambda[2] = detail::dot3c(ab, u) / det;
+    return true;
+}
+
+// (C1)'s two parts on the current planes: sum lambda_k h_k and |sum lambda_k n_k - u|,
+// lambda the basis's multipliers of u clamped at 0; false when the basis spans no vertex.
+inline bool dual_bound_parts(const PlaneCertificate& c, const double* normals, const double* h, const double u[3],
+                             double& sum, double& residual) noexcept {
+    const double* n[3] = {normals + 3 * c.slot[0], normals + 3 * c.slot[1], normals + 3 * c.slot[2]};
+    double lambda[3];
+    if (!basis_multipliers(n[0], n[1], n[2], u, lambda)) return false;
+    double res[3] = {-u[0], -u[1], -u[2]};
+    sum = 0.0;
+    for (int m = 0; m < 3; ++m) {
+        const double lam = std::max(0.0, lambda[m]);
+        sum += lam * h[c.slot[m]];
+        for (int l = 0; l < 3; ++l) res[l] += lam * n[m][l];
+    }
+    residual = std::sqrt(detail::dot3c(res, res));
+    return true;
+}
+
+// (C1): sum lambda_k h_k + |sum lambda_k n_k - u| R (inf when the basis spans no vertex).
 inline double certified_bound(const PlaneCertificate& c, const double* normals, const double* h, const double u[3],
                               double R) noexcept {
-    double s = 0.0, res[3] = {-u[0], -u[1], -u[2]};
-    for (int m = 0; m < 3; ++m) {
-        const int k = c.slot[m];
-        const double lam = c.lambda[m];
-        s += lam * h[k];
-        for (int l = 0; l < 3; ++l) res[l] += lam * normals[3 * k + l];
-    }
-    return s + std::sqrt(res[0] * res[0] + res[1] * res[1] + res[2] * res[2]) * R;
+    double sum = 0.0, residual = 0.0;
+    if (!dual_bound_parts(c, normals, h, u, sum, residual)) return std::numeric_limits<double>::infinity();
+    return residual > 0.0 ? sum + residual * R : sum;
 }
 
 // The axis directions of the six R_max certificates: +x, -x, +y, -y, +z, -z.
@@ -118,16 +160,12 @@ struct CellCertificates {
         for (int a = 0; a < 3; ++a) {
             double Aa = -std::numeric_limits<double>::infinity(), Ba = 0.0;
             for (int s = 0; s < 2; ++s) {
-                double u[3];
+                double u[3], sum = 0.0, residual = 0.0;
                 certificate_axis(2 * a + s, u);
-                const PlaneCertificate& c = axis[2 * a + s];
-                double sum = 0.0, res[3] = {-u[0], -u[1], -u[2]};
-                for (int m = 0; m < 3; ++m) {
-                    sum += c.lambda[m] * h[c.slot[m]];
-                    for (int l = 0; l < 3; ++l) res[l] += c.lambda[m] * normals[3 * c.slot[m] + l];
-                }
+                if (!dual_bound_parts(axis[2 * a + s], normals, h, u, sum, residual))
+                    return std::numeric_limits<double>::infinity();
                 Aa = std::max(Aa, sum);
-                Ba = std::max(Ba, std::sqrt(res[0] * res[0] + res[1] * res[1] + res[2] * res[2]));
+                Ba = std::max(Ba, residual);
             }
             A2 += Aa * Aa;
             B2 += Ba * Ba;
@@ -189,28 +227,27 @@ public:
     bool empty() const noexcept { return v_.empty(); }
 
     // The certificate of direction u (unit): among the vertices that maximise u . x (within
-    // the rounding band `band`), the multipliers lambda = inv u, clamped at 0 (still a
-    // valid certificate), of the one whose bound (C1) at R is least.  Returns that bound
-    // (inf when there is no vertex).
+    // the rounding band `band`), the basis that holds u deepest inside its cone (largest
+    // smallest multiplier, so it stays dual feasible longest as the rows move; at a
+    // degenerate point some triple holds u).  Returns its bound (C1) at R (inf when there
+    // is no vertex).
     double certify(const double* normals, const double* h, const double u[3], double R, double band,
                    PlaneCertificate& out) const noexcept {
         double best = -std::numeric_limits<double>::infinity();
         for (const Vertex& w : v_) best = std::max(best, dot(u, w.x));
-        double bound = std::numeric_limits<double>::infinity();
+        double deepest = -std::numeric_limits<double>::infinity();
+        bool found = false;
         for (const Vertex& w : v_) {
             if (dot(u, w.x) < best - band) continue;
-            PlaneCertificate c;
-            for (int m = 0; m < 3; ++m) {
-                c.slot[m] = w.slot[m];
-                c.lambda[m] = std::max(0.0, dot(w.inv + 3 * m, u));
-            }
-            const double b = certified_bound(c, normals, h, u, R);
-            if (b < bound) {
-                bound = b;
-                out = c;
+            double depth = std::numeric_limits<double>::infinity();
+            for (int m = 0; m < 3; ++m) depth = std::min(depth, dot(w.inv + 3 * m, u));
+            if (depth > deepest) {
+                deepest = depth;
+                for (int m = 0; m < 3; ++m) out.slot[m] = w.slot[m];
+                found = true;
             }
         }
-        return bound;
+        return found ? certified_bound(out, normals, h, u, R) : std::numeric_limits<double>::infinity();
     }
 
 private:
@@ -240,8 +277,8 @@ public:
         for (auto it = cells_.begin(); it != cells_.end();) it = keep(it->first) ? std::next(it) : cells_.erase(it);
     }
 
-    // One cell's certificates as doubles: [n, rho0, keys (bit copies) x n, 6 x (3 slots,
-    // 3 lambda), m, (key bits, 3 slots, 3 lambda) x m]; empty when the cell has none.
+    // One cell's certificates as doubles: [n, rho0, keys (bit copies) x n, 6 x 3 slots, m,
+    // (key bits, 3 slots) x m]; empty when the cell has none.
     std::vector<double> export_cell(int64_t id) const {
         std::vector<double> out;
         const CellCertificates* c = find(id);
@@ -319,18 +356,16 @@ private:
         return b;
     }
     static bool whole(double x) noexcept { return x >= 0.0 && x <= 9007199254740992.0 && x == std::floor(x); }
+    static constexpr int64_t plane_values = 3;  // a certificate: its three slots
     static void put_plane(const PlaneCertificate& p, std::vector<double>& out) {
         for (int m = 0; m < 3; ++m) out.push_back(static_cast<double>(p.slot[m]));
-        for (int m = 0; m < 3; ++m) out.push_back(p.lambda[m]);
     }
     static bool get_plane(const double* s, int64_t n, PlaneCertificate& p) noexcept {
         for (int m = 0; m < 3; ++m) {
             if (!whole(s[m]) || !(s[m] < static_cast<double>(n))) return false;
             p.slot[m] = static_cast<int32_t>(s[m]);
-            if (!(std::isfinite(s[3 + m]) && s[3 + m] >= 0.0)) return false;
-            p.lambda[m] = s[3 + m];
         }
-        return true;
+        return p.slot[0] != p.slot[1] && p.slot[1] != p.slot[2] && p.slot[0] != p.slot[2];
     }
     // Why s[0, size) is not an export_cell state ("" when it is; size 0 is none).
     static std::string parse(const double* s, int64_t size, CellCertificates& c) {
@@ -338,7 +373,7 @@ private:
         if (size < 2 || !whole(s[0]) || s[0] < 3.0 || s[0] > static_cast<double>(max_rows))
             return "the number of tracked rows is not between 3 and the row capacity";
         const int64_t n = static_cast<int64_t>(s[0]);
-        const int64_t head = 2 + n + 6 * 6 + 1;
+        const int64_t head = 2 + n + 6 * plane_values + 1;
         if (size < head || !(std::isfinite(s[1]) && s[1] >= 0.0)) return "it is shorter than its header or rho0 < 0";
         c.rho0 = s[1];
         c.keys.resize(static_cast<size_t>(n));
@@ -347,14 +382,14 @@ private:
         std::sort(sorted.begin(), sorted.end());
         if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end()) return "a tracked key repeats";
         for (int a = 0; a < 6; ++a)
-            if (!get_plane(s + 2 + n + 6 * a, n, c.axis[a])) return "an axis certificate is out of range";
+            if (!get_plane(s + 2 + n + plane_values * a, n, c.axis[a])) return "an axis certificate's rows are not three slots";
         const double m = s[head - 1];
-        if (!whole(m) || head + 7 * m != static_cast<double>(size)) return "its candidate entries do not fit";
+        if (!whole(m) || head + (plane_values + 1) * m != static_cast<double>(size)) return "its candidate entries do not fit";
         c.cands.resize(static_cast<size_t>(m));
         for (size_t k = 0; k < c.cands.size(); ++k) {
-            const double* e = s + head + 7 * static_cast<int64_t>(k);
+            const double* e = s + head + (plane_values + 1) * static_cast<int64_t>(k);
             std::memcpy(&c.cands[k].key, e, sizeof(int64_t));
-            if (!get_plane(e + 1, n, c.cands[k].cert)) return "a candidate certificate is out of range";
+            if (!get_plane(e + 1, n, c.cands[k].cert)) return "a candidate certificate's rows are not three slots";
             if (k > 0 && !(c.cands[k - 1].key < c.cands[k].key)) return "candidate keys are not ascending";
             if (std::binary_search(sorted.begin(), sorted.end(), c.cands[k].key)) return "a candidate is a tracked row";
         }

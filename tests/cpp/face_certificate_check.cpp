@@ -259,8 +259,11 @@ static void test_round_trip() {
     bad[2 + n] = static_cast<double>(n);  // an axis certificate's slot out of range
     refused(bad, "a slot out of range");
     bad = e;
-    bad[2 + n + 3] = -0.5;  // a negative multiplier
-    refused(bad, "a negative multiplier");
+    bad[2 + n + 3] = -0.5;  // a slot that is no row index
+    refused(bad, "a slot that is no row index");
+    bad = e;
+    bad[2 + n + 1] = bad[2 + n];  // a basis with a row twice
+    refused(bad, "a basis with a row twice");
     bad = e;
     bad.pop_back();
     refused(bad, "a truncated state");
