@@ -154,27 +154,39 @@ struct CellCertificates {
         return (it == cands.end() || it->key != key) ? nullptr : &it->cert;
     }
 
-    // (C2) on the current planes of S: R_max, or inf when |B| >= 1.
-    double radius_bound(const double* normals, const double* h) const noexcept {
-        double A2 = 0.0, B2 = 0.0;
+    // (C2) on the current planes of S: R_max, or inf when |B| >= 1.  With `box` (6 values,
+    // in certificate_axis order) also the box that holds the cell: +-x_a <= box[2a + s]
+    // on it (the axis bounds (C1) at R_max).
+    double radius_bound(const double* normals, const double* h, double* box = nullptr) const noexcept {
+        constexpr double inf = std::numeric_limits<double>::infinity();
+        double sums[6], residuals[6], A2 = 0.0, B2 = 0.0;
+        for (int a = 0; a < 6; ++a) {
+            double u[3];
+            certificate_axis(a, u);
+            if (!dual_bound_parts(axis[a], normals, h, u, sums[a], residuals[a])) return inf;
+        }
         for (int a = 0; a < 3; ++a) {
-            double Aa = -std::numeric_limits<double>::infinity(), Ba = 0.0;
-            for (int s = 0; s < 2; ++s) {
-                double u[3], sum = 0.0, residual = 0.0;
-                certificate_axis(2 * a + s, u);
-                if (!dual_bound_parts(axis[2 * a + s], normals, h, u, sum, residual))
-                    return std::numeric_limits<double>::infinity();
-                Aa = std::max(Aa, sum);
-                Ba = std::max(Ba, residual);
-            }
+            const double Aa = std::max(sums[2 * a], sums[2 * a + 1]);
+            const double Ba = std::max(residuals[2 * a], residuals[2 * a + 1]);
             A2 += Aa * Aa;
             B2 += Ba * Ba;
         }
         const double B = std::sqrt(B2);
-        if (!(B < 1.0)) return std::numeric_limits<double>::infinity();
-        return std::sqrt(A2) / (1.0 - B);
+        if (!(B < 1.0)) return inf;
+        const double R = std::sqrt(A2) / (1.0 - B);
+        if (box)
+            for (int a = 0; a < 6; ++a) box[a] = residuals[a] > 0.0 ? sums[a] + residuals[a] * R : sums[a];
+        return R;
     }
 };
+
+// The support of the box of radius_bound in direction u: an upper bound of u . x on the
+// cell (u_a x_a <= u_a box[2a] for u_a >= 0, <= -u_a box[2a + 1] otherwise).
+inline double box_support(const double box[6], const double u[3]) noexcept {
+    double s = 0.0;
+    for (int a = 0; a < 3; ++a) s += u[a] >= 0.0 ? u[a] * box[2 * a] : -u[a] * box[2 * a + 1];
+    return s;
+}
 
 // The vertices of P = {n_k . x <= h_k} (n rows, tied: h_k > 0, the origin inside), each
 // with the three rows that define it; a degenerate point (four or more rows) appears once
@@ -194,6 +206,7 @@ public:
         double hmax = 0.0;
         for (int k = 0; k < n; ++k) hmax = std::max(hmax, h[k]);
         const double slack = certificate_vertex_tolerance * hmax;
+        int last_out = 0;
         for (int i = 0; i < n; ++i)
             for (int j = i + 1; j < n; ++j) {
                 double c_ij[3];
@@ -212,9 +225,13 @@ public:
                         w.inv[6 + l] = c_ij[l] / det;
                         w.x[l] = (h[i] * c_jk[l] + h[j] * c_ki[l] + h[k] * c_ij[l]) / det;
                     }
+                    // the row that rejected the last point first: most points are cut off by a few rows
+                    if (dot(normals + 3 * last_out, w.x) > h[last_out] + slack) continue;
                     bool inside = true;
-                    for (int m = 0; m < n && inside; ++m)
+                    for (int m = 0; m < n && inside; ++m) {
                         inside = dot(normals + 3 * m, w.x) <= h[m] + slack;
+                        if (!inside) last_out = m;
+                    }
                     if (!inside) continue;
                     w.slot[0] = i;
                     w.slot[1] = j;

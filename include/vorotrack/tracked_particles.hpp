@@ -955,14 +955,15 @@ inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const CellCertif
     if (filled != n) return false;  // a key of S is no candidate any more
     double normals[3 * max_rows], h[max_rows];
     for (int k = 0; k < n; ++k) tied_row_planes(slot_rows[static_cast<size_t>(k)].r, 1, normals + 3 * k, h + k);
-    const double R_max = cert->radius_bound(normals, h);
+    double box[6];
+    const double R_max = cert->radius_bound(normals, h, box);
     if (!std::isfinite(R_max)) return false;
     const double margin = certificate_tolerance * cert->rho0;
     const double reach = R_max + margin;  // a plane at least this far cannot cut (C2)
     const double far = needed_distance(reach, a_i, a_max_rows, opt.radical);  // nor a candidate this far
     const double far2 = far * far;
     auto clears = [&](int64_t key, const double u[3], double h_j) {
-        if (h_j >= reach) return true;
+        if (h_j >= reach || box_support(box, u) <= h_j - margin) return true;  // (C2), or the box
         const PlaneCertificate* p = cert->find(key);
         return p && certified_bound(*p, normals, h, u, R_max) <= h_j - margin;  // (C1)
     };

@@ -3,8 +3,9 @@
 //   * at the selection, a candidate's bound (C1) is the true max of u . x over the cell: the
 //     plane at the bound leaves the volume unchanged, the plane 1e-6 inside cuts it;
 //   * after the rows move (small and large random moves), whenever (C1) with R_max (C2) says
-//     a plane cannot cut, adding it leaves the engine's volume unchanged, and R_max bounds
-//     the engine's farthest vertex; the tests are not vacuous (most small moves pass);
+//     a plane cannot cut, adding it leaves the engine's volume unchanged, R_max bounds the
+//     engine's farthest vertex and the axis box's support planes do not cut; the tests are
+//     not vacuous (most small moves pass);
 //   * export_cell / import_cell and save / restore_into give back the same certificates,
 //     and damaged buffers are refused.
 #include <vorotrack/face_certificate.hpp>
@@ -124,9 +125,17 @@ static void test_random_cells() {
                 const Cell ct = engine_cell(Rt);
                 if (ct.status != Status::bounded) continue;
                 tied_row_planes(Rt.data(), n, nrm.data(), h.data());
-                const double Rt_max = cert.radius_bound(nrm.data(), h.data());
-                if (std::isfinite(Rt_max))
+                double box[6];
+                const double Rt_max = cert.radius_bound(nrm.data(), h.data(), box);
+                if (std::isfinite(Rt_max)) {
                     check(Rt_max >= ct.rho * (1.0 - 1e-12), "R_max bounds the moved cell's vertices", Rt_max / ct.rho);
+                    for (int j = 0; j < m; ++j) {  // the box's support is beyond the cell
+                        const double* u = &us[3 * static_cast<size_t>(j)];
+                        const Cell with = engine_cell(Rt, u, box_support(box, u) + certificate_tolerance * c0.rho);
+                        check(std::fabs(with.volume - ct.volume) <= 1e-12 * ct.volume,
+                              "the box's support plane does not cut the moved cell", (with.volume - ct.volume) / ct.volume);
+                    }
+                }
                 for (int j = 0; j < m; ++j) {
                     const double* u = &us[3 * static_cast<size_t>(j)];
                     // a plane 2 % of rho beyond where it touched the cell at the selection
