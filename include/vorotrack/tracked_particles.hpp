@@ -1018,10 +1018,10 @@ inline void cutoff_select_rows(const TrackedCellsOptions& opt, const CellCertifi
     const double margin = certificate_tolerance * rho;
     CellCertificates& cert = out.cert;
     cert.rho0 = rho;
-    for (int a = 0; a < 6; ++a) {
+    for (int a = 0; a < 6; ++a) {  // the six axis certificates (R only weighs a residual: none at the selection)
         double u[3];
         certificate_axis(a, u);
-        vertices.certify(normals, h, u, std::sqrt(3.0) * rho, margin, cert.axis[a]);
+        vertices.certify(normals, h, u, rho, margin, cert.axis[a]);
     }
     const double R_max = cert.radius_bound(normals, h);
     if (!std::isfinite(R_max)) return;
