@@ -692,7 +692,7 @@ void FixVoronoiTrack::build_rows()
     if (!(mask[i] & groupbit)) continue;
     if (neighbor_mode == CUTOFF) {
       cutoff_candidates(i);
-      vorotrack::cutoff_cell_rows(search->input, *options, &cells->tracker(), search->scratch, *rows);
+      vorotrack::cutoff_cell_rows(search->input, *options, &cells->certificates(), search->scratch, *rows);
       continue;
     }
     int flags = particle_rows(i);
