@@ -279,6 +279,7 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   o.faces = faces != 0;
   o.check_every = static_cast<int64_t>(check_every);
   o.pressure = false;    // the fix's own force path (fix_voronoi_track_pressure.cpp)
+  o.forces_from_volumes = pressure_flag != 0;    // the paper rule's volume guard with them
   cells = std::make_unique<vorotrack::TrackedCells>(o);
   rows = std::make_unique<vorotrack::StepRows>();
 

@@ -90,6 +90,10 @@ struct TrackedCellsOptions {
     int64_t check_every = 0;               // check tracked against exact volumes every N steps (0: off)
     bool pressure = false;                 // the cell-pressure term (cell_pressure.hpp): p and E per cell
     double pressure_K = 0.0, pressure_phi_c = 0.0;
+    // Forces come from the tracked volumes (the cell-pressure term here or in the caller,
+    // as the LAMMPS fix computes them itself): the paper rule gets its volume guard
+    // (PaperRuleLimits).  pressure implies it.
+    bool forces_from_volumes = false;
 };
 
 // One cell's outputs at a step (the fix's per-atom columns, in their order).
@@ -327,7 +331,9 @@ inline bool cutoff_cell_complete(const TrackedCellsOptions& o, double a_i, doubl
 class TrackedCells {
 public:
     explicit TrackedCells(const TrackedCellsOptions& o = TrackedCellsOptions{})
-        : opt_(o), tracker_(o.epsilon, 1.0, o.mode, o.engine, o.rule, o.tol) {}
+        : opt_(o), tracker_(o.epsilon, 1.0, o.mode, o.engine, o.rule, o.tol) {
+        configure_tracker();
+    }
 
     const TrackedCellsOptions& options() const noexcept { return opt_; }
     VolumeTracker& tracker() noexcept { return tracker_; }
@@ -542,6 +548,7 @@ public:
             t.epsilon() != opt_.epsilon || t.tol() != opt_.tol)
             return fail("the saved state was made with other mode, rule, epsilon, tol or engine options");
         tracker_ = std::move(t);
+        configure_tracker();
         faces_ = std::move(faces);
         certs_ = std::move(certs);
         acc_.untied_evals = static_cast<int64_t>(a[0]);
@@ -565,6 +572,11 @@ public:
     }
 
 private:
+    // Forces from tracked volumes need the paper rule's volume guard (PaperRuleLimits).
+    void configure_tracker() noexcept {
+        if ((opt_.pressure || opt_.forces_from_volumes) && opt_.rule == UpdateRule::paper)
+            tracker_.set_paper_volume_guard(PaperRuleLimits::pressure_volume_guard * opt_.epsilon);
+    }
     static constexpr double save_magic = 7305867.0;
     static constexpr double save_format = 3.0;  // 2: 13 accounting values (no candidate_faces), no certificates
     static constexpr double save_format_before_certificates = 2.0;

@@ -84,6 +84,18 @@ struct ToleranceRuleLimits {
     static constexpr double volume_guard = 2.0;
 };
 
+struct PaperRuleLimits {
+    // The paper rule has no bound on a cell's volume change (SPEC E34 bounds its rows): a
+    // nearly open cell (few rows, far vertices, V0 many times its particle) can see its
+    // linear estimate V0 + G0:dR fall to a fraction of V0 while its rows move less than
+    // eps r0.  Where forces come from the tracked volumes (the cell-pressure term), that
+    // estimate would give a huge pressure, so with it the paper rule also updates a cell
+    // whose predicted relative volume change |G0:dR| / V0 passes pressure_volume_guard eps:
+    // twice the change 3 eps of a uniformly compressed cell at the rule's threshold, so
+    // well-behaved cells do not see it.  Without the term the paper rule is the paper's.
+    static constexpr double pressure_volume_guard = 6.0;
+};
+
 // The recession direction of an open reference cell (SPEC §3.5): u maximises the margin
 // rho in  n_k . u + rho <= 0  (unit normals n_k of the rows) within the box |u_l| <= 1, a
 // Chebyshev centre (chebyshev.hpp).  A cone without interior (rho at rounding level: a
@@ -142,6 +154,12 @@ public:
                            double tol = 1e-5)
         : epsilon_(epsilon), r0_(r0), mode_(mode), engine_(engine), rule_(rule), tol_(tol),
           sqrt_tol_(std::sqrt(tol)), volume_guard_(ToleranceRuleLimits::volume_guard * std::sqrt(tol)) {}
+
+    // The paper rule's volume guard (PaperRuleLimits): also update a cell when the
+    // predicted |G0:dR| passes fraction V0; 0 (the default, the paper's rule): off.  Not
+    // part of save(): the owner sets it again (TrackedCells does, from its options).
+    void set_paper_volume_guard(double fraction) noexcept { paper_volume_guard_ = fraction > 0.0 ? fraction : 0.0; }
+    double paper_volume_guard() const noexcept { return paper_volume_guard_; }
 
     UpdateRule rule() const { return rule_; }
     double tol() const { return tol_; }
@@ -965,7 +983,9 @@ private:
                 if (untied) add_offset_terms<rule>(f, fref_.data() + 2 * s.row, ref_.data() + 6 * s.row, n, dot, moved);
                 if (!std::isfinite(dot)) return invalid();
                 V_approx = s.V0 + dot;
-                const bool volume_moved = rule == UpdateRule::tolerance && std::fabs(dot) > volume_guard_ * s.V0;
+                const bool volume_moved = rule == UpdateRule::tolerance
+                                              ? std::fabs(dot) > volume_guard_ * s.V0
+                                              : paper_volume_guard_ > 0.0 && std::fabs(dot) > paper_volume_guard_ * s.V0;
                 if (!(moved > bound<rule>(s, r0)) && !volume_moved) {
                     volume = V_approx;
                     ++count.approximate;
@@ -1103,6 +1123,7 @@ private:
     Engine engine_;
     UpdateRule rule_;
     double tol_, sqrt_tol_, volume_guard_;
+    double paper_volume_guard_ = 0.0;
     TrackerCounters counters_;
     std::vector<UpdateRecord> records_;
     std::vector<Slot> slots_;
