@@ -1,105 +1,207 @@
 #!/usr/bin/env python3
 """What the cell-pressure term costs fix voronoi/track: ns per particle-step it adds.
 
-A moving dense granular packing (jittered fcc, 4 x N^3 spheres, pair granular, fix
-nve/sphere), run side by side on 1 rank with the fix without and with `pressure K phi_c`.
-K is tiny and phi_c low so that every cell carries pressure (the term's full work: the
-Jacobians of every row, the reverse communication) while the trajectory stays that of the
-run without it (the same exact updates).  Each configuration is repeated (interleaved);
-the script prints the median microseconds per step (LAMMPS "Loop time", wall clock) and
-the median CPU time of the run (user + system of the LAMMPS process, from getrusage: on a
-shared machine the wall clock counts the other jobs' time slices, the CPU time does not),
-and (median CPU with - median CPU without) / (particles x steps) in ns.  The machine may be
-shared and noisy: read the medians, not one run.
+Each configuration runs twice side by side on 1 rank, the fix without and with `pressure
+K phi_c`, repeated (interleaved; the order reversed every other repeat).  K is tiny and
+phi_c low, so that every bounded cell carries pressure (the term's full work: every row's
+force, the reverse communication, the per-atom columns) while the trajectory stays that of
+the run without it (the same exact updates: the printout shows both counts).
 
-    python bench/pressure_cost.py [--cells 5] [--steps 1500] [--repeats 3]
+Beds (--beds):
+  die    the paper's die case as `vorotrack compact` runs it (vorotrack/data/compact/
+         in.compact with the study's variables, 100 spheres, SI units, walls: the die and
+         the lower punch as `wall fix`, the upper punch as `wall region`), from the shipped
+         restart part-way down the stroke (die_quick.restart), `mode approx` and `mode exact`
+         (contact cells);
+  scale  bench/lammps_scale.py's jammed periodic bed (>= 10,000 unit spheres, LJ units,
+         compressed by fix deform; made once and cached in --scale-workdir), its modes
+         contact (epsilon 1e-3), cutoff (neighbors cutoff 2.0 epsilon 1e-3) and exact
+         (neighbors cutoff 2.0 mode exact, --steps / 10 steps);
+  fcc    the tests' moving granular packing (vorotrack._lammps_decks, 4 x --cells^3
+         spheres), contact and cutoff 1.8 cells, mode approx and exact.
+
+The figure is the fix's own wall-clock timer (global entry fix_time) over the run's steps
+(its value at the last thermo row minus that after setup), median over the repeats; added
+ns per particle-step = (median with - median without) / (particles x steps).  The same
+from the CPU time of the whole LAMMPS process (getrusage: user + system; on a shared
+machine the wall clock also counts other jobs' time slices) is printed beside it.  The
+machine may be shared and noisy: only differences and ratios of one run mean something.
+
+    python bench/pressure_cost.py [--beds die,scale,fcc] [--steps 2000] [--scale-steps 100]
+        [--repeats 3] [--cells 5] [--scale-workdir DIR] [--plugin-dir DIR]
 """
 from __future__ import annotations
 
 import argparse
 import resource
 import statistics
+import sys
 import tempfile
 from pathlib import Path
 
+import vorotrack_lammps
 from vorotrack import _lammps
+from vorotrack._lammps_decks import granular_packing
+from vorotrack.studies.compaction.runner import (DATA, QUICK_START, deck_variables, quick_start_info,
+                                                 restart_start)
 
-DECK = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary p p p
-comm_modify vel yes
-lattice fcc 1.56
-region box block 0 {n} 0 {n} 0 {n}
-create_box 1 box
-create_atoms 1 box
-displace_atoms all random 0.04 0.04 0.04 4711 units box
-set type 1 diameter 1.0
-set type 1 density 1.0
-velocity all create 0.05 8123 dist gaussian mom yes rot yes
-pair_style granular
-pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
-neighbor 0.3 bin
-neigh_modify delay 0 every 1 check yes
-comm_modify cutoff 2.6
-timestep 0.002
-fix integrate all nve/sphere
-fix vt all voronoi/track {nbr} mode {mode} {pressure}
-thermo_style custom step f_vt[1] f_vt[27]
-thermo {steps}
-run {steps}
-"""
-# name: (neighbours, mode, fraction of --steps: the exact modes cost several times more)
-MODES = {
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import lammps_die  # noqa: E402  (bench/: its lmp launcher with a plugin directory)
+import lammps_scale  # noqa: E402  (bench/: the scale bed and its run decks)
+
+GV = dict(vorotrack_lammps.GLOBAL_VECTOR)
+TIMER, EXACT, WITH_P = (f"f_vt[{GV[n]}]" for n in ("fix_time", "exact_updates", "pressure_cells"))
+
+# every bounded cell under pressure (phi_c far below any packing's), forces far too weak to
+# change the trajectory: LJ units (forces ~ K d^2, contacts ~ 1) and the die's SI units
+# (contact forces ~ 0.1 N, K d^2 ~ 1e-12 N)
+PRESSURE_LJ = "pressure 1e-12 0.05"
+PRESSURE_SI = "pressure 1e-6 0.05"
+
+FCC_MODES = {
     "contact approx": ("neighbors contact", "approx", 1.0),
     "contact exact": ("neighbors contact", "exact", 0.2),
     "cutoff approx": ("neighbors cutoff 1.8", "approx", 1.0),
     "cutoff exact": ("neighbors cutoff 1.8", "exact", 0.2),
 }
-# every cell under pressure, forces too weak to change the trajectory
-PRESSURE = "pressure 1e-12 0.05"
+FCC_TAIL = """comm_modify cutoff 2.6
+fix integrate all nve/sphere
+fix vt all voronoi/track {nbr} mode {mode} {pressure}
+thermo_style custom step atoms {columns}
+thermo {steps}
+run {steps}
+"""
+# the die deck's fix line ends with the records option; the term goes after it
+DIE_FIX_END = '${recopt}" &'
+DIE_MODES = {"approx": 1.0, "exact": 0.5}
+SCALE_MODES = ("contact", "cutoff", "exact")
+COLUMNS = f"{TIMER} {EXACT} {WITH_P}"    # after "atoms" (die, fcc; the scale deck has it)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cells", type=int, default=5, help="fcc cells per side (4 n^3 particles)")
-    ap.add_argument("--steps", type=int, default=1500)
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args()
+class Config:
+    """One configuration: ``run(with_pressure)`` -> (LAMMPS Run, steps); particles."""
+
+    def __init__(self, bed, name, steps, particles, run):
+        self.bed, self.name, self.steps, self.particles, self.run = bed, name, steps, particles, run
+
+
+def fcc_configs(args, env, launcher, work):
     natoms = 4 * args.cells ** 3
+    out = []
+    for name, (nbr, mode, frac) in FCC_MODES.items():
+        steps = max(1, round(args.steps * frac))
+
+        def run(with_p, nbr=nbr, mode=mode, steps=steps, name=name):
+            text = granular_packing(args.cells, newton="on", history=False) + FCC_TAIL.format(
+                nbr=nbr, mode=mode, pressure=PRESSURE_LJ if with_p else "", columns=COLUMNS, steps=steps)
+            return _lammps.run(text, work / f"fcc_{name.replace(' ', '_')}_{with_p}", env=env, launcher=launcher)
+        out.append(Config("fcc", name, steps, natoms, run))
+    return out
+
+
+def die_configs(args, env, launcher, work):
+    deck = (DATA / "in.compact").read_text()
+    if deck.count(DIE_FIX_END) != 1:
+        raise SystemExit(f"bench/pressure_cost.py: the fix line of {DATA / 'in.compact'} no longer ends "
+                         f"with {DIE_FIX_END!r}")
+    decks = {False: work / "in.compact", True: work / "in.compact_pressure"}
+    decks[False].write_text(deck)
+    decks[True].write_text(deck.replace(DIE_FIX_END, f'${{recopt}} {PRESSURE_SI}" &'))
+    start = restart_start(QUICK_START, quick_start_info())
+    out = []
+    for mode, frac in DIE_MODES.items():
+        steps = max(1, round(args.steps * frac))
+        variables = deck_variables(mode, 1e-3 if mode == "approx" else None, None, steps, start,
+                                   thermo_every=steps, voronoi_every=1, check_every=0)
+        variables.update(faces="no", records=0, vtthermo="atoms " + COLUMNS)
+
+        def run(with_p, variables=variables, mode=mode):
+            return _lammps.run(decks[with_p], work / f"die_{mode}_{with_p}", variables, env=env,
+                               launcher=launcher)
+        out.append(Config("die", f"die {mode}", steps, 0, run))
+    return out
+
+
+def scale_configs(args, env, launcher, work):
+    bed = lammps_scale.Bed("jammed", args.scale_particles + 100, 0.675, 10000, 3000)
+    info = lammps_scale.make_bed(bed, args.scale_workdir)
+    out = []
+    for mode in SCALE_MODES:
+        spec = lammps_scale.MODES[mode]
+        steps = max(1, args.scale_steps // (lammps_scale.EXACT_STEP_DIVISOR if spec.get("short") else 1))
+        base = lammps_scale.run_deck(bed, args.scale_workdir / bed.file, mode, steps)
+        line = f"fix vt all voronoi/track {spec['fix']}\n"
+        if base.count(line) != 1:
+            raise SystemExit(f"bench/pressure_cost.py: no line {line!r} in bench/lammps_scale.py's deck")
+        texts = {False: base, True: base.replace(line, f"fix vt all voronoi/track {spec['fix']} {PRESSURE_LJ}\n")}
+
+        def run(with_p, texts=texts, mode=mode):
+            return _lammps.run(texts[with_p], work / f"scale_{mode}_{with_p}", env=env, launcher=launcher,
+                               timeout=7200)
+        out.append(Config("scale", f"scale {mode}", steps, info["n"], run))
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--beds", default="die,scale,fcc")
+    ap.add_argument("--steps", type=int, default=2000, help="steps of the die and fcc runs")
+    ap.add_argument("--scale-steps", type=int, default=100, help="steps of the scale bed's runs")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--cells", type=int, default=5, help="fcc cells per side (4 n^3 particles)")
+    ap.add_argument("--scale-particles", type=int, default=10000,
+                    help="the scale bed's size (lammps_scale.py --particles)")
+    ap.add_argument("--scale-workdir", type=Path, default=Path.home() / ".cache" / "vorotrack" / "lammps_scale")
+    ap.add_argument("--plugin-dir", default=None,
+                    help="run the wheel's lmp with LAMMPS_PLUGIN_PATH=DIR only (e.g. a build of lammps/)")
+    args = ap.parse_args(argv)
+    makers = {"die": die_configs, "scale": scale_configs, "fcc": fcc_configs}
+    beds = [b.strip() for b in args.beds.split(",") if b.strip()]
+    unknown = [b for b in beds if b not in makers]
+    if unknown:
+        ap.error(f"--beds: unknown {', '.join(unknown)}; choose from {', '.join(makers)}")
+    args.scale_workdir.mkdir(parents=True, exist_ok=True)
+    launcher, env = lammps_die.lmp_cmd(args.plugin_dir)
     work = Path(tempfile.mkdtemp(prefix="pressure_cost_"))
-    times: dict = {(m, p): [] for m in MODES for p in (False, True)}
-    cpu: dict = {(m, p): [] for m in MODES for p in (False, True)}
+    configs = [c for b in beds for c in makers[b](args, env, launcher, work)]
+    print(f"# work directory {work}; lmp: {' '.join(launcher or _lammps.command())}"
+          + (f" with LAMMPS_PLUGIN_PATH={env['LAMMPS_PLUGIN_PATH']}" if args.plugin_dir else ""), flush=True)
+
+    fix_s: dict = {}
+    cpu: dict = {}
     counters: dict = {}
-    nsteps = {name: max(1, round(args.steps * frac)) for name, (_, _, frac) in MODES.items()}
     for rep in range(args.repeats):
-        for name, (nbr, mode, _) in MODES.items():
-            for with_p in (False, True):
-                text = DECK.format(n=args.cells, nbr=nbr, mode=mode, steps=nsteps[name],
-                                   pressure=PRESSURE if with_p else "")
+        for c in configs:
+            for with_p in ((False, True) if rep % 2 == 0 else (True, False)):
                 before = resource.getrusage(resource.RUSAGE_CHILDREN)
-                res = _lammps.run(text, work / f"{name.replace(' ', '_')}_{with_p}_{rep}", check=True)
+                res = c.run(with_p)
                 after = resource.getrusage(resource.RUSAGE_CHILDREN)
-                cpu[(name, with_p)].append((after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
-                seconds, steps = res.loop_time()
-                times[(name, with_p)].append(seconds / steps * 1e6)
-                last = res.thermo()[-1]
-                counters[(name, with_p)] = (last["f_vt[1]"], last["f_vt[27]"])
-    print(f"{natoms} particles, 1 rank, {args.repeats} repeats, medians; steps: "
-          + ", ".join(f"{name} {n}" for name, n in nsteps.items()))
-    print(f"{'configuration':<16} {'us/step w/o':>12} {'with':>8} {'CPU s w/o':>10} {'with':>8} "
-          f"{'added ns/particle-step':>23} {'exact upd. w/o, with':>21} {'cells with p':>12}")
-    for name in MODES:
-        t0 = statistics.median(times[(name, False)])
-        t1 = statistics.median(times[(name, True)])
-        c0 = statistics.median(cpu[(name, False)])
-        c1 = statistics.median(cpu[(name, True)])
-        added = (c1 - c0) * 1e9 / (natoms * nsteps[name])
-        e0, e1 = counters[(name, False)][0], counters[(name, True)][0]
-        print(f"{name:<16} {t0:>12.1f} {t1:>8.1f} {c0:>10.2f} {c1:>8.2f} {added:>23.0f} "
-              f"{f'{e0:.0f}, {e1:.0f}':>21} {counters[(name, True)][1]:>12.0f}")
+                rows = res.thermo()
+                first, last = rows[0], rows[-1]
+                c.particles = int(last["Atoms"])
+                fix_s.setdefault((c.name, with_p), []).append(last[TIMER] - first[TIMER])
+                cpu.setdefault((c.name, with_p), []).append(
+                    (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
+                counters[(c.name, with_p)] = (last[EXACT] - first[EXACT], last[WITH_P])
+                print(f"  repeat {rep + 1} {c.name:16s} {'with' if with_p else 'w/o ':4s} fix "
+                      f"{1e6 * fix_s[(c.name, with_p)][-1] / c.steps:9.2f} us/step", flush=True)
+
+    print()
+    print(f"1 rank, {args.repeats} repeats, medians; fix = the fix's own timer (fix_time) per step; "
+          "added = (with - without) / (particles x steps)")
+    print(f"{'configuration':<16} {'particles':>9} {'steps':>6} {'fix us/step w/o':>15} {'with':>9} "
+          f"{'added ns/p-step':>15} {'ratio':>6} {'CPU-added ns':>12} {'exact upd. w/o, with':>21} "
+          f"{'cells with p':>12}")
+    for c in configs:
+        n = c.particles * c.steps
+        f0, f1 = (statistics.median(fix_s[(c.name, p)]) for p in (False, True))
+        c0, c1 = (statistics.median(cpu[(c.name, p)]) for p in (False, True))
+        e0, e1 = counters[(c.name, False)][0], counters[(c.name, True)][0]
+        print(f"{c.name:<16} {c.particles:>9d} {c.steps:>6d} {1e6 * f0 / c.steps:>15.1f} "
+              f"{1e6 * f1 / c.steps:>9.1f} {(f1 - f0) * 1e9 / n:>15.1f} {f1 / f0:>6.3f} "
+              f"{(c1 - c0) * 1e9 / n:>12.1f} {f'{e0:.0f}, {e1:.0f}':>21} {counters[(c.name, True)][1]:>12.0f}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -109,6 +109,7 @@ struct FixVoronoiTrack::CutoffSearch {
   std::vector<vorotrack::Wall> walls;        // tangent planes of the walls near the centre
   std::vector<vorotrack::WallCandidate> wall_cands;    // the same, sorted by gap
   double area[vorotrack::max_rows];          // face areas of the search's rows
+  double grad_R[3 * vorotrack::max_rows], grad_f[vorotrack::max_rows];    // keyword pressure
   std::vector<int64_t> rows_j;               // select_rows: candidates among the search's rows
   std::vector<char> wall_used;               // select_rows: walls among them
   std::vector<std::pair<int64_t, int>> ref_keys;    // reference keys (sorted), their slots
@@ -686,7 +687,6 @@ void FixVoronoiTrack::evaluate(bool silent)
   step_tracker();
   publish_tracked(silent);
   publish_direct(silent);
-  compute_pressure();    // keyword pressure (fix_voronoi_track_pressure.cpp); else zero columns
   if (silent) {
     tracker->set_counters(saved);
     candidate_selections = saved_selections;
@@ -726,9 +726,11 @@ void FixVoronoiTrack::build_rows()
   rows_R.clear();
   rows_f.clear();
   rows_key.clear();
+  rows_cand.clear();
   rows_R.reserve(3 * bound);
   rows_f.reserve(bound);
   rows_key.reserve(bound);
+  rows_cand.reserve(bound);
   offsets.assign(1, 0);
   cell_ids.clear();
   cell_r0.clear();
@@ -741,6 +743,9 @@ void FixVoronoiTrack::build_rows()
   direct_R.clear();
   direct_f.clear();
   direct_key.clear();
+  direct_cand.clear();
+  direct_GR.clear();
+  direct_Gf.clear();
   direct_area.clear();
   direct_volume.clear();
   direct_vradius.clear();
@@ -795,11 +800,12 @@ double FixVoronoiTrack::security_radius(double ai) const
   return vorotrack::plane_distance_bound(cutoff, ai, amax, radical != 0);
 }
 
-void FixVoronoiTrack::put_row(const vorotrack::Row &row, int64_t key)
+void FixVoronoiTrack::put_row(const vorotrack::Row &row, int64_t key, int cand)
 {
   rows_R.insert(rows_R.end(), row.r, row.r + 3);
   rows_f.push_back(row.f);
   rows_key.push_back(key);
+  rows_cand.push_back(cand);
 }
 
 // the tracker's key of a neighbour (the row policy's scheme): its ID, plus the code of its
@@ -833,21 +839,25 @@ int FixVoronoiTrack::particle_rows(int i)
   const double ai = radius[i];
   const double xi[3] = {x[i][0], x[i][1], x[i][2]};
   int flags = 0;
-  auto add = [&](const double *d, double aj, tagint tj) {
+  auto add = [&](const double *d, double aj, tagint tj, int cand) {
     vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};    // stays zero for a coincident neighbour
     const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     if (vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::coincident ||
         dd <= coincident_distance2)
       flags |= CELL_COINCIDENT;
     if (!row.tied) flags |= CELL_UNTIED;
-    put_row(row, neighbor_key(d, tj));
+    put_row(row, neighbor_key(d, tj), cand);
   };
   for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
     const int j = nbr_index[k];
     const double d[3] = {x[j][0] - xi[0], x[j][1] - xi[1], x[j][2] - xi[2]};
-    add(d, radius[j], tag[j]);
+    add(d, radius[j], tag[j], j);
   }
-  for (const Entry &e : remote[i]) add(e.d, e.radius, e.tag);
+  const int nall = atom->nlocal + atom->nghost;    // candidates' names as in CutoffSearch
+  for (size_t k = 0; k < remote[i].size(); k++) {
+    const Entry &e = remote[i][k];
+    add(e.d, e.radius, e.tag, nall + static_cast<int>(k));
+  }
   return flags;
 }
 
@@ -863,7 +873,7 @@ int FixVoronoiTrack::put_wall_row(int i, const double p[3], const double n[3], i
   const vorotrack::Wall wall = vorotrack::Wall::tangent_plane(p, n, -1);
   vorotrack::Row row;
   vorotrack::wall_row(wall, atom->x[i], atom->radius[i], row);    // SPEC E44, E44a, section 3.6
-  put_row(row, key);
+  put_row(row, key, NO_CANDIDATE);
   return row.tied ? 0 : CELL_UNTIED;
 }
 
@@ -959,7 +969,8 @@ int FixVoronoiTrack::wallfix_rows(int i, int &nwall)
       flags |= put_wall_row(i, p, n, key);
     } else {
       flags |= CELL_WALL_UNKNOWN;
-      if (neighbor_mode == CONTACT) put_row(vorotrack::Row{{0.0, 0.0, 0.0}, 0.0, true}, key);
+      if (neighbor_mode == CONTACT)
+        put_row(vorotrack::Row{{0.0, 0.0, 0.0}, 0.0, true}, key, NO_CANDIDATE);
     }
     nwall++;
   }
@@ -976,6 +987,7 @@ void FixVoronoiTrack::file_cell(int i, size_t start, int nwall, int flags)
     rows_R.resize(3 * start);
     rows_f.resize(start);
     rows_key.resize(start);
+    rows_cand.resize(start);
   };
   if (flags & (CELL_COINCIDENT | CELL_WALL_UNKNOWN)) {
     // no normal cell: a neighbour's row (or a wall's) would be zero and dropped
@@ -1002,11 +1014,13 @@ void FixVoronoiTrack::file_cell(int i, size_t start, int nwall, int flags)
     direct_R.insert(direct_R.end(), rows_R.begin() + 3 * start, rows_R.end());
     direct_f.insert(direct_f.end(), rows_f.begin() + start, rows_f.end());
     direct_key.insert(direct_key.end(), rows_key.begin() + start, rows_key.end());
+    direct_cand.insert(direct_cand.end(), rows_cand.begin() + start, rows_cand.end());
     direct_area.resize(direct_key.size());
     face_area_scratch.resize(3 * static_cast<size_t>(std::max(n, 1)));
     vorotrack::CellOutputs co;
     co.face_areas = direct_area.data() + first;
     co.face_centroids = face_area_scratch.data();
+    direct_gradients(first, co);    // keyword pressure: dV/dR, dV/df of these rows
     const vorotrack::CellSummary cs = vorotrack::compute_cell(
         vorotrack::Engine::automatic, direct_R.data() + 3 * first, direct_f.data() + first, n, co);
     add_direct(i, nwall, cs.volume, cs.max_vertex_distance, EV_UNTIED);
@@ -1152,6 +1166,10 @@ vorotrack::CellSearchResult FixVoronoiTrack::run_search(int i, bool want_areas)
   p.coincident_scale = mean_spacing;
   vorotrack::CellOutputs co;
   if (want_areas) co.face_areas = s.area;
+  if (pressure_flag && exact_mode) {    // keyword pressure: the gradients (file_direct)
+    co.gradient_R = s.grad_R;
+    co.gradient_f = s.grad_f;
+  }
   auto fetch = [&](double inner, double outer, std::vector<vorotrack::Neighbor> &into) {
     const double in2 = inner < 0.0 ? -1.0 : inner * inner, out2 = outer * outer;
     for_each_candidate(
@@ -1188,20 +1206,25 @@ void FixVoronoiTrack::file_direct(int i, const vorotrack::CellSearchResult &res,
   const double *R = search->search.R();
   const double *f = search->search.f();
   const vorotrack::RowSource *src = search->search.sources();
+  const size_t first = direct_key.size();
   int nwall = 0;
   for (int k = 0; k < n; k++) {
     direct_R.insert(direct_R.end(), R + 3 * k, R + 3 * k + 3);
     direct_f.push_back(f[k]);
     direct_key.push_back(search_row_key(i, k));
+    const bool wall = src[k].origin == vorotrack::RowOrigin::wall;
+    direct_cand.push_back(wall ? NO_CANDIDATE : static_cast<int>(src[k].neighbor));
     direct_area.push_back(exact_mode && faces ? search->area[k] : 0.0);
-    if (src[k].origin == vorotrack::RowOrigin::wall) nwall++;
+    if (wall) nwall++;
   }
+  vorotrack::CellOutputs co;
+  direct_gradients(first, co);    // keyword pressure: dV/dR, dV/df of these rows
   if (!(exact_mode && faces) && ev == EV_UNTIED) {
     // the face areas of an untied tracked-mode cell (the search was run without them)
-    vorotrack::CellOutputs co;
-    co.face_areas = direct_area.data() + (direct_area.size() - n);
+    co.face_areas = direct_area.data() + first;
     vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
-  }
+  } else if (co.gradient_R)
+    search_gradients(search->search.outputs(), n, co);    // mode exact: the search had them
   add_direct(i, nwall, res.cell.volume, res.cell.max_vertex_distance, ev);
 }
 
@@ -1241,10 +1264,12 @@ bool FixVoronoiTrack::tracked_rows(int i)
   rows_R.resize(3 * (start + n));
   rows_f.resize(start + n);
   rows_key.resize(start + n);
+  rows_cand.resize(start + n);
   auto fail = [&]() {
     rows_R.resize(3 * start);
     rows_f.resize(start);
     rows_key.resize(start);
+    rows_cand.resize(start);
     return false;
   };
   // the reference slot of a key, -1 for a candidate that is no tracked row
@@ -1252,11 +1277,12 @@ bool FixVoronoiTrack::tracked_rows(int i)
     auto it = std::lower_bound(s.ref_keys.begin(), s.ref_keys.end(), std::make_pair(key, -1));
     return (it == s.ref_keys.end() || it->first != key) ? -1 : it->second;
   };
-  auto store = [&](int slot, const vorotrack::Row &row, int64_t key) {
+  auto store = [&](int slot, const vorotrack::Row &row, int64_t key, int cand) {
     const size_t r = start + static_cast<size_t>(slot);
     for (int l = 0; l < 3; l++) rows_R[3 * r + l] = row.r[l];
     rows_f[r] = row.f;
     rows_key[r] = key;
+    rows_cand[r] = cand;
     s.filled[slot] = 1;
   };
   bool holds = true;
@@ -1273,7 +1299,7 @@ bool FixVoronoiTrack::tracked_rows(int i)
     vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
     vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
     if (!row.tied) return holds = false;
-    store(slot, row, key);
+    store(slot, row, key, static_cast<int>(j));
     return true;
   });
   if (!holds) return fail();
@@ -1288,7 +1314,7 @@ bool FixVoronoiTrack::tracked_rows(int i)
     vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
     vorotrack::wall_row(w, xi, ai, row);
     if (!row.tied) return fail();
-    store(slot, row, key);
+    store(slot, row, key, NO_CANDIDATE);
   }
   for (int k = 0; k < n; k++) {
     if (!s.filled[k]) return fail();
@@ -1316,9 +1342,10 @@ void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
   s.wall_used.assign(s.walls.size(), 0);
   int nwall = 0;
   for (int k = 0; k < n; k++) {
+    const bool wall = src[k].origin == vorotrack::RowOrigin::wall;
     put_row(vorotrack::Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, s.search.f()[k], true},
-            search_row_key(i, k));
-    if (src[k].origin == vorotrack::RowOrigin::wall) {
+            search_row_key(i, k), wall ? NO_CANDIDATE : static_cast<int>(src[k].neighbor));
+    if (wall) {
       s.wall_used[static_cast<size_t>(src[k].wall - s.walls.data())] = 1;
       nwall++;
     } else
@@ -1338,7 +1365,7 @@ void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
         return true;
       vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
       vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
-      if (row.tied) put_row(row, neighbor_key(d, candidate_tag(i, j)));
+      if (row.tied) put_row(row, neighbor_key(d, candidate_tag(i, j)), static_cast<int>(j));
       return true;
     });
     for (size_t w = 0; w < s.walls.size(); w++) {
@@ -1346,7 +1373,7 @@ void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
       vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
       vorotrack::wall_row(s.walls[w], xi, ai, row);
       if (row.tied) {
-        put_row(row, static_cast<int64_t>(s.walls[w].id));
+        put_row(row, static_cast<int64_t>(s.walls[w].id), NO_CANDIDATE);
         extra_walls++;
       }
     }
@@ -1354,6 +1381,7 @@ void FixVoronoiTrack::select_rows(int i, const vorotrack::CellSearchResult &res)
       rows_R.resize(3 * (start + n));
       rows_f.resize(start + n);
       rows_key.resize(start + n);
+      rows_cand.resize(start + n);
     } else
       nwall += extra_walls;
   }

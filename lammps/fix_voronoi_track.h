@@ -21,6 +21,7 @@ namespace vorotrack {
 class VolumeTracker;
 struct Row;
 struct CellSearchResult;
+struct CellOutputs;
 }
 
 namespace LAMMPS_NS {
@@ -166,7 +167,7 @@ class FixVoronoiTrack : public Fix {
   void build_rows();
   void group_scales();
   double security_radius(double ai) const;
-  void put_row(const vorotrack::Row &row, int64_t key);
+  void put_row(const vorotrack::Row &row, int64_t key, int cand);    // cand: see rows_cand
   int64_t neighbor_key(const double *d, tagint id) const;
   int particle_rows(int i);
   int put_wall_row(int i, const double p[3], const double n[3], int64_t key);
@@ -228,12 +229,24 @@ class FixVoronoiTrack : public Fix {
   bigint pressure_now[2];                 // cells with pressure; cells without (not bounded)
   std::vector<double> pressure_global;    // [energy, counts, wall reactions] over all ranks
   bigint pressure_global_step;
+  // The candidate each row was built from, parallel to rows_key and direct_key (filled while
+  // the rows are built): an atom index j < nlocal + nghost (a neighbour-list entry),
+  // nlocal + nghost + k (the cell's k-th received entry, remote[i][k]), or NO_CANDIDATE (a
+  // wall).  The forces of a row go to its candidate without searching for it.
+  static constexpr int NO_CANDIDATE = -1;
+  std::vector<int> rows_cand, direct_cand;
+  // keyword pressure: dV/dR at fixed f and dV/df at fixed R of the direct cells, parallel
+  // to direct_R and direct_f, from the cell's own evaluation (empty without the keyword)
+  std::vector<double> direct_GR, direct_Gf;
   int parse_pressure(int iarg, int narg, char **arg);
   void setup_pressure();
-  void compute_pressure();                // after an evaluation: forces, energy, virial
-  void apply_pressure(int vflag);         // adds this step's forces (and virial) to atom->f
-  void pressure_cell(int i, const double *R, const double *f, const int64_t *key, int n,
-                     const double *G, int G_stride, const double *G_f, double p);
+  void compute_pressure(bool want_virial);    // after an evaluation: forces, energy (virial)
+  void apply_pressure(int vflag);         // computes and adds this step's forces (and virial)
+  void direct_gradients(size_t first, vorotrack::CellOutputs &co);
+  void search_gradients(const vorotrack::CellOutputs &so, int n, vorotrack::CellOutputs &co);
+  template <bool VIRIAL, bool TRACKED>
+  void pressure_cell(int i, const double *R, const double *f, const int64_t *key, const int *cand,
+                     int n, const double *G, const double *G_f, double p);
   void region_wall_dn(int i, int w, int sub, double dn[9]);
   int pack_pressure_reverse(int n, int first, double *buf);
   void unpack_pressure_reverse(int n, int *list, double *buf);

@@ -33,6 +33,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 
 using namespace LAMMPS_NS;
 using namespace VoronoiTrackColumns;
@@ -46,6 +47,10 @@ namespace {
 // below 1e-10 relative for rho >= a), large against the rounding of coordinates (~1e-16 / h).
 // A plane's normal does not change, so planes get dn = 0 up to rounding.
 constexpr double WALL_CURVATURE_PROBE = 1e-5;
+
+// LAMMPS region styles whose every surface is a plane (a moving or rotating one too): their
+// walls' normals do not change along the wall, dn/dx = 0
+constexpr const char *FLAT_REGION_STYLES[] = {"plane", "block", "prism"};
 
 // Keyword pressure's global entries: [energy, cells with pressure, cells without, then
 // 3 wall-reaction components per wall]
@@ -101,15 +106,15 @@ void FixVoronoiTrack::setup_pressure()
 
 /* ----------------------------------------------------------------------
    after an evaluation: every cell's p_i and E_i (per-atom columns), the forces on local
-   and ghost atoms (then summed onto their owners), the wall reactions and the virial
+   and ghost atoms (then summed onto their owners), the wall reactions and, when LAMMPS asks
+   for it at this step, the virial.  One pass over the rows the evaluation stored: each row
+   knows its candidate (rows_cand), so no neighbour is searched for and no Jacobian formed
+   for a tied row.
 ------------------------------------------------------------------------- */
 
-void FixVoronoiTrack::compute_pressure()
+void FixVoronoiTrack::compute_pressure(bool want_virial)
 {
   const int nlocal = atom->nlocal;
-  for (int i = 0; i < nlocal; i++) array_atom[i][PRESSURE] = array_atom[i][PRESSURE_ENERGY] = 0.0;
-  if (!pressure_flag) return;
-
   const int nall = nlocal + atom->nghost;
   pressure_f.assign(3 * static_cast<size_t>(nall), 0.0);
   std::fill(wall_reaction.begin(), wall_reaction.end(), 0.0);
@@ -134,8 +139,17 @@ void FixVoronoiTrack::compute_pressure()
     if (cp.pressure > 0.0) pressure_now[0]++;
     return cp.pressure;
   };
+  // one cell's forces (TRACKED: G is the tracker's interleaved [R0, G0] + 3, no f, no G^f)
+  auto cell = [&](auto tracked, int i, const double *R, const double *f, const int64_t *key,
+                  const int *cand, int n, const double *G, const double *G_f, double p) {
+    constexpr bool TRACKED = decltype(tracked)::value;
+    if (want_virial)
+      pressure_cell<true, TRACKED>(i, R, f, key, cand, n, G, G_f, p);
+    else
+      pressure_cell<false, TRACKED>(i, R, f, key, cand, n, G, G_f, p);
+  };
 
-  // tracked cells: dV/dR = G0 of the tracker's reference (tied rows)
+  // tracked cells: dV/dR = G0 of the tracker's reference (tied rows), in the rows' order
   const int64_t m = static_cast<int64_t>(cell_ids.size());
   for (int64_t c = 0; c < m; c++) {
     const int i = cell_atom[c];
@@ -147,26 +161,20 @@ void FixVoronoiTrack::compute_pressure()
     if (!ref || nref != n)
       error->one(FLERR, "Fix voronoi/track pressure: the tracker holds no reference rows for the "
                         "bounded cell of atom {}", atom->tag[i]);
-    pressure_cell(i, rows_R.data() + 3 * offsets[c], nullptr, rows_key.data() + offsets[c], n,
-                  ref + 3, 6, nullptr, p);
+    cell(std::true_type{}, i, rows_R.data() + 3 * offsets[c], nullptr, rows_key.data() + offsets[c],
+         rows_cand.data() + offsets[c], n, ref + 3, nullptr, p);
   }
 
-  // cells evaluated directly (an untied row; cutoff mode exact): the exact gradient at fixed f and at fixed R
-  std::vector<double> G_R, G_f;
+  // cells evaluated directly (an untied row; cutoff mode exact): the exact gradients at
+  // fixed f and at fixed R, from the cell's own evaluation (direct_gradients)
   for (size_t u = 0; u < direct_atoms.size(); u++) {
     const int i = direct_atoms[u];
     const double p = cell_term(i);
     if (!(p > 0.0)) continue;
     const int first = direct_first[u], n = direct_first[u + 1] - first;
-    G_R.assign(3 * static_cast<size_t>(n), 0.0);
-    G_f.assign(static_cast<size_t>(n), 0.0);
-    vorotrack::CellOutputs co;
-    co.gradient_R = G_R.data();
-    co.gradient_f = G_f.data();
-    vorotrack::compute_cell(vorotrack::Engine::automatic, direct_R.data() + 3 * first,
-                            direct_f.data() + first, n, co);
-    pressure_cell(i, direct_R.data() + 3 * first, direct_f.data() + first,
-                  direct_key.data() + first, n, G_R.data(), 3, G_f.data(), p);
+    cell(std::false_type{}, i, direct_R.data() + 3 * first, direct_f.data() + first,
+         direct_key.data() + first, direct_cand.data() + first, n, direct_GR.data() + 3 * first,
+         direct_Gf.data() + first, p);
   }
 
   // the other local atoms of the group had no cell (invalid rows, or too many rows)
@@ -181,118 +189,104 @@ void FixVoronoiTrack::compute_pressure()
   reverse_forces = 0;
 
   // every rank learns that some cell carries no pressure; warned once
-  bigint without = pressure_now[1];
-  if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, &without, 1, MPI_LMP_BIGINT, MPI_SUM, world);
-  if (without > 0 && !warned_pressure) {
-    if (comm->me == 0)
-      error->warning(FLERR, "Fix voronoi/track pressure: {} cell(s) at step {} are not bounded "
-                            "(open, empty, incomplete, invalid, ...) and carry no pressure "
-                            "(global entry {} counts them)", without, update->ntimestep,
-                     GLOBAL_VECTOR[NO_PRESSURE_CELLS].index);
-    warned_pressure = 1;
+  if (!warned_pressure) {
+    bigint without = pressure_now[1];
+    if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, &without, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+    if (without > 0) {
+      if (comm->me == 0)
+        error->warning(FLERR, "Fix voronoi/track pressure: {} cell(s) at step {} are not bounded "
+                              "(open, empty, incomplete, invalid, ...) and carry no pressure "
+                              "(global entry {} counts them)", without, update->ntimestep,
+                       GLOBAL_VECTOR[NO_PRESSURE_CELLS].index);
+      warned_pressure = 1;
+    }
   }
 }
 
 /* ----------------------------------------------------------------------
    one cell's forces: for each row k, dV/dtheta = G^R_k . dr_k/dtheta + G^f_k df_k/dtheta
-   (vorotrack::chain_rule; tied rows: G_k . dr_k/dtheta), F = p dV/dtheta.  A neighbour row
-   comes from one of atom i's candidates (the neighbour list's, then the entries received
-   from other ranks): row k from candidate k in contact mode, any of them in cutoff mode (the
-   cell search's planes); it is found by rebuilding it, which must give the stored row
-   exactly.  Wall rows have negative keys.
+   (vorotrack::chain_rule); a tied row needs only G = G^R + 2 G^f r (the tracker's G0):
+   dV/dd = J^T G without J (vorotrack::tied_neighbor_gradient, SPEC E46; G/2 for a bisector,
+   which needs neither d nor the neighbour's position).  F = p dV/dtheta.  A neighbour row's
+   candidate (cand[k]) is the atom its force acts on: a neighbour-list entry (local or
+   ghost) or an entry received from another rank (its owner's image by the atom map; the
+   force reaches the owner by reverse communication).  Wall rows have negative keys.
+   TRACKED: a tracked cell, every row tied, G = the tracker's interleaved [R0_k, G0_k] + 3
+   (stride 6), f and G_f unused; else a direct cell, G = G^R (stride 3), G_f = G^f.
+   VIRIAL: also the virial, sum d (x) F.
 ------------------------------------------------------------------------- */
 
+template <bool VIRIAL, bool TRACKED>
 void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, const int64_t *key,
-                                    int n, const double *G, int G_stride, const double *G_f,
+                                    const int *cand, int n, const double *G, const double *G_f,
                                     double p)
 {
+  constexpr int G_STRIDE = TRACKED ? 6 : 3;
   const double *x = atom->x[0];    // LAMMPS' per-atom arrays are contiguous: x[j][l] = x[3 j + l]
   const double *radius = atom->radius;
+  const int nall = atom->nlocal + atom->nghost;
+  const bool rad = radical != 0;
   const double ai = radius[i];
-  double *Fi = &pressure_f[3 * static_cast<size_t>(i)];
-  const int nlist = nbr_first[i + 1] - nbr_first[i];
-  const int nremote = static_cast<int>(remote[i].size());
+  const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
+  double Fi[3] = {0.0, 0.0, 0.0};
+  double *F_all = pressure_f.data();
   const int nregions = static_cast<int>(regions.size());
-
-  auto derivative = [&](int k, const vorotrack::RowJacobian &J) {
-    return G_f ? vorotrack::chain_rule(J, G + G_stride * k, G_f[k])
-               : vorotrack::chain_rule_tied(J, G + G_stride * k);
-  };
-  auto mismatch = [&](int k) {
-    error->one(FLERR, "Fix voronoi/track pressure: row {} of the cell of atom {} does not match its "
-                      "neighbour (the rows' order changed)", k, atom->tag[i]);
-  };
-
-  // candidate c of atom i (its list's neighbours, then the entries from other ranks): the
-  // separation d, radius and local index (any image: its force reaches the owner)
-  auto candidate = [&](int c, double d[3], double &aj) {
-    if (c < nlist) {
-      const int j = nbr_index[nbr_first[i] + c];
-      for (int l = 0; l < 3; l++) d[l] = x[3 * j + l] - x[3 * i + l];
-      aj = radius[j];
-      return j;
-    }
-    const Entry &e = remote[i][c - nlist];
-    for (int l = 0; l < 3; l++) d[l] = e.d[l];
-    aj = e.radius;
-    const int j = atom->map(e.tag);
-    if (j < 0)
-      error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
-                        "known on this rank", e.tag, atom->tag[i]);
-    return j;
-  };
-  // does candidate c build row k?  (the same arithmetic as the rows: equality is exact)
-  auto builds = [&](int c, int k, double d[3], double &aj, int &j) {
-    j = candidate(c, d, aj);
-    const double *r = R + 3 * k;
-    if (!G_f) {
-      const double lambda = vorotrack::row_lambda(d, ai, aj, radical != 0);
-      return lambda * d[0] == r[0] && lambda * d[1] == r[1] && lambda * d[2] == r[2];
-    }
-    vorotrack::Row row;
-    return vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::ok &&
-        row.r[0] == r[0] && row.r[1] == r[1] && row.r[2] == r[2];
-  };
 
   for (int k = 0; k < n; k++) {
     // a row that is no face of the cell has zero gradient (the core reports it so): no force
-    const double *Gk = G + G_stride * k;
-    if (Gk[0] == 0.0 && Gk[1] == 0.0 && Gk[2] == 0.0 && (!G_f || G_f[k] == 0.0)) continue;
-    const double *r = R + 3 * k;
-    if (key[k] >= 0) {
-      // a neighbour row: contact mode lists row k from candidate k; the cell search
-      // (cutoff mode) keeps the planes that cut, in its own order, so look the row up
-      double d[3], aj;
-      int j = -1;
-      const int ncand = nlist + nremote;
-      bool found = k < ncand && builds(k, k, d, aj, j);
-      for (int c = 0; c < ncand && !found; c++) found = c != k && builds(c, k, d, aj, j);
-      if (!found) mismatch(k);
-      double dv[3];    // dV_i/dd = dV_i/dx_j
-      if (!G_f) {
-        // a tracked cell: every row is tied, r = lambda d (SPEC E46); J^T G0 without J
-        vorotrack::tied_neighbor_gradient(d, ai, aj, radical != 0, G + G_stride * k, dv);
+    const double *Gk = G + G_STRIDE * k;
+    if (Gk[0] == 0.0 && Gk[1] == 0.0 && Gk[2] == 0.0 && (TRACKED || G_f[k] == 0.0)) continue;
+    const int c = cand[k];
+    if (c != NO_CANDIDATE) {
+      // a neighbour row: the local index, radius and (when needed) separation d of its candidate
+      int j;
+      double aj;
+      const double *xj = nullptr;    // the candidate's position, or
+      const Entry *e = nullptr;      // the entry it came as
+      if (c < nall) {
+        j = c;
+        aj = radius[j];
+        xj = x + 3 * static_cast<size_t>(j);
       } else {
-        vorotrack::Row row;
-        vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
+        e = &remote[i][static_cast<size_t>(c - nall)];
+        aj = e->radius;
+        j = atom->map(e->tag);
+        if (j < 0)
+          error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
+                            "known on this rank", e->tag, atom->tag[i]);
+      }
+      double d[3] = {0.0, 0.0, 0.0};
+      if (VIRIAL || !TRACKED || (rad && ai != aj))
+        for (int l = 0; l < 3; l++) d[l] = xj ? xj[l] - xi[l] : e->d[l];
+      double dv[3];    // dV_i/dd = dV_i/dx_j
+      vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
+      if (!TRACKED) vorotrack::neighbor_row(d, ai, aj, rad, row);    // tied or untied, as built
+      if (row.tied) {
+        // G = dV/dr of the tied row: the tracker's G0, or G^R + 2 G^f r of a direct cell
+        double Gt[3] = {Gk[0], Gk[1], Gk[2]};
+        if (!TRACKED)
+          for (int l = 0; l < 3; l++) Gt[l] += 2.0 * G_f[k] * R[3 * k + l];
+        vorotrack::tied_neighbor_gradient(d, ai, aj, rad, Gt, dv);    // d unread for bisectors
+      } else {
         vorotrack::RowJacobian J;
-        vorotrack::neighbor_row_jacobian(d, ai, aj, radical != 0, row, J);    // SPEC E43, E47, E48
-        const vorotrack::RowDerivative g = derivative(k, J);
+        vorotrack::neighbor_row_jacobian(d, ai, aj, rad, row, J);    // SPEC E43, E47, E48
+        const vorotrack::RowDerivative g = vorotrack::chain_rule(J, Gk, G_f[k]);
         for (int l = 0; l < 3; l++) dv[l] = g.dv[l];
       }
       const double F[3] = {p * dv[0], p * dv[1], p * dv[2]};
-      double *Fj = &pressure_f[3 * static_cast<size_t>(j)];
+      double *Fj = F_all + 3 * static_cast<size_t>(j);
       for (int l = 0; l < 3; l++) {
         Fj[l] += F[l];
         Fi[l] -= F[l];
       }
-      add_outer(pressure_virial, d, F);
+      if (VIRIAL) add_outer(pressure_virial, d, F);
       continue;
     }
     // a wall row: its normal and gap from the row itself (tied r = gap n, f = gap^2;
     // untied R = s n, f = s gap), dn/dx from the region (0 for a wall fix: its tangent plane)
+    const double *r = R + 3 * k;
     const double rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-    const bool tied = f ? f[k] == rr : true;
+    const bool tied = TRACKED || f[k] == rr;
     const double len = std::sqrt(rr);
     const double nrm[3] = {r[0] / len, r[1] / len, r[2] / len};
     const double gap = tied ? len : f[k] / len;
@@ -303,24 +297,57 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
     const vorotrack::Row row{{r[0], r[1], r[2]}, tied ? rr : f[k], tied};
     vorotrack::RowJacobian J;
     vorotrack::wall_row_jacobian_local(nrm, gap, dn, ai, row, J);    // SPEC E44, E44a
-    const vorotrack::RowDerivative g = derivative(k, J);
+    const vorotrack::RowDerivative g =
+        TRACKED ? vorotrack::chain_rule_tied(J, Gk) : vorotrack::chain_rule(J, Gk, G_f[k]);
     const double F[3] = {p * g.dv[0], p * g.dv[1], p * g.dv[2]};
     for (int l = 0; l < 3; l++) {
       Fi[l] += F[l];
       wall_reaction[WALL_REACTION_COMPONENTS * w + l] -= F[l];
     }
     // the wall's part of the virial as LAMMPS' wall fixes tally it: (x_i - contact) (x) F
-    const double del[3] = {-gap * nrm[0], -gap * nrm[1], -gap * nrm[2]};
-    add_outer(pressure_virial, del, F);
+    if (VIRIAL) {
+      const double del[3] = {-gap * nrm[0], -gap * nrm[1], -gap * nrm[2]};
+      add_outer(pressure_virial, del, F);
+    }
   }
+  double *Fo = F_all + 3 * static_cast<size_t>(i);
+  for (int l = 0; l < 3; l++) Fo[l] += Fi[l];
+}
+
+/* ----------------------------------------------------------------------
+   the gradients of a direct cell's rows (keyword pressure), parallel to direct_R/direct_f:
+   direct_gradients points co at room for the rows from `first` on, which the cell's
+   evaluation fills; search_gradients copies those of the cell search's last cell, `so`
+   (mode exact: run_search asked for them)
+------------------------------------------------------------------------- */
+
+void FixVoronoiTrack::direct_gradients(size_t first, vorotrack::CellOutputs &co)
+{
+  if (!pressure_flag) return;
+  direct_GR.resize(3 * direct_key.size());
+  direct_Gf.resize(direct_key.size());
+  co.gradient_R = direct_GR.data() + 3 * first;
+  co.gradient_f = direct_Gf.data() + first;
+}
+
+void FixVoronoiTrack::search_gradients(const vorotrack::CellOutputs &so, int n,
+                                       vorotrack::CellOutputs &co)
+{
+  if (!so.gradient_R || !so.gradient_f)
+    error->one(FLERR, "Fix voronoi/track pressure: the cell search returned no gradients");
+  std::copy(so.gradient_R, so.gradient_R + 3 * n, co.gradient_R);
+  std::copy(so.gradient_f, so.gradient_f + n, co.gradient_f);
 }
 
 // dn/dx at atom i of region wall w, surface sub: central differences of the region's
 // normal at its closest point (see WALL_CURVATURE_PROBE); a probe that finds no contact
-// (a centre on the surface) leaves that column 0, the tangent plane's.
+// (a centre on the surface) leaves that column 0, the tangent plane's.  Regions whose
+// surfaces are all planes (FLAT_REGION_STYLES) have dn = 0 exactly, without probing.
 void FixVoronoiTrack::region_wall_dn(int i, int w, int sub, double dn[9])
 {
   Region *reg = regions[w];
+  for (const char *flat : FLAT_REGION_STYLES)
+    if (std::strcmp(reg->style, flat) == 0) return;
   const double *xi = atom->x[i];
   const double ai = atom->radius[i];
   const double length =
@@ -374,10 +401,12 @@ void FixVoronoiTrack::unpack_pressure_reverse(int n, int *list_in, double *buf)
 
 void FixVoronoiTrack::apply_pressure(int vflag)
 {
+  const int nlocal = atom->nlocal;
+  for (int i = 0; i < nlocal; i++) array_atom[i][PRESSURE] = array_atom[i][PRESSURE_ENERGY] = 0.0;
   if (!pressure_flag) return;
   v_init(vflag);
+  compute_pressure(vflag_global != 0);
   double **f = atom->f;
-  const int nlocal = atom->nlocal;
   for (int i = 0; i < nlocal; i++)
     for (int l = 0; l < 3; l++) f[i][l] += pressure_f[3 * static_cast<size_t>(i) + l];
   if (vflag_global)

@@ -1,5 +1,7 @@
 """LAMMPS input decks shared by the fix voronoi/track tests."""
 
+from vorotrack._lammps_decks import granular_motion, granular_packing
+
 # A periodic box of random equal spheres (no forces): the comparison with voronoi/atom.
 PERIODIC_RANDOM = """
 units lj
@@ -25,33 +27,13 @@ run 0
 """
 
 # A dense periodic granular packing (jittered fcc, overlapping spheres of d = 1) that
-# moves: contacts form and break, so every kind of exact update happens.
-GRANULAR_SETUP = """
-units lj
-atom_style sphere
-atom_modify map array
-boundary p p p
-newton ${newton}
-comm_modify vel yes
-lattice fcc 1.56
-region box block 0 4 0 4 0 4
-create_box 1 box
-create_atoms 1 box
-displace_atoms all random 0.04 0.04 0.04 4711 units box
-set type 1 diameter 1.0
-set type 1 density 1.0
-velocity all create 0.05 8123 dist gaussian mom yes rot yes
-pair_style granular
-pair_coeff * * hooke 200.0 0.5 tangential linear_history 1.0 1.0 0.5 damping coeff_restitution
-neighbor 0.3 bin
-neigh_modify delay 0 every 1 check yes
-timestep 0.002
-"""
+# moves: contacts form and break, so every kind of exact update happens (the one text of
+# it, shared with bench/pressure_cost.py, is vorotrack._lammps_decks).
+GRANULAR_SETUP = granular_packing()
 
 # The same packing with contact forces without tangential history, so that a run restarted
 # from a restart file follows the same trajectory as the uninterrupted one.
-RESTARTABLE_SETUP = GRANULAR_SETUP.replace("tangential linear_history 1.0 1.0 0.5",
-                                           "tangential linear_nohistory 1.0 0.5")
+RESTARTABLE_SETUP = granular_packing(history=False)
 
 
 def read_restart_deck(restart_file: str) -> str:
@@ -60,12 +42,7 @@ def read_restart_deck(restart_file: str) -> str:
     return f"""
 read_restart {restart_file}
 comm_modify vel yes
-pair_style granular
-pair_coeff * * hooke 200.0 0.5 tangential linear_nohistory 1.0 0.5 damping coeff_restitution
-neighbor 0.3 bin
-neigh_modify delay 0 every 1 check yes
-timestep 0.002
-"""
+""" + granular_motion(history=False)
 
 
 GRANULAR_DUMP = GRANULAR_SETUP + """
