@@ -246,7 +246,7 @@ class FixVoronoiTrack : public Fix {
   void search_gradients(const vorotrack::CellOutputs &so, int n, vorotrack::CellOutputs &co);
   template <bool VIRIAL, bool TRACKED>
   void pressure_cell(int i, const double *R, const double *f, const int64_t *key, const int *cand,
-                     int n, const double *G, const double *G_f, double p);
+                     int n, const double *G, const double *G_f, double p, bool equal_radii);
   void region_wall_dn(int i, int w, int sub, double dn[9]);
   int pack_pressure_reverse(int n, int first, double *buf);
   void unpack_pressure_reverse(int n, int *list, double *buf);

@@ -124,6 +124,10 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
   pressure_global_step = -1;
 
   const double *radius = atom->radius;
+  // every atom here of one radius (every neighbour row's candidate is among them): all
+  // neighbour rows are bisectors, and no row needs its candidate's radius or position
+  bool equal_radii = true;
+  for (int k = 1; k < nall && equal_radii; k++) equal_radii = radius[k] == radius[0];
   // p and E of atom i's cell from its published volume and status; 0 unless bounded
   auto cell_term = [&](int i) {
     double *out = array_atom[i];
@@ -144,9 +148,9 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
                   const int *cand, int n, const double *G, const double *G_f, double p) {
     constexpr bool TRACKED = decltype(tracked)::value;
     if (want_virial)
-      pressure_cell<true, TRACKED>(i, R, f, key, cand, n, G, G_f, p);
+      pressure_cell<true, TRACKED>(i, R, f, key, cand, n, G, G_f, p, equal_radii);
     else
-      pressure_cell<false, TRACKED>(i, R, f, key, cand, n, G, G_f, p);
+      pressure_cell<false, TRACKED>(i, R, f, key, cand, n, G, G_f, p, equal_radii);
   };
 
   // tracked cells: dV/dR = G0 of the tracker's reference (tied rows), in the rows' order
@@ -213,19 +217,21 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
    force reaches the owner by reverse communication).  Wall rows have negative keys.
    TRACKED: a tracked cell, every row tied, G = the tracker's interleaved [R0_k, G0_k] + 3
    (stride 6), f and G_f unused; else a direct cell, G = G^R (stride 3), G_f = G^f.
-   VIRIAL: also the virial, sum d (x) F.
+   VIRIAL: also the virial, sum d (x) F.  equal_radii: every candidate has atom i's radius.
 ------------------------------------------------------------------------- */
 
 template <bool VIRIAL, bool TRACKED>
 void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, const int64_t *key,
                                     const int *cand, int n, const double *G, const double *G_f,
-                                    double p)
+                                    double p, bool equal_radii)
 {
   constexpr int G_STRIDE = TRACKED ? 6 : 3;
   const double *x = atom->x[0];    // LAMMPS' per-atom arrays are contiguous: x[j][l] = x[3 j + l]
   const double *radius = atom->radius;
   const int nall = atom->nlocal + atom->nghost;
   const bool rad = radical != 0;
+  // a tracked cell's tied neighbour rows are bisectors (dV/dd = G/2, from G alone)
+  const bool bisectors = TRACKED && (!rad || equal_radii);
   const double ai = radius[i];
   const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
   double Fi[3] = {0.0, 0.0, 0.0};
@@ -245,7 +251,7 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
       const Entry *e = nullptr;      // the entry it came as
       if (c < nall) {
         j = c;
-        aj = radius[j];
+        aj = bisectors ? ai : radius[j];
         xj = x + 3 * static_cast<size_t>(j);
       } else {
         e = &remote[i][static_cast<size_t>(c - nall)];

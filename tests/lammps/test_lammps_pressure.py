@@ -272,13 +272,22 @@ def test_fix_and_python_agree_on_the_same_configuration(lammps_plugin, tmp_path,
     assert np.abs(res.forces - data[:, 4:7]).max() <= 1e-9 * scale
 
 
-def test_tracked_forces_are_minus_gradient_of_tracked_energy(lammps_plugin, tmp_path):
+# the lattice's two sizes (radical rows) or one (every row a bisector: the fix's path that
+# needs neither the neighbour's radius nor its position)
+RADII = {"two": lambda text: text, "equal": lambda text: text.replace("set group odd diameter 1.25\n", "")}
+
+
+@pytest.mark.parametrize("nbr,radii", [("cutoff", "two"), ("cutoff", "equal"), ("contact", "equal")])
+def test_tracked_forces_are_minus_gradient_of_tracked_energy(lammps_plugin, tmp_path, nbr, radii):
     """mode approx: between exact updates V = V0 + G0 : (R - R0), and the forces are the
     exact derivative of the energy of that tracked volume (dV/dR = G0, not the exact
     gradient at the current rows).  The atoms first move off their references (below the
     update threshold), so G0 and the current exact gradient differ."""
-    text = deck("plane", "cutoff", mode="approx") + "run 0\n" + \
-        "displace_atoms all random 2e-4 2e-4 2e-4 99 units box\n"
+    def tracked_deck(mode):
+        return RADII[radii](deck("plane", nbr, mode=mode)) + "run 0\n" + \
+            "displace_atoms all random 2e-4 2e-4 2e-4 99 units box\n"
+    text = tracked_deck("approx")
+    assert (radii == "equal") == ("diameter 1.25" not in text)
     _, data = forces(tmp_path, text)
     assert np.all(data[:, 12] == 0), "every cell approximate (tracked) at the measured step"
     F = data[:, 4:7]
@@ -291,8 +300,7 @@ def test_tracked_forces_are_minus_gradient_of_tracked_energy(lammps_plugin, tmp_
         minus_grad = -(E[f"{atom}_{d}_p"] - E[f"{atom}_{d}_m"]) / (2 * STEP)
         assert abs(minus_grad - F[row[atom], d]) <= FD_RTOL * scale, (atom, d, minus_grad, F[row[atom], d])
     # the same configuration in mode exact differs measurably (the test can tell G0 from G)
-    _, exact = forces(tmp_path / "exact", deck("plane", "cutoff", mode="exact") + "run 0\n" +
-                      "displace_atoms all random 2e-4 2e-4 2e-4 99 units box\n")
+    _, exact = forces(tmp_path / "exact", tracked_deck("exact"))
     assert np.abs(exact[:, 4:7] - F).max() > 100 * FD_RTOL * scale
 
 
