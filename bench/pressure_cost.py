@@ -27,14 +27,24 @@ from the CPU time of the whole LAMMPS process (getrusage: user + system; on a sh
 machine the wall clock also counts other jobs' time slices) is printed beside it.  The
 machine may be shared and noisy: only differences and ratios of one run mean something.
 
+--perf (Linux perf on PATH): each repeat also runs the configuration with the term once
+more, untimed, under `perf record -F PERF_HZ`, and the term's own functions (PERF_SYMBOLS: the force pass, its reverse
+communication, the energy's log1p) are counted by their CPU-time samples: ns per
+particle-step of CPU time spent in the term itself, not a difference of two noisy totals.
+Inlined code is counted with the function it is inlined into; the zeroing of the force
+array (memset) is not counted.
+
     python bench/pressure_cost.py [--beds die,scale,fcc] [--steps 2000] [--scale-steps 100]
-        [--repeats 3] [--cells 5] [--scale-workdir DIR] [--plugin-dir DIR]
+        [--repeats 3] [--cells 5] [--scale-workdir DIR] [--plugin-dir DIR] [--perf]
 """
 from __future__ import annotations
 
 import argparse
+import re
 import resource
+import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -71,11 +81,28 @@ thermo_style custom step atoms {columns}
 thermo {steps}
 run {steps}
 """
+# --perf: sampling rate (CPU-time samples per second) and the term's functions
+PERF_HZ = 4000
+PERF_SYMBOLS = re.compile(r"FixVoronoiTrack::(compute_pressure|pressure_cell|apply_pressure|pack_pressure_reverse|"
+                          r"unpack_pressure_reverse|region_wall_dn)|__log1p")
+
 # the die deck's fix line ends with the records option; the term goes after it
 DIE_FIX_END = '${recopt}" &'
 DIE_MODES = {"approx": 1.0, "exact": 0.5}
 SCALE_MODES = ("contact", "cutoff", "exact")
 COLUMNS = f"{TIMER} {EXACT} {WITH_P}"    # after "atoms" (die, fcc; the scale deck has it)
+
+
+def perf_seconds(data: Path) -> float:
+    """CPU seconds of the term's functions in a perf.data file (their samples / PERF_HZ)."""
+    out = subprocess.run(["perf", "report", "-i", str(data), "--no-children", "--sort", "symbol", "-n",
+                          "--stdio"], capture_output=True, text=True, check=True).stdout
+    samples = 0
+    for line in out.splitlines():
+        m = re.match(r"\s*[0-9.]+%\s+(\d+)\s+\[.\]\s+(.*)", line)
+        if m and PERF_SYMBOLS.search(m.group(2)):
+            samples += int(m.group(1))
+    return samples / PERF_HZ
 
 
 class Config:
@@ -85,21 +112,31 @@ class Config:
         self.bed, self.name, self.steps, self.particles, self.run = bed, name, steps, particles, run
 
 
+def launchers(launcher, perf_file):
+    """{False: the timed runs' launcher, True: the same under perf record (--perf)}."""
+    if perf_file is None:
+        return {False: launcher}
+    return {False: launcher, True: ["perf", "record", "-q", "-F", str(PERF_HZ), "-o", str(perf_file), "--"]
+            + list(launcher or _lammps.command())}
+
+
 def fcc_configs(args, env, launcher, work):
+    lw = launchers(launcher, args.perf_file)
     natoms = 4 * args.cells ** 3
     out = []
     for name, (nbr, mode, frac) in FCC_MODES.items():
         steps = max(1, round(args.steps * frac))
 
-        def run(with_p, nbr=nbr, mode=mode, steps=steps, name=name):
+        def run(with_p, perf=False, nbr=nbr, mode=mode, steps=steps, name=name):
             text = granular_packing(args.cells, newton="on", history=False) + FCC_TAIL.format(
                 nbr=nbr, mode=mode, pressure=PRESSURE_LJ if with_p else "", columns=COLUMNS, steps=steps)
-            return _lammps.run(text, work / f"fcc_{name.replace(' ', '_')}_{with_p}", env=env, launcher=launcher)
+            return _lammps.run(text, work / f"fcc_{name.replace(' ', '_')}_{with_p}", env=env, launcher=lw[perf])
         out.append(Config("fcc", name, steps, natoms, run))
     return out
 
 
 def die_configs(args, env, launcher, work):
+    lw = launchers(launcher, args.perf_file)
     deck = (DATA / "in.compact").read_text()
     if deck.count(DIE_FIX_END) != 1:
         raise SystemExit(f"bench/pressure_cost.py: the fix line of {DATA / 'in.compact'} no longer ends "
@@ -115,14 +152,15 @@ def die_configs(args, env, launcher, work):
                                    thermo_every=steps, voronoi_every=1, check_every=0)
         variables.update(faces="no", records=0, vtthermo="atoms " + COLUMNS)
 
-        def run(with_p, variables=variables, mode=mode):
+        def run(with_p, perf=False, variables=variables, mode=mode):
             return _lammps.run(decks[with_p], work / f"die_{mode}_{with_p}", variables, env=env,
-                               launcher=launcher)
+                               launcher=lw[perf])
         out.append(Config("die", f"die {mode}", steps, 0, run))
     return out
 
 
 def scale_configs(args, env, launcher, work):
+    lw = launchers(launcher, args.perf_file)
     bed = lammps_scale.Bed("jammed", args.scale_particles + 100, 0.675, 10000, 3000)
     info = lammps_scale.make_bed(bed, args.scale_workdir)
     out = []
@@ -135,8 +173,8 @@ def scale_configs(args, env, launcher, work):
             raise SystemExit(f"bench/pressure_cost.py: no line {line!r} in bench/lammps_scale.py's deck")
         texts = {False: base, True: base.replace(line, f"fix vt all voronoi/track {spec['fix']} {PRESSURE_LJ}\n")}
 
-        def run(with_p, texts=texts, mode=mode):
-            return _lammps.run(texts[with_p], work / f"scale_{mode}_{with_p}", env=env, launcher=launcher,
+        def run(with_p, perf=False, texts=texts, mode=mode):
+            return _lammps.run(texts[with_p], work / f"scale_{mode}_{with_p}", env=env, launcher=lw[perf],
                                timeout=7200)
         out.append(Config("scale", f"scale {mode}", steps, info["n"], run))
     return out
@@ -154,7 +192,10 @@ def main(argv=None) -> int:
     ap.add_argument("--scale-workdir", type=Path, default=Path.home() / ".cache" / "vorotrack" / "lammps_scale")
     ap.add_argument("--plugin-dir", default=None,
                     help="run the wheel's lmp with LAMMPS_PLUGIN_PATH=DIR only (e.g. a build of lammps/)")
+    ap.add_argument("--perf", action="store_true", help="also count the term's own CPU time with perf record")
     args = ap.parse_args(argv)
+    if args.perf and shutil.which("perf") is None:
+        ap.error("--perf: no perf on PATH")
     makers = {"die": die_configs, "scale": scale_configs, "fcc": fcc_configs}
     beds = [b.strip() for b in args.beds.split(",") if b.strip()]
     unknown = [b for b in beds if b not in makers]
@@ -163,11 +204,13 @@ def main(argv=None) -> int:
     args.scale_workdir.mkdir(parents=True, exist_ok=True)
     launcher, env = lammps_die.lmp_cmd(args.plugin_dir)
     work = Path(tempfile.mkdtemp(prefix="pressure_cost_"))
+    args.perf_file = work / "perf.data" if args.perf else None
     configs = [c for b in beds for c in makers[b](args, env, launcher, work)]
     print(f"# work directory {work}; lmp: {' '.join(launcher or _lammps.command())}"
           + (f" with LAMMPS_PLUGIN_PATH={env['LAMMPS_PLUGIN_PATH']}" if args.plugin_dir else ""), flush=True)
 
     fix_s: dict = {}
+    term_s: dict = {}
     cpu: dict = {}
     counters: dict = {}
     for rep in range(args.repeats):
@@ -185,13 +228,18 @@ def main(argv=None) -> int:
                 counters[(c.name, with_p)] = (last[EXACT] - first[EXACT], last[WITH_P])
                 print(f"  repeat {rep + 1} {c.name:16s} {'with' if with_p else 'w/o ':4s} fix "
                       f"{1e6 * fix_s[(c.name, with_p)][-1] / c.steps:9.2f} us/step", flush=True)
+            if args.perf_file:    # an extra, untimed run with the term under perf record
+                c.run(True, perf=True)
+                term_s.setdefault(c.name, []).append(perf_seconds(args.perf_file))
+                print(f"  repeat {rep + 1} {c.name:16s} perf: the term "
+                      f"{1e9 * term_s[c.name][-1] / (c.particles * c.steps):9.1f} ns/particle-step", flush=True)
 
     print()
     print(f"1 rank, {args.repeats} repeats, medians; fix = the fix's own timer (fix_time) per step; "
           "added = (with - without) / (particles x steps)")
     print(f"{'configuration':<16} {'particles':>9} {'steps':>6} {'fix us/step w/o':>15} {'with':>9} "
           f"{'added ns/p-step':>15} {'ratio':>6} {'CPU-added ns':>12} {'exact upd. w/o, with':>21} "
-          f"{'cells with p':>12}")
+          f"{'cells with p':>12}" + (f" {'perf: term ns/p-step':>20}" if term_s else ""))
     for c in configs:
         n = c.particles * c.steps
         f0, f1 = (statistics.median(fix_s[(c.name, p)]) for p in (False, True))
@@ -199,7 +247,8 @@ def main(argv=None) -> int:
         e0, e1 = counters[(c.name, False)][0], counters[(c.name, True)][0]
         print(f"{c.name:<16} {c.particles:>9d} {c.steps:>6d} {1e6 * f0 / c.steps:>15.1f} "
               f"{1e6 * f1 / c.steps:>9.1f} {(f1 - f0) * 1e9 / n:>15.1f} {f1 / f0:>6.3f} "
-              f"{(c1 - c0) * 1e9 / n:>12.1f} {f'{e0:.0f}, {e1:.0f}':>21} {counters[(c.name, True)][1]:>12.0f}")
+              f"{(c1 - c0) * 1e9 / n:>12.1f} {f'{e0:.0f}, {e1:.0f}':>21} {counters[(c.name, True)][1]:>12.0f}"
+              + (f" {statistics.median(term_s[c.name]) * 1e9 / n:>20.1f}" if term_s else ""))
     return 0
 
 

@@ -230,8 +230,9 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
   const double *radius = atom->radius;
   const int nall = atom->nlocal + atom->nghost;
   const bool rad = radical != 0;
-  // a tracked cell's tied neighbour rows are bisectors (dV/dd = G/2, from G alone)
-  const bool bisectors = TRACKED && (!rad || equal_radii);
+  // every neighbour row a tied bisector (lambda = 1/2, inside the tie window): dV/dd = G/2
+  // with G the row's tied gradient, from G alone
+  const bool bisectors = !rad || equal_radii;
   const double ai = radius[i];
   const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
   double Fi[3] = {0.0, 0.0, 0.0};
@@ -262,11 +263,11 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
                             "known on this rank", e->tag, atom->tag[i]);
       }
       double d[3] = {0.0, 0.0, 0.0};
-      if (VIRIAL || !TRACKED || (rad && ai != aj))
+      if (VIRIAL || !bisectors)
         for (int l = 0; l < 3; l++) d[l] = xj ? xj[l] - xi[l] : e->d[l];
       double dv[3];    // dV_i/dd = dV_i/dx_j
       vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-      if (!TRACKED) vorotrack::neighbor_row(d, ai, aj, rad, row);    // tied or untied, as built
+      if (!TRACKED && !bisectors) vorotrack::neighbor_row(d, ai, aj, rad, row);    // tied or untied, as built
       if (row.tied) {
         // G = dV/dr of the tied row: the tracker's G0, or G^R + 2 G^f r of a direct cell
         double Gt[3] = {Gk[0], Gk[1], Gk[2]};

@@ -116,13 +116,20 @@ def pick_atoms(data, count=4):
     return [(int(a), d) for a in chosen for d in range(3)]
 
 
-CASES = [("periodic", "cutoff"), ("plane", "cutoff"), ("cylinder", "cutoff"),
-         ("plane", "contact"), ("cylinder", "contact"), ("plane-untied", "cutoff")]
+# the lattice's two sizes (radical rows) or one (every row a bisector: the fix's path that
+# needs neither the neighbour's radius nor its position)
+RADII = {"two": lambda text: text, "equal": lambda text: text.replace("set group odd diameter 1.25\n", "")}
 
 
-@pytest.mark.parametrize("geometry,nbr", CASES)
-def test_forces_are_minus_energy_gradient(lammps_plugin, tmp_path, geometry, nbr):
-    text = deck(geometry, nbr)
+CASES = [("periodic", "cutoff", "two"), ("plane", "cutoff", "two"), ("cylinder", "cutoff", "two"),
+         ("plane", "contact", "two"), ("cylinder", "contact", "two"), ("plane-untied", "cutoff", "two"),
+         ("plane", "cutoff", "equal"), ("plane", "contact", "equal")]
+
+
+@pytest.mark.parametrize("geometry,nbr,radii", CASES)
+def test_forces_are_minus_energy_gradient(lammps_plugin, tmp_path, geometry, nbr, radii):
+    text = RADII[radii](deck(geometry, nbr))
+    assert (radii == "equal") == ("diameter 1.25" not in text)
     res, data = forces(tmp_path, text)
     F = data[:, 4:7]
     assert np.all(np.isfinite(F))
@@ -270,11 +277,6 @@ def test_fix_and_python_agree_on_the_same_configuration(lammps_plugin, tmp_path,
     scale = np.abs(res.forces).max()
     assert scale > 0.1
     assert np.abs(res.forces - data[:, 4:7]).max() <= 1e-9 * scale
-
-
-# the lattice's two sizes (radical rows) or one (every row a bisector: the fix's path that
-# needs neither the neighbour's radius nor its position)
-RADII = {"two": lambda text: text, "equal": lambda text: text.replace("set group odd diameter 1.25\n", "")}
 
 
 @pytest.mark.parametrize("nbr,radii", [("cutoff", "two"), ("cutoff", "equal"), ("contact", "equal")])
