@@ -403,7 +403,9 @@ void FixVoronoiTrack::unpack_pressure_reverse(int n, int *list_in, double *buf)
 }
 
 /* ----------------------------------------------------------------------
-   this step's forces into atom->f (post_force, setup, min_post_force), and the virial
+   after every evaluation (post_force, setup, min_post_force): the per-atom columns, and with
+   the keyword this step's forces computed (compute_pressure, the virial only when LAMMPS
+   asks for it at this step: vflag) and added to atom->f, the virial to the fix's
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::apply_pressure(int vflag)
