@@ -281,6 +281,8 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   o.pressure = false;    // the fix's own force path (fix_voronoi_track_pressure.cpp)
   cells = std::make_unique<vorotrack::TrackedCells>(o);
   rows = std::make_unique<vorotrack::StepRows>();
+  // keyword pressure: each row's candidate (StepRows::source; see pressure_cell)
+  rows->with_sources = pressure_flag != 0;
 
   if (neighbor_mode == CUTOFF) search = std::make_unique<CutoffSearch>();
 
@@ -662,7 +664,6 @@ void FixVoronoiTrack::evaluate(bool silent)
     else
       publish_not_in_group(i);
   }
-  compute_pressure();    // keyword pressure (fix_voronoi_track_pressure.cpp); else zero columns
   if (!silent) {
     collect_records();
     if (!cell_rows.name.empty()) collect_cell_rows();
@@ -766,6 +767,9 @@ int FixVoronoiTrack::particle_rows(int i)
   const double ai = radius[i];
   const double xi[3] = {x[i][0], x[i][1], x[i][2]};
   int flags = 0;
+  // the candidates are numbered as in cutoff_candidates (the list's, then the entries from
+  // other ranks): the row's source (StepRows::source, keyword pressure)
+  int64_t cand = 0;
   auto add = [&](const double *d, double aj, tagint tj) {
     vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};    // stays zero for a coincident neighbour
     const double dd = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
@@ -773,7 +777,7 @@ int FixVoronoiTrack::particle_rows(int i)
         dd <= coincident_distance2)
       flags |= vorotrack::rows_coincident;
     if (!row.tied) flags |= vorotrack::rows_untied;
-    rows->put_row(row, neighbor_key(d, tj));
+    rows->put_row(row, neighbor_key(d, tj), cand++);
   };
   for (int k = nbr_first[i]; k < nbr_first[i + 1]; k++) {
     const int j = nbr_index[k];

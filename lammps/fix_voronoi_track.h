@@ -185,10 +185,12 @@ class FixVoronoiTrack : public Fix {
   bigint pressure_global_step;
   int parse_pressure(int iarg, int narg, char **arg);
   void setup_pressure();
-  void compute_pressure();                // after an evaluation: forces, energy, virial
-  void apply_pressure(int vflag);         // adds this step's forces (and virial) to atom->f
-  void pressure_cell(int i, const double *R, const double *f, const int64_t *key, int n,
-                     const double *G, int G_stride, const double *G_f, double p);
+  void compute_pressure(bool want_virial);    // after an evaluation: forces, energy (virial)
+  void apply_pressure(int vflag);    // computes and adds this step's forces (and virial)
+  template <bool VIRIAL, bool TRACKED>
+  void pressure_cell(int i, const double *R, const double *f, const int64_t *key,
+                     const int64_t *src, int n, const double *G, const double *G_f, double p,
+                     bool equal_radii);
   void region_wall_dn(int i, int w, int sub, double dn[9]);
   int pack_pressure_reverse(int n, int first, double *buf);
   void unpack_pressure_reverse(int n, int *list, double *buf);

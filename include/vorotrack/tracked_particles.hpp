@@ -116,10 +116,10 @@ struct CellOutput {
 class StepRows {
 public:
     void clear() {
-        R.clear(); f.clear(); key.clear(); offsets.assign(1, 0);
+        R.clear(); f.clear(); key.clear(); source.clear(); offsets.assign(1, 0);
         ids.clear(); r0.clear(); radius.clear(); index.clear(); walls.clear(); untied.clear();
         n_untied = n_untied_direct = 0;
-        direct_R.clear(); direct_f.clear(); direct_key.clear(); direct_first.assign(1, 0);
+        direct_R.clear(); direct_f.clear(); direct_key.clear(); direct_source.clear(); direct_first.assign(1, 0);
         direct_id.clear(); direct_radius.clear(); direct_index.clear(); direct_walls.clear();
         direct_search.clear(); direct_area.clear();
         unevaluated.clear();
@@ -129,10 +129,12 @@ public:
         first_coincident = -1;
     }
 
-    void put_row(const Row& row, int64_t k) {
+    // `src`: the caller's candidate the row was built from (kept with with_sources only)
+    void put_row(const Row& row, int64_t k, int64_t src = no_source) {
         R.insert(R.end(), row.r, row.r + 3);
         f.push_back(row.f);
         key.push_back(k);
+        if (with_sources) source.push_back(src);
     }
 
     // File the cell of the rows put since the last end_cell.  `id` is the particle's id
@@ -145,6 +147,7 @@ public:
             R.resize(3 * start);
             f.resize(start);
             key.resize(start);
+            if (with_sources) source.resize(start);
         };
         if (flags & (rows_coincident | rows_wall_unknown)) {
             if (flags & rows_coincident) {
@@ -170,6 +173,9 @@ public:
             direct_R.insert(direct_R.end(), R.begin() + 3 * static_cast<std::ptrdiff_t>(start), R.end());
             direct_f.insert(direct_f.end(), f.begin() + static_cast<std::ptrdiff_t>(start), f.end());
             direct_key.insert(direct_key.end(), key.begin() + static_cast<std::ptrdiff_t>(start), key.end());
+            if (with_sources)
+                direct_source.insert(direct_source.end(), source.begin() + static_cast<std::ptrdiff_t>(start),
+                                     source.end());
             direct_first.push_back(static_cast<int64_t>(direct_key.size()));
             direct_id.push_back(id);
             direct_radius.push_back(a);
@@ -203,6 +209,13 @@ public:
     // Tracked cells (CSR; f read for the untied cells only: a tied row has f = |r|^2).
     std::vector<double> R, f;
     std::vector<int64_t> key, offsets{0}, ids, index;
+    // With with_sources (set by the caller before the rows are put; clear() keeps it): per
+    // row, parallel to key (and direct_source to direct_key), the caller's index of the
+    // candidate the row was built from (cutoff_cell_rows: its index in CutoffCellInput::cands),
+    // no_source for a wall.  The cell-pressure forces go to it without searching for it.
+    static constexpr int64_t no_source = -1;
+    bool with_sources = false;
+    std::vector<int64_t> source;
     std::vector<double> r0, radius;
     std::vector<int32_t> walls;
     std::vector<uint8_t> untied;  // per tracked cell: 1 if it has an untied row
@@ -211,6 +224,7 @@ public:
     // Cutoff mode exact: the cells published as the cell search computed them (CSR with f).
     std::vector<double> direct_R, direct_f;
     std::vector<int64_t> direct_key, direct_first{0}, direct_id, direct_index;
+    std::vector<int64_t> direct_source;  // with with_sources (see source)
     std::vector<double> direct_radius;
     std::vector<int32_t> direct_walls;
     // The cell search's own cell of a direct cell (published as it is: the search may
@@ -930,6 +944,8 @@ struct CutoffScratch {
     std::vector<Row> slot_rows, extra;
     std::vector<double> area;
     std::vector<int64_t> slot_keys, extra_keys, rows_j;
+    std::vector<int64_t> extra_sources;                    // StepRows::with_sources
+    std::vector<std::pair<int64_t, int64_t>> cand_keys;    // the same: (key, candidate), sorted
 };
 
 // The cell search of one cutoff cell (the candidates within the fetched shells); face areas
@@ -996,9 +1012,23 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
     if (!exact_mode && tracker) {
         if (cutoff_tracked_rows(opt, tracker->reference(id), xi, a_i, a_max_rows, r0_cell, near * near, *c.cands,
                                 c.radius, *c.walls, sc.slot_rows, sc.slot_keys)) {
+            // with_sources: each neighbour row's candidate, by its key (keys are unique among
+            // the candidates; walls have negative keys)
+            if (rows.with_sources) {
+                sc.cand_keys.clear();
+                for (size_t j = 0; j < c.cands->size(); ++j)
+                    sc.cand_keys.emplace_back((*c.cands)[j].key, static_cast<int64_t>(j));
+                std::sort(sc.cand_keys.begin(), sc.cand_keys.end());
+            }
+            auto source_of = [&](int64_t key) {
+                if (!rows.with_sources || key < 0) return StepRows::no_source;
+                auto it = std::lower_bound(sc.cand_keys.begin(), sc.cand_keys.end(),
+                                           std::make_pair(key, static_cast<int64_t>(-1)));
+                return (it == sc.cand_keys.end() || it->first != key) ? StepRows::no_source : it->second;
+            };
             int n_walls = 0;
             for (size_t k = 0; k < sc.slot_rows.size(); ++k) {
-                rows.put_row(sc.slot_rows[k], sc.slot_keys[k]);
+                rows.put_row(sc.slot_rows[k], sc.slot_keys[k], source_of(sc.slot_keys[k]));
                 if (sc.slot_keys[k] < 0) ++n_walls;
             }
             rows.end_cell(id, c.where, a_i, r0_cell, n_walls, 0);
@@ -1027,15 +1057,16 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
     int n_walls = 0;
     sc.rows_j.clear();
     for (int k = 0; k < n; ++k) {
-        int64_t key = 0;
+        int64_t key = 0, source = StepRows::no_source;
         if (src[k].origin == RowOrigin::wall) {
             key = static_cast<int64_t>(src[k].neighbor);
             ++n_walls;
         } else {
-            key = (*c.cands)[static_cast<size_t>(src[k].neighbor)].key;
+            source = static_cast<int64_t>(src[k].neighbor);  // the candidate's index (nb.j)
+            key = (*c.cands)[static_cast<size_t>(source)].key;
             sc.rows_j.push_back(key);
         }
-        rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], src[k].tied}, key);
+        rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], src[k].tied}, key, source);
     }
     if (exact_mode) {  // the search's cell, as it is
         rows.end_cell(id, c.where, a_i, r0_cell, n_walls, rows_search_exact | (untied ? rows_untied : 0));
@@ -1066,8 +1097,10 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
         std::sort(sc.rows_j.begin(), sc.rows_j.end());
         sc.extra.clear();
         sc.extra_keys.clear();
+        sc.extra_sources.clear();
         int extra_walls = 0;
-        for (const CutoffCandidate& cd : *c.cands) {
+        for (size_t jc = 0; jc < c.cands->size(); ++jc) {
+            const CutoffCandidate& cd = (*c.cands)[jc];
             const double a_j = c.radius[cd.nb.j];
             if (!(cd.nb.dist2 < far * far) || std::binary_search(sc.rows_j.begin(), sc.rows_j.end(), cd.key) ||
                 row_lambda(cd.nb.d, a_i, a_j, opt.radical) * std::sqrt(cd.nb.dist2) >= keep)
@@ -1077,6 +1110,7 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
             if (row.tied) {
                 sc.extra.push_back(row);
                 sc.extra_keys.push_back(cd.key);
+                sc.extra_sources.push_back(static_cast<int64_t>(jc));
             }
         }
         for (const Wall* wall : *c.walls) {
@@ -1088,11 +1122,13 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
             if (row.tied) {
                 sc.extra.push_back(row);
                 sc.extra_keys.push_back(static_cast<int64_t>(wall->id));
+                sc.extra_sources.push_back(StepRows::no_source);
                 ++extra_walls;
             }
         }
         if (n + static_cast<int>(sc.extra.size()) <= max_rows) {
-            for (size_t k = 0; k < sc.extra.size(); ++k) rows.put_row(sc.extra[k], sc.extra_keys[k]);
+            for (size_t k = 0; k < sc.extra.size(); ++k)
+                rows.put_row(sc.extra[k], sc.extra_keys[k], sc.extra_sources[k]);
             n_walls += extra_walls;
         }
     }
