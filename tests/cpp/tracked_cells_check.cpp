@@ -2,12 +2,14 @@
 // (tracked_particles.hpp), driven the way the fix drives it: rows put cell by cell into a
 // StepRows, filed by end_cell, stepped by TrackedCells.  Checks the filing (tracked, tracked
 // untied, invalid, over capacity), the outputs against compute_cell on the same rows, a silent
-// evaluation (outputs written, no counter changed), forget, and the global vector.
+// evaluation (outputs written, no counter changed), forget, and the global vector.  And the
+// rows' candidates (StepRows::with_sources) of cutoff mode against the candidates rebuilt.
 #include <vorotrack/vorotrack.hpp>
 
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <random>
 #include <vector>
 
 using namespace vorotrack;
@@ -54,7 +56,100 @@ static void fill(StepRows& rows, double s) {
     rows.end_cell(103, 3, 0.5, 0.5, 0, 0);
 }
 
+// Cutoff mode over our grid, tracked (the search's rows, the kept extra rows, then the
+// reference's rows) and exact (direct cells): with_sources changes no row, and each
+// neighbour row's source is the candidate (cutoff_particle_input, rebuilt) with its key
+// whose row is the stored one exactly; walls have no source.
+static void check_cutoff_sources(TrackMode mode) {
+    const int side = 4, n = side * side * side;
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> u(-0.5, 0.5);
+    std::vector<double> x(3 * n), radius(n);
+    std::vector<int64_t> ids(n);
+    for (int i = 0; i < n; ++i) {
+        const int c[3] = {i % side, (i / side) % side, i / (side * side)};
+        for (int l = 0; l < 3; ++l) x[3 * i + l] = c[l] + 0.5 + 0.15 * u(rng);
+        radius[i] = 0.5 + 0.1 * u(rng);  // two radii or more: radical rows, not bisectors
+        ids[i] = i + 1;
+    }
+    const double lo[3] = {0.0, 0.0, 0.0}, H[9] = {side, 0.0, 0.0, 0.0, side, 0.0, 0.0, 0.0, side};
+    const bool periodic[3] = {false, false, false};
+    const ParticleDomain dom = box_domain(lo, H, periodic);
+    TrackedCellsOptions o;
+    o.cutoff_mode = true;
+    o.cutoff = 1.8;
+    o.mode = mode;
+    TrackedCells cells(o);
+    std::vector<CellOutput> out(n);
+    double a_max = 0.0;
+    for (double a : radius) a_max = std::max(a_max, a);
+    int64_t checked = 0, reference_cells = 0, direct_cells = 0;
+    for (int step = 0; step < 3; ++step) {
+        for (double& v : x) v += 1e-4 * u(rng);  // small moves: the references hold
+        std::vector<double> wrapped(3 * n);
+        check(prepare_particles(x.data(), radius.data(), n, dom, wrapped.data()).error == ParticleError::none,
+              "sources: particles");
+        ParticleRowsInput in;
+        in.x = wrapped.data();
+        in.radius = radius.data();
+        in.ids = ids.data();
+        in.n = n;
+        in.domain = &dom;
+        const NeighborGrid grid(wrapped.data(), n, dom, step_rows_bin_width(o, radius.data(), n));
+        StepRows plain, rows;
+        rows.with_sources = true;
+        check(particle_step_rows(in, o, grid, plain, &cells.tracker()) < 0, "sources: keys");
+        particle_step_rows(in, o, grid, rows, &cells.tracker());
+        check(rows.R == plain.R && rows.key == plain.key && rows.direct_R == plain.direct_R &&
+                  rows.direct_key == plain.direct_key && plain.source.empty(),
+              "with_sources changes no row");
+        check(rows.source.size() == rows.key.size() && rows.direct_source.size() == rows.direct_key.size(),
+              "a source per row");
+        if (step > 0) reference_cells += rows.tracked() - rows.n_selections;
+        std::vector<Wall> walls = box_face_walls(dom);
+        double Hi[9];
+        upper_triangular_inverse(dom.H, Hi);
+        CutoffScratch sc;
+        auto check_cell = [&](int64_t i, const int64_t* key, const int64_t* src, const double* R, int64_t count) {
+            CutoffCellInput c;
+            cutoff_particle_input(in, o, grid, walls, Hi, a_max, i, sc, c);
+            for (int64_t k = 0; k < count; ++k) {
+                if (key[k] < 0) {
+                    check(src[k] == StepRows::no_source, "a wall row has no source");
+                    continue;
+                }
+                const bool in_range = src[k] >= 0 && src[k] < static_cast<int64_t>(sc.cands.size());
+                check(in_range, "a neighbour row's source is a candidate", static_cast<double>(src[k]));
+                if (!in_range) continue;
+                const CutoffCandidate& cd = sc.cands[static_cast<size_t>(src[k])];
+                Row row{{0.0, 0.0, 0.0}, 0.0, true};
+                neighbor_row(cd.nb.d, radius[i], sc.cand_radius[static_cast<size_t>(cd.nb.j)], o.radical, row);
+                check(cd.key == key[k] && row.r[0] == R[3 * k] && row.r[1] == R[3 * k + 1] && row.r[2] == R[3 * k + 2],
+                      "the source's row is the stored row");
+                ++checked;
+            }
+        };
+        for (int64_t c = 0; c < rows.tracked(); ++c) {
+            const int64_t first = rows.offsets[c];
+            check_cell(rows.index[c], rows.key.data() + first, rows.source.data() + first, rows.R.data() + 3 * first,
+                       rows.offsets[c + 1] - first);
+        }
+        direct_cells += rows.direct();
+        for (int64_t c = 0; c < rows.direct(); ++c) {
+            const int64_t first = rows.direct_first[c];
+            check_cell(rows.direct_index[c], rows.direct_key.data() + first, rows.direct_source.data() + first,
+                       rows.direct_R.data() + 3 * first, rows.direct_first[c + 1] - first);
+        }
+        cells.step(rows, a_max, step, false, out.data());
+    }
+    check(checked > 10 * n, "sources: rows checked", static_cast<double>(checked));
+    if (mode == TrackMode::approx) check(reference_cells > 0, "sources: cells on their reference's rows");
+    else check(direct_cells > 0, "sources: direct cells checked");
+}
+
 int main() {
+    check_cutoff_sources(TrackMode::approx);
+    check_cutoff_sources(TrackMode::exact);
     TrackedCellsOptions o;
     o.epsilon = 1e-3;
     TrackedCells cells(o);
