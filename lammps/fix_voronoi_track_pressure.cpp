@@ -33,6 +33,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <type_traits>
 
 using namespace LAMMPS_NS;
 using namespace VoronoiTrackColumns;
@@ -46,6 +47,10 @@ namespace {
 // below 1e-10 relative for rho >= a), large against the rounding of coordinates (~1e-16 / h).
 // A plane's normal does not change, so planes get dn = 0 up to rounding.
 constexpr double WALL_CURVATURE_PROBE = 1e-5;
+
+// LAMMPS region styles whose every surface is a plane (a moving or rotating one too): their
+// walls' normals do not change along the wall, dn/dx = 0
+constexpr const char *FLAT_REGION_STYLES[] = {"plane", "block", "prism"};
 
 // Keyword pressure's global entries: [energy, cells with pressure, cells without, then
 // 3 wall-reaction components per wall]
@@ -101,15 +106,15 @@ void FixVoronoiTrack::setup_pressure()
 
 /* ----------------------------------------------------------------------
    after an evaluation: every cell's p_i and E_i (per-atom columns), the forces on local
-   and ghost atoms (then summed onto their owners), the wall reactions and the virial
+   and ghost atoms (then summed onto their owners), the wall reactions and, when LAMMPS asks
+   for it at this step, the virial.  One pass over the rows the evaluation stored: each row
+   knows its candidate (StepRows::source), so no neighbour is searched for, and no Jacobian
+   is formed for a tied neighbour row.
 ------------------------------------------------------------------------- */
 
-void FixVoronoiTrack::compute_pressure()
+void FixVoronoiTrack::compute_pressure(bool want_virial)
 {
   const int nlocal = atom->nlocal;
-  for (int i = 0; i < nlocal; i++) array_atom[i][PRESSURE] = array_atom[i][PRESSURE_ENERGY] = 0.0;
-  if (!pressure_flag) return;
-
   const int nall = nlocal + atom->nghost;
   pressure_f.assign(3 * static_cast<size_t>(nall), 0.0);
   std::fill(wall_reaction.begin(), wall_reaction.end(), 0.0);
@@ -119,6 +124,13 @@ void FixVoronoiTrack::compute_pressure()
   pressure_global_step = -1;
 
   const double *radius = atom->radius;
+  // every atom here of one radius (every neighbour row's candidate is among them or among
+  // the entries received, which are checked too): all neighbour rows are bisectors, and no
+  // row needs its candidate's radius or position
+  bool equal_radii = true;
+  for (int k = 1; k < nall && equal_radii; k++) equal_radii = radius[k] == radius[0];
+  for (size_t k = 0; k < remote.size() && equal_radii; k++)
+    for (const Entry &e : remote[k]) equal_radii = equal_radii && e.radius == radius[0];
   // p and E of atom i's cell from its published volume and status; 0 unless bounded
   auto cell_term = [&](int i) {
     double *out = array_atom[i];
@@ -134,22 +146,36 @@ void FixVoronoiTrack::compute_pressure()
     if (cp.pressure > 0.0) pressure_now[0]++;
     return cp.pressure;
   };
+  // one cell's forces (TRACKED: G is the tracker's interleaved [R0, G0] + 3, no f, no G^f)
+  auto cell = [&](auto tracked, int i, const double *R, const double *f, const int64_t *key,
+                  const int64_t *src, int n, const double *G, const double *G_f, double p) {
+    constexpr bool TRACKED = decltype(tracked)::value;
+    if (want_virial)
+      pressure_cell<true, TRACKED>(i, R, f, key, src, n, G, G_f, p, equal_radii);
+    else
+      pressure_cell<false, TRACKED>(i, R, f, key, src, n, G, G_f, p, equal_radii);
+  };
 
-  // cells with an exact gradient at the current rows (at fixed f and at fixed R)
+  // cells with an exact gradient at the current rows (at fixed f and at fixed R): the
+  // tracked cells in untied form and the direct ones (the core evaluates them without
+  // gradients, so this is a second evaluation of theirs)
   std::vector<double> G_R, G_f;
-  auto exact_term = [&](int i, const double *R, const double *f, const int64_t *key, int n, double p) {
+  auto exact_term = [&](int i, const double *R, const double *f, const int64_t *key,
+                        const int64_t *src, int n, double p) {
     G_R.assign(3 * static_cast<size_t>(n), 0.0);
     G_f.assign(static_cast<size_t>(n), 0.0);
     vorotrack::CellOutputs co;
     co.gradient_R = G_R.data();
     co.gradient_f = G_f.data();
     vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
-    pressure_cell(i, R, f, key, n, G_R.data(), 3, G_f.data(), p);
+    cell(std::false_type{}, i, R, f, key, src, n, G_R.data(), G_f.data(), p);
   };
 
   // tracked cells (the core's StepRows): tied, dV/dR = G0 of the tracker's reference;
   // untied (tracked with their offsets), the exact gradient
   const vorotrack::StepRows &r = *rows;
+  if (r.source.size() != r.key.size() || r.direct_source.size() != r.direct_key.size())
+    error->one(FLERR, "Fix voronoi/track pressure: the rows were gathered without their candidates");
   const int64_t m = r.tracked();
   for (int64_t c = 0; c < m; c++) {
     const int i = static_cast<int>(r.index[c]);
@@ -158,7 +184,8 @@ void FixVoronoiTrack::compute_pressure()
     const int64_t first = r.offsets[c];
     const int n = static_cast<int>(r.offsets[c + 1] - first);
     if (r.untied[c]) {
-      exact_term(i, r.R.data() + 3 * first, r.f.data() + first, r.key.data() + first, n, p);
+      exact_term(i, r.R.data() + 3 * first, r.f.data() + first, r.key.data() + first,
+                 r.source.data() + first, n, p);
       continue;
     }
     int nref = 0;
@@ -166,7 +193,8 @@ void FixVoronoiTrack::compute_pressure()
     if (!ref || nref != n)
       error->one(FLERR, "Fix voronoi/track pressure: the tracker holds no reference rows for the "
                         "bounded cell of atom {}", atom->tag[i]);
-    pressure_cell(i, r.R.data() + 3 * first, nullptr, r.key.data() + first, n, ref + 3, 6, nullptr, p);
+    cell(std::true_type{}, i, r.R.data() + 3 * first, nullptr, r.key.data() + first,
+         r.source.data() + first, n, ref + 3, nullptr, p);
   }
 
   // cells published directly (cutoff mode exact): the exact gradient
@@ -175,7 +203,8 @@ void FixVoronoiTrack::compute_pressure()
     const double p = cell_term(i);
     if (!(p > 0.0)) continue;
     const int64_t first = r.direct_first[u];
-    exact_term(i, r.direct_R.data() + 3 * first, r.direct_f.data() + first, r.direct_key.data() + first,
+    exact_term(i, r.direct_R.data() + 3 * first, r.direct_f.data() + first,
+               r.direct_key.data() + first, r.direct_source.data() + first,
                static_cast<int>(r.direct_first[u + 1] - first), p);
   }
 
@@ -191,118 +220,113 @@ void FixVoronoiTrack::compute_pressure()
   reverse_forces = 0;
 
   // every rank learns that some cell carries no pressure; warned once
-  bigint without = pressure_now[1];
-  if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, &without, 1, MPI_LMP_BIGINT, MPI_SUM, world);
-  if (without > 0 && !warned_pressure) {
-    if (comm->me == 0)
-      error->warning(FLERR, "Fix voronoi/track pressure: {} cell(s) at step {} are not bounded "
-                            "(open, empty, incomplete, invalid, ...) and carry no pressure "
-                            "(global entry {} counts them)", without, update->ntimestep,
-                     GLOBAL_VECTOR[NO_PRESSURE_CELLS].index);
-    warned_pressure = 1;
+  if (!warned_pressure) {
+    bigint without = pressure_now[1];
+    if (comm->nprocs > 1) MPI_Allreduce(MPI_IN_PLACE, &without, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+    if (without > 0) {
+      if (comm->me == 0)
+        error->warning(FLERR, "Fix voronoi/track pressure: {} cell(s) at step {} are not bounded "
+                              "(open, empty, incomplete, invalid, ...) and carry no pressure "
+                              "(global entry {} counts them)", without, update->ntimestep,
+                       GLOBAL_VECTOR[NO_PRESSURE_CELLS].index);
+      warned_pressure = 1;
+    }
   }
 }
 
 /* ----------------------------------------------------------------------
    one cell's forces: for each row k, dV/dtheta = G^R_k . dr_k/dtheta + G^f_k df_k/dtheta
-   (vorotrack::chain_rule; tied rows: G_k . dr_k/dtheta), F = p dV/dtheta.  A neighbour row
-   comes from one of atom i's candidates (the neighbour list's, then the entries received
-   from other ranks): row k from candidate k in contact mode, any of them in cutoff mode (the
-   cell search's planes); it is found by rebuilding it, which must give the stored row
-   exactly.  Wall rows have negative keys.
+   (vorotrack::chain_rule); a tied row needs only G = G^R + 2 G^f r (the tracker's G0):
+   dV/dd = J^T G without J (vorotrack::tied_neighbor_gradient, SPEC E46; G/2 for a bisector,
+   which needs neither d nor the neighbour's position).  F = p dV/dtheta.  A neighbour row's
+   candidate src[k] (StepRows::source) is its index among atom i's candidates, the
+   neighbour list's then the entries received from other ranks (as particle_rows and
+   cutoff_candidates number them); the force acts on the list's atom (local or ghost) or on
+   the received entry's image by the atom map (it reaches the owner by reverse
+   communication).  Wall rows have negative keys.
+   TRACKED: a tracked cell, every row tied, G = the tracker's interleaved [R0_k, G0_k] + 3
+   (stride 6), f and G_f unused; else G = G^R (stride 3), G_f = G^f.
+   VIRIAL: also the virial, sum d (x) F.  equal_radii: every candidate has atom i's radius.
 ------------------------------------------------------------------------- */
 
+template <bool VIRIAL, bool TRACKED>
 void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, const int64_t *key,
-                                    int n, const double *G, int G_stride, const double *G_f,
-                                    double p)
+                                    const int64_t *src, int n, const double *G, const double *G_f,
+                                    double p, bool equal_radii)
 {
+  constexpr int G_STRIDE = TRACKED ? 6 : 3;
   const double *x = atom->x[0];    // LAMMPS' per-atom arrays are contiguous: x[j][l] = x[3 j + l]
   const double *radius = atom->radius;
+  const bool rad = radical != 0;
+  // every neighbour row a tied bisector (lambda = 1/2, inside the tie window): dV/dd = G/2
+  // with G the row's tied gradient, from G alone
+  const bool bisectors = !rad || equal_radii;
   const double ai = radius[i];
-  double *Fi = &pressure_f[3 * static_cast<size_t>(i)];
-  const int nlist = nbr_first[i + 1] - nbr_first[i];
-  const int nremote = static_cast<int>(remote[i].size());
+  const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
+  double Fi[3] = {0.0, 0.0, 0.0};
+  double *F_all = pressure_f.data();
   const int nregions = static_cast<int>(regions.size());
-
-  auto derivative = [&](int k, const vorotrack::RowJacobian &J) {
-    return G_f ? vorotrack::chain_rule(J, G + G_stride * k, G_f[k])
-               : vorotrack::chain_rule_tied(J, G + G_stride * k);
-  };
-  auto mismatch = [&](int k) {
-    error->one(FLERR, "Fix voronoi/track pressure: row {} of the cell of atom {} does not match its "
-                      "neighbour (the rows' order changed)", k, atom->tag[i]);
-  };
-
-  // candidate c of atom i (its list's neighbours, then the entries from other ranks): the
-  // separation d, radius and local index (any image: its force reaches the owner)
-  auto candidate = [&](int c, double d[3], double &aj) {
-    if (c < nlist) {
-      const int j = nbr_index[nbr_first[i] + c];
-      for (int l = 0; l < 3; l++) d[l] = x[3 * j + l] - x[3 * i + l];
-      aj = radius[j];
-      return j;
-    }
-    const Entry &e = remote[i][c - nlist];
-    for (int l = 0; l < 3; l++) d[l] = e.d[l];
-    aj = e.radius;
-    const int j = atom->map(e.tag);
-    if (j < 0)
-      error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
-                        "known on this rank", e.tag, atom->tag[i]);
-    return j;
-  };
-  // does candidate c build row k?  (the same arithmetic as the rows: equality is exact)
-  auto builds = [&](int c, int k, double d[3], double &aj, int &j) {
-    j = candidate(c, d, aj);
-    const double *r = R + 3 * k;
-    if (!G_f) {
-      const double lambda = vorotrack::row_lambda(d, ai, aj, radical != 0);
-      return lambda * d[0] == r[0] && lambda * d[1] == r[1] && lambda * d[2] == r[2];
-    }
-    vorotrack::Row row;
-    return vorotrack::neighbor_row(d, ai, aj, radical != 0, row) == vorotrack::RowStatus::ok &&
-        row.r[0] == r[0] && row.r[1] == r[1] && row.r[2] == r[2];
-  };
+  const int64_t nlist = nbr_first[i + 1] - nbr_first[i];
+  const int64_t ncand = nlist + static_cast<int64_t>(remote[i].size());
 
   for (int k = 0; k < n; k++) {
     // a row that is no face of the cell has zero gradient (the core reports it so): no force
-    const double *Gk = G + G_stride * k;
-    if (Gk[0] == 0.0 && Gk[1] == 0.0 && Gk[2] == 0.0 && (!G_f || G_f[k] == 0.0)) continue;
-    const double *r = R + 3 * k;
+    const double *Gk = G + G_STRIDE * k;
+    if (Gk[0] == 0.0 && Gk[1] == 0.0 && Gk[2] == 0.0 && (TRACKED || G_f[k] == 0.0)) continue;
     if (key[k] >= 0) {
-      // a neighbour row: contact mode lists row k from candidate k; the cell search
-      // (cutoff mode) keeps the planes that cut, in its own order, so look the row up
-      double d[3], aj;
-      int j = -1;
-      const int ncand = nlist + nremote;
-      bool found = k < ncand && builds(k, k, d, aj, j);
-      for (int c = 0; c < ncand && !found; c++) found = c != k && builds(c, k, d, aj, j);
-      if (!found) mismatch(k);
-      double dv[3];    // dV_i/dd = dV_i/dx_j
-      if (!G_f) {
-        // a tracked cell: every row is tied, r = lambda d (SPEC E46); J^T G0 without J
-        vorotrack::tied_neighbor_gradient(d, ai, aj, radical != 0, G + G_stride * k, dv);
+      // a neighbour row: the local index, radius and (when needed) separation d of its candidate
+      const int64_t c = src[k];
+      if (c < 0 || c >= ncand)
+        error->one(FLERR, "Fix voronoi/track pressure: row {} of the cell of atom {} has no "
+                          "candidate among its neighbours", k, atom->tag[i]);
+      int j;
+      double aj;
+      const double *xj = nullptr;    // the candidate's position, or
+      const Entry *e = nullptr;      // the entry it came as
+      if (c < nlist) {
+        j = nbr_index[nbr_first[i] + c];
+        aj = bisectors ? ai : radius[j];
+        xj = x + 3 * static_cast<size_t>(j);
       } else {
-        vorotrack::Row row;
-        vorotrack::neighbor_row(d, ai, aj, radical != 0, row);
+        e = &remote[i][static_cast<size_t>(c - nlist)];
+        aj = e->radius;
+        j = atom->map(e->tag);
+        if (j < 0)
+          error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
+                            "known on this rank", e->tag, atom->tag[i]);
+      }
+      double d[3] = {0.0, 0.0, 0.0};
+      if (VIRIAL || !bisectors)
+        for (int l = 0; l < 3; l++) d[l] = xj ? xj[l] - xi[l] : e->d[l];
+      double dv[3];    // dV_i/dd = dV_i/dx_j
+      vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
+      if (!TRACKED && !bisectors) vorotrack::neighbor_row(d, ai, aj, rad, row);    // tied or untied, as built
+      if (row.tied) {
+        // G = dV/dr of the tied row: the tracker's G0, or G^R + 2 G^f r of an exact gradient
+        double Gt[3] = {Gk[0], Gk[1], Gk[2]};
+        if (!TRACKED)
+          for (int l = 0; l < 3; l++) Gt[l] += 2.0 * G_f[k] * R[3 * k + l];
+        vorotrack::tied_neighbor_gradient(d, ai, aj, rad, Gt, dv);    // d unread for bisectors
+      } else {
         vorotrack::RowJacobian J;
-        vorotrack::neighbor_row_jacobian(d, ai, aj, radical != 0, row, J);    // SPEC E43, E47, E48
-        const vorotrack::RowDerivative g = derivative(k, J);
+        vorotrack::neighbor_row_jacobian(d, ai, aj, rad, row, J);    // SPEC E43, E47, E48
+        const vorotrack::RowDerivative g = vorotrack::chain_rule(J, Gk, G_f[k]);
         for (int l = 0; l < 3; l++) dv[l] = g.dv[l];
       }
       const double F[3] = {p * dv[0], p * dv[1], p * dv[2]};
-      double *Fj = &pressure_f[3 * static_cast<size_t>(j)];
+      double *Fj = F_all + 3 * static_cast<size_t>(j);
       for (int l = 0; l < 3; l++) {
         Fj[l] += F[l];
         Fi[l] -= F[l];
       }
-      add_outer(pressure_virial, d, F);
+      if (VIRIAL) add_outer(pressure_virial, d, F);
       continue;
     }
     // a wall row: its normal and gap from the row itself (tied r = gap n, f = gap^2;
     // untied R = s n, f = s gap), dn/dx from the region (0 for a wall fix: its tangent plane)
+    const double *r = R + 3 * k;
     const double rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-    const bool tied = f ? f[k] == rr : true;
+    const bool tied = TRACKED || f[k] == rr;
     const double len = std::sqrt(rr);
     const double nrm[3] = {r[0] / len, r[1] / len, r[2] / len};
     const double gap = tied ? len : f[k] / len;
@@ -313,24 +337,32 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
     const vorotrack::Row row{{r[0], r[1], r[2]}, tied ? rr : f[k], tied};
     vorotrack::RowJacobian J;
     vorotrack::wall_row_jacobian_local(nrm, gap, dn, ai, row, J);    // SPEC E44, E44a
-    const vorotrack::RowDerivative g = derivative(k, J);
+    const vorotrack::RowDerivative g =
+        TRACKED ? vorotrack::chain_rule_tied(J, Gk) : vorotrack::chain_rule(J, Gk, G_f[k]);
     const double F[3] = {p * g.dv[0], p * g.dv[1], p * g.dv[2]};
     for (int l = 0; l < 3; l++) {
       Fi[l] += F[l];
       wall_reaction[WALL_REACTION_COMPONENTS * w + l] -= F[l];
     }
     // the wall's part of the virial as LAMMPS' wall fixes tally it: (x_i - contact) (x) F
-    const double del[3] = {-gap * nrm[0], -gap * nrm[1], -gap * nrm[2]};
-    add_outer(pressure_virial, del, F);
+    if (VIRIAL) {
+      const double del[3] = {-gap * nrm[0], -gap * nrm[1], -gap * nrm[2]};
+      add_outer(pressure_virial, del, F);
+    }
   }
+  double *Fo = F_all + 3 * static_cast<size_t>(i);
+  for (int l = 0; l < 3; l++) Fo[l] += Fi[l];
 }
 
 // dn/dx at atom i of region wall w, surface sub: central differences of the region's
 // normal at its closest point (see WALL_CURVATURE_PROBE); a probe that finds no contact
-// (a centre on the surface) leaves that column 0, the tangent plane's.
+// (a centre on the surface) leaves that column 0, the tangent plane's.  Regions whose
+// surfaces are all planes (FLAT_REGION_STYLES) have dn = 0 exactly, without probing.
 void FixVoronoiTrack::region_wall_dn(int i, int w, int sub, double dn[9])
 {
   Region *reg = regions[w];
+  for (const char *flat : FLAT_REGION_STYLES)
+    if (std::strcmp(reg->style, flat) == 0) return;
   const double *xi = atom->x[i];
   const double ai = atom->radius[i];
   const double length =
@@ -379,15 +411,19 @@ void FixVoronoiTrack::unpack_pressure_reverse(int n, int *list_in, double *buf)
 }
 
 /* ----------------------------------------------------------------------
-   this step's forces into atom->f (post_force, setup, min_post_force), and the virial
+   after every evaluation (post_force, setup, min_post_force): the per-atom columns, and with
+   the keyword this step's forces computed (compute_pressure, the virial only when LAMMPS
+   asks for it at this step: vflag) and added to atom->f, the virial to the fix's
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::apply_pressure(int vflag)
 {
+  const int nlocal = atom->nlocal;
+  for (int i = 0; i < nlocal; i++) array_atom[i][PRESSURE] = array_atom[i][PRESSURE_ENERGY] = 0.0;
   if (!pressure_flag) return;
   v_init(vflag);
+  compute_pressure(vflag_global != 0);
   double **f = atom->f;
-  const int nlocal = atom->nlocal;
   for (int i = 0; i < nlocal; i++)
     for (int l = 0; l < 3; l++) f[i][l] += pressure_f[3 * static_cast<size_t>(i) + l];
   if (vflag_global)

@@ -121,10 +121,10 @@ struct CellOutput {
 class StepRows {
 public:
     void clear() {
-        R.clear(); f.clear(); key.clear(); offsets.assign(1, 0);
+        R.clear(); f.clear(); key.clear(); source.clear(); offsets.assign(1, 0);
         ids.clear(); r0.clear(); radius.clear(); index.clear(); walls.clear(); untied.clear();
         n_untied = n_untied_direct = 0;
-        direct_R.clear(); direct_f.clear(); direct_key.clear(); direct_first.assign(1, 0);
+        direct_R.clear(); direct_f.clear(); direct_key.clear(); direct_source.clear(); direct_first.assign(1, 0);
         direct_id.clear(); direct_radius.clear(); direct_index.clear(); direct_walls.clear();
         direct_search.clear(); direct_area.clear();
         unevaluated.clear();
@@ -136,10 +136,12 @@ public:
         first_coincident = -1;
     }
 
-    void put_row(const Row& row, int64_t k) {
+    // `src`: the caller's candidate the row was built from (kept with with_sources only)
+    void put_row(const Row& row, int64_t k, int64_t src = no_source) {
         R.insert(R.end(), row.r, row.r + 3);
         f.push_back(row.f);
         key.push_back(k);
+        if (with_sources) source.push_back(src);
     }
 
     // File the cell of the rows put since the last end_cell.  `id` is the particle's id
@@ -152,6 +154,7 @@ public:
             R.resize(3 * start);
             f.resize(start);
             key.resize(start);
+            if (with_sources) source.resize(start);
         };
         if (flags & (rows_coincident | rows_wall_unknown)) {
             if (flags & rows_coincident) {
@@ -177,6 +180,9 @@ public:
             direct_R.insert(direct_R.end(), R.begin() + 3 * static_cast<std::ptrdiff_t>(start), R.end());
             direct_f.insert(direct_f.end(), f.begin() + static_cast<std::ptrdiff_t>(start), f.end());
             direct_key.insert(direct_key.end(), key.begin() + static_cast<std::ptrdiff_t>(start), key.end());
+            if (with_sources)
+                direct_source.insert(direct_source.end(), source.begin() + static_cast<std::ptrdiff_t>(start),
+                                     source.end());
             direct_first.push_back(static_cast<int64_t>(direct_key.size()));
             direct_id.push_back(id);
             direct_radius.push_back(a);
@@ -210,6 +216,13 @@ public:
     // Tracked cells (CSR; f read for the untied cells only: a tied row has f = |r|^2).
     std::vector<double> R, f;
     std::vector<int64_t> key, offsets{0}, ids, index;
+    // With with_sources (set by the caller before the rows are put; clear() keeps it): per
+    // row, parallel to key (and direct_source to direct_key), the caller's index of the
+    // candidate the row was built from (cutoff_cell_rows: its index in CutoffCellInput::cands),
+    // no_source for a wall.  The cell-pressure forces go to it without searching for it.
+    static constexpr int64_t no_source = -1;
+    bool with_sources = false;
+    std::vector<int64_t> source;
     std::vector<double> r0, radius;
     std::vector<int32_t> walls;
     std::vector<uint8_t> untied;  // per tracked cell: 1 if it has an untied row
@@ -218,6 +231,7 @@ public:
     // Cutoff mode exact: the cells published as the cell search computed them (CSR with f).
     std::vector<double> direct_R, direct_f;
     std::vector<int64_t> direct_key, direct_first{0}, direct_id, direct_index;
+    std::vector<int64_t> direct_source;  // with with_sources (see source)
     std::vector<double> direct_radius;
     std::vector<int32_t> direct_walls;
     // The cell search's own cell of a direct cell (published as it is: the search may
@@ -1182,6 +1196,7 @@ struct CutoffScratch {
     std::vector<int64_t> slot_keys, search_keys;
     CellVertices vertices;
     CutoffSelection selection;
+    std::vector<std::pair<int64_t, int64_t>> cand_keys;    // StepRows::with_sources: (key, candidate), sorted
 };
 
 // The cell search of one cutoff cell (the candidates within the fetched shells); face areas
@@ -1245,13 +1260,25 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
         unevaluated(CellState::invalid, ncand);
         return;
     }
+    // with_sources: each neighbour row's candidate, by its key (keys are unique among the
+    // candidates; walls have negative keys and no candidate)
+    if (rows.with_sources) {
+        sc.cand_keys.clear();
+        for (size_t j = 0; j < c.cands->size(); ++j) sc.cand_keys.emplace_back((*c.cands)[j].key, static_cast<int64_t>(j));
+        std::sort(sc.cand_keys.begin(), sc.cand_keys.end());
+    }
+    auto source_of = [&](int64_t key) {
+        if (!rows.with_sources || key < 0) return StepRows::no_source;
+        auto it = std::lower_bound(sc.cand_keys.begin(), sc.cand_keys.end(), std::make_pair(key, static_cast<int64_t>(-1)));
+        return (it == sc.cand_keys.end() || it->first != key) ? StepRows::no_source : it->second;
+    };
     // between selections: S's rows while the certificates hold
     const CellCertificates* cert = (!exact_mode && certs) ? certs->find(id) : nullptr;
     if (cert && cutoff_tracked_rows(opt, cert, xi, a_i, a_max_rows, near * near, *c.cands, c.radius, *c.walls,
                                     sc.slot_rows, sc.slot_keys)) {
         int n_walls = 0;
         for (size_t k = 0; k < sc.slot_rows.size(); ++k) {
-            rows.put_row(sc.slot_rows[k], sc.slot_keys[k]);
+            rows.put_row(sc.slot_rows[k], sc.slot_keys[k], source_of(sc.slot_keys[k]));
             if (sc.slot_keys[k] < 0) ++n_walls;
         }
         rows.end_cell(id, c.where, a_i, r0_cell, n_walls, 0);
@@ -1291,7 +1318,7 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
     auto put_search_rows = [&]() {
         for (int k = 0; k < n; ++k)
             rows.put_row(Row{{R[3 * k], R[3 * k + 1], R[3 * k + 2]}, f[k], src[k].tied},
-                         sc.search_keys[static_cast<size_t>(k)]);
+                         sc.search_keys[static_cast<size_t>(k)], source_of(sc.search_keys[static_cast<size_t>(k)]));
     };
     if (exact_mode) {
         put_search_rows();  // the search's cell, as it is
@@ -1326,7 +1353,7 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
     if (sel.certified) {
         n_walls = 0;
         for (size_t k = 0; k < sel.rows.size(); ++k) {
-            rows.put_row(sel.rows[k], sel.keys[k]);
+            rows.put_row(sel.rows[k], sel.keys[k], source_of(sel.keys[k]));
             if (sel.keys[k] < 0) ++n_walls;
         }
         if (sel.gained) ++rows.n_candidate_faces;
