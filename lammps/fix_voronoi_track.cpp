@@ -65,7 +65,10 @@ static_assert(VoronoiTrackColumns::FIX_TIME == static_cast<int>(vorotrack::Globa
                   VoronoiTrackColumns::PRESSURE_ENERGY_SUM ==
                       static_cast<int>(vorotrack::GlobalEntry::pressure_energy_sum),
               "the global vector's order is the core's (vorotrack::GlobalEntry)");
-constexpr int PERATOM_EXTRA = 3;  // face_particles, face_walls, state size
+// a cell's record (exchange; restart after its length): face_particles, face_walls,
+// state size, state, certificates' size, certificates (cutoff mode; 0 otherwise)
+// (restart files before the certificates: the record ends at the state)
+constexpr int PERATOM_EXTRA = 4;
 constexpr double RESTART_MAGIC = 7305866.0;
 constexpr int RESTART_FORMAT = 2;           // 1: 16 values, cell states of 4 + 7n (no threshold)
 constexpr int RECORD_FLUSH_EVERY = 1000;    // steps between collective flushes of records
@@ -258,8 +261,10 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   restart_global = 1;
   restart_peratom = 1;
   create_attribute = 1;
-  // the longest cell state: untied cells carry their offsets (f0, G^f0) too
+  // the longest cell state: untied cells carry their offsets (f0, G^f0) too; cutoff mode:
+  // plus the cell's certificates, whose size changes with its rows (update_maxexchange)
   maxexchange = PERATOM_EXTRA + vorotrack::VolumeTracker::max_state_size;
+  if (neighbor_mode == CUTOFF) maxexchange_dynamic = 1;
   setup_pressure();    // keyword pressure: energy, virial, forces' reverse comm, wall entries
 
   options = std::make_unique<vorotrack::TrackedCellsOptions>();
@@ -657,6 +662,7 @@ void FixVoronoiTrack::evaluate(bool silent)
       return true;
     };
   cells->step(*rows, amax, static_cast<int64_t>(update->ntimestep), silent, outs.data(), check_cell);
+  if (neighbor_mode == CUTOFF) update_maxexchange(cells->certificates().max_export_size());
   now_incomplete = 0;
   const int *mask = atom->mask;
   for (int i = 0; i < nlocal; i++) {
@@ -1179,20 +1185,56 @@ void FixVoronoiTrack::set_arrays(int i)
 }
 
 /* ----------------------------------------------------------------------
-   migration: the cell's tracker state (format 4: untied cells with their offsets) and
-   face areas travel with the atom
+   migration: the cell's tracker state (format 4: untied cells with their offsets), face
+   areas and (cutoff mode) certificates travel with the atom, so that it keeps its
+   selection of rows on any rank
 ------------------------------------------------------------------------- */
 
-int FixVoronoiTrack::pack_exchange(int i, double *buf)
+// Comm::exchange reads maxexchange (the fixes' sum) before every exchange when a fix has
+// maxexchange_dynamic set: it must cover the longest record a rank may pack
+void FixVoronoiTrack::update_maxexchange(int64_t certificate_values)
 {
-  const int64_t cid = static_cast<int64_t>(atom->tag[i]);
+  const int need = PERATOM_EXTRA + vorotrack::VolumeTracker::max_state_size +
+      static_cast<int>(certificate_values);
+  if (need > maxexchange) maxexchange = need;
+}
+
+int FixVoronoiTrack::pack_cell(int64_t cid, double *buf) const
+{
   const std::vector<double> state = cells->tracker().export_cell(cid);
+  const std::vector<double> certs = cells->certificates().export_cell(cid);
   const vorotrack::TrackedCells::FaceAreas fa = cells->face_areas(cid);
   int n = 0;
   buf[n++] = fa.particles;
   buf[n++] = fa.walls;
   buf[n++] = static_cast<double>(state.size());
   for (double v : state) buf[n++] = v;
+  buf[n++] = static_cast<double>(certs.size());
+  for (double v : certs) buf[n++] = v;
+  return n;
+}
+
+int FixVoronoiTrack::cell_record_size(int64_t cid) const
+{
+  return PERATOM_EXTRA + static_cast<int>(cells->tracker().export_cell(cid).size()) +
+      static_cast<int>(cells->certificates().export_size(cid));
+}
+
+// the certificates of a record at buf (size values and then the values), for atom cid
+void FixVoronoiTrack::unpack_certificates(int64_t cid, const double *buf, const char *where)
+{
+  const int size = static_cast<int>(buf[0]);
+  std::string why;
+  if (size < 0 || !cells->certificates().import_cell(cid, buf + 1, size, &why))
+    error->one(FLERR, "Fix voronoi/track: corrupt cell certificates in {} of atom {}: {}", where,
+               cid, why);
+  if (size > 0) update_maxexchange(size);
+}
+
+int FixVoronoiTrack::pack_exchange(int i, double *buf)
+{
+  const int64_t cid = static_cast<int64_t>(atom->tag[i]);
+  const int n = pack_cell(cid, buf);
   cells->forget(&cid, 1);
   return n;
 }
@@ -1210,28 +1252,20 @@ int FixVoronoiTrack::unpack_exchange(int nlocal, double *buf)
   if (size > 0 && !cells->tracker().import_cell(cid, buf + n, size))
     error->one(FLERR, "Fix voronoi/track: corrupt cell state in exchange of atom {}",
                atom->tag[nlocal]);
-  return n + size;
+  n += size;
+  unpack_certificates(cid, buf + n, "exchange");
+  return n + 1 + static_cast<int>(buf[n]);
 }
 
 /* ----------------------------------------------------------------------
-   restart files: per-atom cell states and global counters
+   restart files: per-atom cell records (as in exchange, after their length) and global
+   counters; a record of a file before the certificates ends at the state, and its cell
+   is selected afresh at its next step
 ------------------------------------------------------------------------- */
-
-int FixVoronoiTrack::state_size_of(tagint t) const
-{
-  return static_cast<int>(cells->tracker().export_cell(static_cast<int64_t>(t)).size());
-}
 
 int FixVoronoiTrack::pack_restart(int i, double *buf)
 {
-  const int64_t cid = static_cast<int64_t>(atom->tag[i]);
-  const std::vector<double> state = cells->tracker().export_cell(cid);
-  const vorotrack::TrackedCells::FaceAreas fa = cells->face_areas(cid);
-  int n = 1;
-  buf[n++] = fa.particles;
-  buf[n++] = fa.walls;
-  buf[n++] = static_cast<double>(state.size());
-  for (double v : state) buf[n++] = v;
+  const int n = 1 + pack_cell(static_cast<int64_t>(atom->tag[i]), buf + 1);
   buf[0] = n;    // LAMMPS convention: first value = length of this fix's data
   return n;
 }
@@ -1241,6 +1275,8 @@ void FixVoronoiTrack::unpack_restart(int nlocal, int nth)
   double **extra = atom->extra;
   int m = 0;
   for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
+  const int length = static_cast<int>(extra[nlocal][m]);
+  const int end = m + length;
   m++;
   const int64_t cid = static_cast<int64_t>(atom->tag[nlocal]);
   vorotrack::TrackedCells::FaceAreas fa;
@@ -1248,29 +1284,33 @@ void FixVoronoiTrack::unpack_restart(int nlocal, int nth)
   fa.walls = extra[nlocal][m++];
   cells->set_face_areas(cid, fa);
   const int size = static_cast<int>(extra[nlocal][m++]);
-  if (size <= 0) return;
-  const double *state = &extra[nlocal][m];
-  // restart format 1 (fix data without update thresholds) stored cell states of 4 + 7n values,
-  // format 2 stores 5 + 7n (tied) or 5 + 9n (untied); the core's converter recognises the
-  // old layout by its size
-  const std::vector<double> converted = vorotrack::VolumeTracker::state_from_format2(state, size);
-  vorotrack::VolumeTracker &tracker = cells->tracker();
-  const bool ok = converted.empty()
-      ? tracker.import_cell(cid, state, size)
-      : tracker.import_cell(cid, converted.data(), static_cast<int64_t>(converted.size()));
-  if (!ok)
-    error->one(FLERR, "Fix voronoi/track: corrupt cell state in restart file for atom {}",
-               atom->tag[nlocal]);
+  if (size > 0) {
+    const double *state = &extra[nlocal][m];
+    // restart format 1 (fix data without update thresholds) stored cell states of 4 + 7n
+    // values, format 2 stores 5 + 7n (tied) or 5 + 9n (untied); the core's converter
+    // recognises the old layout by its size
+    const std::vector<double> converted = vorotrack::VolumeTracker::state_from_format2(state, size);
+    vorotrack::VolumeTracker &tracker = cells->tracker();
+    const bool ok = converted.empty()
+        ? tracker.import_cell(cid, state, size)
+        : tracker.import_cell(cid, converted.data(), static_cast<int64_t>(converted.size()));
+    if (!ok)
+      error->one(FLERR, "Fix voronoi/track: corrupt cell state in restart file for atom {}",
+                 atom->tag[nlocal]);
+  }
+  m += std::max(size, 0);
+  if (m < end) unpack_certificates(cid, &extra[nlocal][m], "the restart file");
 }
 
 int FixVoronoiTrack::size_restart(int nlocal)
 {
-  return 1 + PERATOM_EXTRA + state_size_of(atom->tag[nlocal]);
+  return 1 + cell_record_size(static_cast<int64_t>(atom->tag[nlocal]));
 }
 
 int FixVoronoiTrack::maxsize_restart()
 {
-  return 1 + PERATOM_EXTRA + vorotrack::VolumeTracker::max_state_size;
+  return 1 + PERATOM_EXTRA + vorotrack::VolumeTracker::max_state_size +
+      static_cast<int>(cells->certificates().max_export_size());
 }
 
 void FixVoronoiTrack::write_restart(FILE *fp)

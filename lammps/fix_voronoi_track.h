@@ -164,7 +164,11 @@ class FixVoronoiTrack : public Fix {
   void collect_records();
   void collect_cell_rows();
   void resolve_walls();
-  int state_size_of(tagint) const;
+  // a cell's record for exchange and restart files (see PERATOM_EXTRA)
+  int pack_cell(int64_t cid, double *buf) const;
+  int cell_record_size(int64_t cid) const;
+  void unpack_certificates(int64_t cid, const double *buf, const char *where);
+  void update_maxexchange(int64_t certificate_values);
   void add_time(double seconds);
 
   // ---- cell pressure (keyword pressure K phi_c; fix_voronoi_track_pressure.cpp) ---------

@@ -311,6 +311,18 @@ public:
         }
         return out;
     }
+    // export_cell(id).size(), without building it.
+    int64_t export_size(int64_t id) const {
+        const CellCertificates* c = find(id);
+        return c ? export_length(*c) : 0;
+    }
+    // The longest export_cell over every cell (0: none): what a cell's certificates add
+    // to a migrating atom at most.
+    int64_t max_export_size() const {
+        int64_t m = 0;
+        for (const auto& kv : cells_) m = std::max(m, export_length(kv.second));
+        return m;
+    }
     // Install an export_cell state (size 0: the cell has none).  False (nothing changed),
     // with *why, when it is not one a selection could have stored.
     bool import_cell(int64_t id, const double* s, int64_t size, std::string* why = nullptr) {
@@ -367,6 +379,11 @@ public:
     }
 
 private:
+    // export_cell's layout: [n, rho0, keys x n, 6 axis planes, m, (key, plane) x m]
+    static int64_t export_length(const CellCertificates& c) noexcept {
+        return 2 + static_cast<int64_t>(c.keys.size()) + 6 * plane_values + 1 +
+               (plane_values + 1) * static_cast<int64_t>(c.cands.size());
+    }
     static double bits(int64_t k) noexcept {
         double b;
         std::memcpy(&b, &k, sizeof b);
