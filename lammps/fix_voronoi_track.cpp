@@ -1057,8 +1057,11 @@ void FixVoronoiTrack::reduce_vector()
 
 double FixVoronoiTrack::compute_vector(int n)
 {
-  // keyword pressure's entries (and the wall reactions after the table)
-  if (n >= VoronoiTrackColumns::PRESSURE_ENERGY_SUM) return pressure_vector(n);
+  // keyword pressure's entries (and the wall reactions after the table); the entries after
+  // them (candidate_faces) are the core's
+  using namespace VoronoiTrackColumns;
+  if (n == PRESSURE_ENERGY_SUM || n == PRESSURE_CELLS || n == NO_PRESSURE_CELLS || n >= NUM_GLOBAL)
+    return pressure_vector(n);
   if (vector_step != update->ntimestep || last_eval_step != vector_step) reduce_vector();
   if (n < 0 || n >= NVECTOR) return 0.0;
   return vector_cache[n];
