@@ -106,13 +106,38 @@ def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path,
     assert worst_area <= 1e-12, f"max face-area difference {worst_area:.3e} of the cell's area"
 
 
+# The selection rule's constants (include/vorotrack/tracked_particles.hpp and
+# face_certificate.hpp; docs/tracking.md, "Cutoff mode: tracking true cells")
+KEEP_MARGIN = 2.0              # certificate_keep_margin: extra rows clear the cell by < 2 b
+CERTIFICATE_TOLERANCE = 1e-9   # certificate_tolerance: the margin, 1e-9 rho
+EPSILON = 1e-3                 # the paper rule's default eps
+# a clearance this close (relative to rho) to the keep bound is decided by rounding: not checked
+BORDERLINE = 1e-10
+
+
+def cell_vertices(normals, h, scale):
+    """Every vertex of {x : n_k . x <= h_k}: each triple of planes, solved, kept when it
+    satisfies every plane (to 1e-12 of `scale`)."""
+    n = len(h)
+    triples = np.array([(i, j, k) for i in range(n) for j in range(i + 1, n) for k in range(j + 1, n)])
+    A = normals[triples]                 # (t, 3, 3)
+    b = h[triples]
+    det = np.linalg.det(A)
+    ok = np.abs(det) > 1e-12
+    v = np.linalg.solve(A[ok], b[ok][:, :, None])[:, :, 0]
+    inside = np.all(v @ normals.T <= h + 1e-12 * scale, axis=1)
+    return v[inside]
+
+
 @pytest.mark.parametrize("radii", ["equal", "polydisperse"])
 def test_tracked_selection_adds_the_candidates_near_the_cell(lammps_plugin, tmp_path, radii):
     """mode approx, at the first step (every cell new, selected by the search): a cell's
     tracked rows are ParticleCells' rows, in their order, then every other neighbour whose
-    plane lies within the cell's farthest vertex rho plus 4 b (b = sqrt(3) eps r0, the paper
-    rule's bound on a row's motion; r0 the radius, eps 1e-3) -- README.md, "Tracking true
-    Voronoi cells"."""
+    clearance -- how far its plane lies beyond the cell, h_j - max_v n_j . v over the cell's
+    vertices v -- is below certificate_keep_margin b (+ the certificates' margin 1e-9 rho;
+    b = sqrt(3) eps r0, the paper rule's bound on a row's motion, r0 the radius, eps 1e-3).
+    The vertices are enumerated here from the closed-form planes of ParticleCells' rows
+    (checked against its farthest vertex rho)."""
     setting = "set group all diameter v_d" if radii == "polydisperse" else ""
     run_lmp(DECK.replace("${radii}", setting).replace("mode exact", "mode approx"), tmp_path)
     (_, cols, d), = read_dump(tmp_path / "vt.dump")
@@ -121,7 +146,7 @@ def test_tracked_selection_adds_the_candidates_near_the_cell(lammps_plugin, tmp_
     cells = read_cell_rows(tmp_path / "rows.txt")
     ref = vorotrack.ParticleCells(x, a, box=vorotrack.Box(L), radical=True, faces=False,
                                   derivatives=False, rows=True, cutoff=2.8)
-    extra_total = 0
+    extra_total = borderline = 0
     for c, i in enumerate(ids):
         keys = cells[int(i)][0]
         key_ref = ref.rows.cell(c)[3]
@@ -130,12 +155,26 @@ def test_tracked_selection_adds_the_candidates_near_the_cell(lammps_plugin, tmp_
         dd = x - x[c]
         dd -= L * np.round(dd / L)
         dist2 = np.einsum("ij,ij->i", dd, dd)
+        dist = np.sqrt(np.where(dist2 > 0, dist2, 1.0))
         lam = 0.5 + (0.5 * (a[c] - a) * (a[c] + a) / np.where(dist2 > 0, dist2, 1.0) if radical else 0.0)
-        plane = lam * np.sqrt(dist2)
-        keep = ref.max_vertex_distance[c] + 4 * np.sqrt(3.0) * 1e-3 * a[c]
-        near = (dist2 > 0) & (dist2 < 2.8 ** 2) & (plane < keep)
-        want = set(ids[near].tolist()) - set(keys[:n].tolist())
-        assert set(keys[n:].tolist()) == want, f"atom {i}: extra rows"
-        assert len(keys[n:]) == len(want)
-        extra_total += len(want)
-    assert extra_total > 0, "some second-shell planes lie within the farthest-vertex ball"
+        lam = np.broadcast_to(lam, dist2.shape)
+        u = dd / dist[:, None]           # the planes u_j . x <= h_j (SPEC E46)
+        h = lam * dist
+        rows = key_ref & 0xFFFFFFFF
+        rho = ref.max_vertex_distance[c]
+        v = cell_vertices(u[rows], h[rows], rho)
+        assert abs(np.linalg.norm(v, axis=1).max() - rho) <= 1e-12 * rho, f"atom {i}: vertices"
+        clearance = h - (v @ u.T).max(axis=0)
+        keep = KEEP_MARGIN * np.sqrt(3.0) * EPSILON * a[c] + CERTIFICATE_TOLERANCE * rho
+        others = (dist2 > 0) & (dist2 < 2.8 ** 2)
+        others[rows] = False
+        assert np.all(lam[others] > 1e-3) and np.all(lam[others] < 1e3)  # tied rows
+        near = others & (clearance < keep - BORDERLINE * rho)
+        unsure = others & (np.abs(clearance - keep) <= BORDERLINE * rho)
+        borderline += int(unsure.sum())
+        extra = set(keys[n:].tolist())
+        assert len(keys[n:]) == len(extra), f"atom {i}: an extra row repeats"
+        assert set(ids[near].tolist()) <= extra <= set(ids[near | unsure].tolist()), f"atom {i}: extra rows"
+        extra_total += len(extra)
+    assert extra_total > 0, "some other candidates lie within the keep margin of their cell"
+    assert borderline == 0, f"{borderline} candidates at the keep bound to rounding"
