@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import vorotrack
+from _geometry import cell_vertices, keep_bound
 from _lmp import read_dump, run_lmp
 
 L = 7.0
@@ -106,27 +107,9 @@ def test_fix_rows_are_the_policy_rows_of_particle_cells(lammps_plugin, tmp_path,
     assert worst_area <= 1e-12, f"max face-area difference {worst_area:.3e} of the cell's area"
 
 
-# The selection rule's constants (include/vorotrack/tracked_particles.hpp and
-# face_certificate.hpp; docs/tracking.md, "Cutoff mode: tracking true cells")
-KEEP_MARGIN = 2.0              # certificate_keep_margin: extra rows clear the cell by < 2 b
-CERTIFICATE_TOLERANCE = 1e-9   # certificate_tolerance: the margin, 1e-9 rho
 EPSILON = 1e-3                 # the paper rule's default eps
 # a clearance this close (relative to rho) to the keep bound is decided by rounding: not checked
 BORDERLINE = 1e-10
-
-
-def cell_vertices(normals, h, scale):
-    """Every vertex of {x : n_k . x <= h_k}: each triple of planes, solved, kept when it
-    satisfies every plane (to 1e-12 of `scale`)."""
-    n = len(h)
-    triples = np.array([(i, j, k) for i in range(n) for j in range(i + 1, n) for k in range(j + 1, n)])
-    A = normals[triples]                 # (t, 3, 3)
-    b = h[triples]
-    det = np.linalg.det(A)
-    ok = np.abs(det) > 1e-12
-    v = np.linalg.solve(A[ok], b[ok][:, :, None])[:, :, 0]
-    inside = np.all(v @ normals.T <= h + 1e-12 * scale, axis=1)
-    return v[inside]
 
 
 @pytest.mark.parametrize("radii", ["equal", "polydisperse"])
@@ -165,7 +148,7 @@ def test_tracked_selection_adds_the_candidates_near_the_cell(lammps_plugin, tmp_
         v = cell_vertices(u[rows], h[rows], rho)
         assert abs(np.linalg.norm(v, axis=1).max() - rho) <= 1e-12 * rho, f"atom {i}: vertices"
         clearance = h - (v @ u.T).max(axis=0)
-        keep = KEEP_MARGIN * np.sqrt(3.0) * EPSILON * a[c] + CERTIFICATE_TOLERANCE * rho
+        keep = keep_bound(EPSILON, a[c], rho)
         others = (dist2 > 0) & (dist2 < 2.8 ** 2)
         others[rows] = False
         assert np.all(lam[others] > 1e-3) and np.all(lam[others] < 1e3)  # tied rows
