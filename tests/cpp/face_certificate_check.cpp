@@ -7,6 +7,7 @@
 //     engine's farthest vertex and the axis box's support planes do not cut; the tests are
 //     not vacuous (most small moves pass);
 //   * export_cell / import_cell and save / restore_into give back the same certificates,
+//     export_size / max_export_size are export_cell's lengths,
 //     and damaged buffers are refused.
 #include <vorotrack/face_certificate.hpp>
 #include <vorotrack/vorotrack.hpp>
@@ -245,6 +246,17 @@ static void test_round_trip() {
     CutoffCertificates other;
     check(other.import_cell(5, e.data(), static_cast<int64_t>(e.size())), "import_cell takes export_cell");
     check(same_bits(other.export_cell(5), e), "import then export gives the same state");
+    // export_size and max_export_size: export_cell's length without building it
+    CellCertificates fewer = cert;
+    fewer.cands.pop_back();
+    store.put(44, fewer);
+    check(store.export_size(42) == static_cast<int64_t>(e.size()) &&
+              store.export_size(44) == static_cast<int64_t>(store.export_cell(44).size()) &&
+              store.export_size(44) < store.export_size(42) && store.export_size(7) == 0,
+          "export_size is export_cell's length (0 without certificates)");
+    check(store.max_export_size() == static_cast<int64_t>(e.size()) && CutoffCertificates{}.max_export_size() == 0,
+          "max_export_size is the longest export_cell");
+    store.erase(44);
     const std::vector<double> s = store.save();
     CutoffCertificates back;
     check(CutoffCertificates::restore_into(back, s.data(), static_cast<int64_t>(s.size()), nullptr) ==
