@@ -285,10 +285,11 @@ def test_tracked_forces_are_minus_gradient_of_tracked_energy(lammps_plugin, tmp_
     """mode approx: between exact updates V = V0 + G0 : (R - R0), and the forces are the
     exact derivative of the energy of that tracked volume (dV/dR = G0, not the exact
     gradient at the current rows).  The atoms first move off their references (below the
-    update threshold), so G0 and the current exact gradient differ."""
+    update threshold and the paper rule's volume guard, which the term switches on), so G0
+    and the current exact gradient differ."""
     def tracked_deck(mode):
         return RADII[radii](deck("plane", nbr, mode=mode)) + "run 0\n" + \
-            "displace_atoms all random 2e-4 2e-4 2e-4 99 units box\n"
+            "displace_atoms all random 5e-5 5e-5 5e-5 99 units box\n"
     text = tracked_deck("approx")
     assert (radii == "equal") == ("diameter 1.25" not in text)
     _, data = forces(tmp_path, text)
