@@ -61,6 +61,16 @@ struct CellOutputs {
         return face_areas || face_centroids || gradient || gradient_R || gradient_f;
     }
     bool wants_moments() const noexcept { return face_centroids || gradient || gradient_R; }
+    // Row k's outputs 0 (a row without a face).
+    void zero_row(int k) const noexcept {
+        if (face_areas) face_areas[k] = 0.0;
+        if (gradient_f) gradient_f[k] = 0.0;
+        for (int l = 0; l < 3; ++l) {
+            if (face_centroids) face_centroids[3 * k + l] = 0.0;
+            if (gradient) gradient[3 * k + l] = 0.0;
+            if (gradient_R) gradient_R[3 * k + l] = 0.0;
+        }
+    }
 };
 
 struct CellSummary {
@@ -505,23 +515,14 @@ inline CellSummary write_cell_outputs(const double* R, const NormalisedCell& cel
     }
     // Rows without a face are 0: written row by row below when every input row is active
     // (the common case: each array is written once), else first for all rows.
-    auto zero_row = [&out](int k) {
-        if (out.face_areas) out.face_areas[k] = 0.0;
-        if (out.gradient_f) out.gradient_f[k] = 0.0;
-        for (int l = 0; l < 3; ++l) {
-            if (out.face_centroids) out.face_centroids[3 * k + l] = 0.0;
-            if (out.gradient) out.gradient[3 * k + l] = 0.0;
-            if (out.gradient_R) out.gradient_R[3 * k + l] = 0.0;
-        }
-    };
     if (cell.n_active < n)
-        for (int k = 0; k < n; ++k) zero_row(k);
+        for (int k = 0; k < n; ++k) out.zero_row(k);
     const detail::Pow2Scale L1(E), L2(2 * E), L3(3 * E);
     for (int a = 0; a < cell.n_active; ++a) {
         // Areas at the level of rounding noise (vertex or edge contact) are not faces.
         const double area_n = sums.area[a];
         if (!is_face(area_n)) {
-            zero_row(cell.index[a]);
+            out.zero_row(cell.index[a]);
             continue;
         }
         ++summary.n_faces;

@@ -656,15 +656,7 @@ inline CellSummary heap_clip_cell(const double* R, const double* f, int n, doubl
         if (F.v.size() >= 3) faces.push_back(std::move(F));  // e1 x e2 = u: counter-clockwise from outside
     }
     CellSummary summary;
-    for (int k = 0; k < n; ++k) {
-        if (out.face_areas) out.face_areas[k] = 0.0;
-        if (out.gradient_f) out.gradient_f[k] = 0.0;
-        for (int l = 0; l < 3; ++l) {
-            if (out.face_centroids) out.face_centroids[3 * k + l] = 0.0;
-            if (out.gradient) out.gradient[3 * k + l] = 0.0;
-            if (out.gradient_R) out.gradient_R[3 * k + l] = 0.0;
-        }
-    }
+    for (int k = 0; k < n; ++k) out.zero_row(k);
     if (faces.empty()) {
         summary.status = Status::empty;
         return summary;

@@ -12,17 +12,11 @@
 
 #include "test_random.hpp"
 
+#include "check.hpp"
+
 using namespace vorotrack;
 using vorotrack_test::Rng;
 
-static int failures = 0;
-
-static void check(bool ok, const char* what, double value = 0.0) {
-    if (!ok) {
-        std::printf("FAIL %s (%.6e)\n", what, value);
-        ++failures;
-    }
-}
 
 struct System {
     std::vector<double> x, a;

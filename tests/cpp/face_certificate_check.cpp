@@ -19,16 +19,10 @@
 #include <string>
 #include <vector>
 
+#include "check.hpp"
+
 using namespace vorotrack;
 
-static int failures = 0;
-
-static void check(bool ok, const char* what, double value = 0.0) {
-    if (!ok) {
-        std::printf("FAIL %s (%.6e)\n", what, value);
-        ++failures;
-    }
-}
 
 // Volume and farthest vertex of tied rows R (n x 3) plus, if given, the plane u . x <= h.
 struct Cell {

@@ -11,16 +11,10 @@
 #include <random>
 #include <vector>
 
+#include "check.hpp"
+
 using namespace vorotrack;
 
-static int failures = 0;
-
-static void check(bool ok, const char* what, double value) {
-    if (!ok) {
-        std::printf("FAIL %s (%.3e)\n", what, value);
-        ++failures;
-    }
-}
 
 static ParticleCellsResult run(const std::vector<double>& x, const std::vector<double>& a, const ParticleDomain& dom,
                                const ParticleCellOptions& opt, int threads) {

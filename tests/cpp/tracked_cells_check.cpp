@@ -12,16 +12,10 @@
 #include <random>
 #include <vector>
 
+#include "check.hpp"
+
 using namespace vorotrack;
 
-static int failures = 0;
-
-static void check(bool ok, const char* what, double value = 0.0) {
-    if (!ok) {
-        std::printf("FAIL %s (%.6e)\n", what, value);
-        ++failures;
-    }
-}
 
 // The 14 rows of a bcc cell (a truncated octahedron) of lattice constant 2, scaled by s.
 static std::vector<Row> bcc_rows(double s) {

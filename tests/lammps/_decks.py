@@ -106,3 +106,19 @@ thermo_style custom step f_vt[1] f_vt[6] f_vt[12] f_vt[15]
 thermo_modify norm no
 run 0
 """
+
+
+# A jittered simple-cubic block of unit spheres between two plane walls (z = 0 and z = 5,
+# a box with "p p f" boundaries): the layers on the walls keep their centres exactly on the
+# walls (jittered along them only), so their wall rows are untied.
+SC_LAYERS_ON_WALLS = sphere_box("0 5 0 5 -1 6", "p p f") + """
+lattice sc 1.0
+region layers block INF INF INF INF -0.01 5.01 units box
+create_atoms 1 region layers
+region middle block INF INF INF INF 0.5 4.5 units box
+group middle region middle
+group faces subtract all middle
+displace_atoms middle random 0.1 0.1 0.1 7171 units box
+displace_atoms faces random 0.1 0.1 0.0 7272 units box
+set type 1 diameter 1.0
+"""

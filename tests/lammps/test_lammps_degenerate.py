@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import vorotrack
-from _decks import NO_FORCES, sphere_box
+from _decks import NO_FORCES, SC_LAYERS_ON_WALLS, sphere_box
 from _lmp import read_dump, run_lmp
 
 COINCIDENT = sphere_box("0 5 0 5 0 5") + """
@@ -81,17 +81,7 @@ def test_coincident_atoms_in_contact_mode(lammps_plugin, tmp_path):
 
 # a jittered simple-cubic lattice between two plane walls, with the bottom and top layers'
 # centres exactly on the walls (jittered along the walls only)
-ON_PLANE = sphere_box("0 5 0 5 -1 6", "p p f") + """
-lattice sc 1.0
-region layers block INF INF INF INF -0.01 5.01 units box
-create_atoms 1 region layers
-region middle block INF INF INF INF 0.5 4.5 units box
-group middle region middle
-group faces subtract all middle
-displace_atoms middle random 0.1 0.1 0.1 7171 units box
-displace_atoms faces random 0.1 0.1 0.0 7272 units box
-set type 1 diameter 1.0
-""" + NO_FORCES + """
+ON_PLANE = SC_LAYERS_ON_WALLS + NO_FORCES + """
 comm_modify cutoff 3.1
 region slab block INF INF INF INF 0 5 side in units box
 fix vt all voronoi/track neighbors cutoff 2.4 mode ${mode} wall region slab

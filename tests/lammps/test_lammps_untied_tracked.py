@@ -14,23 +14,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from _decks import sphere_box
+from _decks import SC_LAYERS_ON_WALLS
 from _lmp import read_dump, run_lmp
 
 TOL = 1e-5        # the tolerance rule's target |eps_V|
 MARGIN = 10.0     # the rule estimates |eps_V| to second order; allow this factor
 STEPS = 40
 
-DECK = sphere_box("0 5 0 5 -1 6", "p p f") + f"""
-lattice sc 1.0
-region layers block INF INF INF INF -0.01 5.01 units box
-create_atoms 1 region layers
-region middle block INF INF INF INF 0.5 4.5 units box
-group middle region middle
-group faces subtract all middle
-displace_atoms middle random 0.1 0.1 0.1 7171 units box
-displace_atoms faces random 0.1 0.1 0.0 7272 units box
-set type 1 diameter 1.0
+DECK = SC_LAYERS_ON_WALLS + f"""
 set type 1 density 1.0
 velocity all create 0.005 5151 dist gaussian mom yes
 velocity all set NULL NULL 0.0 units box
