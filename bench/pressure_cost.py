@@ -5,7 +5,9 @@ Each configuration runs twice side by side on 1 rank, the fix without and with `
 K phi_c`, repeated (interleaved; the order reversed every other repeat).  K is tiny and
 phi_c low, so that every bounded cell carries pressure (the term's full work: every row's
 force, the reverse communication, the per-atom columns) while the trajectory stays that of
-the run without it (the same exact updates: the printout shows both counts).
+the run without it.  In `mode approx` the term also switches on the paper rule's volume
+guard (a cell whose predicted relative volume change passes 6 epsilon is updated), so the
+run with it may make more exact updates: part of its cost (the printout shows both counts).
 
 Beds (--beds):
   die    the paper's die case as `vorotrack compact` runs it (vorotrack/data/compact/

@@ -1,7 +1,8 @@
 """A smoke run of bench/pressure_cost.py on the small fcc packing and the die (so that it
 cannot rot; no timing is asserted, the numbers of a smoke run mean nothing): every
-configuration is printed, the term leaves the trajectory alone (the same exact updates with
-and without it) and puts cells under pressure (the dense packing: nearly all; the die, part
+configuration is printed, the term leaves the trajectory alone (in mode exact the same exact
+updates with and without it; in mode approx at least as many with it: it switches on the
+paper rule's volume guard, which only adds updates) and puts cells under pressure (the dense packing: nearly all; the die, part
 way down the stroke: some, the top layer's cells are open)."""
 from __future__ import annotations
 
@@ -31,7 +32,10 @@ def test_pressure_cost_bench_smoke(lammps_plugin):
     for name, cells in rows.items():
         particles = int(cells[0])
         exact_without, exact_with = cells[7].rstrip(","), cells[8]
-        assert exact_without == exact_with, (name, cells)
+        if name.endswith("exact"):
+            assert exact_without == exact_with, (name, cells)
+        else:
+            assert int(exact_without) <= int(exact_with), (name, cells)
         with_p = int(cells[9])
         if name.startswith("die"):
             assert particles == 100 and 0 < with_p < particles, (name, cells)    # open cells near the top
