@@ -396,6 +396,22 @@ Status clip_face_sums(const NormalisedCell& cell, FaceSums& sums) noexcept {
 // cell; a kept row whose face later vanishes stays (area 0).  The box is in absolute
 // units, centred on the origin; rows are normalised by L = half_width / clip_box_retry, so
 // the box is the engine's large box.  Same geometry and tolerances as clip_cell.
+// A clipping session's frame for cells within half_width of the centre, shared by
+// ClipSession and ConvexSession: the length L = 2^E (a power of two, as normalise_cell's, so
+// write_cell_outputs maps back exactly; the box, clip_box_retry L >= half_width, is at most
+// twice what was asked for) into `cell` with no rows yet.  False (L = 1) for a half-width
+// beyond the double range, which the reference path takes.
+inline bool start_session_frame(double half_width, NormalisedCell& cell, double& length) noexcept {
+    const int E = detail::pow2_exponent_above(half_width / detail::clip_box_retry);
+    const bool in_range = E >= -1000 && E <= 1000;
+    cell.n_input = cell.n_active = 0;
+    cell.scale_exp = in_range ? E : 0;
+    cell.rotated = cell.has_slab = false;
+    for (int l = 0; l < 3; ++l) cell.shift[l] = 0.0;
+    length = in_range ? detail::pow2(E) : 1.0;
+    return in_range;
+}
+
 class ClipSession {
 public:
     // empty: the plane leaves out every vertex, so the cell is empty (any further rows too);
@@ -403,15 +419,7 @@ public:
     enum class Clip { cut, missed, empty, failed };
 
     void start(double half_width) noexcept {
-        // L is a power of two (as normalise_cell's), so write_cell_outputs maps back exactly;
-        // the box, 64 L >= half_width, is at most twice what was asked for.
-        const int E = detail::pow2_exponent_above(half_width / detail::clip_box_retry);
-        const bool in_range = E >= -1000 && E <= 1000;
-        length_ = in_range ? detail::pow2(E) : 1.0;
-        cell_.n_input = cell_.n_active = 0;
-        cell_.scale_exp = in_range ? E : 0;
-        cell_.rotated = cell_.has_slab = false;
-        for (int l = 0; l < 3; ++l) cell_.shift[l] = 0.0;
+        const bool in_range = start_session_frame(half_width, cell_, length_);
         poly_.init_box(max_rows, detail::clip_box_retry);  // box planes after every possible row
         rho2_ = 3.0 * detail::clip_box_retry * detail::clip_box_retry;
         far_ = -1;  // every box corner is farthest

@@ -594,13 +594,7 @@ public:
 
     void start(double half_width) noexcept {
         half_width_ = half_width;
-        const int E = detail::pow2_exponent_above(half_width / detail::clip_box_retry);
-        const bool in_range = E >= -1000 && E <= 1000;
-        length_ = in_range ? detail::pow2(E) : 1.0;
-        cell_.n_input = cell_.n_active = 0;
-        cell_.scale_exp = in_range ? E : 0;
-        cell_.rotated = cell_.has_slab = false;
-        for (int l = 0; l < 3; ++l) cell_.shift[l] = 0.0;
+        const bool in_range = start_session_frame(half_width, cell_, length_);
         poly_.start_box(detail::clip_box_retry);
         rho2_ = 3.0 * detail::clip_box_retry * detail::clip_box_retry;
         far_ = -1;
