@@ -140,6 +140,31 @@ inline void certificate_axis(int a, double u[3]) noexcept {
     u[a / 2] = (a % 2 == 0) ? 1.0 : -1.0;
 }
 
+// What the test between selections (cutoff_tracked_rows) looked up for one cell's
+// candidates at its last call: their keys, in the caller's order, and per candidate its
+// slot in S (>= 0), or -2 - the index of its certificate in cands, or candidate_unlisted.
+// Between reneighbourings a cell's candidates come in the same order every step, and one
+// binary search in S and one in cands per candidate per step were most of that test's
+// cost; the memo is valid while the keys match (checked at every call).  Not part of the
+// certificates' value (not exported, saved or compared): a copy starts empty, and code
+// that changes a certificate's keys or cands in place must call forget().
+class CandidateLookup {
+public:
+    static constexpr int32_t candidate_unlisted = -1;  // not in S and without a certificate
+    CandidateLookup() = default;
+    CandidateLookup(const CandidateLookup&) noexcept {}
+    CandidateLookup& operator=(const CandidateLookup&) noexcept {
+        forget();
+        return *this;
+    }
+    void forget() noexcept {
+        keys.clear();
+        where.clear();
+    }
+    std::vector<int64_t> keys;
+    std::vector<int32_t> where;
+};
+
 // One cell's certificates: the tracked rows S (keys, in order), rho0, the six axis
 // certificates of (C2) and one certificate per other candidate (sorted by key).
 struct CellCertificates {
@@ -147,11 +172,17 @@ struct CellCertificates {
     double rho0 = 0.0;
     PlaneCertificate axis[6];
     std::vector<CandidateCertificate> cands;
+    mutable CandidateLookup lookup;  // cutoff_tracked_rows' memo (see CandidateLookup)
 
-    const PlaneCertificate* find(int64_t key) const noexcept {
+    // The index in cands of key's certificate, or -1.
+    int64_t find_index(int64_t key) const noexcept {
         auto it = std::lower_bound(cands.begin(), cands.end(), key,
                                    [](const CandidateCertificate& c, int64_t k) { return c.key < k; });
-        return (it == cands.end() || it->key != key) ? nullptr : &it->cert;
+        return (it == cands.end() || it->key != key) ? -1 : static_cast<int64_t>(it - cands.begin());
+    }
+    const PlaneCertificate* find(int64_t key) const noexcept {
+        const int64_t k = find_index(key);
+        return k < 0 ? nullptr : &cands[static_cast<size_t>(k)].cert;
     }
 
     // (C2) on the current planes of S: R_max, or inf when |B| >= 1.  With `box` (6 values,

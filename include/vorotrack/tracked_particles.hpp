@@ -138,7 +138,9 @@ public:
 
     // `src`: the caller's candidate the row was built from (kept with with_sources only)
     void put_row(const Row& row, int64_t k, int64_t src = no_source) {
-        R.insert(R.end(), row.r, row.r + 3);
+        R.push_back(row.r[0]);  // not insert(): its range path costs more than the row
+        R.push_back(row.r[1]);
+        R.push_back(row.r[2]);
         f.push_back(row.f);
         key.push_back(k);
         if (with_sources) source.push_back(src);
@@ -953,7 +955,9 @@ private:
 // slot_rows/slot_keys; false when the cell needs a new selection: no certificates, a key
 // of S no longer a candidate, a row no longer tied, a coincident candidate, no finite
 // R_max (C2), or another candidate that clears neither R_max nor its certificate (C1) by
-// certificate_tolerance rho0.
+// certificate_tolerance rho0.  Each candidate's slot in S or certificate comes from the
+// cell's memo (CandidateLookup) while its candidates are the same keys in the same order,
+// and is looked up (and memorised) otherwise.
 inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const CellCertificates* cert, const double* xi,
                                 double a_i, double a_max_rows, double coincident2,
                                 const std::vector<CutoffCandidate>& cands, const double* radius,
@@ -962,21 +966,44 @@ inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const CellCertif
     if (!cert) return false;
     const int n = static_cast<int>(cert->keys.size());
     SlotIndex index;
-    index.build(cert->keys.data(), n);
+    bool indexed = false;
+    auto slot_of = [&](int64_t key) {
+        if (!indexed) {
+            index.build(cert->keys.data(), n);
+            indexed = true;
+        }
+        return index.slot(key);
+    };
+    CandidateLookup& look = cert->lookup;
+    const size_t m = cands.size();
+    bool same = look.keys.size() == m;
+    for (size_t k = 0; same && k < m; ++k) same = look.keys[k] == cands[k].key;
+    if (!same) {
+        look.keys.resize(m);
+        look.where.resize(m);
+        for (size_t k = 0; k < m; ++k) {
+            const int64_t key = cands[k].key;
+            look.keys[k] = key;
+            const int slot = slot_of(key);
+            const int64_t c = slot >= 0 ? -1 : cert->find_index(key);
+            look.where[k] = slot >= 0 ? slot : c >= 0 ? static_cast<int32_t>(-2 - c) : CandidateLookup::candidate_unlisted;
+        }
+    }
+    const int32_t* where = look.where.data();
     slot_rows.assign(static_cast<size_t>(n), Row{{0.0, 0.0, 0.0}, 0.0, true});
     slot_keys.assign(cert->keys.begin(), cert->keys.end());
     int filled = 0;
-    for (const CutoffCandidate& c : cands) {
+    for (size_t k = 0; k < m; ++k) {
+        const CutoffCandidate& c = cands[k];
         if (c.nb.dist2 <= coincident2) return false;  // the search reports it
-        const int slot = index.slot(c.key);
-        if (slot < 0) continue;
-        Row& row = slot_rows[static_cast<size_t>(slot)];
+        if (where[k] < 0) continue;
+        Row& row = slot_rows[static_cast<size_t>(where[k])];
         neighbor_row(c.nb.d, a_i, radius[c.nb.j], opt.radical, row);
         if (!row.tied) return false;
         ++filled;
     }
     for (const Wall* w : walls) {
-        const int slot = index.slot(static_cast<int64_t>(w->id));
+        const int slot = slot_of(static_cast<int64_t>(w->id));
         if (slot < 0) continue;
         Row& row = slot_rows[static_cast<size_t>(slot)];
         wall_row(*w, xi, a_i, row);
@@ -993,22 +1020,24 @@ inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const CellCertif
     const double reach = R_max + margin;  // a plane at least this far cannot cut (C2)
     const double far = needed_distance(reach, a_i, a_max_rows, opt.radical);  // nor a candidate this far
     const double far2 = far * far;
-    auto clears = [&](int64_t key, const double u[3], double h_j) {
+    auto clears = [&](const PlaneCertificate* p, const double u[3], double h_j) {
         if (h_j >= reach || box_support(box, u) <= h_j - margin) return true;  // (C2), or the box
-        const PlaneCertificate* p = cert->find(key);
         return p && certified_bound(*p, normals, h, u, R_max) <= h_j - margin;  // (C1)
     };
-    for (const CutoffCandidate& c : cands) {
-        if (!(c.nb.dist2 < far2) || index.slot(c.key) >= 0) continue;
+    for (size_t k = 0; k < m; ++k) {
+        const CutoffCandidate& c = cands[k];
+        if (!(c.nb.dist2 < far2) || where[k] >= 0) continue;
         double u[3];
         const double h_j = candidate_plane(c.nb, a_i, radius[c.nb.j], opt.radical, u);
-        if (!clears(c.key, u, h_j)) return false;
+        const PlaneCertificate* p =
+            where[k] == CandidateLookup::candidate_unlisted ? nullptr : &cert->cands[static_cast<size_t>(-2 - where[k])].cert;
+        if (!clears(p, u, h_j)) return false;
     }
     for (const Wall* w : walls) {
         const int64_t key = static_cast<int64_t>(w->id);
-        if (index.slot(key) >= 0) continue;
+        if (slot_of(key) >= 0) continue;
         const WallContact wc = wall_contact(*w, xi);
-        if (!clears(key, wc.normal, wc.gap)) return false;
+        if (!clears(cert->find(key), wc.normal, wc.gap)) return false;
     }
     return true;
 }

@@ -141,7 +141,93 @@ static void check_cutoff_sources(TrackMode mode) {
     else check(direct_cells > 0, "sources: direct cells checked");
 }
 
+// Cutoff mode, the test between selections (cutoff_tracked_rows) with its per-cell memo of
+// slots and certificates (CandidateLookup): on the cells of a tracked run, the stored
+// certificates (memo primed by the run) give the same answer and rows as a copy (which
+// starts without a memo), for the candidates in their order, reversed (the memo must see
+// the change) and without one row of S (no selection holds); a copy has no memo.
+static void check_lookup_memo() {
+    const int side = 4, n = side * side * side;
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(-0.5, 0.5);
+    std::vector<double> x(3 * n), radius(n);
+    std::vector<int64_t> ids(n);
+    for (int i = 0; i < n; ++i) {
+        const int c[3] = {i % side, (i / side) % side, i / (side * side)};
+        for (int l = 0; l < 3; ++l) x[3 * i + l] = c[l] + 0.5 + 0.15 * u(rng);
+        radius[i] = 0.5 + 0.1 * u(rng);
+        ids[i] = i + 1;
+    }
+    const double lo[3] = {0.0, 0.0, 0.0}, H[9] = {side, 0.0, 0.0, 0.0, side, 0.0, 0.0, 0.0, side};
+    const bool periodic[3] = {true, true, true};
+    const ParticleDomain dom = box_domain(lo, H, periodic);
+    TrackedCellsOptions o;
+    o.cutoff_mode = true;
+    o.cutoff = 1.8;
+    TrackedCells cells(o);
+    std::vector<CellOutput> out(n);
+    double a_max = 0.0;
+    for (double a : radius) a_max = std::max(a_max, a);
+    double Hi[9];
+    upper_triangular_inverse(dom.H, Hi);
+    const std::vector<Wall> walls;
+    int64_t compared = 0, held = 0, memo_used = 0;
+    for (int step = 0; step < 4; ++step) {
+        for (double& v : x) v += 1e-4 * u(rng);
+        std::vector<double> wrapped(3 * n);
+        check(prepare_particles(x.data(), radius.data(), n, dom, wrapped.data()).error == ParticleError::none,
+              "memo: particles");
+        ParticleRowsInput in;
+        in.x = wrapped.data();
+        in.radius = radius.data();
+        in.ids = ids.data();
+        in.n = n;
+        in.domain = &dom;
+        const NeighborGrid grid(wrapped.data(), n, dom, step_rows_bin_width(o, radius.data(), n));
+        StepRows rows;
+        check(particle_step_rows(in, o, grid, rows, &cells.certificates()) < 0, "memo: keys");
+        CutoffScratch sc;
+        for (int64_t i = 0; i < n && step > 1; ++i) {
+            const CellCertificates* cert = cells.certificates().find(ids[i]);
+            if (!cert) continue;
+            CutoffCellInput c;
+            check(cutoff_particle_input(in, o, grid, walls, Hi, a_max, i, sc, c), "memo: input");
+            const double near = coincident_tolerance * c.spacing;
+            memo_used += cert->lookup.keys.size() == sc.cands.size() ? 1 : 0;
+            auto same_answer = [&](const std::vector<CutoffCandidate>& cands, const char* what) {
+                std::vector<Row> r1, r0;
+                std::vector<int64_t> k1, k0;
+                const bool t1 = cutoff_tracked_rows(o, cert, c.x, c.a, a_max, near * near, cands, c.radius, *c.walls, r1, k1);
+                const CellCertificates fresh = *cert;
+                check(fresh.lookup.keys.empty() && fresh.lookup.where.empty(), "a copy of certificates has no memo");
+                const bool t0 = cutoff_tracked_rows(o, &fresh, c.x, c.a, a_max, near * near, cands, c.radius, *c.walls, r0, k0);
+                bool same = t1 == t0;
+                if (same && t0) {
+                    same = k1 == k0 && r1.size() == r0.size();
+                    for (size_t k = 0; same && k < r0.size(); ++k)
+                        same = std::memcmp(r1[k].r, r0[k].r, sizeof r0[k].r) == 0 && r1[k].tied == r0[k].tied;
+                }
+                check(same, what, static_cast<double>(ids[i]));
+                ++compared;
+                return t0;
+            };
+            held += same_answer(sc.cands, "memo: the candidates in order") ? 1 : 0;
+            std::vector<CutoffCandidate> reversed(sc.cands.rbegin(), sc.cands.rend());
+            held += same_answer(reversed, "memo: the candidates reversed") ? 1 : 0;
+            std::vector<CutoffCandidate> fewer;
+            for (const CutoffCandidate& cd : sc.cands)
+                if (cd.key != cert->keys[0]) fewer.push_back(cd);
+            check(!same_answer(fewer, "memo: a row of S missing"), "memo: no selection holds without a row of S");
+            held += same_answer(sc.cands, "memo: the candidates in order again") ? 1 : 0;
+        }
+        cells.step(rows, a_max, step, false, out.data());
+    }
+    check(compared > 4 * n && held > n, "memo: cells compared, and holding", static_cast<double>(held));
+    check(memo_used > 0, "memo: primed by the run", static_cast<double>(memo_used));
+}
+
 int main() {
+    check_lookup_memo();
     check_cutoff_sources(TrackMode::approx);
     check_cutoff_sources(TrackMode::exact);
     TrackedCellsOptions o;
