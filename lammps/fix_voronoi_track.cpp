@@ -747,6 +747,9 @@ double FixVoronoiTrack::security_radius(double ai) const
 // periodic image relative to the minimum image when one atom can appear with several images
 int64_t FixVoronoiTrack::neighbor_key(const double *d, tagint id) const
 {
+  // every key is the plain ID when no atom can appear with two images (the common case)
+  if (!image_keys && id >= 0 && static_cast<int64_t>(id) < (int64_t(1) << 32))
+    return static_cast<int64_t>(id);
   int32_t image[3] = {0, 0, 0};
   if (image_keys) {
     double dm[3] = {d[0], d[1], d[2]};
