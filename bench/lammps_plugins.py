@@ -21,7 +21,10 @@ jammed bed is compressed by fix deform as there (--static: without fix deform). 
 whose stderr has lines "PROF ..." (a profiling build) has its last one printed.  Printed per
 run: fix_time, ns per particle-step, the counters approximate and exact_updates (equal for
 builds that track alike).  The machine may be shared: the spread of the repeats is printed
-with the medians."""
+with the medians.  fix_time is wall time; on a loaded machine each run also gets "cpu": the
+same per particle-step times LAMMPS's "% CPU use" of the loop (the process's CPU time over
+the loop's wall time), an estimate of the fix's CPU time that assumes the fix got the loop's
+share of a core, with its own medians and ratios."""
 from __future__ import annotations
 
 import argparse
@@ -73,19 +76,23 @@ def main(argv=None) -> int:
                 v = ls.fix_vector(row)
                 n = row.get("Atoms", row.get("atoms"))
                 per = 1e9 * v["fix_time"] / (n * v["steps"])
+                use = re.findall(r"^([0-9.]+)% CPU use", out.stdout, re.M)
+                cpu = per * float(use[-1]) / 100.0 if use else float("nan")
                 res.setdefault((mode, label), []).append(per)
+                res.setdefault((mode, label, "cpu"), []).append(cpu)
                 prof = re.findall(r"^PROF .*$", out.stderr, re.M)
                 print(f"repeat {r} {mode:8s} {label:8s} fix_time {v['fix_time']:8.3f} s {per:8.1f} ns/particle-step"
-                      f"  approximate {v['approximate']:.0f} exact_updates {v['exact_updates']:.0f}"
+                      f"  cpu {cpu:8.1f}  approximate {v['approximate']:.0f} exact_updates {v['exact_updates']:.0f}"
                       f"  {prof[-1] if prof else ''}", flush=True)
-    print(f"medians of fix_time per particle-step ({args.repeats} repeats, min-max):")
     first = next(iter(plugins))
-    for mode in modes:
-        base = statistics.median(res[(mode, first)])
-        for label in plugins:
-            xs = res[(mode, label)]
-            m = statistics.median(xs)
-            print(f"  {mode:8s} {label:8s} {m:8.1f} ns  ({min(xs):.1f}-{max(xs):.1f})  ratio to {first} {m / base:.3f}")
+    for kind, what in (((), "fix_time"), (("cpu",), "fix_time x CPU use")):
+        print(f"medians of {what} per particle-step ({args.repeats} repeats, min-max):")
+        for mode in modes:
+            base = statistics.median(res[(mode, first) + kind])
+            for label in plugins:
+                xs = res[(mode, label) + kind]
+                m = statistics.median(xs)
+                print(f"  {mode:8s} {label:8s} {m:8.1f} ns  ({min(xs):.1f}-{max(xs):.1f})  ratio to {first} {m / base:.3f}")
     return 0
 
 
