@@ -293,8 +293,6 @@ FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
   if (neighbor_mode == CUTOFF) search = std::make_unique<CutoffSearch>();
 
   last_eval_step = -1;
-  list_stamp = -1;
-  list_nall = list_inum = -1;
   image_keys = 0;
   newton_list = 0;
   warned_incomplete = warned_fixwall_cutoff = warned_coincident = warned_wall_unknown = 0;
@@ -439,7 +437,6 @@ void FixVoronoiTrack::setup(int vflag)
 
   const double start = MPI_Wtime();
   group_count = -1.0;    // counted again: the group or the atoms may have changed between runs
-  list_stamp = -1;       // and the list's pairs are gathered again
   remove_departed();
   // a step already evaluated (a second run, a restart, a rerun snapshot) is evaluated again
   // for the per-atom outputs, but not counted
@@ -524,45 +521,6 @@ void FixVoronoiTrack::add_time(double seconds)
    comm (displacement, radius, ID), into `remote`
 ------------------------------------------------------------------------- */
 
-// Every pair of the half list, in both directions (a local-ghost pair for the ghost too with
-// newton on), in the order the list gives them: this step's neighbours (build_entries) are
-// a filter of it in the same order.  Built when LAMMPS has rebuilt its lists.
-void FixVoronoiTrack::build_list_pairs()
-{
-  const int nlocal = atom->nlocal;
-  const int nall = nlocal + atom->nghost;
-  const int inum = list->inum;
-  const int *ilist = list->ilist;
-  const int *numneigh = list->numneigh;
-  int **firstneigh = list->firstneigh;
-  list_first.assign(nall + 1, 0);
-  int *count = list_first.data() + 1;
-  for (int ii = 0; ii < inum; ii++) {
-    const int i = ilist[ii];
-    const int *jlist = firstneigh[i];
-    for (int jj = 0; jj < numneigh[i]; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
-      count[i]++;
-      if (j < nlocal || newton_list) count[j]++;
-    }
-  }
-  for (int k = 0; k < nall; k++) list_first[k + 1] += list_first[k];
-  list_index.resize(list_first[nall]);
-  list_fill.assign(list_first.begin(), list_first.end() - 1);
-  for (int ii = 0; ii < inum; ii++) {
-    const int i = ilist[ii];
-    const int *jlist = firstneigh[i];
-    for (int jj = 0; jj < numneigh[i]; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
-      list_index[list_fill[i]++] = j;
-      if (j < nlocal || newton_list) list_index[list_fill[j]++] = i;
-    }
-  }
-  list_stamp = neighbor->ncalls;
-  list_nall = nall;
-  list_inum = inum;
-}
-
 void FixVoronoiTrack::build_entries()
 {
   const int nlocal = atom->nlocal;
@@ -570,38 +528,47 @@ void FixVoronoiTrack::build_entries()
   if (static_cast<int>(remote.size()) < nall) remote.resize(nall);
   for (int k : touched) remote[k].clear();
   touched.clear();
-  if (list_stamp != neighbor->ncalls || list_nall != nall || list_inum != list->inum) build_list_pairs();
 
   double **x = atom->x;
   const double *radius = atom->radius;
   const int *mask = atom->mask;
   const bool contact = neighbor_mode == CONTACT;
 
-  // a pair gives a row when both atoms are in the group and (contact mode) they touch or
-  // overlap, (cutoff mode) they are closer than D; the test is symmetric to the bit (x_j -
-  // x_i is exactly -(x_i - x_j)), so both directions of a pair agree
-  nbr_first.resize(nall + 1);
-  nbr_index.resize(list_index.size());
-  int m = 0;
-  for (int a = 0; a < nall; a++) {
-    nbr_first[a] = m;
-    if (!(mask[a] & groupbit)) continue;
-    const double xa = x[a][0], ya = x[a][1], za = x[a][2], ra = radius[a];
-    for (int k = list_first[a]; k < list_first[a + 1]; k++) {
-      const int j = list_index[k];
+  nbr_first.assign(nall + 1, 0);
+  int *count = nbr_first.data() + 1;
+  pairs.clear();
+  const int inum = list->inum;
+  const int *ilist = list->ilist;
+  const int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    if (!(mask[i] & groupbit)) continue;
+    const double xi = x[i][0], yi = x[i][1], zi = x[i][2], ri = radius[i];
+    const int *jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
       if (!(mask[j] & groupbit)) continue;
-      const double dx = x[j][0] - xa, dy = x[j][1] - ya, dz = x[j][2] - za;
+      const double dx = x[j][0] - xi, dy = x[j][1] - yi, dz = x[j][2] - zi;
       const double rsq = dx * dx + dy * dy + dz * dz;
       if (contact) {
-        const double radsum = ra + radius[j];
+        const double radsum = ri + radius[j];
         if (rsq > radsum * radsum) continue;    // rows from contacts: overlap >= 0
       } else if (!vorotrack::cutoff_rows_rule_neighbor(rsq, cutoff))
         continue;
-      nbr_index[m++] = j;
+      count[i]++;
+      if (j < nlocal || newton_list) count[j]++;
+      pairs.emplace_back(i, j);
     }
   }
-  nbr_first[nall] = m;
-  nbr_index.resize(m);
+  for (int k = 0; k < nall; k++) nbr_first[k + 1] += nbr_first[k];
+  nbr_index.resize(nbr_first[nall]);
+  nbr_fill.assign(nbr_first.begin(), nbr_first.end() - 1);
+  for (const auto &pr : pairs) {
+    nbr_index[nbr_fill[pr.first]++] = pr.second;
+    if (pr.second < nlocal || newton_list) nbr_index[nbr_fill[pr.second]++] = pr.first;
+  }
   if (newton_list) comm->reverse_comm_variable(this);
 }
 
@@ -1201,8 +1168,7 @@ double FixVoronoiTrack::memory_usage()
 {
   double bytes = static_cast<double>(atom->nmax) * NCOLS * sizeof(double);
   for (const auto &e : remote) bytes += e.capacity() * sizeof(Entry);
-  bytes += static_cast<double>(nbr_index.capacity() + nbr_first.capacity() + list_index.capacity() +
-                               list_first.capacity() + list_fill.capacity()) * sizeof(int);
+  bytes += static_cast<double>(nbr_index.capacity() + nbr_first.capacity()) * sizeof(int);
   bytes += static_cast<double>(rows->R.capacity() + rows->f.capacity()) * sizeof(double);
   bytes += static_cast<double>(rows->key.capacity()) * sizeof(int64_t);
   bytes += static_cast<double>(outs.capacity()) * sizeof(vorotrack::CellOutput);

@@ -109,14 +109,9 @@ class FixVoronoiTrack : public Fix {
   std::unique_ptr<CutoffSearch> search;
 
   // per-step work arrays
-  std::vector<int> nbr_first, nbr_index;      // CSR over local+ghost atoms: this step's neighbours
-  // every pair of the half list in both directions (as nbr_first/nbr_index, unfiltered): its
-  // structure changes only when LAMMPS rebuilds the list, so it is built then (list_stamp:
-  // the rebuild count it was built at) and each step only filters it
-  std::vector<int> list_first, list_index;
-  std::vector<int> list_fill;
-  bigint list_stamp;
-  int list_nall, list_inum;
+  std::vector<int> nbr_first, nbr_index;      // CSR over local+ghost atoms: neighbour indices
+  std::vector<int> nbr_fill;
+  std::vector<std::pair<int, int>> pairs;     // accepted pairs of the half list
   std::vector<std::vector<Entry>> remote;     // entries received by reverse comm, per atom
   std::vector<int> touched;                   // atoms with remote entries
   std::vector<double> face_area_scratch;
@@ -162,7 +157,6 @@ class FixVoronoiTrack : public Fix {
   void publish_not_in_group(int i);
   void report_problems();
   void build_entries();
-  void build_list_pairs();
   void remove_departed();
   void reduce_vector();
   void open_gathered(GatheredFile &file, const char *keyword, const char *header);
