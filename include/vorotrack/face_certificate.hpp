@@ -147,7 +147,8 @@ inline void certificate_axis(int a, double u[3]) noexcept {
 // binary search in S and one in cands per candidate per step were most of that test's
 // cost; the memo is valid while the keys match (checked at every call).  Not part of the
 // certificates' value (not exported, saved or compared): a copy starts empty, and code
-// that changes a certificate's keys or cands in place must call forget().
+// that changes a certificate's keys or cands in place must call forget().  It costs 12
+// bytes per candidate of the cell (~0.5 kB per cell at D = 2 in a dense packing).
 class CandidateLookup {
 public:
     static constexpr int32_t candidate_unlisted = -1;  // not in S and without a certificate
