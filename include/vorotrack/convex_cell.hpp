@@ -35,7 +35,7 @@
 // Incremental use: ConvexSession below (ClipSession's interface), or directly
 //     detail::ConvexCell c; c.start_box(convex_cell_box);
 //     for each plane: if (c.clip(nx, ny, nz, h, id) == ConvexCell::unsettled) -> clip engine
-//     c.farthest_vertex(r2), c.touches_box()   // a search's stop tests
+//     c.farthest_vertex_norm2(), c.touches_box()   // a search's stop tests
 //     c.finish<true>(sums, n_ids, shift)       // false -> clip engine (reached_box():
 //                                              // the cell reaches the box)
 // Planes are in normalised units (unit normals, offsets ~ 1, as NormalisedCell).  After
@@ -129,7 +129,9 @@ public:
             x_[v] = (v & 1) ? half_width : -half_width;
             y_[v] = (v & 2) ? half_width : -half_width;
             z_[v] = (v & 4) ? half_width : -half_width;
+            r2_[v] = norm2(x_[v], y_[v], z_[v]);
         }
+        rho2_ = r2_[0];
         std::memcpy(plane_, box_planes, sizeof box_planes);
         std::memcpy(adj_, box_adjacency, sizeof box_adjacency);
     }
@@ -163,12 +165,14 @@ public:
             if (!(inside < -convex_cell_band) || !(std::fabs(vx) < box_ && std::fabs(vy) < box_ && std::fabs(vz) < box_))
                 return false;
             x_[j] = vx, y_[j] = vy, z_[j] = vz;
+            r2_[j] = norm2(vx, vy, vz);
             n_far += is_far(vx, vy, vz);
             plane_[j][0] = a, plane_[j][1] = b, plane_[j][2] = c;
             // The edge opposite plane k (on the other two planes) ends at vertex k.
             adj_[j][0] = a - cc_box_planes, adj_[j][1] = b - cc_box_planes, adj_[j][2] = c - cc_box_planes;
         }
         n_planes_ = cc_box_planes + 4;
+        rho2_ = std::max(std::max(r2_[0], r2_[1]), std::max(r2_[2], r2_[3]));
         used_ = 4;
         n_free_ = 0;
         cut_id_ = 0;
@@ -210,6 +214,7 @@ public:
         const bool open = n_box_ > 0 || n_far_ > 0;
         int n_box = n_box_, n_far = n_far_;
         bool dependent = false;
+        double new_r2 = 0.0;  // the largest |u|^2 of the new vertices
         for (int e = 0; e < n_new; ++e) {
             const int v = boundary_[e] >> 2, i = boundary_[e] & 3;
             const int w = adj_[v][i];
@@ -237,6 +242,9 @@ public:
             n_box += !cell_vertex;
             if (open) n_far += is_far(ux, uy, uz);  // closed: all vertices near, so is u
             x_[u] = ux, y_[u] = uy, z_[u] = uz;
+            const double r2 = norm2(ux, uy, uz);
+            r2_[u] = r2;
+            new_r2 = r2 > new_r2 ? r2 : new_r2;
             int* pu = plane_[u];
             int* au = adj_[u];
             pu[i] = p, pu[s1] = q1, pu[s2] = q2;
@@ -253,7 +261,12 @@ public:
         if (axis >= 0) {
             double* coordinate = axis == 0 ? x_ : axis == 1 ? y_ : z_;
             const double value = h * (axis == 0 ? nx : axis == 1 ? ny : nz);  // n_axis = +-1
-            for (int e = 0; e < n_new; ++e) coordinate[new_slot(slots, n_free, used, e)] = value;
+            for (int e = 0; e < n_new; ++e) {
+                const int u = new_slot(slots, n_free, used, e);
+                coordinate[u] = value;
+                r2_[u] = norm2(x_[u], y_[u], z_[u]);
+                new_r2 = r2_[u] > new_r2 ? r2_[u] : new_r2;
+            }
         }
         if (n_new <= n_free) {
             n_free -= n_new;
@@ -262,10 +275,12 @@ public:
             n_free = 0;
         }
         const double nan = std::numeric_limits<double>::quiet_NaN();
+        bool removed_farthest = false;
         for (int c = 0; c < n_removed; ++c) {
             const int v = removed_[c];
             if (open) n_box -= on_box(plane_[v]), n_far -= is_far(x_[v], y_[v], z_[v]);
-            x_[v] = y_[v] = z_[v] = nan;
+            removed_farthest |= r2_[v] >= rho2_;
+            x_[v] = y_[v] = z_[v] = r2_[v] = nan;
             plane_[v][0] = -1;
             slots[n_free++] = v;
         }
@@ -273,6 +288,9 @@ public:
         n_box_ = n_box;
         n_far_ = n_far;
         pad();
+        // The farthest vertex: a new one may raise the maximum; only when the farthest one
+        // is cut away do the kept vertices need a scan (of their stored |v|^2).
+        rho2_ = removed_farthest ? max_stored_norm2() : std::max(rho2_, new_r2);
         if (dependent) return unsettled;
         // Outside the band the cut of the exact polytope is a disk; check it anyway.
         return n_pairs == n_new ? cut : unsettled;
@@ -359,17 +377,9 @@ public:
     bool touches_box() const noexcept { return n_box_ > 0; }
     // Slot v holds a vertex (removed slots are dead until a later cut reuses them).
     bool alive(int v) const noexcept { return v >= 0 && v < used_ && plane_[v][0] >= 0; }
-    // The farthest vertex from the origin: its slot, and |v|^2 in r2.
-    int farthest_vertex(double& r2) const noexcept {
-        int far = -1;
-        r2 = -1.0;
-        for (int v = 0; v < used_; ++v) {
-            if (plane_[v][0] < 0) continue;
-            const double q = x_[v] * x_[v] + y_[v] * y_[v] + z_[v] * z_[v];
-            if (q > r2) r2 = q, far = v;
-        }
-        return far;
-    }
+    // The largest |v|^2 over the vertices, kept up to date by every cut (equal to
+    // max_vertex_norm2(), the scan of the coordinates, which tests compare it to).
+    double farthest_vertex_norm2() const noexcept { return rho2_; }
     int vertex_count() const noexcept { return alive_count(); }
     int plane_count() const noexcept { return n_planes_ - cc_box_planes; }  // planes that cut
 
@@ -406,7 +416,24 @@ private:
     // The slot after the last one used holds NaN, so that the side test may run over
     // pairs of slots.
     void pad() noexcept {
-        if (used_ & 1) x_[used_] = y_[used_] = z_[used_] = std::numeric_limits<double>::quiet_NaN();
+        if (used_ & 1) x_[used_] = y_[used_] = z_[used_] = r2_[used_] = std::numeric_limits<double>::quiet_NaN();
+    }
+    static double norm2(double x, double y, double z) noexcept { return x * x + y * y + z * z; }
+
+    // max r2_ over the slots (dead and padding slots hold NaN, which never wins), two
+    // slots per SSE2 instruction.
+    double max_stored_norm2() const noexcept {
+        const int end = used_padded();
+#if defined(__SSE2__)
+        __m128d m = _mm_setzero_pd();
+        for (int v = 0; v < end; v += 2) m = _mm_max_pd(_mm_loadu_pd(r2_ + v), m);  // NaN first: m is kept
+        const double lo = _mm_cvtsd_f64(m), hi = _mm_cvtsd_f64(_mm_unpackhi_pd(m, m));
+        return lo > hi ? lo : hi;
+#else
+        double m = 0.0;
+        for (int v = 0; v < end; ++v) m = r2_[v] > m ? r2_[v] : m;
+        return m;
+#endif
     }
 
     // d_[v] = n . v - h for every slot; lists the vertices with d > 0 in removed_ and
@@ -495,6 +522,8 @@ private:
     int tag_[cc_max_planes], pend_v_[cc_max_planes], pend_s_[cc_max_planes];
     // Vertices (uninitialised on purpose: only slots below used_padded() are read).
     double x_[cc_max_vertices], y_[cc_max_vertices], z_[cc_max_vertices], d_[cc_max_vertices];
+    double r2_[cc_max_vertices];  // |v|^2 of each vertex (NaN: dead or padding slot)
+    double rho2_ = 0.0;           // the largest of them
     int plane_[cc_max_vertices][3];  // plane_[v][0] < 0: dead slot
     int adj_[cc_max_vertices][3];    // adj_[v][i]: the vertex across the edge opposite plane_[v][i]
     int removed_[cc_max_vertices + 1];
@@ -596,8 +625,6 @@ public:
         half_width_ = half_width;
         const bool in_range = start_session_frame(half_width, cell_, length_);
         poly_.start_box(detail::clip_box_retry);
-        rho2_ = 3.0 * detail::clip_box_retry * detail::clip_box_retry;
-        far_ = -1;
         on_clip_ = !in_range;  // beyond the double range: ClipSession's own path
         if (on_clip_) clip_.start(half_width);
     }
@@ -621,12 +648,12 @@ public:
         cell_.row_norm[p] = norm;
         cell_.row_exp[p] = 0;
         cell_.n_active = cell_.n_input = p + 1;
-        // New vertices lie on old edges: the farthest one changes only if it was removed.
-        if (far_ < 0 || !poly_.alive(far_)) far_ = poly_.farthest_vertex(rho2_);
         return Clip::cut;
     }
 
-    double farthest_vertex() const noexcept { return on_clip_ ? clip_.farthest_vertex() : std::sqrt(rho2_) * length_; }
+    double farthest_vertex() const noexcept {
+        return on_clip_ ? clip_.farthest_vertex() : std::sqrt(poly_.farthest_vertex_norm2()) * length_;
+    }
     bool touches_box() const noexcept { return on_clip_ ? clip_.touches_box() : poly_.touches_box(); }
     bool failed() const noexcept { return on_clip_ && clip_.failed(); }
     int n_rows() const noexcept { return on_clip_ ? clip_.n_rows() : cell_.n_active; }
@@ -674,8 +701,7 @@ private:
     ClipSession clip_;
     double R_[3 * max_rows];
     double f_[max_rows];
-    double half_width_ = 0.0, length_ = 1.0, rho2_ = 0.0;
-    int far_ = -1;
+    double half_width_ = 0.0, length_ = 1.0;
     bool on_clip_ = false;
 };
 

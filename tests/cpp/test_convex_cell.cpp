@@ -49,12 +49,25 @@ std::vector<double> fibonacci(Rng& rng, int n) {
     return R;
 }
 
-// Clip a normalised cell's rows in the given order, ids = row indices.
+// Cuts after which the engine's running farthest-vertex maximum differed from a scan of
+// every vertex (max_vertex_norm2), and how many cuts were checked.
+long g_farthest_checked = 0, g_farthest_differ = 0;
+
+void check_farthest(const Cell& c) {
+    ++g_farthest_checked;
+    g_farthest_differ += c.farthest_vertex_norm2() != c.max_vertex_norm2();
+}
+
+// Clip a normalised cell's rows in the given order, ids = row indices; the running
+// farthest-vertex maximum checked after every plane.
 bool build(Cell& c, const vt::NormalisedCell& cell, const std::vector<int>& order) {
     c.start_box(vt::detail::clip_box);
-    for (int a : order)
+    check_farthest(c);
+    for (int a : order) {
         if (c.clip(cell.normal[a][0], cell.normal[a][1], cell.normal[a][2], cell.offset[a], a) == Cell::unsettled)
             return false;
+        check_farthest(c);
+    }
     return true;
 }
 
@@ -156,6 +169,7 @@ int main() {
         for (int k = 0; k < 6; ++k) check(c.clip(n[k][0], n[k][1], n[k][2], 0.5, k) == Cell::cut, "cube: every face cuts");
         check(c.vertex_count() == 8, "cube: 8 vertices");
         check(std::fabs(c.max_vertex_norm2() - 0.75) < 1e-15, "cube: farthest vertex at sqrt(3)/2");
+        check(c.farthest_vertex_norm2() == c.max_vertex_norm2(), "cube: running farthest vertex = scan");
         // A plane beyond the cell misses it and changes nothing.
         check(c.clip(0.6, 0.0, 0.8, 2.0, 6) == Cell::missed, "cube: far plane missed");
         // A plane through a vertex, or a duplicated face: in the band, left to clip's rules.
@@ -189,6 +203,10 @@ int main() {
         const double hs[4] = {h, h, h, h};
         const int ids[4] = {2, 0, 3, 1};
         check(c.start_tetrahedron(n, hs, ids) && c.vertex_count() == 4 && !c.touches_box(), "tetrahedron: started");
+        // Every vertex at 3 h from the centre (closed form: circumradius = 3 inradius).
+        check(std::fabs(c.farthest_vertex_norm2() - 9.0 * h * h) < 1e-14 &&
+                  c.farthest_vertex_norm2() == c.max_vertex_norm2(),
+              "tetrahedron: farthest vertex at 3 h");
         check(c.finish<true>(sums, 4, no_shift), "tetrahedron: finish");
         check(std::fabs(sums.volume - 8.0 * std::sqrt(3.0) * h * h * h) < 1e-14, "tetrahedron: V = 8 sqrt(3) h^3");
         for (int j = 0; j < 4; ++j) {
@@ -212,6 +230,7 @@ int main() {
         check(c.start_tetrahedron(m, hs, ids) && c.clip(cut[0], cut[1], cut[2], 0.3, 4) == Cell::cut &&
                   c.finish<true>(sums, 5, no_shift),
               "tetrahedron: cut by a fifth plane");
+        check_farthest(c);
         c.start_box(vt::detail::clip_box);
         bool cuts = true;
         for (int j = 0; j < 4; ++j) cuts &= c.clip(m[j][0], m[j][1], m[j][2], h, ids[j]) == Cell::cut;
@@ -284,6 +303,9 @@ int main() {
         // would pass test_clip's equality checks trivially).
         check(settled >= cells - cells / 100, "random: at least 99% of generic cells settled without clip");
         check(max_dv <= 1e-12 && max_da <= 1e-11 && max_dm <= 1e-11 && max_dr <= 1e-12, "random: same as Lasserre");
+        std::printf("  running farthest-vertex maximum against a scan of every vertex: %ld planes, %ld differ\n",
+                    g_farthest_checked, g_farthest_differ);
+        check(g_farthest_checked > 10000 && g_farthest_differ == 0, "random: running farthest vertex = scan after every plane");
     }
 
     // Lattice cells: exactly degenerate vertices (four or more planes through a point)
