@@ -177,3 +177,68 @@ def test_fast_session_matches_the_reference_session_and_voro(voro_bin, kind):
     if kind.endswith(":1e-13"):  # voro++'s own tolerance (1e-11 of its cell) misreads such jitter
         voro = ref.volumes
     assert rel(fast.volumes, voro).max() < 1e-9
+
+
+def _assert_same_cells(fast, ref, area_tolerance=1e-12):
+    """The filtered engine's session and the reference session: the same status, faces and
+    neighbours, volumes to 1e-12 relative, face areas to area_tolerance of the largest."""
+    assert np.array_equal(fast.status, ref.status)
+    bounded = np.isfinite(ref.volumes)
+    assert np.array_equal(np.isfinite(fast.volumes), bounded)
+    assert rel(fast.volumes[bounded], ref.volumes[bounded]).max() < 1e-12
+    assert np.array_equal(fast.n_faces, ref.n_faces)
+    assert np.array_equal(fast.faces.neighbor, ref.faces.neighbor)
+    assert np.abs(fast.faces.area - ref.faces.area).max() <= area_tolerance * np.abs(ref.faces.area).max()
+
+
+@pytest.mark.parametrize("kind,cell_volume", [("sc", 1.0), ("fcc", 0.25), ("bcc", 0.5)])
+@pytest.mark.parametrize("jitter", [0.0, 1e-13, 1e-7])
+def test_fast_session_on_rotated_lattices_matches_the_reference_and_the_closed_form(kind, cell_volume, jitter):
+    """A block of lattice points turned to a generic frame (no plane along an axis), open
+    system: the interior cells are the lattice's (volume 1 / atoms per unit cube), the
+    outer ones unbounded, in both sessions alike."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    m = 5 if kind == "fcc" else 6
+    x0, _ = lattice("sc" if kind == "bcc" else kind, m, 0.0, rng)
+    x0 -= 0.25
+    if kind == "bcc":
+        x0 = np.vstack([x0, x0 + 0.5])
+    x0 = x0 + rng.uniform(-1, 1, x0.shape) * jitter
+    Q = Rotation.random(random_state=7).as_matrix()
+    x = x0 @ Q.T + 10.0
+    fast = vt.ParticleCells(x, 0.0, radical=False, engine="auto", threads=2)
+    ref = vt.ParticleCells(x, 0.0, radical=False, engine="clip", threads=1)
+    assert fast.complete.all() and ref.complete.all()
+    _assert_same_cells(fast, ref)
+    # Every neighbour within 1.25 lattice constants present: the full lattice cell.
+    lo, hi = x0.min(axis=0) + 1.25 - 1e-6, x0.max(axis=0) - 1.25 + 1e-6
+    inner = np.all((x0 >= lo) & (x0 <= hi), axis=1)
+    assert inner.sum() >= 8
+    assert rel(fast.volumes[inner], cell_volume).max() <= 100 * jitter + 1e-12
+    assert np.all(fast.status[~np.isfinite(ref.volumes)] == "unbounded")
+
+
+def test_fast_session_on_near_duplicate_points_matches_the_reference_and_voro(voro_bin):
+    """Pairs of points 1e-6 spacings apart (far above the coincident test, 1e-8 of the
+    spacing): each pair's cells share a face across the bisector, which nearly halves the
+    pair's cell; and exactly coincident points are an error naming the pair."""
+    rng = np.random.default_rng(12)
+    L = 6.0
+    x = rng.uniform(0, L, (200, 3))
+    twins = x[:30] + rng.normal(size=(30, 3)) * 1e-6 / np.sqrt(3)
+    x = np.vstack([x, twins])
+    fast = vt.ParticleCells(x, 0.0, box=vt.Box(L), radical=False, engine="auto", threads=2)
+    ref = vt.ParticleCells(x, 0.0, box=vt.Box(L), radical=False, engine="clip", threads=1)
+    assert fast.complete.all() and ref.complete.all()
+    # A twin's plane lies 5e-7 from the centre and its face spans the pair's cell: the two
+    # engines place its vertices by different formulas, and on such a face their rounding
+    # differs by up to ~1e-11 of the largest area (measured 5e-12), not the 1e-12 of generic
+    # cells (the volumes still agree to 1e-12).
+    _assert_same_cells(fast, ref, area_tolerance=1e-10)
+    voro = voro_volumes(voro_bin, fast.positions, 0.0, (0, 0, 0), (L, L, L), (1, 1, 1), radical=False)
+    assert rel(fast.volumes, voro).max() < 1e-8
+    assert abs(fast.volumes.sum() / L ** 3 - 1) < 1e-12
+    with pytest.raises(ValueError, match="coincid"):
+        vt.ParticleCells(np.vstack([x, x[:1]]), 0.0, box=vt.Box(L), radical=False)

@@ -143,7 +143,7 @@ public:
         res.n_candidates = static_cast<int64_t>(cands.size());
         for (const Neighbor& nb : cands) {
             Row row{{0.0, 0.0, 0.0}, 0.0, true};
-            if (!neighbor_candidate(p, radii[nb.j], nb, row, res)) return res;
+            if (!neighbor_candidate(p, radii[nb.j], nb, std::sqrt(nb.dist2), row, res)) return res;
             append_neighbor(nb, radii[nb.j], row);
         }
         for (const WallCandidate& w : walls) {
@@ -195,10 +195,11 @@ private:
         size_t next_wall = 0;
         // A row in: clipped, or (collecting) kept if its plane can reach the last good polytope.
         auto take = [&](const Row& row, auto&& append) {
-            const double h = row.f / std::sqrt(row.r[0] * row.r[0] + row.r[1] * row.r[1] + row.r[2] * row.r[2]);
+            const double norm = row_norm(row.r);
+            const double h = row.f / norm;
             if (h >= reach()) return true;  // misses every vertex
             if (!collecting) {
-                const ClipSession::Clip c = session.clip(row.r, row.f);  // ConvexSession::Clip is the same type
+                const ClipSession::Clip c = session.clip(row.r, row.f, norm);  // ConvexSession::Clip is the same type
                 if (c == ClipSession::Clip::missed) return true;
                 if (c == ClipSession::Clip::cut) {
                     append();
@@ -242,7 +243,8 @@ private:
             res.n_candidates += static_cast<int64_t>(shell_.size());
             // Sorted lazily: candidates go to buckets of |d|^2 (about 4 each), and a bucket is
             // sorted only when the search reaches it; the stop test on a bucket's lower edge
-            // spares the rest.  The clips still come in global distance order.
+            // spares the rest.  The clips still come in global distance order.  Buckets hold
+            // (|d|^2, index) keys, so that sorting moves 16 bytes, not the whole record.
             bucket_shell(std::max(inner, 0.0), outer);
             for (size_t b = 0; b + 1 < bucket_start_.size() && !stopped && !empty; ++b) {
                 const double edge = std::sqrt(bucket_edge2_[b]);
@@ -251,11 +253,14 @@ private:
                     last_reach_ = edge;
                     break;
                 }
-                Neighbor* first_nb = order_.data() + bucket_start_[b];
-                Neighbor* last_nb = order_.data() + bucket_start_[b + 1];
-                NeighborGrid::sort_by_distance(first_nb, last_nb);
-                for (const Neighbor* it = first_nb; it != last_nb; ++it) {
-                    const Neighbor& nb = *it;
+                ShellKey* first_key = order_.data() + bucket_start_[b];
+                ShellKey* last_key = order_.data() + bucket_start_[b + 1];
+                std::sort(first_key, last_key, [this](const ShellKey& a, const ShellKey& c) {
+                    if (a.dist2 != c.dist2) return a.dist2 < c.dist2;
+                    return NeighborGrid::closer(shell_[a.index], shell_[c.index]);  // a tie: (j, image)
+                });
+                for (const ShellKey* it = first_key; it != last_key; ++it) {
+                    const Neighbor& nb = shell_[it->index];
                     const double dist = std::sqrt(nb.dist2);
                     const double bound = plane_distance_bound(dist, p.a_i, p.a_max, p.radical);
                     if (!walls_up_to(bound)) return too_many_rows(res);
@@ -269,7 +274,7 @@ private:
                     // lambda |d| from the row policy's lambda, before building the row).
                     if (nb.dist2 > 0.0 && row_lambda(nb.d, p.a_i, nb.a_j, p.radical) * dist >= reach()) continue;
                     Row row{{0.0, 0.0, 0.0}, 0.0, true};
-                    if (!neighbor_candidate(p, nb.a_j, nb, row, res)) return res;
+                    if (!neighbor_candidate(p, nb.a_j, nb, dist, row, res)) return res;
                     if (!take(row, [&] { append_neighbor(nb, nb.a_j, row); })) return too_many_rows(res);
                     if (empty) break;
                 }
@@ -323,12 +328,13 @@ private:
         return res;
     }
 
-    // The row of a candidate; false (with the error recorded) for coincident centres, which
-    // the core's relative zero-row test would silently drop.
-    static bool neighbor_candidate(const CellSearchParams& p, double a_j, const Neighbor& nb, Row& row,
+    // The row of a candidate at distance `dist` (sqrt(nb.dist2)); false (with the error
+    // recorded) for coincident centres, which the core's relative zero-row test would
+    // silently drop.
+    static bool neighbor_candidate(const CellSearchParams& p, double a_j, const Neighbor& nb, double dist, Row& row,
                                    CellSearchResult& res) {
         if (neighbor_row(nb.d, p.a_i, a_j, p.radical, row) != RowStatus::ok ||
-            std::sqrt(nb.dist2) <= coincident_tolerance * p.coincident_scale) {
+            dist <= coincident_tolerance * p.coincident_scale) {
             res.error = ParticleError::coincident;
             res.partner = nb.j;
             res.cell.status = Status::empty;
@@ -413,7 +419,7 @@ private:
         return heap_clip_cell(R_.data(), f_.data(), n_, box, o);
     }
 
-    // The candidates of shell_ in buckets of |d|^2: bucket b holds order_[bucket_start_[b] ..
+    // The candidates of shell_ in buckets of |d|^2: bucket b holds the keys order_[bucket_start_[b] ..
     // bucket_start_[b + 1]), all with |d|^2 >= bucket_edge2_[b].
     void bucket_shell(double inner, double outer) {
         const size_t n = shell_.size();
@@ -431,14 +437,21 @@ private:
         for (size_t b = 0; b < k; ++b) bucket_start_[b + 1] += bucket_start_[b];
         order_.resize(n);
         fill_.assign(bucket_start_.begin(), bucket_start_.end() - 1);
-        for (size_t q = 0; q < n; ++q) order_[fill_[bucket_of_[q]]++] = shell_[q];
+        for (size_t q = 0; q < n; ++q) order_[fill_[bucket_of_[q]]++] = ShellKey{shell_[q].dist2, q};
         bucket_edge2_.resize(k);
         for (size_t b = 0; b < k; ++b) bucket_edge2_[b] = scale > 0.0 ? lo + static_cast<double>(b) / scale : lo;
     }
 
+    // A candidate of shell_ as a bucket holds it: its |d|^2 and where it is.
+    struct ShellKey {
+        double dist2;
+        size_t index;
+    };
+
     ClipSession clip_session_;
     ConvexSession convex_session_;
-    std::vector<Neighbor> shell_, order_;
+    std::vector<Neighbor> shell_;
+    std::vector<ShellKey> order_;
     std::vector<size_t> bucket_of_, bucket_start_, fill_;
     std::vector<double> bucket_edge2_;
     double last_reach_ = 0.0;  // where the previous search stopped

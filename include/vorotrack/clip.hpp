@@ -412,6 +412,10 @@ inline bool start_session_frame(double half_width, NormalisedCell& cell, double&
     return in_range;
 }
 
+// |r| of a session's row, computed alike by the sessions and their callers (the same
+// rounding: a caller's plane distance f / |r| is the session's).
+inline double row_norm(const double r[3]) noexcept { return std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]); }
+
 class ClipSession {
 public:
     // empty: the plane leaves out every vertex, so the cell is empty (any further rows too);
@@ -428,11 +432,12 @@ public:
 
     // Clip by {r . x <= f} (|r| > 0, finite).  After a failure the session only finishes
     // with the reference engine.
-    Clip clip(const double r[3], double f) noexcept {
+    Clip clip(const double r[3], double f) noexcept { return clip(r, f, row_norm(r)); }
+    // The same with norm = row_norm(r), which the caller has at hand.
+    Clip clip(const double r[3], double f, double norm) noexcept {
         if (failed_) return Clip::failed;
         const int p = cell_.n_active;
         if (p >= max_rows) return fail();
-        const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
         if (!(norm > 0.0) || !std::isfinite(norm) || !std::isfinite(f)) return fail();
         for (int l = 0; l < 3; ++l) cell_.normal[p][l] = r[l] / norm;
         cell_.offset[p] = f / (norm * length_);

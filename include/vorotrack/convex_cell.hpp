@@ -629,10 +629,11 @@ public:
         if (on_clip_) clip_.start(half_width);
     }
 
-    Clip clip(const double r[3], double f) noexcept {
-        if (on_clip_) return clip_.clip(r, f);
+    Clip clip(const double r[3], double f) noexcept { return clip(r, f, row_norm(r)); }
+    // The same with norm = row_norm(r), which the caller has at hand.
+    Clip clip(const double r[3], double f, double norm) noexcept {
+        if (on_clip_) return clip_.clip(r, f, norm);
         const int p = cell_.n_active;
-        const double norm = std::sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);
         if (p >= max_rows || !(norm > 0.0) || !std::isfinite(norm) || !std::isfinite(f)) return hand_over(r, f);
         const double n[3] = {r[0] / norm, r[1] / norm, r[2] / norm};
         const double h = f / (norm * length_);

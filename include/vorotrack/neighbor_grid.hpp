@@ -212,16 +212,16 @@ public:
         }
     }
 
-    // By distance, ties by (j, image): the same order on every run and thread count.
-    static void sort_by_distance(Neighbor* begin, Neighbor* end) {
-        std::sort(begin, end, [](const Neighbor& a, const Neighbor& b) {
-            if (a.dist2 != b.dist2) return a.dist2 < b.dist2;
-            if (a.j != b.j) return a.j < b.j;
-            for (int l = 0; l < 3; ++l)
-                if (a.image[l] != b.image[l]) return a.image[l] < b.image[l];
-            return false;
-        });
+    // The order of candidates: by distance, ties by (j, image), the same on every run and
+    // thread count.
+    static bool closer(const Neighbor& a, const Neighbor& b) noexcept {
+        if (a.dist2 != b.dist2) return a.dist2 < b.dist2;
+        if (a.j != b.j) return a.j < b.j;
+        for (int l = 0; l < 3; ++l)
+            if (a.image[l] != b.image[l]) return a.image[l] < b.image[l];
+        return false;
     }
+    static void sort_by_distance(Neighbor* begin, Neighbor* end) { std::sort(begin, end, closer); }
 
 private:
     // The points of bin (tx, ty, tz) seen in image (ix, iy, iz) with inner2 < |d|^2 <= r2.
