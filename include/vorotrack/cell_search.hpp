@@ -270,9 +270,6 @@ private:
                         last_reach_ = dist;
                         break;
                     }
-                    // A plane beyond the farthest vertex misses: no row needed (its distance
-                    // lambda |d| from the row policy's lambda, before building the row).
-                    if (nb.dist2 > 0.0 && row_lambda(nb.d, p.a_i, nb.a_j, p.radical) * dist >= reach()) continue;
                     Row row{{0.0, 0.0, 0.0}, 0.0, true};
                     if (!neighbor_candidate(p, nb.a_j, nb, dist, row, res)) return res;
                     if (!take(row, [&] { append_neighbor(nb, nb.a_j, row); })) return too_many_rows(res);
