@@ -296,7 +296,8 @@ public:
         return n_pairs == n_new ? cut : unsettled;
     }
 
-    // Largest |v|^2 over the vertices (the security-radius test of a cell search).
+    // Largest |v|^2 over the vertices, from their coordinates: the reference that the
+    // running maximum (farthest_vertex_norm2) is tested against.
     double max_vertex_norm2() const noexcept {
         double m = 0.0;
         for (int v = 0; v < used_padded(); ++v) {
@@ -375,8 +376,6 @@ public:
     bool reached_box() const noexcept { return reached_box_; }
     // Does a vertex still lie on the box?
     bool touches_box() const noexcept { return n_box_ > 0; }
-    // Slot v holds a vertex (removed slots are dead until a later cut reuses them).
-    bool alive(int v) const noexcept { return v >= 0 && v < used_ && plane_[v][0] >= 0; }
     // The largest |v|^2 over the vertices, kept up to date by every cut (equal to
     // max_vertex_norm2(), the scan of the coordinates, which tests compare it to).
     double farthest_vertex_norm2() const noexcept { return rho2_; }
