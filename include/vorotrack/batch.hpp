@@ -73,4 +73,12 @@ inline void compute_cells(Engine engine, const double* R, const double* f, const
     });
 }
 
+// The first cell of a batch whose input was refused (non_finite or too_many_rows), or -1.
+inline int64_t first_refused_cell(const int32_t* status, int64_t m) noexcept {
+    for (int64_t c = 0; c < m; ++c)
+        if (status[c] == static_cast<int32_t>(Status::non_finite) || status[c] == static_cast<int32_t>(Status::too_many_rows))
+            return c;
+    return -1;
+}
+
 }  // namespace vorotrack

@@ -16,9 +16,10 @@ from numpy.typing import ArrayLike
 
 from . import _core
 from ._names import ENGINES, STATUS_NAMES, TOLERANCES
-from ._validate import InputTypeError, as_csr_offsets, as_int64, as_offsets_f, as_rows, offset_integers
+from ._validate import InputTypeError, as_csr_offsets, as_int64, as_offsets_f, as_rows, non_finite_error
 
-_STATUS_NAME_ARRAY = np.array(STATUS_NAMES)  # a numpy str array: names of m cells by one index
+_STATUS_NAME_ARRAY = np.array(STATUS_NAMES)  # a numpy str array: names of m cells by one take()
+_NON_FINITE = STATUS_NAMES.index("non_finite")
 #: The per-row outputs of cell_geometries, in the core's order; ``outputs=`` picks a subset.
 ROW_OUTPUTS = ("face_areas", "face_centroids", "gradient", "gradient_R", "gradient_f")
 _ROW_SHAPES = {"face_areas": (), "face_centroids": (3,), "gradient": (3,), "gradient_R": (3,), "gradient_f": ()}
@@ -148,11 +149,16 @@ def _row_outputs(outputs) -> tuple:
 def _run(R, offsets, f, engine, threads, with_faces):
     """Validate, allocate, call the core once; returns the raw arrays.  with_faces: False
     (none), True (all per-row outputs) or a tuple of flags in ROW_OUTPUTS order; the
-    per-row arrays not asked for are None and are not computed."""
-    R = as_rows(R, offsets=None if offsets is None else _safe_offsets(offsets))
+    per-row arrays not asked for are None and are not computed.
+
+    R and f are tested for non-finite values by the core (every engine tests every row
+    before it computes), not by a second pass here: it reports the first such cell and its
+    row, and the error is worded here."""
+    code, n_threads = _engine_code(engine), _threads(threads)
+    R = as_rows(R, finite=False)
     # A single cell is the batch [0, n]: the capacity check there names cell 0 and its row.
     offs = as_csr_offsets(np.array([0, len(R)]) if offsets is None else offsets, len(R))
-    f = as_offsets_f(f, len(R), offs)
+    f = as_offsets_f(f, len(R), offs, finite=False)
     m, N = len(offs) - 1, len(R)
     volumes = np.empty(m)
     status = np.empty(m, dtype=np.int32)
@@ -160,22 +166,13 @@ def _run(R, offsets, f, engine, threads, with_faces):
     bad_row = np.empty(m, dtype=np.int32)
     wanted = (with_faces,) * len(ROW_OUTPUTS) if isinstance(with_faces, bool) else with_faces
     faces = tuple(np.empty((N,) + _ROW_SHAPES[name]) if w else None for name, w in zip(ROW_OUTPUTS, wanted))
-    _core.compute_cells(R, f, offs, _engine_code(engine), _threads(threads), volumes, status,
-                        n_faces, bad_row, *faces)
-    bad = np.flatnonzero((status == 3) | (status == 4))  # too_many_rows, non_finite
-    if bad.size:  # validation above should make this unreachable; never return garbage
-        c = int(bad[0])
-        raise ValueError(f"cell {c}, row {int(bad_row[c])}: {STATUS_NAMES[status[c]]}")
+    bad = _core.compute_cells(R, f, offs, code, n_threads, volumes, status, n_faces, bad_row, *faces)
+    if bad >= 0:  # never return garbage
+        row = int(bad_row[bad])
+        if status[bad] == _NON_FINITE:
+            raise non_finite_error(R, f, offs, bad, row)
+        raise ValueError(f"cell {bad}, row {row}: {STATUS_NAMES[status[bad]]}")  # validated above: unreachable
     return offs, volumes, status, n_faces, faces
-
-
-def _safe_offsets(offsets):
-    """Offsets usable for naming cells in row errors (before they are validated), or None."""
-    try:
-        o = offset_integers(offsets)
-    except ValueError:
-        return None
-    return o if np.all(np.diff(o) >= 0) else None
 
 
 def cell_volume(R: ArrayLike, f: ArrayLike | None = None, *, engine: str = "auto") -> float:
@@ -252,5 +249,5 @@ def cell_geometries(R: ArrayLike, offsets: ArrayLike, f: ArrayLike | None = None
     Returns a :class:`CellGeometries` whose per-row arrays are stacked like R.
     """
     offs, volumes, status, n_faces, faces = _run(R, offsets, f, engine, threads, _row_outputs(outputs))
-    names = _STATUS_NAME_ARRAY[status]
+    names = _STATUS_NAME_ARRAY.take(status)  # take: a third faster than a[status]
     return CellGeometries(volumes, names, n_faces.astype(np.int64), offs, *faces)

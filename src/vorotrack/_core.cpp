@@ -30,11 +30,14 @@ auto* data_or_null(std::optional<A>& a) {
     return a ? a->data() : nullptr;
 }
 
-static void compute_cells_py(InRows R, std::optional<InVec> f, InOffsets offsets, int engine,
-                             int threads, OutVec volumes, OutInt status, OutInt n_faces,
-                             OutInt bad_row, std::optional<OutVec> face_areas,
-                             std::optional<OutRows> face_centroids, std::optional<OutRows> gradient,
-                             std::optional<OutRows> gradient_R, std::optional<OutVec> gradient_f) {
+// Returns the first cell whose input the core refused (non_finite, too_many_rows: its
+// bad_row says where), or -1: one pass over status here instead of three array passes in
+// Python.
+static int64_t compute_cells_py(InRows R, std::optional<InVec> f, InOffsets offsets, int engine,
+                                int threads, OutVec volumes, OutInt status, OutInt n_faces,
+                                OutInt bad_row, std::optional<OutVec> face_areas,
+                                std::optional<OutRows> face_centroids, std::optional<OutRows> gradient,
+                                std::optional<OutRows> gradient_R, std::optional<OutVec> gradient_f) {
     BatchOutputs out;
     out.volumes = volumes.data();
     out.status = status.data();
@@ -49,6 +52,7 @@ static void compute_cells_py(InRows R, std::optional<InVec> f, InOffsets offsets
     const int64_t m = static_cast<int64_t>(offsets.shape(0)) - 1;
     nb::gil_scoped_release release;
     compute_cells(static_cast<Engine>(engine), R.data(), fp, offsets.data(), m, out, threads);
+    return first_refused_cell(out.status, m);
 }
 
 using InKeys = nb::ndarray<const int64_t, nb::shape<-1>, nb::c_contig, nb::device::cpu>;

@@ -90,30 +90,42 @@ def _cell_of(row: int, offsets: np.ndarray | None) -> tuple[int, int]:
     return cell, row - int(offsets[cell])
 
 
-def as_rows(R, offsets: np.ndarray | None = None, name: str = "R") -> np.ndarray:
-    """R as a C-contiguous float64 (n, 3) array with finite values, or ValueError."""
+def as_rows(R, offsets: np.ndarray | None = None, name: str = "R", finite: bool = True) -> np.ndarray:
+    """R as a C-contiguous float64 (n, 3) array with finite values, or ValueError.  With
+    finite=False the values are not tested here: for a caller whose C++ core tests every
+    value anyway and names the cell and row (non_finite_error)."""
     arr = as_real_array(R, name)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
-    if not np.isfinite(arr).all():  # one pass on the common path; the row only on failure
+    if finite and not np.isfinite(arr).all():  # one pass on the common path; the row only on failure
         bad = int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])
         cell, row = _cell_of(bad, offsets)
         raise ValueError(f"cell {cell}, row {row}: non-finite value in {name}: {arr[bad].tolist()}")
     return arr
 
 
-def as_offsets_f(f, n: int, offsets: np.ndarray | None) -> np.ndarray | None:
-    """f as a finite float64 (n,) array, None for tied f, or ValueError."""
+def as_offsets_f(f, n: int, offsets: np.ndarray | None, finite: bool = True) -> np.ndarray | None:
+    """f as a finite float64 (n,) array, None for tied f, or ValueError (finite=False: as in
+    as_rows)."""
     if f is None:
         return None
     arr = as_real_array(f, "f")
     if arr.shape != (n,):
         raise ValueError(f"f must have shape ({n},) (one value per row of R), got {arr.shape}")
-    if not np.isfinite(arr).all():
+    if finite and not np.isfinite(arr).all():
         bad = int(np.flatnonzero(~np.isfinite(arr))[0])
         cell, row = _cell_of(bad, offsets)
         raise ValueError(f"cell {cell}, row {row}: non-finite value in f: {arr[bad]}")
     return arr
+
+
+def non_finite_error(R: np.ndarray, f: np.ndarray | None, offsets: np.ndarray, cell: int, row: int) -> ValueError:
+    """The error for row `row` of cell `cell` found non-finite by the core (in R, else in f),
+    worded as as_rows and as_offsets_f word it."""
+    k = int(offsets[cell]) + row
+    if f is None or not np.isfinite(R[k]).all():
+        return ValueError(f"cell {cell}, row {row}: non-finite value in R: {R[k].tolist()}")
+    return ValueError(f"cell {cell}, row {row}: non-finite value in f: {f[k]}")
 
 
 def offset_integers(offsets) -> np.ndarray:
@@ -134,14 +146,15 @@ def as_csr_offsets(offsets, n_rows: int) -> np.ndarray:
     if arr[0] != 0:
         raise ValueError(f"offsets must start at 0, got offsets[0] = {arr[0]}")
     steps = np.diff(arr)
-    dec = np.flatnonzero(steps < 0)
-    if dec.size:
-        c = int(dec[0])
+    # Two reductions on the common path; the offending cell is searched for only on failure.
+    lowest, highest = (int(steps.min()), int(steps.max())) if steps.size else (0, 0)
+    if lowest < 0:
+        c = int(np.flatnonzero(steps < 0)[0])
         raise ValueError(f"offsets must be non-decreasing: cell {c} has offsets[{c}] = {arr[c]} > offsets[{c + 1}] = {arr[c + 1]}")
     if arr[-1] != n_rows:
         raise ValueError(f"offsets must end at len(R) = {n_rows}, got offsets[-1] = {arr[-1]}")
-    big = np.flatnonzero(steps > MAX_ROWS)
-    if big.size:
+    if highest > MAX_ROWS:
+        big = np.flatnonzero(steps > MAX_ROWS)
         c = int(big[0])
         raise ValueError(f"cell {c}, row {MAX_ROWS}: the cell has {steps[c]} rows; at most {MAX_ROWS} rows per cell are supported")
     return arr
