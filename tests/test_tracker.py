@@ -293,6 +293,34 @@ def test_remove_many_then_reuse_slots():
     check_counters(t, model)
 
 
+def test_growing_contacts_move_blocks_and_keep_every_reference():
+    """A new cell's block holds its rows and no more, so a cell that gains a contact moves
+    its block (to the end, with slack); cells gaining contacts round after round (moves,
+    then growth within the slack, then arena compaction) and cells losing one keep the
+    model's volumes, and the others' references stay intact."""
+    rng = np.random.default_rng(31)
+    cells = {i: (np.arange(10), random_cell(rng, 10)) for i in range(500)}  # 5000 rows: compaction may run
+    t = vt.VolumeTracker(epsilon=1e-3, r0=1.0)
+    model = Model(1e-3, 1.0)
+    ids = np.array(sorted(cells))
+    check_step(t, model, [cells[i] for i in ids], ids)
+    for rnd in range(6):
+        grow = set(rng.choice(ids, size=250, replace=False).tolist())
+        shrink = set(rng.choice(sorted(set(ids.tolist()) - grow), size=20, replace=False).tolist())
+        for i in grow:  # one contact more: a new key and a row in a random direction
+            k, R = cells[i]
+            d = rng.normal(size=(1, 3))
+            cells[i] = (np.append(k, 100 + rnd), np.vstack([R, rng.uniform(0.5, 1.5) * d / np.linalg.norm(d)]))
+        for i in shrink:  # one contact less
+            k, R = cells[i]
+            cells[i] = (k[:-1], R[:-1])
+        step = [(k, R + rng.uniform(-4e-4, 4e-4, R.shape)) for k, R in (cells[i] for i in ids)]
+        check_step(t, model, step, ids)
+        assert len(t) == 500
+    check_counters(t, model)
+    assert t.counters["contact_change"] == 6 * 270
+
+
 def test_unbounded_cells_are_inf_and_counted():
     R = unbounded_cell()
     k = np.arange(5)

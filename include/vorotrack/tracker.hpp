@@ -16,7 +16,8 @@
 // row (OpenCellLimits): while every row still has r_k(t) . u <= 0 (and, untied, the centre
 // is still inside: f_k >= 0) the cell is open for certain and nothing is recomputed.
 // Reference states live in one arena, row-interleaved [R0_k, G0_k], in the order cells
-// first appeared, so the approximate step streams through memory; untied cells keep
+// first appeared, each block as long as its cell's rows until the cell outgrows it, so the
+// approximate step streams through memory without gaps; untied cells keep
 // [f0_k, G^f0_k] in a second arena with the same row index, made when the first untied
 // cell appears.
 #pragma once
@@ -722,11 +723,16 @@ private:
         }
         Slot& s = slots_[slot];
         if (s.capacity < n) {
-            // Move to a bigger block at the end, with a little slack so that a contact more
-            // or less does not move it again; the reference comes along.
+            // A new cell's block holds its n rows and no more (at least one row: capacity 0
+            // marks a free slot): the approximate step reads every byte between blocks too,
+            // since the hardware streams whole lines and pages, so slack in every block
+            // would cost stream bandwidth at every step (5 rows in 19 at n = 14: ~1.3x the
+            // bytes of a tight arena).  A block that must grow moves to the end with a
+            // little slack, so that a contact more or less does not move it again; the
+            // reference comes along.
             const int64_t old_row = s.row, old_capacity = s.capacity;
             wasted_ += old_capacity;
-            s.capacity = std::max(n, std::min(max_rows, n + 2 + n / 4));
+            s.capacity = old_capacity == 0 ? std::max(n, 1) : std::max(n, std::min(max_rows, n + 2 + n / 4));
             s.row = static_cast<int64_t>(keys_.size());
             keys_.resize(keys_.size() + static_cast<size_t>(s.capacity));
             ref_.resize(ref_.size() + 6 * static_cast<size_t>(s.capacity));
