@@ -12,6 +12,9 @@
 // Output (stdout, CSV):  time,code,what,n,cells,seconds_per_cell   (medians)
 //                        volume-diff,cell,V_vorotrack,V_voro++     (cells differing > 1e-12 relative)
 //                        volume-check,n,cells,max_relative_difference
+//                        stream-ratio,n,cells,paper_step/floor,tolerance_step/floor,interleaved_read/floor
+//                                      (medians of per-round ratios: the floor, both steps and the
+//                                      same bytes read cell by cell, back to back each round)
 #include <voro++/voro++.hh>
 
 #include <algorithm>
@@ -365,29 +368,23 @@ void stream(const Cells& cells, int n, int repeats) {
     std::vector<int64_t> keys(static_cast<size_t>(off[m]));
     for (int64_t c = 0; c < m; ++c)
         for (int64_t k = off[c]; k < off[c + 1]; ++k) keys[k] = k - off[c];
-    vorotrack::VolumeTracker tracker(1e300, 1.0);  // never a threshold update
     std::vector<double> V(static_cast<size_t>(m));
     vorotrack::StepOutputs out;
     out.volumes = V.data();
+    vorotrack::VolumeTracker tracker(1e300, 1.0);  // never a threshold update
     tracker.step(R, keys.data(), off, m, nullptr, nullptr, out);
-    std::vector<double> R1(cells.R);
-    for (double& v : R1) v += 1e-6;
-    const double t_step = median_time(repeats, [&] { tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); });
-    if (tracker.counters().approximate != repeats * m) std::fprintf(stderr, "warning: not every step was approximate\n");
-    emit("tracker-step", "approximate", n, m, t_step / m);
     // The same step under the tolerance rule (a Frobenius norm instead of a max; tol
     // large enough that no cell passes its threshold).
     vorotrack::VolumeTracker tol_tracker(1e-3, 1.0, vorotrack::TrackMode::approx, vorotrack::Engine::automatic,
                                          vorotrack::UpdateRule::tolerance, 0.5);
     tol_tracker.step(R, keys.data(), off, m, nullptr, nullptr, out);
-    const double t_tol = median_time(repeats, [&] { tol_tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); });
-    if (tol_tracker.counters().approximate != repeats * m) std::fprintf(stderr, "warning: not every step was approximate\n");
-    emit("tracker-step-tolerance", "approximate", n, m, t_tol / m);
+    std::vector<double> R1(cells.R);
+    for (double& v : R1) v += 1e-6;
     // The floor: read every byte the step touches (current rows and keys, stored
     // R0/G0, keys and V0) once, with independent accumulators, in the same layout.
     std::vector<double> ref(6 * static_cast<size_t>(off[m]), 1.0), V0(static_cast<size_t>(m), 1.0);
     std::vector<int64_t> keys0(keys);
-    const double t_floor = median_time(repeats, [&] {
+    auto floor_pass = [&] {
         double a0 = 0, a1 = 0, a2 = 0, a3 = 0;
         int64_t k0 = 0, k1 = 0;
         const size_t nr = R1.size(), nf = ref.size(), nk = keys.size();
@@ -396,8 +393,48 @@ void stream(const Cells& cells, int n, int repeats) {
         for (size_t i = 0; i + 2 <= nk; i += 2) { k0 += keys[i] ^ keys0[i]; k1 += keys[i + 1] ^ keys0[i + 1]; }
         for (int64_t c = 0; c < m; ++c) { a0 += V0[c]; V[c] = a1; }
         sink = a0 + a1 + a2 + a3 + static_cast<double>(k0 + k1);
-    });
-    emit("stream-floor", "read", n, m, t_floor / m);
+    };
+    // The same bytes read cell by cell, as the step meets them (a cell's rows and keys, its
+    // stored rows and keys, its V0): not a floor, a measure of what reading the four
+    // streams together instead of one after another costs.
+    auto interleaved_pass = [&] {
+        double a0 = 0, a1 = 0, a2 = 0, a3 = 0;
+        int64_t k0 = 0, k1 = 0;
+        for (int64_t c = 0; c < m; ++c) {
+            const int64_t b = off[c], e = off[c + 1];
+            for (int64_t i = 3 * b; i + 3 <= 3 * e; i += 3) { a0 += R1[i]; a1 += R1[i + 1]; a2 += R1[i + 2]; }
+            for (int64_t i = 6 * b; i + 6 <= 6 * e; i += 6) {
+                a0 += ref[i]; a1 += ref[i + 1]; a2 += ref[i + 2]; a3 += ref[i + 3]; a0 += ref[i + 4]; a1 += ref[i + 5];
+            }
+            for (int64_t i = b; i < e; ++i) { k0 += keys[i] ^ keys0[i]; }
+            a3 += V0[c];
+            V[c] = a1;
+            k1 += e - b;
+        }
+        sink = a0 + a1 + a2 + a3 + static_cast<double>(k0 + k1);
+    };
+    // Floor, paper-rule step and tolerance-rule step back to back in each round, so that
+    // the load of a shared machine hits the three alike; the ratios are per round.
+    std::vector<double> t_step, t_tol, t_floor, r_step, r_tol, r_interleaved;
+    for (int r = 0; r < repeats; ++r) {
+        t_floor.push_back(median_time(1, floor_pass));
+        t_step.push_back(median_time(1, [&] { tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); }));
+        t_tol.push_back(median_time(1, [&] { tol_tracker.step(R1.data(), keys.data(), off, m, nullptr, nullptr, out); }));
+        r_step.push_back(t_step.back() / t_floor.back());
+        r_tol.push_back(t_tol.back() / t_floor.back());
+        r_interleaved.push_back(median_time(1, interleaved_pass) / t_floor.back());
+    }
+    if (tracker.counters().approximate != repeats * m || tol_tracker.counters().approximate != repeats * m)
+        std::fprintf(stderr, "warning: not every step was approximate\n");
+    auto median = [](std::vector<double> v) {
+        std::sort(v.begin(), v.end());
+        return v[v.size() / 2];
+    };
+    emit("tracker-step", "approximate", n, m, median(t_step) / m);
+    emit("tracker-step-tolerance", "approximate", n, m, median(t_tol) / m);
+    emit("stream-floor", "read", n, m, median(t_floor) / m);
+    std::printf("stream-ratio,%d,%lld,%.4f,%.4f,%.4f\n", n, static_cast<long long>(m), median(r_step), median(r_tol),
+                median(r_interleaved));
 }
 
 }  // namespace

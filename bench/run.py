@@ -176,6 +176,12 @@ def time_python(R: np.ndarray, repeats: int) -> list[dict]:
             for code, what, fn in calls]
 
 
+#: The families of --python-profile: (family, cell maker, largest n).
+PROFILED = (("fib", fib_cells, 30), ("iso", iso_cells, 30), ("paper", paper_cells, 14))
+PROFILE_WHOLE_VG = "cell_geometries, threads=1, outputs=('gradient',) (whole call)"
+PROFILE_WHOLE_ALL = "cell_geometries, threads=1, all outputs (whole call)"
+
+
 def profile_python(R: np.ndarray, repeats: int) -> list[tuple[str, float]]:
     """Where cell_geometries' time goes beyond the C++ call, µs per cell (thread-CPU medians).
 
@@ -194,6 +200,10 @@ def profile_python(R: np.ndarray, repeats: int) -> list[tuple[str, float]]:
     def per_row():
         return np.empty(N), np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3)), np.empty(N)
 
+    def per_row_one_block():  # the same five arrays as views of one allocation
+        b = np.empty(11 * N)
+        return b[:N], b[N:4 * N].reshape(N, 3), b[4 * N:7 * N].reshape(N, 3), b[7 * N:10 * N].reshape(N, 3), b[10 * N:]
+
     kept_cell, kept_rows = per_cell(), per_row()
     for a in (*kept_cell, *kept_rows):
         a.fill(0.0)  # touched once, so the timed calls below write to resident pages
@@ -208,15 +218,14 @@ def profile_python(R: np.ndarray, repeats: int) -> list[tuple[str, float]]:
         ("C++ call, V+G only, fresh outputs", lambda: core(per_cell(), (None, None, np.empty((N, 3)), None, None))),
         ("C++ call, all outputs, resident", lambda: core(kept_cell, kept_rows)),
         ("C++ call, all outputs, fresh", lambda: core(per_cell(), per_row())),
+        ("C++ call, all outputs into one fresh block", lambda: core(per_cell(), per_row_one_block())),
         ("allocation alone (np.empty, untouched)", lambda: (per_cell(), per_row())),
-        ("validation of R (as_rows)", lambda: _validate.as_rows(rows, offsets=_cells._safe_offsets(offsets))),
+        ("validation of R (dtype and shape; the core tests values)", lambda: _validate.as_rows(rows, finite=False)),
         ("validation of offsets (as_csr_offsets, as_offsets_f)", lambda: (
-            _validate.as_offsets_f(None, N, _validate.as_csr_offsets(offsets, N)))),
-        ("status names and result assembly", lambda: (
-            _cells._STATUS_NAME_ARRAY[status], status.astype(np.int64), np.flatnonzero((status == 3) | (status == 4)))),
-        ("cell_geometries, threads=1, outputs=('gradient',) (whole call)",
-         lambda: _cells.cell_geometries(rows, offsets, threads=1, outputs=("gradient",))),
-        ("cell_geometries, threads=1, all outputs (whole call)", lambda: _cells.cell_geometries(rows, offsets, threads=1)),
+            _validate.as_offsets_f(None, N, _validate.as_csr_offsets(offsets, N), finite=False))),
+        ("status names and result assembly", lambda: (_cells._STATUS_NAME_ARRAY.take(status), status.astype(np.int64))),
+        (PROFILE_WHOLE_VG, lambda: _cells.cell_geometries(rows, offsets, threads=1, outputs=("gradient",))),
+        (PROFILE_WHOLE_ALL, lambda: _cells.cell_geometries(rows, offsets, threads=1)),
     )
     return [(name, 1e6 * median_thread_time(fn, repeats) / m) for name, fn in parts]
 
@@ -289,7 +298,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cells", type=int, default=None, help="cells per family and n (default 5000; quick 200)")
     ap.add_argument("--no-callgrind", action="store_true", help="skip the instruction counts")
     ap.add_argument("--python-profile", action="store_true",
-                    help="only where the Python batch path's time goes (fib cells, n = 6 ... 30)")
+                    help="only where the Python batch path's time goes (fib and iso n = 6 ... 30, paper n <= 14)")
     ap.add_argument("--stream-only", action="store_true",
                     help="only the tracker step (both update rules) against the streaming floor")
     ap.add_argument("--baseline", metavar="REV", default=None,
@@ -308,14 +317,22 @@ def main(argv=None) -> int:
     ns = (6, 14) if quick else (6, 10, 14, 20, 30)
 
     if args.python_profile:
-        for n in ns:
-            R = fib_cells(n, 1000 if quick else 5000, rng)
-            parts = profile_python(R, repeats)
-            base = parts[0][1]
-            print(f"Python batch path, fib n={n}, {len(R)} cells, thread-CPU medians of {repeats}: "
-                  "µs per cell, and % of the C++ V+G call")
-            for name, us in parts:
-                print(f"    {name:52s} {us:8.3f}  {100 * us / base:6.1f} %")
+        summary = []
+        for family, make, largest_n in PROFILED:
+            for n in (x for x in ns if x <= largest_n):
+                R = make(n, 1000 if quick else 5000, rng)
+                parts = profile_python(R, repeats)
+                base = parts[0][1]
+                print(f"Python batch path, {family} n={n}, {len(R)} cells, thread-CPU medians of {repeats}: "
+                      f"µs per cell, and % of the C++ V+G call; load average {os.getloadavg()[0]:.1f}")
+                for name, us in parts:
+                    print(f"    {name:64s} {us:8.3f}  {100 * us / base:6.1f} %")
+                whole = dict(parts)
+                summary.append((family, n, whole[PROFILE_WHOLE_VG] / base - 1,
+                                whole[PROFILE_WHOLE_ALL] / whole["C++ call, all outputs, resident"] - 1))
+        print("Python cell_geometries over the C++ call into resident arrays, same process, same outputs:")
+        for family, n, vg, al in summary:
+            print(f"    {family:6s} n={n:3d}   V+G {100 * vg:+5.1f} %   all outputs {100 * al:+5.1f} %")
         return 0
 
     rows, counts, summary = [], [], []
@@ -373,30 +390,37 @@ def main(argv=None) -> int:
         write_cells(path, fib_cells(14, stream_m, rng))
         base_exe = build_baseline(args.baseline, tmp) if args.baseline else None
         runs = {"this": [], "baseline": []}
+        ratios = {"this": [], "baseline": []}  # per run: the medians of per-round step / floor ratios
         for _ in range(STREAM_ROUNDS if base_exe else 1):  # alternate: the machine's load hits both alike
-            got, _ = run_cpp(exe, "stream", path, repeats)
+            got, rec = run_cpp(exe, "stream", path, repeats)
             runs["this"].append({r["code"]: r["seconds"] for r in got})
+            ratios["this"].append(stream_ratios(rec))
             if base_exe:
-                got_b, _ = run_cpp(base_exe, "stream", path, repeats)
+                got_b, rec_b = run_cpp(base_exe, "stream", path, repeats)
                 runs["baseline"].append({r["code"]: r["seconds"] for r in got_b})
+                ratios["baseline"].append(stream_ratios(rec_b))
         for r in got:
             r["family"] = "fib"
         rows += got
         codes = ("tracker-step", "tracker-step-tolerance", "stream-floor")
         med = {k: {c: float(np.median([x[c] for x in v])) for c in codes} for k, v in runs.items() if v}
         ts, tt, tf = (med["this"][c] for c in codes)
+        rs, rt, ri = (float(np.median([x[k] for x in ratios["this"]])) for k in range(3))
         print(f"tracker step (thread-CPU time), n=14, {stream_m} cells, all approximate: paper rule {ts * 1e9:.1f} ns/cell, "
               f"tolerance rule {tt * 1e9:.1f} ns/cell; streaming floor {tf * 1e9:.1f} ns/cell; "
-              f"ratios {ts / tf:.2f} and {tt / tf:.2f}")
+              f"ratios {rs:.2f} and {rt:.2f} (medians of per-round ratios; of the medians {ts / tf:.2f} and {tt / tf:.2f}); "
+              f"the same bytes read cell by cell {ri:.2f}x the floor; load average {os.getloadavg()[0]:.1f}")
         if base_exe:
             print(f"tracker step, this tree beside revision {args.baseline}: medians of {STREAM_ROUNDS} alternating "
                   f"runs (each a median of {repeats}), ns per cell, and ÷ the streaming floor of the same run; "
                   f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (a shared machine: noisy)")
-            print(f"    {'':22s} {'baseline':>10s} {'÷ floor':>8s} {'this':>10s} {'÷ floor':>8s} {'this ÷ baseline':>16s}")
-            for c, name in zip(codes, ("paper rule", "tolerance rule", "streaming floor")):
+            print(f"    {'':22s} {'baseline':>10s} {'÷ floor':>8s} {'this':>10s} {'÷ floor':>8s} {'this ÷ baseline':>16s}"
+                  "   (÷ floor: medians of per-round ratios)")
+            for k, (c, name) in enumerate(zip(codes, ("paper rule", "tolerance rule", "streaming floor"))):
                 b, t = med["baseline"][c], med["this"][c]
-                fb, ft = med["baseline"]["stream-floor"], med["this"]["stream-floor"]
-                print(f"    {name:22s} {b * 1e9:10.1f} {b / fb:8.2f} {t * 1e9:10.1f} {t / ft:8.2f} {t / b:16.2f}")
+                rb = float(np.median([x[k] for x in ratios["baseline"]])) if k < 2 else 1.0
+                rt_ = float(np.median([x[k] for x in ratios["this"]])) if k < 2 else 1.0
+                print(f"    {name:22s} {b * 1e9:10.1f} {rb:8.2f} {t * 1e9:10.1f} {rt_:8.2f} {t / b:16.2f}")
     write_csv(out / "bench.csv", rows, ["family", "code", "what", "n", "cells", "seconds"])
     if counts:
         write_csv(out / "callgrind.csv", counts, ["family", "n", "code", "what", "cells", "instructions_per_cell"])
@@ -406,6 +430,13 @@ def main(argv=None) -> int:
 
 #: Alternating runs of this tree's and the baseline's stream mode (--baseline).
 STREAM_ROUNDS = 5
+
+
+def stream_ratios(records: list[list[str]]) -> tuple[float, float, float]:
+    """cells_bench stream's per-round ratio medians: paper step, tolerance step and the same
+    bytes read cell by cell, each ÷ the streaming floor of the same round."""
+    rec = next(r for r in records if r[0] == "stream-ratio")
+    return float(rec[3]), float(rec[4]), float(rec[5])
 
 
 def build_baseline(rev: str, tmp: Path) -> Path:

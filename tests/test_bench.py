@@ -67,6 +67,9 @@ def test_bench_quick_prints_the_headline_columns(quick):
     for name in ("C++", "Python"):
         assert re.search(rf"worst {re.escape(name)} time ratio [\d.]+: ", stdout), name
     assert "tolerance rule" in stdout
+    # the tracker step's ratios to the floor, per round (floor and steps back to back)
+    assert re.search(r"ratios [\d.]+ and [\d.]+ \(medians of per-round ratios; of the medians [\d.]+ and [\d.]+\); "
+                     r"the same bytes read cell by cell [\d.]+x the floor", stdout)
 
 
 def test_bench_volumes_agree_with_voro(quick):
@@ -102,7 +105,9 @@ def test_python_profile_quick_prints_its_parts():
                          capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stdout + res.stderr
     for part in ("C++ call, V+G only, outputs resident", "C++ call, all outputs, fresh", "allocation alone",
+                 "C++ call, all outputs into one fresh block",
                  "validation of R", "validation of offsets", "status names and result assembly",
                  "cell_geometries, threads=1, outputs=('gradient',) (whole call)",
                  "cell_geometries, threads=1, all outputs (whole call)"):
-        assert res.stdout.count(part) == 2, part  # n = 6 and 14
+        assert res.stdout.count(part) == 6, part  # fib, iso and paper at n = 6 and 14
+    assert len(re.findall(r"(fib|iso|paper) +n= +(6|14) +V\+G [+-][\d.]+ % +all outputs [+-][\d.]+ %", res.stdout)) == 6

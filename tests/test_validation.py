@@ -75,6 +75,25 @@ def test_non_finite_f_batch_names_cell_and_row(call, stacked, cell, row):
         call(R, offsets, f)
 
 
+@pytest.mark.parametrize("engine", sorted(vt.ENGINES))
+@pytest.mark.parametrize("where", ["R", "f"])
+def test_non_finite_found_by_every_engine_names_cell_row_and_argument(engine, where):
+    """The batch path leaves the finite test to the core: every engine must refuse the
+    cell and name the row, and the message must say which argument holds the value."""
+    R, offsets = _batch()
+    f = tied(R)
+    if where == "R":  # stacked row 20: cell 3, row 2
+        R[20, 0] = np.nan
+    else:
+        f[20] = np.nan
+    for call in (vt.cell_volumes, vt.cell_geometries):
+        with pytest.raises(ValueError, match=rf"cell 3, row 2: non-finite value in {where}\b"):
+            call(R, offsets, f, engine=engine)
+    if where == "R":  # tied f too
+        with pytest.raises(ValueError, match=r"cell 3, row 2: non-finite value in R\b"):
+            vt.cell_volumes(R, offsets, engine=engine)
+
+
 def test_first_bad_row_is_named():
     R, offsets = _batch()
     R[25, 0] = np.nan
