@@ -726,8 +726,8 @@ private:
             // A new cell's block holds its n rows and no more (at least one row: capacity 0
             // marks a free slot): the approximate step reads every byte between blocks too,
             // since the hardware streams whole lines and pages, so slack in every block
-            // would cost stream bandwidth at every step (5 rows in 19 at n = 14: ~1.3x the
-            // bytes of a tight arena).  A block that must grow moves to the end with a
+            // would cost stream bandwidth at every step (5 rows in 19 at n = 14: ~1.2x the
+            // bytes the step needs).  A block that must grow moves to the end with a
             // little slack, so that a contact more or less does not move it again; the
             // reference comes along.
             const int64_t old_row = s.row, old_capacity = s.capacity;
