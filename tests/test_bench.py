@@ -110,4 +110,4 @@ def test_python_profile_quick_prints_its_parts():
                  "cell_geometries, threads=1, outputs=('gradient',) (whole call)",
                  "cell_geometries, threads=1, all outputs (whole call)"):
         assert res.stdout.count(part) == 6, part  # fib, iso and paper at n = 6 and 14
-    assert len(re.findall(r"(fib|iso|paper) +n= +(6|14) +V\+G [+-][\d.]+ % +all outputs [+-][\d.]+ %", res.stdout)) == 6
+    assert len(re.findall(r"(fib|iso|paper) +n= +(6|14) +V\+G +[+-][\d.]+ % +all outputs +[+-][\d.]+ %", res.stdout)) == 6
