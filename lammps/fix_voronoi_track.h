@@ -180,7 +180,7 @@ class FixVoronoiTrack : public Fix {
   double pressure_K, pressure_phi_c;
   int reverse_forces;             // 1 while pack/unpack_reverse_comm carry pressure forces
   int warned_pressure;            // a cell without pressure (open, empty, ...) was warned of
-  std::vector<double> pressure_f;         // 3 x (local + ghost): this step's forces
+  std::vector<double> pressure_f;         // 3 x ghost atoms: this step's forces on them
   std::vector<double> wall_reaction;      // 3 per wall: this rank's reaction on each wall
   double pressure_energy;                 // this rank's sum of E_i
   double pressure_virial[6];              // this rank's virial of the term

@@ -105,18 +105,18 @@ void FixVoronoiTrack::setup_pressure()
 }
 
 /* ----------------------------------------------------------------------
-   after an evaluation: every cell's p_i and E_i (per-atom columns), the forces on local
-   and ghost atoms (then summed onto their owners), the wall reactions and, when LAMMPS asks
-   for it at this step, the virial.  One pass over the rows the evaluation stored: each row
-   knows its candidate (StepRows::source), so no neighbour is searched for, and no Jacobian
-   is formed for a tied neighbour row.
+   after an evaluation: every cell's p_i and E_i (per-atom columns), the forces (added to
+   atom->f of local atoms as they come; those on ghost atoms gathered in pressure_f, then
+   summed onto their owners), the wall reactions and, when LAMMPS asks for it at this step,
+   the virial.  One pass over the rows the evaluation stored: each row knows its candidate
+   (StepRows::source), so no neighbour is searched for, no Jacobian is formed for a tied
+   neighbour row, and a cell without pressure is not visited past its p.
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::compute_pressure(bool want_virial)
 {
-  const int nlocal = atom->nlocal;
-  const int nall = nlocal + atom->nghost;
-  pressure_f.assign(3 * static_cast<size_t>(nall), 0.0);
+  const int nghost = atom->nghost;
+  pressure_f.assign(3 * static_cast<size_t>(nghost), 0.0);
   std::fill(wall_reaction.begin(), wall_reaction.end(), 0.0);
   for (double &v : pressure_virial) v = 0.0;
   pressure_energy = 0.0;
@@ -126,16 +126,20 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
   const double *radius = atom->radius;
   // every atom here of one radius (every neighbour row's candidate is among them or among
   // the entries received, which are checked too): all neighbour rows are bisectors, and no
-  // row needs its candidate's radius or position
+  // row needs its candidate's radius or position.  A scan of one array, cheaper than
+  // reading each row's candidate radius at random.
+  const int nall = atom->nlocal + nghost;
   bool equal_radii = true;
   for (int k = 1; k < nall && equal_radii; k++) equal_radii = radius[k] == radius[0];
   for (size_t k = 0; k < remote.size() && equal_radii; k++)
     for (const Entry &e : remote[k]) equal_radii = equal_radii && e.radius == radius[0];
-  // p and E of atom i's cell from its published volume and status; 0 unless bounded
+  // p and E of atom i's cell from its published volume and status (both columns written:
+  // 0 unless bounded and below the critical volume)
   auto cell_term = [&](int i) {
     double *out = array_atom[i];
     if (static_cast<int>(out[STATUS]) != ST_BOUNDED) {
       pressure_now[1]++;
+      out[PRESSURE] = out[PRESSURE_ENERGY] = 0.0;
       return 0.0;
     }
     const vorotrack::CellPressure cp = vorotrack::cell_pressure(
@@ -157,8 +161,7 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
   };
 
   // cells with an exact gradient at the current rows (at fixed f and at fixed R): the
-  // tracked cells in untied form and the direct ones (the core evaluates them without
-  // gradients, so this is a second evaluation of theirs)
+  // tracked cells in untied form and the direct ones
   std::vector<double> G_R, G_f;
   auto exact_term = [&](int i, const double *R, const double *f, const int64_t *key,
                         const int64_t *src, int n, double p) {
@@ -169,6 +172,36 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
     co.gradient_f = G_f.data();
     vorotrack::compute_cell(vorotrack::Engine::automatic, R, f, n, co);
     cell(std::false_type{}, i, R, f, key, src, n, G_R.data(), G_f.data(), p);
+  };
+  // an untied cell the tracker updated exactly at this step holds these very rows (keys, R,
+  // f) as its reference, with their exact gradient G^R, G^f from that evaluation: used
+  // as they are instead of a second evaluation (false: the cell was approximated)
+  const vorotrack::VolumeTracker &tracker = cells->tracker();
+  std::vector<double> state;
+  auto untied_from_reference = [&](int i, int64_t id, const double *R, const double *f,
+                                   const int64_t *key, const int64_t *src, int n, double p) {
+    using Tracker = vorotrack::VolumeTracker;
+    state = tracker.export_cell(id);
+    if (state.size() != static_cast<size_t>(Tracker::untied_state_size(n)) ||
+        static_cast<int>(state[0]) != n)
+      return false;
+    const double *keys0 = state.data() + 5;
+    const double *ref = keys0 + n;                         // [R0_k, G^R0_k]
+    const double *fref = state.data() + Tracker::state_size(n);    // [f0_k, G^f0_k]
+    G_R.resize(3 * static_cast<size_t>(n));
+    G_f.resize(static_cast<size_t>(n));
+    for (int k = 0; k < n; k++) {
+      int64_t k0;
+      std::memcpy(&k0, keys0 + k, sizeof k0);    // the state's keys are bit copies
+      if (k0 != key[k] || fref[2 * k] != f[k]) return false;
+      for (int l = 0; l < 3; l++) {
+        if (ref[6 * k + l] != R[3 * k + l]) return false;
+        G_R[3 * k + l] = ref[6 * k + 3 + l];
+      }
+      G_f[k] = fref[2 * k + 1];
+    }
+    cell(std::false_type{}, i, R, f, key, src, n, G_R.data(), G_f.data(), p);
+    return true;
   };
 
   // tracked cells (the core's StepRows): tied, dV/dR = G0 of the tracker's reference;
@@ -183,18 +216,20 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
     if (!(p > 0.0)) continue;
     const int64_t first = r.offsets[c];
     const int n = static_cast<int>(r.offsets[c + 1] - first);
+    const double *R = r.R.data() + 3 * first;
     if (r.untied[c]) {
-      exact_term(i, r.R.data() + 3 * first, r.f.data() + first, r.key.data() + first,
-                 r.source.data() + first, n, p);
+      const double *f = r.f.data() + first;
+      const int64_t *key = r.key.data() + first, *src = r.source.data() + first;
+      if (!untied_from_reference(i, r.ids[c], R, f, key, src, n, p)) exact_term(i, R, f, key, src, n, p);
       continue;
     }
     int nref = 0;
-    const double *ref = cells->tracker().reference_rows(r.ids[c], nref);
+    const double *ref = tracker.reference_rows(r.ids[c], nref);
     if (!ref || nref != n)
       error->one(FLERR, "Fix voronoi/track pressure: the tracker holds no reference rows for the "
                         "bounded cell of atom {}", atom->tag[i]);
-    cell(std::true_type{}, i, r.R.data() + 3 * first, nullptr, r.key.data() + first,
-         r.source.data() + first, n, ref + 3, nullptr, p);
+    cell(std::true_type{}, i, R, nullptr, r.key.data() + first, r.source.data() + first, n,
+         ref + 3, nullptr, p);
   }
 
   // cells published directly (cutoff mode exact): the exact gradient
@@ -208,11 +243,13 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
                static_cast<int>(r.direct_first[u + 1] - first), p);
   }
 
-  // the other local atoms of the group had no cell (invalid rows, or too many rows)
-  bigint in_group = 0;
-  for (int i = 0; i < nlocal; i++)
-    if (atom->mask[i] & groupbit) in_group++;
-  pressure_now[1] += in_group - m - static_cast<bigint>(r.direct());
+  // the other local atoms of the group had no cell (invalid rows, or too many rows); the
+  // atoms outside the group have all columns 0 (publish_not_in_group)
+  for (const vorotrack::StepRows::Unevaluated &un : r.unevaluated) {
+    double *out = array_atom[un.where];
+    out[PRESSURE] = out[PRESSURE_ENERGY] = 0.0;
+  }
+  pressure_now[1] += static_cast<bigint>(r.unevaluated.size());
 
   // forces on ghost atoms to their owners (newton on or off: the fix's own forces)
   reverse_forces = 1;
@@ -238,12 +275,13 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
    one cell's forces: for each row k, dV/dtheta = G^R_k . dr_k/dtheta + G^f_k df_k/dtheta
    (vorotrack::chain_rule); a tied row needs only G = G^R + 2 G^f r (the tracker's G0):
    dV/dd = J^T G without J (vorotrack::tied_neighbor_gradient, SPEC E46; G/2 for a bisector,
-   which needs neither d nor the neighbour's position).  F = p dV/dtheta.  A neighbour row's
-   candidate src[k] (StepRows::source) is its index among atom i's candidates, the
-   neighbour list's then the entries received from other ranks (as particle_rows and
-   cutoff_candidates number them); the force acts on the list's atom (local or ghost) or on
-   the received entry's image by the atom map (it reaches the owner by reverse
-   communication).  Wall rows have negative keys.
+   a row of equal radii or of bisectors by option, which needs neither d nor the
+   neighbour's position).  F = p dV/dtheta.  A neighbour row's candidate src[k]
+   (StepRows::source) is its index among atom i's candidates, the neighbour list's then the
+   entries received from other ranks (as particle_rows and cutoff_candidates number them);
+   the force acts on the list's atom (local: into atom->f; ghost: into pressure_f) or on the
+   received entry's image by the atom map (it reaches the owner by reverse communication).
+   Wall rows have negative keys and no candidate.
    TRACKED: a tracked cell, every row tied, G = the tracker's interleaved [R0_k, G0_k] + 3
    (stride 6), f and G_f unused; else G = G^R (stride 3), G_f = G^f.
    VIRIAL: also the virial, sum d (x) F.  equal_radii: every candidate has atom i's radius.
@@ -258,33 +296,39 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
   const double *x = atom->x[0];    // LAMMPS' per-atom arrays are contiguous: x[j][l] = x[3 j + l]
   const double *radius = atom->radius;
   const bool rad = radical != 0;
-  // every neighbour row a tied bisector (lambda = 1/2, inside the tie window): dV/dd = G/2
-  // with G the row's tied gradient, from G alone
+  // every neighbour row a bisector: no candidate's radius is read
   const bool bisectors = !rad || equal_radii;
   const double ai = radius[i];
   const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
   double Fi[3] = {0.0, 0.0, 0.0};
-  double *F_all = pressure_f.data();
+  const int nlocal = atom->nlocal;
+  double *F_local = atom->f[0];
+  double *F_ghost = pressure_f.data();
   const int nregions = static_cast<int>(regions.size());
+  const int *list = nbr_index.data() + nbr_first[i];
   const int64_t nlist = nbr_first[i + 1] - nbr_first[i];
   const int64_t ncand = nlist + static_cast<int64_t>(remote[i].size());
+  auto no_candidate = [&](int i_, int k_) {
+    error->one(FLERR, "Fix voronoi/track pressure: row {} of the cell of atom {} has no "
+                      "candidate among its neighbours", k_, atom->tag[i_]);
+  };
 
   for (int k = 0; k < n; k++) {
     // a row that is no face of the cell has zero gradient (the core reports it so): no force
     const double *Gk = G + G_STRIDE * k;
     if (Gk[0] == 0.0 && Gk[1] == 0.0 && Gk[2] == 0.0 && (TRACKED || G_f[k] == 0.0)) continue;
-    if (key[k] >= 0) {
+    // a neighbour row has its candidate, a wall row none (StepRows::no_source): the keys
+    // are read for the walls only
+    const int64_t c = src[k];
+    if (c >= 0) {
       // a neighbour row: the local index, radius and (when needed) separation d of its candidate
-      const int64_t c = src[k];
-      if (c < 0 || c >= ncand)
-        error->one(FLERR, "Fix voronoi/track pressure: row {} of the cell of atom {} has no "
-                          "candidate among its neighbours", k, atom->tag[i]);
+      if (c >= ncand) no_candidate(i, k);
       int j;
       double aj;
       const double *xj = nullptr;    // the candidate's position, or
       const Entry *e = nullptr;      // the entry it came as
       if (c < nlist) {
-        j = nbr_index[nbr_first[i] + c];
+        j = list[c];
         aj = bisectors ? ai : radius[j];
         xj = x + 3 * static_cast<size_t>(j);
       } else {
@@ -295,18 +339,24 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
           error->one(FLERR, "Fix voronoi/track pressure: neighbour atom {} of atom {} is not "
                             "known on this rank", e->tag, atom->tag[i]);
       }
+      // a bisector (lambda = 1/2, inside the tie window): dV/dd = G/2 with G the row's tied
+      // gradient, from G alone (tied_neighbor_gradient's own case, to the bit)
+      const bool bisector = bisectors || aj == ai;
       double d[3] = {0.0, 0.0, 0.0};
-      if (VIRIAL || !bisectors)
+      if (VIRIAL || !bisector)
         for (int l = 0; l < 3; l++) d[l] = xj ? xj[l] - xi[l] : e->d[l];
       double dv[3];    // dV_i/dd = dV_i/dx_j
       vorotrack::Row row{{0.0, 0.0, 0.0}, 0.0, true};
-      if (!TRACKED && !bisectors) vorotrack::neighbor_row(d, ai, aj, rad, row);    // tied or untied, as built
+      if (!TRACKED && !bisector) vorotrack::neighbor_row(d, ai, aj, rad, row);    // tied or untied, as built
       if (row.tied) {
         // G = dV/dr of the tied row: the tracker's G0, or G^R + 2 G^f r of an exact gradient
         double Gt[3] = {Gk[0], Gk[1], Gk[2]};
         if (!TRACKED)
           for (int l = 0; l < 3; l++) Gt[l] += 2.0 * G_f[k] * R[3 * k + l];
-        vorotrack::tied_neighbor_gradient(d, ai, aj, rad, Gt, dv);    // d unread for bisectors
+        if (bisector)
+          for (int l = 0; l < 3; l++) dv[l] = 0.5 * Gt[l];
+        else
+          vorotrack::tied_neighbor_gradient(d, ai, aj, rad, Gt, dv);
       } else {
         vorotrack::RowJacobian J;
         vorotrack::neighbor_row_jacobian(d, ai, aj, rad, row, J);    // SPEC E43, E47, E48
@@ -314,7 +364,8 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
         for (int l = 0; l < 3; l++) dv[l] = g.dv[l];
       }
       const double F[3] = {p * dv[0], p * dv[1], p * dv[2]};
-      double *Fj = F_all + 3 * static_cast<size_t>(j);
+      double *Fj = j < nlocal ? F_local + 3 * static_cast<size_t>(j)
+                              : F_ghost + 3 * static_cast<size_t>(j - nlocal);
       for (int l = 0; l < 3; l++) {
         Fj[l] += F[l];
         Fi[l] -= F[l];
@@ -324,6 +375,7 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
     }
     // a wall row: its normal and gap from the row itself (tied r = gap n, f = gap^2;
     // untied R = s n, f = s gap), dn/dx from the region (0 for a wall fix: its tangent plane)
+    if (key[k] >= 0) no_candidate(i, k);    // a neighbour row whose candidate was not kept
     const double *r = R + 3 * k;
     const double rr = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
     const bool tied = TRACKED || f[k] == rr;
@@ -350,7 +402,7 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
       add_outer(pressure_virial, del, F);
     }
   }
-  double *Fo = F_all + 3 * static_cast<size_t>(i);
+  double *Fo = F_local + 3 * static_cast<size_t>(i);
   for (int l = 0; l < 3; l++) Fo[l] += Fi[l];
 }
 
@@ -392,40 +444,45 @@ void FixVoronoiTrack::region_wall_dn(int i, int w, int sub, double dn[9])
 }
 
 /* ----------------------------------------------------------------------
-   reverse communication of the forces on ghost atoms (3 per atom, summed into owners)
+   reverse communication of the forces on ghost atoms (3 per atom, summed into owners: a
+   local atom's into atom->f, a ghost's, when a swap passes it on, into pressure_f)
 ------------------------------------------------------------------------- */
 
 int FixVoronoiTrack::pack_pressure_reverse(int n, int first, double *buf)
 {
+  const int nlocal = atom->nlocal;
   int m = 0;
   for (int g = first; g < first + n; g++)
-    for (int l = 0; l < 3; l++) buf[m++] = pressure_f[3 * static_cast<size_t>(g) + l];
+    for (int l = 0; l < 3; l++) buf[m++] = pressure_f[3 * static_cast<size_t>(g - nlocal) + l];
   return m;
 }
 
 void FixVoronoiTrack::unpack_pressure_reverse(int n, int *list_in, double *buf)
 {
+  const int nlocal = atom->nlocal;
+  double **f = atom->f;
   int m = 0;
-  for (int k = 0; k < n; k++)
-    for (int l = 0; l < 3; l++) pressure_f[3 * static_cast<size_t>(list_in[k]) + l] += buf[m++];
+  for (int k = 0; k < n; k++) {
+    const int j = list_in[k];
+    double *fj = j < nlocal ? f[j] : pressure_f.data() + 3 * static_cast<size_t>(j - nlocal);
+    for (int l = 0; l < 3; l++) fj[l] += buf[m++];
+  }
 }
 
 /* ----------------------------------------------------------------------
    after every evaluation (post_force, setup, min_post_force): the per-atom columns, and with
-   the keyword this step's forces computed (compute_pressure, the virial only when LAMMPS
-   asks for it at this step: vflag) and added to atom->f, the virial to the fix's
+   the keyword this step's forces computed and added to atom->f (compute_pressure, the
+   virial only when LAMMPS asks for it at this step: vflag), the virial to the fix's
 ------------------------------------------------------------------------- */
 
 void FixVoronoiTrack::apply_pressure(int vflag)
 {
-  const int nlocal = atom->nlocal;
-  for (int i = 0; i < nlocal; i++) array_atom[i][PRESSURE] = array_atom[i][PRESSURE_ENERGY] = 0.0;
-  if (!pressure_flag) return;
+  if (!pressure_flag) {
+    for (int i = 0; i < atom->nlocal; i++) array_atom[i][PRESSURE] = array_atom[i][PRESSURE_ENERGY] = 0.0;
+    return;
+  }
   v_init(vflag);
   compute_pressure(vflag_global != 0);
-  double **f = atom->f;
-  for (int i = 0; i < nlocal; i++)
-    for (int l = 0; l < 3; l++) f[i][l] += pressure_f[3 * static_cast<size_t>(i) + l];
   if (vflag_global)
     for (int k = 0; k < 6; k++) virial[k] += pressure_virial[k];
 }
