@@ -29,15 +29,21 @@ from the CPU time of the whole LAMMPS process (getrusage: user + system; on a sh
 machine the wall clock also counts other jobs' time slices) is printed beside it.  The
 machine may be shared and noisy: only differences and ratios of one run mean something.
 
+--plugin-dirs LABEL=DIR,LABEL=DIR,...: the same for two or more builds of the plugin (each
+DIR holds a voronoitrackplugin.so; bench/lammps_plugins.py shows how to build one from a
+checkout), every configuration of every build in each repeat, side by side, so that their
+figures share the machine's state; the table has one row per build and configuration.
+
 --perf (Linux perf on PATH): each repeat also runs the configuration with the term once
 more, untimed, under `perf record -F PERF_HZ`, and the term's own functions (PERF_SYMBOLS: the force pass, its reverse
-communication, the energy's log1p) are counted by their CPU-time samples: ns per
+communication, the energy's logarithm) are counted by their CPU-time samples: ns per
 particle-step of CPU time spent in the term itself, not a difference of two noisy totals.
 Inlined code is counted with the function it is inlined into; the zeroing of the force
 array (memset) is not counted.
 
     python bench/pressure_cost.py [--beds die,scale,fcc] [--steps 2000] [--scale-steps 100]
-        [--repeats 3] [--cells 5] [--scale-workdir DIR] [--plugin-dir DIR] [--perf]
+        [--repeats 3] [--cells 5] [--scale-workdir DIR] [--plugin-dir DIR | --plugin-dirs L=DIR,...]
+        [--perf]
 """
 from __future__ import annotations
 
@@ -86,7 +92,8 @@ run {steps}
 # --perf: sampling rate (CPU-time samples per second) and the term's functions
 PERF_HZ = 4000
 PERF_SYMBOLS = re.compile(r"FixVoronoiTrack::(compute_pressure|pressure_cell|apply_pressure|pack_pressure_reverse|"
-                          r"unpack_pressure_reverse|region_wall_dn)|__log1p")
+                          r"unpack_pressure_reverse|region_wall_dn)|__log1p|__w_log1p|__ieee754_log|__log_fma|"
+                          r"\blog@plt")
 
 # the die deck's fix line ends with the records option; the term goes after it
 DIE_FIX_END = '${recopt}" &'
@@ -194,8 +201,23 @@ def main(argv=None) -> int:
     ap.add_argument("--scale-workdir", type=Path, default=Path.home() / ".cache" / "vorotrack" / "lammps_scale")
     ap.add_argument("--plugin-dir", default=None,
                     help="run the wheel's lmp with LAMMPS_PLUGIN_PATH=DIR only (e.g. a build of lammps/)")
+    ap.add_argument("--plugin-dirs", default=None,
+                    help="LABEL=DIR,LABEL=DIR,...: builds side by side (each DIR as --plugin-dir)")
     ap.add_argument("--perf", action="store_true", help="also count the term's own CPU time with perf record")
     args = ap.parse_args(argv)
+    if args.plugin_dirs and args.plugin_dir:
+        ap.error("--plugin-dir and --plugin-dirs exclude each other")
+    builds = [(None, args.plugin_dir)]
+    if args.plugin_dirs:
+        try:
+            builds = [tuple(item.split("=", 1)) for item in args.plugin_dirs.split(",")]
+        except ValueError:
+            builds = []
+        if len(builds) < 2 or any(len(b) != 2 or not b[0] for b in builds):
+            ap.error(f"--plugin-dirs: expected LABEL=DIR,LABEL=DIR,..., got {args.plugin_dirs!r}")
+        for label, d in builds:
+            if not (Path(d) / "voronoitrackplugin.so").is_file():
+                ap.error(f"--plugin-dirs {label}={d}: no voronoitrackplugin.so in that directory")
     if args.perf and shutil.which("perf") is None:
         ap.error("--perf: no perf on PATH")
     makers = {"die": die_configs, "scale": scale_configs, "fcc": fcc_configs}
@@ -204,13 +226,23 @@ def main(argv=None) -> int:
     if unknown:
         ap.error(f"--beds: unknown {', '.join(unknown)}; choose from {', '.join(makers)}")
     args.scale_workdir.mkdir(parents=True, exist_ok=True)
-    launcher, env = lammps_die.lmp_cmd(args.plugin_dir)
     work = Path(tempfile.mkdtemp(prefix="pressure_cost_"))
     args.perf_file = work / "perf.data" if args.perf else None
-    configs = [c for b in beds for c in makers[b](args, env, launcher, work)]
-    print(f"# work directory {work}; lmp: {' '.join(launcher or _lammps.command())}"
-          + (f" with LAMMPS_PLUGIN_PATH={env['LAMMPS_PLUGIN_PATH']}" if args.plugin_dir else ""), flush=True)
+    per_build = []
+    for label, plugin_dir in builds:
+        launcher, env = lammps_die.lmp_cmd(plugin_dir)
+        where = work / label if label else work
+        where.mkdir(exist_ok=True)
+        made = [c for b in beds for c in makers[b](args, env, launcher, where)]
+        for c in made:
+            c.name = f"{label}: {c.name}" if label else c.name
+        per_build.append(made)
+        print(f"# work directory {where}; lmp: {' '.join(launcher or _lammps.command())}"
+              + (f" with LAMMPS_PLUGIN_PATH={env['LAMMPS_PLUGIN_PATH']}" if plugin_dir else ""), flush=True)
+    # each configuration's builds one after the other
+    configs = [c for same in zip(*per_build) for c in same]
 
+    width = max(16, *(len(c.name) for c in configs))
     fix_s: dict = {}
     term_s: dict = {}
     cpu: dict = {}
@@ -228,18 +260,18 @@ def main(argv=None) -> int:
                 cpu.setdefault((c.name, with_p), []).append(
                     (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime))
                 counters[(c.name, with_p)] = (last[EXACT] - first[EXACT], last[WITH_P])
-                print(f"  repeat {rep + 1} {c.name:16s} {'with' if with_p else 'w/o ':4s} fix "
+                print(f"  repeat {rep + 1} {c.name:{width}s} {'with' if with_p else 'w/o ':4s} fix "
                       f"{1e6 * fix_s[(c.name, with_p)][-1] / c.steps:9.2f} us/step", flush=True)
             if args.perf_file:    # an extra, untimed run with the term under perf record
                 c.run(True, perf=True)
                 term_s.setdefault(c.name, []).append(perf_seconds(args.perf_file))
-                print(f"  repeat {rep + 1} {c.name:16s} perf: the term "
+                print(f"  repeat {rep + 1} {c.name:{width}s} perf: the term "
                       f"{1e9 * term_s[c.name][-1] / (c.particles * c.steps):9.1f} ns/particle-step", flush=True)
 
     print()
     print(f"1 rank, {args.repeats} repeats, medians; fix = the fix's own timer (fix_time) per step; "
           "added = (with - without) / (particles x steps)")
-    print(f"{'configuration':<16} {'particles':>9} {'steps':>6} {'fix us/step w/o':>15} {'with':>9} "
+    print(f"{'configuration':<{width}} {'particles':>9} {'steps':>6} {'fix us/step w/o':>15} {'with':>9} "
           f"{'added ns/p-step':>15} {'ratio':>6} {'CPU-added ns':>12} {'exact upd. w/o, with':>21} "
           f"{'cells with p':>12}" + (f" {'perf: term ns/p-step':>20}" if term_s else ""))
     for c in configs:
@@ -247,7 +279,7 @@ def main(argv=None) -> int:
         f0, f1 = (statistics.median(fix_s[(c.name, p)]) for p in (False, True))
         c0, c1 = (statistics.median(cpu[(c.name, p)]) for p in (False, True))
         e0, e1 = counters[(c.name, False)][0], counters[(c.name, True)][0]
-        print(f"{c.name:<16} {c.particles:>9d} {c.steps:>6d} {1e6 * f0 / c.steps:>15.1f} "
+        print(f"{c.name:<{width}} {c.particles:>9d} {c.steps:>6d} {1e6 * f0 / c.steps:>15.1f} "
               f"{1e6 * f1 / c.steps:>9.1f} {(f1 - f0) * 1e9 / n:>15.1f} {f1 / f0:>6.3f} "
               f"{(c1 - c0) * 1e9 / n:>12.1f} {f'{e0:.0f}, {e1:.0f}':>21} {counters[(c.name, True)][1]:>12.0f}"
               + (f" {statistics.median(term_s[c.name]) * 1e9 / n:>20.1f}" if term_s else ""))

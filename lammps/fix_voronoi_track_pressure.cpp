@@ -56,6 +56,10 @@ constexpr const char *FLAT_REGION_STYLES[] = {"plane", "block", "prism"};
 // 3 wall-reaction components per wall]
 constexpr int PRESSURE_HEAD = 3;
 
+// compute_pressure's scan for equal radii: atoms compared between tests for a difference
+// (a block the compiler vectorises; the scan stops at the first block with one)
+constexpr int RADIUS_SCAN_BLOCK = 256;
+
 inline void add_outer(double v[6], const double a[3], const double b[3])
 {
   // LAMMPS virial order xx, yy, zz, xy, xz, yz of sum a (x) b
@@ -116,7 +120,9 @@ void FixVoronoiTrack::setup_pressure()
 void FixVoronoiTrack::compute_pressure(bool want_virial)
 {
   const int nghost = atom->nghost;
-  pressure_f.assign(3 * static_cast<size_t>(nghost), 0.0);
+  // zero between steps: the reverse communication packs every ghost once and zeroes it
+  // (pack_pressure_reverse), so only ghosts new since the last step are zeroed here
+  pressure_f.resize(3 * static_cast<size_t>(nghost), 0.0);
   std::fill(wall_reaction.begin(), wall_reaction.end(), 0.0);
   for (double &v : pressure_virial) v = 0.0;
   pressure_energy = 0.0;
@@ -124,15 +130,18 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
   pressure_global_step = -1;
 
   const double *radius = atom->radius;
-  // every atom here of one radius (every neighbour row's candidate is among them or among
-  // the entries received, which are checked too): all neighbour rows are bisectors, and no
-  // row needs its candidate's radius or position.  A scan of one array, cheaper than
-  // reading each row's candidate radius at random.
+  // every atom here (local and ghost) of one radius: every neighbour-list row is a
+  // bisector, and none needs its candidate's radius or position (an entry received from
+  // another rank brings its radius, compared row by row).  A scan of one array in blocks,
+  // cheaper than reading each row's candidate radius at random.
   const int nall = atom->nlocal + nghost;
   bool equal_radii = true;
-  for (int k = 1; k < nall && equal_radii; k++) equal_radii = radius[k] == radius[0];
-  for (size_t k = 0; k < remote.size() && equal_radii; k++)
-    for (const Entry &e : remote[k]) equal_radii = equal_radii && e.radius == radius[0];
+  for (int start = 0; start < nall && equal_radii; start += RADIUS_SCAN_BLOCK) {
+    const int end = std::min(nall, start + RADIUS_SCAN_BLOCK);
+    bool differ = false;
+    for (int k = start; k < end; k++) differ |= radius[k] != radius[0];
+    equal_radii = !differ;
+  }
   // p and E of atom i's cell from its published volume and status (both columns written:
   // 0 unless bounded and below the critical volume)
   auto cell_term = [&](int i) {
@@ -284,7 +293,8 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
    Wall rows have negative keys and no candidate.
    TRACKED: a tracked cell, every row tied, G = the tracker's interleaved [R0_k, G0_k] + 3
    (stride 6), f and G_f unused; else G = G^R (stride 3), G_f = G^f.
-   VIRIAL: also the virial, sum d (x) F.  equal_radii: every candidate has atom i's radius.
+   VIRIAL: also the virial, sum d (x) F.  equal_radii: every local and ghost atom has one
+   radius (an entry received from another rank is compared by itself).
 ------------------------------------------------------------------------- */
 
 template <bool VIRIAL, bool TRACKED>
@@ -296,7 +306,7 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
   const double *x = atom->x[0];    // LAMMPS' per-atom arrays are contiguous: x[j][l] = x[3 j + l]
   const double *radius = atom->radius;
   const bool rad = radical != 0;
-  // every neighbour row a bisector: no candidate's radius is read
+  // every neighbour-list row a bisector: no list candidate's radius is read
   const bool bisectors = !rad || equal_radii;
   const double ai = radius[i];
   const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
@@ -341,7 +351,7 @@ void FixVoronoiTrack::pressure_cell(int i, const double *R, const double *f, con
       }
       // a bisector (lambda = 1/2, inside the tie window): dV/dd = G/2 with G the row's tied
       // gradient, from G alone (tied_neighbor_gradient's own case, to the bit)
-      const bool bisector = bisectors || aj == ai;
+      const bool bisector = !rad || aj == ai;    // aj = ai for the list's rows when bisectors
       double d[3] = {0.0, 0.0, 0.0};
       if (VIRIAL || !bisector)
         for (int l = 0; l < 3; l++) d[l] = xj ? xj[l] - xi[l] : e->d[l];
@@ -445,7 +455,8 @@ void FixVoronoiTrack::region_wall_dn(int i, int w, int sub, double dn[9])
 
 /* ----------------------------------------------------------------------
    reverse communication of the forces on ghost atoms (3 per atom, summed into owners: a
-   local atom's into atom->f, a ghost's, when a swap passes it on, into pressure_f)
+   local atom's into atom->f, a ghost's, when a swap passes it on, into pressure_f).  Every
+   ghost is packed once, after any swap that adds to it: packing zeroes it.
 ------------------------------------------------------------------------- */
 
 int FixVoronoiTrack::pack_pressure_reverse(int n, int first, double *buf)
@@ -453,7 +464,11 @@ int FixVoronoiTrack::pack_pressure_reverse(int n, int first, double *buf)
   const int nlocal = atom->nlocal;
   int m = 0;
   for (int g = first; g < first + n; g++)
-    for (int l = 0; l < 3; l++) buf[m++] = pressure_f[3 * static_cast<size_t>(g - nlocal) + l];
+    for (int l = 0; l < 3; l++) {
+      double &Fg = pressure_f[3 * static_cast<size_t>(g - nlocal) + l];
+      buf[m++] = Fg;
+      Fg = 0.0;    // zero for the next step (compute_pressure)
+    }
   return m;
 }
 
