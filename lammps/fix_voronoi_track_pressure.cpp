@@ -56,6 +56,20 @@ constexpr const char *FLAT_REGION_STYLES[] = {"plane", "block", "prism"};
 // 3 wall-reaction components per wall]
 constexpr int PRESSURE_HEAD = 3;
 
+// compute_pressure's look-ahead: the cells ahead of the one worked on whose data are
+// requested from memory (about one memory latency of work), and the doubles of a cache line
+constexpr int64_t PREFETCH_CELLS = 2;
+constexpr int CACHE_LINE_DOUBLES = 8;
+
+inline void prefetch(const void *p)
+{
+#if defined(__GNUC__)
+  __builtin_prefetch(p);
+#else
+  (void) p;
+#endif
+}
+
 // compute_pressure's scan for equal radii: atoms compared between tests for a difference
 // (a block the compiler vectorises; the scan stops at the first block with one)
 constexpr int RADIUS_SCAN_BLOCK = 256;
@@ -219,7 +233,30 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
   if (r.source.size() != r.key.size() || r.direct_source.size() != r.direct_key.size())
     error->one(FLERR, "Fix voronoi/track pressure: the rows were gathered without their candidates");
   const int64_t m = r.tracked();
+  // the pass waits on memory (a cell's reference rows in the tracker, its atom's columns,
+  // its neighbours' forces, each at its own place): the cell PREFETCH_CELLS ahead has them
+  // requested while this one is worked on
+  const int nlocal = atom->nlocal;
+  double *F_local = atom->f[0];
+  auto prefetch_cell = [&](int64_t c) {
+    if (c >= m) return;
+    const int i = static_cast<int>(r.index[c]);
+    prefetch(array_atom[i]);
+    int nref = 0;
+    const double *ref = r.untied[c] ? nullptr : tracker.reference_rows(r.ids[c], nref);
+    if (ref)
+      for (int k = 0; k < 6 * nref; k += CACHE_LINE_DOUBLES) prefetch(ref + k);
+    const int *list = nbr_index.data() + nbr_first[i];
+    const int64_t nlist = nbr_first[i + 1] - nbr_first[i];
+    for (int64_t k = r.offsets[c]; k < r.offsets[c + 1]; k++) {
+      const int64_t cand = r.source[k];
+      if (cand >= 0 && cand < nlist && list[cand] < nlocal)
+        prefetch(F_local + 3 * static_cast<size_t>(list[cand]));
+    }
+  };
+  for (int64_t c = 0; c < std::min<int64_t>(PREFETCH_CELLS, m); c++) prefetch_cell(c);
   for (int64_t c = 0; c < m; c++) {
+    prefetch_cell(c + PREFETCH_CELLS);
     const int i = static_cast<int>(r.index[c]);
     const double p = cell_term(i);
     if (!(p > 0.0)) continue;
