@@ -6,6 +6,7 @@
 // rows' candidates (StepRows::with_sources) of cutoff mode against the candidates rebuilt.
 #include <vorotrack/vorotrack.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -54,42 +55,63 @@ static void fill(StepRows& rows, double s) {
 // reference's rows) and exact (direct cells): with_sources changes no row, and each
 // neighbour row's source is the candidate (cutoff_particle_input, rebuilt) with its key
 // whose row is the stored one exactly; walls have no source.
-static void check_cutoff_sources(TrackMode mode) {
-    const int side = 4, n = side * side * side;
-    std::mt19937_64 rng(7);
-    std::uniform_real_distribution<double> u(-0.5, 0.5);
-    std::vector<double> x(3 * n), radius(n);
-    std::vector<int64_t> ids(n);
-    for (int i = 0; i < n; ++i) {
-        const int c[3] = {i % side, (i / side) % side, i / (side * side)};
-        for (int l = 0; l < 3; ++l) x[3 * i + l] = c[l] + 0.5 + 0.15 * u(rng);
-        radius[i] = 0.5 + 0.1 * u(rng);  // two radii or more: radical rows, not bisectors
-        ids[i] = i + 1;
-    }
-    const double lo[3] = {0.0, 0.0, 0.0}, H[9] = {side, 0.0, 0.0, 0.0, side, 0.0, 0.0, 0.0, side};
-    const bool periodic[3] = {false, false, false};
-    const ParticleDomain dom = box_domain(lo, H, periodic);
-    TrackedCellsOptions o;
-    o.cutoff_mode = true;
-    o.cutoff = 1.8;
-    o.mode = mode;
-    TrackedCells cells(o);
-    std::vector<CellOutput> out(n);
+// A jittered simple-cubic block of side^3 particles in the box [0, side]^3 (centres
+// within 0.075 of the sites; radii 0.5 +- 0.05: two radii or more, radical rows, not
+// bisectors), moved at every step by up to 5e-5 per coordinate (small moves: the
+// references hold).
+struct JitteredBlock {
+    int n;
+    std::vector<double> x, radius, wrapped;
+    std::vector<int64_t> ids;
+    ParticleDomain dom;
     double a_max = 0.0;
-    for (double a : radius) a_max = std::max(a_max, a);
-    int64_t checked = 0, reference_cells = 0, direct_cells = 0;
-    for (int step = 0; step < 3; ++step) {
-        for (double& v : x) v += 1e-4 * u(rng);  // small moves: the references hold
-        std::vector<double> wrapped(3 * n);
-        check(prepare_particles(x.data(), radius.data(), n, dom, wrapped.data()).error == ParticleError::none,
-              "sources: particles");
+    std::mt19937_64 rng;
+    std::uniform_real_distribution<double> u{-0.5, 0.5};
+
+    JitteredBlock(int side, uint64_t seed, bool periodic_box)
+        : n(side * side * side), x(3 * n), radius(n), wrapped(3 * n), ids(n), rng(seed) {
+        for (int i = 0; i < n; ++i) {
+            const int c[3] = {i % side, (i / side) % side, i / (side * side)};
+            for (int l = 0; l < 3; ++l) x[3 * i + l] = c[l] + 0.5 + 0.15 * u(rng);
+            radius[i] = 0.5 + 0.1 * u(rng);
+            ids[i] = i + 1;
+            a_max = std::max(a_max, radius[i]);
+        }
+        const double lo[3] = {0.0, 0.0, 0.0}, H[9] = {double(side), 0.0, 0.0, 0.0, double(side), 0.0, 0.0, 0.0,
+                                                      double(side)};
+        const bool periodic[3] = {periodic_box, periodic_box, periodic_box};
+        dom = box_domain(lo, H, periodic);
+    }
+    // The next step's positions, wrapped into the box, as the rows' input.
+    ParticleRowsInput step(const char* what) {
+        for (double& v : x) v += 1e-4 * u(rng);
+        check(prepare_particles(x.data(), radius.data(), n, dom, wrapped.data()).error == ParticleError::none, what);
         ParticleRowsInput in;
         in.x = wrapped.data();
         in.radius = radius.data();
         in.ids = ids.data();
         in.n = n;
         in.domain = &dom;
-        const NeighborGrid grid(wrapped.data(), n, dom, step_rows_bin_width(o, radius.data(), n));
+        return in;
+    }
+};
+
+static void check_cutoff_sources(TrackMode mode) {
+    JitteredBlock b(4, 7, false);
+    const int n = b.n;
+    const std::vector<double>& radius = b.radius;
+    const ParticleDomain& dom = b.dom;
+    TrackedCellsOptions o;
+    o.cutoff_mode = true;
+    o.cutoff = 1.8;
+    o.mode = mode;
+    TrackedCells cells(o);
+    std::vector<CellOutput> out(n);
+    const double a_max = b.a_max;
+    int64_t checked = 0, reference_cells = 0, direct_cells = 0;
+    for (int step = 0; step < 3; ++step) {
+        const ParticleRowsInput in = b.step("sources: particles");
+        const NeighborGrid grid(b.wrapped.data(), n, dom, step_rows_bin_width(o, radius.data(), n));
         StepRows plain, rows;
         rows.with_sources = true;
         check(particle_step_rows(in, o, grid, plain, &cells.certificates()) < 0, "sources: keys");
@@ -147,43 +169,24 @@ static void check_cutoff_sources(TrackMode mode) {
 // starts without a memo), for the candidates in their order, reversed (the memo must see
 // the change) and without one row of S (no selection holds); a copy has no memo.
 static void check_lookup_memo() {
-    const int side = 4, n = side * side * side;
-    std::mt19937_64 rng(11);
-    std::uniform_real_distribution<double> u(-0.5, 0.5);
-    std::vector<double> x(3 * n), radius(n);
-    std::vector<int64_t> ids(n);
-    for (int i = 0; i < n; ++i) {
-        const int c[3] = {i % side, (i / side) % side, i / (side * side)};
-        for (int l = 0; l < 3; ++l) x[3 * i + l] = c[l] + 0.5 + 0.15 * u(rng);
-        radius[i] = 0.5 + 0.1 * u(rng);
-        ids[i] = i + 1;
-    }
-    const double lo[3] = {0.0, 0.0, 0.0}, H[9] = {side, 0.0, 0.0, 0.0, side, 0.0, 0.0, 0.0, side};
-    const bool periodic[3] = {true, true, true};
-    const ParticleDomain dom = box_domain(lo, H, periodic);
+    JitteredBlock b(4, 11, true);
+    const int n = b.n;
+    const std::vector<double>& radius = b.radius;
+    const std::vector<int64_t>& ids = b.ids;
+    const ParticleDomain& dom = b.dom;
     TrackedCellsOptions o;
     o.cutoff_mode = true;
     o.cutoff = 1.8;
     TrackedCells cells(o);
     std::vector<CellOutput> out(n);
-    double a_max = 0.0;
-    for (double a : radius) a_max = std::max(a_max, a);
+    const double a_max = b.a_max;
     double Hi[9];
     upper_triangular_inverse(dom.H, Hi);
     const std::vector<Wall> walls;
     int64_t compared = 0, held = 0, memo_used = 0;
     for (int step = 0; step < 4; ++step) {
-        for (double& v : x) v += 1e-4 * u(rng);
-        std::vector<double> wrapped(3 * n);
-        check(prepare_particles(x.data(), radius.data(), n, dom, wrapped.data()).error == ParticleError::none,
-              "memo: particles");
-        ParticleRowsInput in;
-        in.x = wrapped.data();
-        in.radius = radius.data();
-        in.ids = ids.data();
-        in.n = n;
-        in.domain = &dom;
-        const NeighborGrid grid(wrapped.data(), n, dom, step_rows_bin_width(o, radius.data(), n));
+        const ParticleRowsInput in = b.step("memo: particles");
+        const NeighborGrid grid(b.wrapped.data(), n, dom, step_rows_bin_width(o, radius.data(), n));
         StepRows rows;
         check(particle_step_rows(in, o, grid, rows, &cells.certificates()) < 0, "memo: keys");
         CutoffScratch sc;
