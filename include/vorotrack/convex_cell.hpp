@@ -261,6 +261,7 @@ public:
         if (axis >= 0) {
             double* coordinate = axis == 0 ? x_ : axis == 1 ? y_ : z_;
             const double value = h * (axis == 0 ? nx : axis == 1 ? ny : nz);  // n_axis = +-1
+            new_r2 = 0.0;  // the snapped vertices' norms replace the unsnapped ones
             for (int e = 0; e < n_new; ++e) {
                 const int u = new_slot(slots, n_free, used, e);
                 coordinate[u] = value;
