@@ -16,8 +16,9 @@
 // row (OpenCellLimits): while every row still has r_k(t) . u <= 0 (and, untied, the centre
 // is still inside: f_k >= 0) the cell is open for certain and nothing is recomputed.
 // Reference states live in one arena, row-interleaved [R0_k, G0_k], in the order cells
-// first appeared, each block as long as its cell's rows until the cell outgrows it, so the
-// approximate step streams through memory without gaps; untied cells keep
+// first appeared; a new cell's block is as long as its rows (no slack), so the approximate
+// step streams through memory with few gaps (a block that must grow moves to the end with
+// slack; a cell that shrinks keeps its block; compaction closes holes); untied cells keep
 // [f0_k, G^f0_k] in a second arena with the same row index, made when the first untied
 // cell appears.
 #pragma once
