@@ -102,7 +102,7 @@ struct FixVoronoiTrack::CutoffSearch {
 /* ---------------------------------------------------------------------- */
 
 FixVoronoiTrack::FixVoronoiTrack(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), pressure_flag(0), pressure_K(0.0), pressure_phi_c(0.0), reverse_forces(0),
+    Fix(lmp, narg, arg), list(nullptr), pressure_flag(0), pressure_K(0.0), pressure_phi_c(0.0), reverse_forces(0), pressure_f_pending(0),
     warned_pressure(0), pressure_energy(0.0), pressure_virial{0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
     pressure_now{0, 0}, pressure_global_step(-1)
 {

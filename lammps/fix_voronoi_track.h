@@ -179,6 +179,7 @@ class FixVoronoiTrack : public Fix {
   int pressure_flag;              // 1: the cell-pressure term is on
   double pressure_K, pressure_phi_c;
   int reverse_forces;             // 1 while pack/unpack_reverse_comm carry pressure forces
+  int pressure_f_pending;         // 1 from a pass's first ghost force until its reverse communication
   int warned_pressure;            // a cell without pressure (open, empty, ...) was warned of
   std::vector<double> pressure_f;         // 3 x ghost atoms: this step's forces on them
   std::vector<double> wall_reaction;      // 3 per wall: this rank's reaction on each wall

@@ -135,8 +135,12 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
 {
   const int nghost = atom->nghost;
   // zero between steps: the reverse communication packs every ghost once and zeroes it
-  // (pack_pressure_reverse), so only ghosts new since the last step are zeroed here
+  // (pack_pressure_reverse), so only ghosts new since the last step are zeroed here; unless
+  // the last pass never reached its communication (an error thrown inside it and caught
+  // by a caller that goes on, as the Python module can)
+  if (pressure_f_pending) std::fill(pressure_f.begin(), pressure_f.end(), 0.0);
   pressure_f.resize(3 * static_cast<size_t>(nghost), 0.0);
+  pressure_f_pending = 1;
   std::fill(wall_reaction.begin(), wall_reaction.end(), 0.0);
   for (double &v : pressure_virial) v = 0.0;
   pressure_energy = 0.0;
@@ -301,6 +305,7 @@ void FixVoronoiTrack::compute_pressure(bool want_virial)
   reverse_forces = 1;
   comm->reverse_comm(this);
   reverse_forces = 0;
+  pressure_f_pending = 0;
 
   // every rank learns that some cell carries no pressure; warned once
   if (!warned_pressure) {
