@@ -962,7 +962,7 @@ inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const CellCertif
                                 double a_i, double a_max_rows, double coincident2,
                                 const std::vector<CutoffCandidate>& cands, const double* radius,
                                 const std::vector<const Wall*>& walls, std::vector<Row>& slot_rows,
-                                std::vector<int64_t>& slot_keys) {
+                                std::vector<int64_t>& slot_keys, std::vector<int64_t>* slot_sources = nullptr) {
     if (!cert) return false;
     const int n = static_cast<int>(cert->keys.size());
     SlotIndex index;
@@ -992,11 +992,13 @@ inline bool cutoff_tracked_rows(const TrackedCellsOptions& opt, const CellCertif
     const int32_t* where = look.where.data();
     slot_rows.assign(static_cast<size_t>(n), Row{{0.0, 0.0, 0.0}, 0.0, true});
     slot_keys.assign(cert->keys.begin(), cert->keys.end());
+    if (slot_sources) slot_sources->assign(static_cast<size_t>(n), StepRows::no_source);
     int filled = 0;
     for (size_t k = 0; k < m; ++k) {
         const CutoffCandidate& c = cands[k];
         if (c.nb.dist2 <= coincident2) return false;  // the search reports it
         if (where[k] < 0) continue;
+        if (slot_sources) (*slot_sources)[static_cast<size_t>(where[k])] = static_cast<int64_t>(k);
         Row& row = slot_rows[static_cast<size_t>(where[k])];
         neighbor_row(c.nb.d, a_i, radius[c.nb.j], opt.radical, row);
         if (!row.tied) return false;
@@ -1222,7 +1224,7 @@ struct CutoffScratch {
     std::vector<WallCandidate> wall_cands;
     std::vector<Row> slot_rows;
     std::vector<double> area;
-    std::vector<int64_t> slot_keys, search_keys;
+    std::vector<int64_t> slot_keys, search_keys, slot_sources;
     CellVertices vertices;
     CutoffSelection selection;
     std::vector<std::pair<int64_t, int64_t>> cand_keys;    // StepRows::with_sources: (key, candidate), sorted
@@ -1290,24 +1292,28 @@ inline void cutoff_cell_rows(const CutoffCellInput& c, const TrackedCellsOptions
         return;
     }
     // with_sources: each neighbour row's candidate, by its key (keys are unique among the
-    // candidates; walls have negative keys and no candidate)
-    if (rows.with_sources) {
-        sc.cand_keys.clear();
-        for (size_t j = 0; j < c.cands->size(); ++j) sc.cand_keys.emplace_back((*c.cands)[j].key, static_cast<int64_t>(j));
-        std::sort(sc.cand_keys.begin(), sc.cand_keys.end());
-    }
+    // candidates; walls have negative keys and no candidate); the keys are sorted only when
+    // a row needs it (the test between selections reports its slots' candidates itself)
+    bool cand_keys_sorted = false;
     auto source_of = [&](int64_t key) {
         if (!rows.with_sources || key < 0) return StepRows::no_source;
+        if (!cand_keys_sorted) {
+            sc.cand_keys.clear();
+            for (size_t j = 0; j < c.cands->size(); ++j)
+                sc.cand_keys.emplace_back((*c.cands)[j].key, static_cast<int64_t>(j));
+            std::sort(sc.cand_keys.begin(), sc.cand_keys.end());
+            cand_keys_sorted = true;
+        }
         auto it = std::lower_bound(sc.cand_keys.begin(), sc.cand_keys.end(), std::make_pair(key, static_cast<int64_t>(-1)));
         return (it == sc.cand_keys.end() || it->first != key) ? StepRows::no_source : it->second;
     };
     // between selections: S's rows while the certificates hold
     const CellCertificates* cert = (!exact_mode && certs) ? certs->find(id) : nullptr;
     if (cert && cutoff_tracked_rows(opt, cert, xi, a_i, a_max_rows, near * near, *c.cands, c.radius, *c.walls,
-                                    sc.slot_rows, sc.slot_keys)) {
+                                    sc.slot_rows, sc.slot_keys, rows.with_sources ? &sc.slot_sources : nullptr)) {
         int n_walls = 0;
         for (size_t k = 0; k < sc.slot_rows.size(); ++k) {
-            rows.put_row(sc.slot_rows[k], sc.slot_keys[k], source_of(sc.slot_keys[k]));
+            rows.put_row(sc.slot_rows[k], sc.slot_keys[k], rows.with_sources ? sc.slot_sources[k] : StepRows::no_source);
             if (sc.slot_keys[k] < 0) ++n_walls;
         }
         rows.end_cell(id, c.where, a_i, r0_cell, n_walls, 0);
